@@ -1,0 +1,225 @@
+"""Checks shared by the public entry points: one place for every input message."""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "check_random_state",
+    "check_positive_int",
+    "check_sequences",
+    "check_stochastic",
+    "bounds_from_lengths",
+]
+
+
+def check_random_state(random_state: Any, name: str = "random_state") -> np.random.Generator:
+    """Turn an int, SeedSequence, Generator or None into a `numpy.random.Generator`.
+
+    Parameters
+    ----------
+    random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator
+        ``None`` draws fresh entropy; anything else gives reproducible results.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
+    if random_state is None or isinstance(random_state, np.random.SeedSequence):
+        return np.random.default_rng(random_state)
+    if isinstance(random_state, np.random.Generator):
+        return random_state
+    if isinstance(random_state, numbers.Integral) and not isinstance(random_state, bool):
+        if int(random_state) < 0:
+            raise ValueError(f"`{name}` must be a non-negative integer; got {random_state!r}")
+        return np.random.default_rng(int(random_state))
+    raise TypeError(
+        f"`{name}` must be None, an int, a numpy SeedSequence or a numpy Generator; got "
+        f"{type(random_state).__name__} {random_state!r}. The global numpy random state is never "
+        "used: pass a seed for reproducible results"
+    )
+
+
+def check_positive_int(value: Any, name: str, minimum: int = 1) -> int:
+    """Return ``value`` as an int, raising if it is not an integer ``>= minimum``.
+
+    Parameters
+    ----------
+    value : object
+        The value to check.
+    name : str
+        Argument name used in the error message.
+    minimum : int
+        Smallest accepted value.
+
+    Returns
+    -------
+    int
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"`{name}` must be an integer >= {minimum}; got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def bounds_from_lengths(lengths: np.ndarray) -> np.ndarray:
+    """Cumulative offsets ``[0, l0, l0 + l1, ...]`` of shape (n_sequences + 1,), int64."""
+    bounds = np.zeros(len(lengths) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=bounds[1:])
+    return bounds
+
+
+def _as_2d_float(X: Any, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(X)
+    except Exception as exc:  # ragged nested lists and the like
+        raise TypeError(f"`{name}` must be a numeric array; could not convert it: {exc}") from exc
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(
+            f"`{name}` must hold real numbers; got an array of dtype {arr.dtype}. Convert it "
+            "with np.asarray(..., dtype=float)"
+        )
+    if arr.ndim == 1:
+        raise ValueError(
+            f"`{name}` must be 2-D of shape (n_samples, n_features); got a 1-D array of shape "
+            f"{arr.shape}. Use X.reshape(-1, 1) for a single feature"
+        )
+    if arr.ndim != 2:
+        raise ValueError(
+            f"`{name}` must be 2-D of shape (n_samples, n_features); got shape {arr.shape}"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def check_sequences(
+    X: Any,
+    lengths: Any = None,
+    *,
+    n_features: int | None = None,
+    name: str = "X",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validate observations given as ``(X, lengths)`` or as a list of arrays.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+        Observations; several sequences are concatenated along the first axis.
+    lengths : array-like of int, optional
+        Length of each sequence in ``X``; must sum to ``n_samples``. ``None`` means one
+        sequence (or, when ``X`` is a list, the lengths of its items).
+    n_features : int, optional
+        Expected number of features (for an already fitted model).
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    X : ndarray of shape (n_samples, n_features), float64, C-contiguous
+    bounds : ndarray of shape (n_sequences + 1,), int64
+        Cumulative sequence offsets.
+    """
+    if isinstance(X, Sequence) and not isinstance(X, np.ndarray | str) and len(X) > 0:
+        if lengths is not None:
+            raise ValueError(
+                f"`lengths` must be None when `{name}` is a list of sequences (their lengths "
+                "are taken from the list); got both"
+            )
+        parts = [_as_2d_float(x, f"{name}[{i}]") for i, x in enumerate(X)]
+        widths = {p.shape[1] for p in parts}
+        if len(widths) > 1:
+            raise ValueError(
+                f"every sequence in `{name}` must have the same number of features; got "
+                f"{sorted(widths)}"
+            )
+        lens = np.array([p.shape[0] for p in parts], dtype=np.int64)
+        arr = np.concatenate(parts, axis=0)
+    else:
+        arr = _as_2d_float(X, name)
+        if lengths is None:
+            lens = np.array([arr.shape[0]], dtype=np.int64)
+        else:
+            raw = np.asarray(lengths)
+            if (
+                raw.ndim != 1
+                or raw.dtype.kind not in "iu"
+                and not (raw.dtype.kind == "f" and np.all(np.mod(raw, 1) == 0))
+            ):
+                raise TypeError(
+                    f"`lengths` must be a 1-D sequence of integers; got {np.asarray(lengths)!r}"
+                )
+            lens = raw.astype(np.int64)
+            if lens.size == 0:
+                raise ValueError("`lengths` must name at least one sequence; got an empty list")
+            if np.any(lens <= 0):
+                bad = np.flatnonzero(lens <= 0)
+                raise ValueError(
+                    f"`lengths` must be positive; entries {bad.tolist()} are "
+                    f"{lens[bad].tolist()}. Drop empty sequences before calling"
+                )
+            if int(lens.sum()) != arr.shape[0]:
+                raise ValueError(
+                    f"`lengths` must sum to the number of rows of `{name}` ({arr.shape[0]}); "
+                    f"they sum to {int(lens.sum())}"
+                )
+    if arr.shape[0] == 0:
+        raise ValueError(f"`{name}` must contain at least one sample; got shape {arr.shape}")
+    if arr.shape[1] == 0:
+        raise ValueError(f"`{name}` must have at least one feature; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad_rows = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+        raise ValueError(
+            f"`{name}` contains NaN or infinite values in {bad_rows.size} rows (first at row "
+            f"{int(bad_rows[0])}); remove or interpolate them first"
+        )
+    if n_features is not None and arr.shape[1] != n_features:
+        raise ValueError(
+            f"`{name}` has {arr.shape[1]} features but the model was fitted with {n_features}"
+        )
+    return arr, bounds_from_lengths(lens)
+
+
+def check_stochastic(
+    value: Any, name: str, shape: tuple[int, ...], atol: float = 1e-8
+) -> np.ndarray:
+    """Check that ``value`` is a probability vector / row-stochastic matrix of ``shape``.
+
+    Parameters
+    ----------
+    value : array-like
+        Probabilities; the last axis must sum to one.
+    name : str
+        Argument name used in messages.
+    shape : tuple of int
+        Expected shape.
+    atol : float
+        Tolerance on the row sums.
+
+    Returns
+    -------
+    ndarray of float64
+    """
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` must be a numeric array; got dtype {arr.dtype}")
+    arr = np.array(arr, dtype=np.float64)
+    if arr.shape != shape:
+        raise ValueError(f"`{name}` must have shape {shape}; got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"`{name}` must hold finite non-negative probabilities; got {arr!r}")
+    sums = arr.sum(axis=-1)
+    bad = np.abs(sums - 1.0) > atol
+    if np.any(bad):
+        where = np.flatnonzero(np.atleast_1d(bad))
+        raise ValueError(
+            f"`{name}` must be stochastic (each row sums to 1); row(s) {where.tolist()} sum to "
+            f"{np.atleast_1d(sums)[where].tolist()}. Normalize it, e.g. p / p.sum(axis=-1, "
+            "keepdims=True)"
+        )
+    return arr

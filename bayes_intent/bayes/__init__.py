@@ -1,0 +1,43 @@
+"""Bayesian layer: Dirichlet-process task decomposition and HMM parameter posteriors.
+
+`dp_mixture` samples a Dirichlet-process Gaussian mixture (collapsed Gibbs with split-merge
+moves, in numba); `decompose_task` turns its posterior into a proposal for an HMM.
+`build_bayesian_hmm` makes a PyMC model whose hidden states are summed out by the HMM
+kernels (`HMMLogLikOp`); `sample_posterior` samples it from EM starts and
+`convergence_report` gates the result on R-hat, ESS, divergences and E-BFMI.
+"""
+
+from bayes_intent.bayes.decompose import (
+    PeaksResult,
+    TaskDecomposition,
+    cluster_count_pmf,
+    coassignment,
+    decompose_task,
+    peaks_baseline,
+    point_partition,
+)
+from bayes_intent.bayes.dp import DPPrior, GammaPrior, dp_mixture, make_prior
+from bayes_intent.bayes.hmm_model import build_bayesian_hmm, model_info
+from bayes_intent.bayes.hmm_op import HMMLogLikOp, hmm_loglik, scan_loglik
+from bayes_intent.bayes.posterior import convergence_report, sample_posterior
+
+__all__ = [
+    "DPPrior",
+    "GammaPrior",
+    "HMMLogLikOp",
+    "PeaksResult",
+    "TaskDecomposition",
+    "build_bayesian_hmm",
+    "cluster_count_pmf",
+    "coassignment",
+    "convergence_report",
+    "decompose_task",
+    "dp_mixture",
+    "hmm_loglik",
+    "make_prior",
+    "model_info",
+    "peaks_baseline",
+    "point_partition",
+    "sample_posterior",
+    "scan_loglik",
+]

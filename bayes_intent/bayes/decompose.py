@@ -1,0 +1,339 @@
+"""Label-invariant summaries of DP-mixture posteriors and the task decomposition built on them.
+
+- `cluster_count_pmf`: posterior over the number of (large enough) clusters.
+- `coassignment` / `point_partition`: how often two rows share a cluster, and the sampled
+  partition closest to that matrix (Dahl 2006, least-squares clustering).
+- `peaks_baseline`: the per-dimension procedure of the original study (a 1-D DP mixture per
+  feature, states read off the peaks of the posterior density of the component means).
+- `decompose_task`: recordings of a task -> a proposal for an HMM (number of states, their
+  means, covariances, start and transition probabilities) that `GaussianHMM` accepts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from bayes_intent._validation import check_positive_int, check_sequences
+from bayes_intent.bayes._dp_kernels import binder_losses
+from bayes_intent.bayes._dp_kernels import coassignment as _coassignment_kernel
+from bayes_intent.bayes.dp import dp_mixture
+
+__all__ = [
+    "cluster_count_pmf",
+    "coassignment",
+    "point_partition",
+    "PeaksResult",
+    "peaks_baseline",
+    "TaskDecomposition",
+    "decompose_task",
+]
+
+
+def _posterior(idata: Any, var: str) -> xr.DataArray:
+    if not isinstance(idata, xr.DataTree) or "posterior" not in idata.children:
+        raise TypeError(
+            "`idata` must be the xarray.DataTree returned by dp_mixture; got "
+            f"{type(idata).__name__}"
+        )
+    post = idata["posterior"]
+    if var not in post.data_vars:
+        hint = " (run dp_mixture with store_assignments=True)" if var == "assignments" else ""
+        raise ValueError(
+            f"`idata.posterior` has no {var!r} variable{hint}; it has {sorted(post.data_vars)}"
+        )
+    return post[var]  # type: ignore[return-value]
+
+
+def cluster_count_pmf(idata: xr.DataTree, var: str = "n_occupied") -> np.ndarray:
+    """Posterior probability of each number of clusters.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+        Result of `dp_mixture`.
+    var : {"n_occupied", "n_occupied_min"}
+        All occupied clusters, or only those with at least ``min_size`` points.
+
+    Returns
+    -------
+    ndarray of shape (truncation + 1,)
+        ``pmf[k]`` = P(k clusters | data), estimated from the draws.
+    """
+    if var not in ("n_occupied", "n_occupied_min"):
+        raise ValueError(f"`var` must be 'n_occupied' or 'n_occupied_min'; got {var!r}")
+    counts = np.asarray(_posterior(idata, var)).ravel().astype(np.int64)
+    n_max = int(idata.attrs.get("truncation", counts.max()))
+    return np.bincount(counts, minlength=n_max + 1) / counts.size
+
+
+def _assignment_draws(idata: xr.DataTree, max_draws: int | None) -> np.ndarray:
+    z = np.asarray(_posterior(idata, "assignments"))
+    z = z.reshape(-1, z.shape[-1]).astype(np.int64)
+    if max_draws is not None and z.shape[0] > max_draws:
+        z = z[np.linspace(0, z.shape[0] - 1, max_draws).astype(np.int64)]
+    return np.ascontiguousarray(z)
+
+
+def coassignment(idata: xr.DataTree, max_draws: int | None = 1000) -> np.ndarray:
+    """Posterior probability that each pair of rows belongs to the same cluster.
+
+    Label-invariant, so unaffected by label switching between or within chains.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+        Result of `dp_mixture` with stored assignments.
+    max_draws : int, optional
+        Thin evenly to at most this many draws (the cost is draws × n_samples²).
+
+    Returns
+    -------
+    ndarray of shape (n_samples, n_samples)
+    """
+    if max_draws is not None:
+        max_draws = check_positive_int(max_draws, "max_draws")
+    return _coassignment_kernel(_assignment_draws(idata, max_draws))
+
+
+def point_partition(idata: xr.DataTree, max_draws: int | None = 1000) -> np.ndarray:
+    """The sampled partition closest (Binder / squared loss) to the co-assignment matrix.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+    max_draws : int, optional
+        See `coassignment`.
+
+    Returns
+    -------
+    ndarray of shape (n_samples,), int64
+        Cluster labels ``0..k-1`` numbered by decreasing size.
+    """
+    if max_draws is not None:
+        max_draws = check_positive_int(max_draws, "max_draws")
+    z = _assignment_draws(idata, max_draws)
+    best = z[int(np.argmin(binder_losses(z, _coassignment_kernel(z))))]
+    _, inverse, sizes = np.unique(best, return_inverse=True, return_counts=True)
+    rank = np.empty(sizes.size, dtype=np.int64)
+    rank[np.argsort(-sizes, kind="stable")] = np.arange(sizes.size)
+    return rank[inverse]
+
+
+@dataclass
+class PeaksResult:
+    """Per-dimension peaks of the posterior density of DP component means.
+
+    Attributes
+    ----------
+    n_peaks : ndarray of shape (n_features,)
+    peaks : list of ndarray
+        Peak locations per feature.
+    n_states : int
+        The procedure's answer: the largest per-feature count.
+    grids, densities : list of ndarray
+        The evaluated posterior densities of the means, per feature.
+    """
+
+    n_peaks: np.ndarray
+    peaks: list[np.ndarray]
+    n_states: int
+    grids: list[np.ndarray] = field(repr=False)
+    densities: list[np.ndarray] = field(repr=False)
+
+
+def _count_peaks(values: np.ndarray, weights: np.ndarray, threshold: float) -> tuple[Any, ...]:
+    std = float(np.sqrt(np.cov(values, aweights=weights))) if values.size > 1 else 1.0
+    n_eff = weights.sum() ** 2 / np.sum(weights**2)
+    bw = max(1.06 * std * n_eff ** (-0.2), 1e-9)
+    grid = np.linspace(values.min() - 3 * bw, values.max() + 3 * bw, 512)
+    dens = np.zeros_like(grid)
+    for lo in range(0, values.size, 4096):
+        v, w = values[lo : lo + 4096], weights[lo : lo + 4096]
+        dens += np.exp(-0.5 * ((grid[:, None] - v[None, :]) / bw) ** 2) @ w
+    dens /= weights.sum() * bw * np.sqrt(2 * np.pi)
+    inner = (
+        (dens[1:-1] > dens[:-2]) & (dens[1:-1] >= dens[2:]) & (dens[1:-1] >= threshold * dens.max())
+    )
+    return grid[1:-1][inner], grid, dens
+
+
+def peaks_baseline(
+    X: Any, *, threshold: float = 0.05, random_seed: Any = None, **dp_kwargs: Any
+) -> PeaksResult:
+    """The original per-dimension procedure: one 1-D DP mixture per feature, count the peaks.
+
+    Each feature gets its own DP mixture; the posterior draws of the means of components
+    holding at least ``min_size`` points, weighted by their sizes, give a kernel density
+    whose local maxima above ``threshold`` times the highest are the "states" of that feature.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features)
+    threshold : float
+        Minimum peak height relative to the highest peak, in (0, 1).
+    random_seed : None, int or numpy.random.SeedSequence
+    **dp_kwargs
+        Passed to `dp_mixture` (``draws``, ``chains``, ``alpha``, ``obs_cov`` of one feature...).
+
+    Returns
+    -------
+    PeaksResult
+    """
+    X, _ = check_sequences(X)
+    if not 0 < threshold < 1:
+        raise ValueError(f"`threshold` must be in (0, 1); got {threshold!r}")
+    seeds = np.random.SeedSequence(random_seed).spawn(X.shape[1])
+    n_peaks, peaks, grids, dens = [], [], [], []
+    for d in range(X.shape[1]):
+        idata = dp_mixture(X[:, [d]], random_seed=seeds[d], store_assignments=False, **dp_kwargs)
+        post = idata["posterior"]
+        sizes = np.asarray(post["counts"]).reshape(-1)
+        means = np.asarray(post["means"]).reshape(-1)
+        keep = sizes >= int(idata.attrs["min_count"])
+        loc, grid, density = _count_peaks(means[keep], sizes[keep].astype(float), threshold)
+        n_peaks.append(loc.size)
+        peaks.append(loc)
+        grids.append(grid)
+        dens.append(density)
+    counts = np.array(n_peaks, dtype=np.int64)
+    return PeaksResult(counts, peaks, int(counts.max()), grids, dens)
+
+
+@dataclass
+class TaskDecomposition:
+    """A proposed HMM structure for a task, from a DP-mixture posterior.
+
+    Attributes
+    ----------
+    n_states : int
+        Clusters with at least ``min_size`` rows in the least-squares partition (compare
+        with the posterior ``n_states_pmf``).
+    n_states_pmf : ndarray of shape (truncation + 1,)
+    labels : ndarray of shape (n_samples,)
+        State of every row (least-squares partition; rows of tiny clusters go to the
+        nearest state), states numbered by their mean relative time in the sequences.
+    means : ndarray of shape (n_states, n_features)
+    covars : ndarray of shape (n_states, n_features) or (n_states, n_features, n_features)
+    startprob : ndarray of shape (n_states,)
+    transmat : ndarray of shape (n_states, n_states)
+        Counted from consecutive labels with a pseudo-count of 1 per observed move pattern.
+    covariance_type : str
+    idata : xarray.DataTree
+        The DP-mixture posterior.
+    """
+
+    n_states: int
+    n_states_pmf: np.ndarray
+    labels: np.ndarray
+    means: np.ndarray
+    covars: np.ndarray
+    startprob: np.ndarray
+    transmat: np.ndarray
+    covariance_type: str
+    idata: xr.DataTree = field(repr=False)
+
+    def to_hmm(self, **kwargs: Any) -> Any:
+        """A `GaussianHMM` with these parameters (``init="keep"``, so `fit` refines them)."""
+        from bayes_intent.hmm import GaussianHMM
+
+        return GaussianHMM.from_params(
+            self.startprob, self.transmat, self.means, self.covars, self.covariance_type, **kwargs
+        )
+
+
+def decompose_task(
+    X: Any,
+    lengths: Any = None,
+    *,
+    covariance_type: str = "full",
+    min_size: float = 0.01,
+    var_floor: float = 1e-3,
+    random_seed: Any = None,
+    **dp_kwargs: Any,
+) -> TaskDecomposition:
+    """Propose the states of a task from its recordings with a DP mixture.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+        Feature rows of every recording of the task.
+    lengths : array-like of int, optional
+        Sequence lengths when ``X`` is concatenated.
+    covariance_type : {"full", "diag"}
+        Of the DP mixture and of the proposed states.
+    min_size : float
+        Clusters smaller than this (fraction of rows, or a count) are not states.
+    var_floor : float
+        Lower bound on proposed variances.
+    random_seed : None, int or numpy.random.SeedSequence
+    **dp_kwargs
+        Passed to `dp_mixture` (``draws``, ``tune``, ``chains``, ``alpha``, ``obs_cov``...).
+
+    Returns
+    -------
+    TaskDecomposition
+    """
+    X, bounds = check_sequences(X, lengths)
+    if covariance_type not in ("full", "diag"):
+        raise ValueError(f"`covariance_type` must be 'full' or 'diag'; got {covariance_type!r}")
+    if not var_floor > 0:
+        raise ValueError(f"`var_floor` must be positive; got {var_floor!r}")
+    idata = dp_mixture(
+        X, covariance_type=covariance_type, min_size=min_size, random_seed=random_seed, **dp_kwargs
+    )
+    pmf = cluster_count_pmf(idata, "n_occupied_min")
+    labels = point_partition(idata)
+    min_count = int(idata.attrs["min_count"])
+    sizes = np.bincount(labels)
+    big = np.flatnonzero(sizes >= min_count)
+    if big.size == 0:
+        big = np.array([0])
+    means = np.stack([X[labels == k].mean(axis=0) for k in big])
+    small = ~np.isin(labels, big)
+    if small.any():
+        dist = ((X[small, None, :] - means[None]) ** 2).sum(-1)
+        labels = labels.copy()
+        labels[small] = big[np.argmin(dist, axis=1)]
+    remap = np.full(labels.max() + 1, -1)
+    remap[big] = np.arange(big.size)
+    labels = remap[labels]
+    # number states by when they happen: tasks run forwards, so left-right fits follow
+    rel_time = np.concatenate(
+        [np.linspace(0, 1, b - a) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    )
+    when = np.array([rel_time[labels == k].mean() for k in range(big.size)])
+    order = np.argsort(when, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    labels = rank[labels]
+    n_states = int(big.size)
+    d = X.shape[1]
+    means = np.stack([X[labels == k].mean(axis=0) for k in range(n_states)])
+    covs = []
+    for k in range(n_states):
+        rows = X[labels == k]
+        cov = np.cov(rows, rowvar=False).reshape(d, d) if rows.shape[0] > 1 else np.eye(d)
+        cov = cov + var_floor * np.eye(d)
+        covs.append(cov if covariance_type == "full" else np.diag(cov))
+    start = np.bincount(labels[bounds[:-1]], minlength=n_states).astype(float)
+    trans = np.zeros((n_states, n_states))
+    for a, b in zip(bounds[:-1], bounds[1:], strict=False):
+        np.add.at(trans, (labels[a : b - 1], labels[a + 1 : b]), 1.0)
+    # pseudo-counts only where moves were seen, so never-seen moves stay structural zeros
+    trans = trans + (trans > 0)
+    trans[np.diag_indices(n_states)] += 1.0
+    return TaskDecomposition(
+        n_states=n_states,
+        n_states_pmf=pmf,
+        labels=labels,
+        means=means,
+        covars=np.stack(covs),
+        startprob=start / start.sum(),
+        transmat=trans / trans.sum(axis=1, keepdims=True),
+        covariance_type=covariance_type,
+        idata=idata,
+    )

@@ -1,0 +1,219 @@
+"""The HMM marginal likelihood as a pytensor Op, with its exact gradient, and a scan reference.
+
+`HMMLogLikOp` sums the hidden states out with the forward algorithm of the HMM kernels. Its
+gradient needs no extra pass: for log-space parameters,
+
+- d log p / d log_lik[t, k]       = gamma[t, k]            (smoothed state posteriors),
+- d log p / d log_transmat[i, j]  = E[#transitions i -> j],
+- d log p / d log_startprob[k]    = P(z_0 = k | x),
+
+which forward-backward returns (`bayes_intent.hmm._kernels.posteriors`). So the Op has four
+outputs (the log-likelihood and those three statistics) and the gradient of the first is
+the product of the output gradient with the other three: a logp+gradient evaluation runs
+forward-backward once. Structural zeros (-inf) get zero expected counts.
+
+A numba implementation is registered for the Op, so pytensor's numba mode (and nutpie)
+call the compiled kernel instead of falling back to object mode.
+
+`scan_loglik` is an independent pure-pytensor forward algorithm used to check the Op; its
+log-sum-exp shifts by a maximum held under `disconnected_grad` and forbidden moves use a
+large negative number rather than -inf, which keeps its gradient finite far in the tails.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytensor
+import pytensor.tensor as pt
+from pytensor.gradient import DisconnectedType, disconnected_grad
+from pytensor.graph.basic import Apply
+from pytensor.graph.op import Op
+
+from bayes_intent.hmm import _kernels
+from bayes_intent.hmm._kernels_log import posteriors_log_seq
+
+__all__ = ["HMMLogLikOp", "hmm_loglik", "scan_loglik"]
+
+_FORBIDDEN = -1e30  # stands for log(0) inside the scan reference
+
+
+class HMMLogLikOp(Op):
+    """Total log-likelihood of concatenated sequences under an HMM, summing out the states.
+
+    Parameters
+    ----------
+    bounds : tuple of int
+        Sequence offsets ``(0, l0, l0 + l1, ..., N)`` into the rows of ``log_lik``.
+    log_endprob : tuple of float
+        Log exit probabilities per state (0 where a sequence may end, -inf where not).
+
+    Notes
+    -----
+    Inputs: ``log_startprob`` (K,), ``log_transmat`` (K, K), ``log_lik`` (N, K).
+    Outputs: ``log_prob`` (scalar), ``start_counts`` (K,), ``trans_counts`` (K, K),
+    ``gamma`` (N, K). Only ``log_prob`` is differentiable.
+    """
+
+    __props__ = ("bounds", "log_endprob")
+
+    def __init__(self, bounds: tuple[int, ...], log_endprob: tuple[float, ...]) -> None:
+        self.bounds = tuple(int(b) for b in bounds)
+        self.log_endprob = tuple(float(v) for v in log_endprob)
+
+    def make_node(self, log_startprob: Any, log_transmat: Any, log_lik: Any) -> Apply:  # type: ignore[override]
+        """Build the apply node (inputs cast to float64 tensors)."""
+        lpi = pt.as_tensor_variable(log_startprob).astype("float64")
+        la = pt.as_tensor_variable(log_transmat).astype("float64")
+        ll = pt.as_tensor_variable(log_lik).astype("float64")
+        if lpi.ndim != 1 or la.ndim != 2 or ll.ndim != 2:
+            raise TypeError(
+                "HMMLogLikOp takes log_startprob (K,), log_transmat (K, K) and log_lik (N, K); "
+                f"got {lpi.ndim}-D, {la.ndim}-D and {ll.ndim}-D inputs"
+            )
+        outputs = [pt.dscalar(), pt.dvector(), pt.dmatrix(), pt.dmatrix()]
+        return Apply(self, [lpi, la, ll], outputs)
+
+    def perform(self, node: Apply, inputs: Any, output_storage: Any) -> None:
+        """Evaluate with the fast kernels (object / C modes)."""
+        lpi, la, ll = (np.ascontiguousarray(x, dtype=np.float64) for x in inputs)
+        lend = np.asarray(self.log_endprob, dtype=np.float64)
+        bounds = np.asarray(self.bounds, dtype=np.int64)
+        log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        output_storage[0][0] = np.asarray(log_prob.sum())
+        output_storage[1][0] = start
+        output_storage[2][0] = trans
+        output_storage[3][0] = gamma
+
+    def infer_shape(self, node: Apply, input_shapes: list[Any]) -> list[Any]:
+        """Output shapes from input shapes."""
+        k = input_shapes[0][0]
+        return [(), (k,), (k, k), input_shapes[2]]
+
+    def pullback(self, inputs: Any, outputs: Any, cotangents: Any) -> list[Any]:
+        """Gradient of ``log_prob`` from the expected statistics of the same node."""
+        for g in cotangents[1:]:
+            if not isinstance(g.type, DisconnectedType):
+                raise NotImplementedError(
+                    "HMMLogLikOp is differentiable through its log_prob output only"
+                )
+        _, start, trans, gamma = outputs
+        g = cotangents[0]
+        return [g * start, g * trans, g * gamma]
+
+    def connection_pattern(self, node: Apply) -> list[list[bool]]:
+        """Every input influences every output."""
+        return [[True] * 4 for _ in range(3)]
+
+
+def hmm_loglik(
+    log_startprob: Any, log_transmat: Any, log_lik: Any, bounds: Any, log_endprob: Any = None
+) -> pt.TensorVariable:
+    """Symbolic total HMM log-likelihood (scalar) through `HMMLogLikOp`.
+
+    Parameters
+    ----------
+    log_startprob : tensor of shape (K,)
+    log_transmat : tensor of shape (K, K)
+    log_lik : tensor of shape (N, K)
+        Emission log-likelihoods of every row under every state.
+    bounds : array-like of int, shape (n_sequences + 1,)
+        Cumulative sequence offsets.
+    log_endprob : array-like of shape (K,), optional
+        Log exit probabilities; default 0 (any state may end a sequence).
+
+    Returns
+    -------
+    TensorVariable
+        Scalar log p(x).
+    """
+    bounds = np.asarray(bounds, dtype=np.int64)
+    if log_endprob is None:
+        k = int(pt.as_tensor_variable(log_startprob).type.shape[0] or 0)
+        if k == 0:
+            raise ValueError("`log_endprob` is required when the number of states is not static")
+        log_endprob = np.zeros(k)
+    op = HMMLogLikOp(tuple(bounds.tolist()), tuple(np.asarray(log_endprob, float).tolist()))
+    return op(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
+
+
+def _register_numba() -> None:
+    from numba import njit
+    from pytensor.link.numba.dispatch.basic import register_funcify_default_op_cache_key
+
+    @register_funcify_default_op_cache_key(HMMLogLikOp)
+    def _funcify(op: HMMLogLikOp, node: Any = None, **kwargs: Any) -> Any:
+        bounds = np.asarray(op.bounds, dtype=np.int64)
+        lend = np.asarray(op.log_endprob, dtype=np.float64)
+        n_seq = bounds.shape[0] - 1
+
+        @njit
+        def hmm_loglik_numba(lpi, la, ll):  # noqa: ANN001, ANN202
+            k = lpi.shape[0]
+            lpi_c = np.ascontiguousarray(lpi)
+            la_c = np.ascontiguousarray(la)
+            la_t = np.ascontiguousarray(la.T)
+            ll_c = np.ascontiguousarray(ll)
+            gamma = np.zeros(ll.shape)
+            trans = np.zeros((k, k))
+            start = np.zeros(k)
+            total = 0.0
+            for n in range(n_seq):
+                total += posteriors_log_seq(
+                    lpi_c, la_c, la_t, lend, ll_c, bounds[n], bounds[n + 1], gamma, trans, start
+                )
+            return np.asarray(total), start, trans, gamma
+
+        return hmm_loglik_numba
+
+
+_register_numba()
+
+
+def _stable_lse(x: pt.TensorVariable, axis: int) -> pt.TensorVariable:
+    """log-sum-exp whose gradient stays finite: the shift carries no gradient."""
+    m = disconnected_grad(pt.max(x, axis=axis, keepdims=True))
+    return pt.squeeze(m, axis=axis) + pt.log(pt.sum(pt.exp(x - m), axis=axis))
+
+
+def scan_loglik(
+    log_startprob: Any, log_transmat: Any, log_lik: Any, bounds: Any, log_endprob: Any = None
+) -> pt.TensorVariable:
+    """Reference forward algorithm in pure pytensor (`pytensor.scan`), one scan per sequence.
+
+    Same arguments and result as `hmm_loglik`; -inf entries become -1e30.
+
+    Returns
+    -------
+    TensorVariable
+        Scalar log p(x).
+    """
+    bounds = np.asarray(bounds, dtype=np.int64)
+    lpi = pt.maximum(pt.as_tensor_variable(log_startprob), _FORBIDDEN)
+    la = pt.maximum(pt.as_tensor_variable(log_transmat), _FORBIDDEN)
+    ll = pt.as_tensor_variable(log_lik)
+    k = int(pt.as_tensor_variable(log_startprob).type.shape[0] or 0)
+    lend_np = np.zeros(k) if log_endprob is None else np.asarray(log_endprob, float)
+    lend = pt.as_tensor_variable(np.maximum(lend_np, _FORBIDDEN))
+
+    def step(ll_t: Any, log_alpha: Any, la_: Any) -> Any:
+        return _stable_lse(log_alpha[:, None] + la_, axis=0) + ll_t
+
+    total = pt.as_tensor_variable(0.0)
+    for s, f in zip(bounds[:-1], bounds[1:], strict=False):
+        first = lpi + ll[s]
+        if f - s > 1:
+            # pytensor.scan returns the sequence of forward messages
+            alphas = pytensor.scan(
+                step,
+                sequences=[ll[s + 1 : f]],
+                outputs_info=[first],
+                non_sequences=[la],
+                return_updates=False,
+            )
+            last = alphas[-1]
+        else:
+            last = first
+        total = total + _stable_lse(last + lend, axis=0)
+    return total

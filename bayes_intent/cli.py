@@ -1,0 +1,58 @@
+"""Command line: ``bayes-intent demo`` and ``bayes-intent simulate SCENARIO``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+__all__ = ["main"]
+
+_SCENARIOS = {
+    "peg-in-hole": ("peg_in_hole", {"n_users": "users", "n_trials": "trials"}),
+    "painting": ("painting", {"n_users": "users", "n_trials": "trials"}),
+    "targeting": ("targeting", {"n_users": "users", "n_trials": "trials"}),
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bayes-intent", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="run the main job on built-in simulated data")
+    demo.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    demo.add_argument("--quiet", action="store_true", help="print nothing")
+    sim = sub.add_parser("simulate", help="generate a simulated data set into a folder")
+    sim.add_argument("scenario", choices=sorted(_SCENARIOS))
+    sim.add_argument("--users", type=int, default=3)
+    sim.add_argument("--trials", type=int, default=2)
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--out", required=True, help="data-set folder to write")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the process exit code."""
+    args = _parser().parse_args(argv)
+    if args.command == "demo":
+        from bayes_intent.demo import run_demo
+
+        run_demo(args.out, random_state=args.seed, quiet=args.quiet)
+        return 0
+    if args.command == "simulate":
+        import importlib
+
+        from bayes_intent.data import save_dataset
+
+        datasets = importlib.import_module("sim.datasets")  # the library itself never imports sim
+        func_name, arg_map = _SCENARIOS[args.scenario]
+        kwargs = {name: getattr(args, attr) for name, attr in arg_map.items()}
+        recordings = getattr(datasets, func_name)(seed=args.seed, **kwargs)
+        save_dataset(recordings, args.out)
+        print(f"wrote {len(recordings)} recordings to {args.out}")
+        return 0
+    return 2  # pragma: no cover - argparse rejects unknown commands
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,17 @@
+"""Warnings and errors shared across bayes_intent."""
+
+from __future__ import annotations
+
+__all__ = ["ConvergenceWarning", "NumericalWarning", "NotFittedError"]
+
+
+class ConvergenceWarning(UserWarning):
+    """An iterative fit stopped at its iteration limit before meeting its tolerance."""
+
+
+class NumericalWarning(UserWarning):
+    """Numerical trouble was handled (an empty state, a floored covariance, an underflow)."""
+
+
+class NotFittedError(ValueError, AttributeError):
+    """A model was used before `fit` or `from_params` gave it parameters."""

@@ -1,0 +1,46 @@
+"""Feature transforms from recordings to model inputs.
+
+`core` holds the channel, increment, quiescence and stacking helpers and the two standard
+feature vectors of the cooperative-manipulation studies; `skeleton` the tracker features
+(torso frame, online shoulder-width scale) and `pressure` the glove's relevant segments.
+"""
+
+from bayes_intent.features.core import (
+    FORCE_TRANSLATION_NAMES,
+    POSITION_FORCE_NAMES,
+    force_translation,
+    increments,
+    position_force,
+    quiescence,
+    select_channels,
+    stack,
+    stack_recordings,
+    translation_magnitude,
+)
+from bayes_intent.features.pressure import (
+    PRESSURE_CHANNELS,
+    holding_mask,
+    pressure_segments,
+    relevant_segments,
+)
+from bayes_intent.features.skeleton import SKELETON_JOINTS, SkeletonFeatures, skeleton_features
+
+__all__ = [
+    "FORCE_TRANSLATION_NAMES",
+    "POSITION_FORCE_NAMES",
+    "PRESSURE_CHANNELS",
+    "SKELETON_JOINTS",
+    "SkeletonFeatures",
+    "force_translation",
+    "holding_mask",
+    "pressure_segments",
+    "relevant_segments",
+    "skeleton_features",
+    "increments",
+    "position_force",
+    "quiescence",
+    "select_channels",
+    "stack",
+    "stack_recordings",
+    "translation_magnitude",
+]

@@ -1,0 +1,196 @@
+"""Plain NumPy log-space reference for the HMM kernels (same API as ``_kernels``).
+
+Written to be obviously right rather than fast: one sequence at a time, one time step
+at a time, every sum a :func:`scipy.special.logsumexp`.  Used as an oracle in tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import logsumexp
+
+KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
+
+__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+
+
+def _segments(bounds: np.ndarray) -> list[tuple[int, int]]:
+    return [(int(bounds[n]), int(bounds[n + 1])) for n in range(bounds.shape[0] - 1)]
+
+
+def _log_alpha(lpi: np.ndarray, la: np.ndarray, ll: np.ndarray) -> np.ndarray:
+    """Log p(x_{1..t}, z_t) for one sequence, shape (T, K)."""
+    alpha = np.empty_like(ll)
+    alpha[0] = lpi + ll[0]
+    for t in range(1, ll.shape[0]):
+        alpha[t] = logsumexp(alpha[t - 1][:, None] + la, axis=0) + ll[t]
+    return alpha
+
+
+def _log_beta(la: np.ndarray, lend: np.ndarray, ll: np.ndarray) -> np.ndarray:
+    """Log p(x_{t+1..T}, end | z_t) for one sequence, shape (T, K)."""
+    beta = np.empty_like(ll)
+    beta[-1] = lend
+    for t in range(ll.shape[0] - 2, -1, -1):
+        beta[t] = logsumexp(la + (ll[t + 1] + beta[t + 1])[None, :], axis=1)
+    return beta
+
+
+def _silence() -> np.errstate:
+    # -inf - (-inf) never happens below; exp/log of 0 and -inf are intended
+    return np.errstate(divide="ignore", under="ignore")
+
+
+def score(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> np.ndarray:
+    """Log probability of each sequence (see ``_kernels.score``)."""
+    with _silence():
+        return np.array(
+            [
+                logsumexp(_log_alpha(log_startprob, log_transmat, log_lik[s:f])[-1] + log_endprob)
+                for s, f in _segments(bounds)
+            ]
+        )
+
+
+def forward(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Log probabilities and filtered probabilities (see ``_kernels.forward``)."""
+    filtered = np.zeros(log_lik.shape)
+    log_prob = []
+    with _silence():
+        for s, f in _segments(bounds):
+            alpha = _log_alpha(log_startprob, log_transmat, log_lik[s:f])
+            norm = logsumexp(alpha, axis=1, keepdims=True)
+            ok = np.isfinite(norm[:, 0])
+            filtered[s:f][ok] = np.exp(alpha[ok] - norm[ok])
+            log_prob.append(logsumexp(alpha[-1] + log_endprob))
+    return np.array(log_prob), filtered
+
+
+def backward(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> np.ndarray:
+    """Log backward variables (see ``_kernels.backward``)."""
+    out = np.empty(log_lik.shape)
+    with _silence():
+        for s, f in _segments(bounds):
+            out[s:f] = _log_beta(log_transmat, log_endprob, log_lik[s:f])
+    return out
+
+
+def posteriors(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Smoothed posteriors and expected counts (see ``_kernels.posteriors``)."""
+    k = log_startprob.shape[0]
+    gamma = np.zeros(log_lik.shape)
+    trans = np.zeros((k, k))
+    start = np.zeros(k)
+    log_prob = []
+    with _silence():
+        for s, f in _segments(bounds):
+            ll = log_lik[s:f]
+            alpha = _log_alpha(log_startprob, log_transmat, ll)
+            beta = _log_beta(log_transmat, log_endprob, ll)
+            lp = logsumexp(alpha[-1] + log_endprob)
+            log_prob.append(lp)
+            if lp == -np.inf:
+                continue
+            gamma[s:f] = np.exp(alpha + beta - lp)
+            start += gamma[s]
+            for t in range(f - s - 1):
+                xi = alpha[t][:, None] + log_transmat + (ll[t + 1] + beta[t + 1])[None, :] - lp
+                trans += np.exp(xi)
+    return np.array(log_prob), gamma, trans, start
+
+
+def viterbi(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Most probable path, first maximal state on ties (see ``_kernels.viterbi``)."""
+    path = np.empty(log_lik.shape[0], dtype=np.int64)
+    log_prob = []
+    for s, f in _segments(bounds):
+        ll = log_lik[s:f]
+        delta = np.empty_like(ll)
+        back = np.zeros(ll.shape, dtype=np.int64)
+        delta[0] = log_startprob + ll[0]
+        for t in range(1, f - s):
+            cand = delta[t - 1][:, None] + log_transmat
+            back[t] = np.argmax(cand, axis=0)
+            delta[t] = cand[back[t], np.arange(ll.shape[1])] + ll[t]
+        final = delta[-1] + log_endprob
+        z = int(np.argmax(final))
+        best = final[z]
+        log_prob.append(best)
+        if best == -np.inf:
+            path[s:f] = -1
+            continue
+        path[f - 1] = z
+        for t in range(f - s - 1, 0, -1):
+            z = int(back[t, z])
+            path[s + t - 1] = z
+    return np.array(log_prob), path
+
+
+def sample_paths(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+    uniforms: np.ndarray,
+) -> np.ndarray:
+    """Forward-filter backward-sample with the given uniforms (see ``_kernels.sample_paths``)."""
+    paths = np.empty(uniforms.shape, dtype=np.int64)
+    with _silence():
+        for s, f in _segments(bounds):
+            ll = log_lik[s:f]
+            alpha = _log_alpha(log_startprob, log_transmat, ll)
+            if logsumexp(alpha[-1] + log_endprob) == -np.inf:
+                paths[:, s:f] = -1
+                continue
+            for d in range(uniforms.shape[0]):
+                logw = alpha[-1] + log_endprob
+                for t in range(f - s - 1, -1, -1):
+                    z = _inverse_cdf(np.exp(logw - logw.max()), uniforms[d, s + t])
+                    paths[d, s + t] = z
+                    if t:
+                        logw = alpha[t - 1] + log_transmat[:, z]
+    return paths
+
+
+def _inverse_cdf(w: np.ndarray, u: float) -> int:
+    """Smallest state whose cumulative weight exceeds ``u * sum(w)``.
+
+    Never a zero-weight state; the last positive one if rounding puts the target past
+    the total.
+    """
+    cum = np.cumsum(w)
+    idx = int(np.searchsorted(cum, u * cum[-1], side="right"))
+    if idx >= w.shape[0]:
+        idx = int(np.flatnonzero(w > 0)[-1])
+    return idx

@@ -1,0 +1,723 @@
+"""The estimator machinery shared by every HMM: validation, initialization, EM, inference, files.
+
+Subclasses only say which emission they use (`_make_emission`); everything else — the kernels,
+topologies as structural masks, blocked EM with bounded memory, save/load — lives here once.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+import warnings
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any, Self
+
+import numpy as np
+
+from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._validation import (
+    check_positive_int,
+    check_random_state,
+    check_sequences,
+    check_stochastic,
+)
+from bayes_intent.exceptions import ConvergenceWarning, NotFittedError, NumericalWarning
+from bayes_intent.hmm.emissions import Emission, emission_from_arrays
+from bayes_intent.hmm.initialization import (
+    kmeans_assignments,
+    segment_durations,
+    uniform_segmentation,
+)
+from bayes_intent.hmm.topology import Topology, custom, resolve
+
+__all__ = ["BaseHMM", "ConvergenceMonitor"]
+
+_KERNEL_MODULES = {
+    "numba": "bayes_intent.hmm._kernels",
+    "reference": "bayes_intent.hmm._kernels_ref",
+}
+_INIT_METHODS = ("auto", "kmeans", "uniform", "keep")
+SCHEMA_VERSION = 1
+
+
+def _log(p: np.ndarray) -> np.ndarray:
+    """Elementwise log with log(0) = -inf and no warning."""
+    with np.errstate(divide="ignore"):
+        return np.log(p)
+
+
+@dataclass
+class ConvergenceMonitor:
+    """Log-likelihood history of an EM fit (hmmlearn users know it as ``monitor_``).
+
+    Attributes
+    ----------
+    tol : float
+        Convergence threshold on the gain in total log-likelihood per iteration.
+    n_iter : int
+        Iteration limit.
+    history : list of float
+        Total log-likelihood of the training data before each M-step.
+    converged : bool
+        Whether the last gain fell below ``tol`` before the limit.
+    """
+
+    tol: float
+    n_iter: int
+    history: list[float] = field(default_factory=list)
+    converged: bool = False
+
+    @property
+    def iter(self) -> int:
+        """Number of EM iterations run."""
+        return len(self.history)
+
+    def report(self, log_prob: float) -> bool:
+        """Record one iteration's log-likelihood; return True when converged."""
+        self.history.append(float(log_prob))
+        if len(self.history) >= 2 and self.history[-1] - self.history[-2] < self.tol:
+            self.converged = True
+        return self.converged
+
+
+def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]:
+    """Split sequences into consecutive groups of at most ``max_rows`` rows (long ones alone)."""
+    blocks: list[tuple[int, int]] = []
+    n_seq = len(bounds) - 1
+    start = 0
+    while start < n_seq:
+        stop = start + 1
+        while stop < n_seq and bounds[stop + 1] - bounds[start] <= max_rows:
+            stop += 1
+        blocks.append((start, stop))
+        start = stop
+    return blocks
+
+
+class BaseHMM:
+    """Common base of the HMM estimators; not used directly.
+
+    Parameters
+    ----------
+    n_states : int
+        Number of hidden states.
+    topology : {"ergodic", "left-right", "linear"} or Topology
+        Allowed starts, transitions and ends; forbidden ones stay exactly zero through training.
+    n_iter : int
+        Maximum number of EM iterations.
+    tol : float
+        Stop when an iteration gains less than ``tol`` in total log-likelihood.
+    init : {"auto", "kmeans", "uniform", "keep"}
+        How `fit` starts: k-means clustering of all samples ("kmeans", the "auto" choice for
+        models with backward transitions), uniform segmentation of each sequence into the states
+        ("uniform", as HTK's HInit; the "auto" choice for left-right models), or the current
+        parameters ("keep", e.g. after `from_params`).
+    var_floor : float
+        Relative variance floor: state variances never fall below ``var_floor`` times the
+        variance of the training data in that feature (HTK's ``-f`` floor). Default 1e-3.
+    block_rows : int
+        EM and scoring process sequences in groups of about this many samples, bounding peak
+        memory at a few (block_rows, n_states) arrays whatever the size of the data set.
+    implementation : {"numba", "reference"}
+        Compiled kernels, or the plain NumPy log-space reference (slow; for checking).
+    random_state : None, int, SeedSequence or Generator
+        Seed for initialization and sampling.
+    verbose : bool
+        Print the log-likelihood of every iteration.
+    """
+
+    emission_: Emission
+    startprob_: np.ndarray
+    transmat_: np.ndarray
+    monitor_: ConvergenceMonitor
+
+    def __init__(
+        self,
+        n_states: int = 1,
+        *,
+        topology: str | Topology = "ergodic",
+        n_iter: int = 100,
+        tol: float = 1e-4,
+        init: str = "auto",
+        var_floor: float = 1e-3,
+        block_rows: int = 65536,
+        implementation: str = "numba",
+        random_state: Any = None,
+        verbose: bool = False,
+    ) -> None:
+        self.n_states = n_states
+        self.topology = topology
+        self.n_iter = n_iter
+        self.tol = tol
+        self.init = init
+        self.var_floor = var_floor
+        self.block_rows = block_rows
+        self.implementation = implementation
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # ------------------------------------------------------------------ parameters (sklearn style)
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        names: list[str] = []
+        for klass in cls.__mro__:
+            if klass is object or "__init__" not in klass.__dict__:
+                continue
+            for p in inspect.signature(klass.__dict__["__init__"]).parameters.values():
+                if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                    if p.name not in names:
+                        names.append(p.name)
+            break
+        return names
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Constructor arguments as a dict (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params: Any) -> Self:
+        """Set constructor arguments; returns the estimator for chaining."""
+        valid = self._param_names()
+        for name, value in params.items():
+            if name not in valid:
+                raise ValueError(
+                    f"{type(self).__name__} has no parameter {name!r}; valid ones are {valid}"
+                )
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # ------------------------------------------------------------------ hooks for subclasses
+    def _make_emission(self, n_features: int) -> Emission:
+        raise NotImplementedError
+
+    def _check_X(self, X: Any, lengths: Any, fitting: bool) -> tuple[np.ndarray, np.ndarray]:
+        n_features = None if fitting or not self._is_fitted() else self.n_features_
+        return check_sequences(X, lengths, n_features=n_features)
+
+    # ------------------------------------------------------------------ checks
+    def _is_fitted(self) -> bool:
+        return hasattr(self, "emission_")
+
+    def _check_fitted(self) -> None:
+        if not self._is_fitted():
+            raise NotFittedError(
+                f"this {type(self).__name__} has no parameters yet; call fit(X, lengths) or "
+                f"build it with {type(self).__name__}.from_params(...)"
+            )
+
+    def _kernels(self) -> ModuleType:
+        if self.implementation not in _KERNEL_MODULES:
+            raise ValueError(
+                f"`implementation` must be one of {sorted(_KERNEL_MODULES)}; got "
+                f"{self.implementation!r}"
+            )
+        return importlib.import_module(_KERNEL_MODULES[self.implementation])
+
+    def _check_settings(self) -> None:
+        check_positive_int(self.n_states, "n_states")
+        check_positive_int(self.n_iter, "n_iter", minimum=0)
+        check_positive_int(self.block_rows, "block_rows")
+        if self.init not in _INIT_METHODS:
+            raise ValueError(f"`init` must be one of {list(_INIT_METHODS)}; got {self.init!r}")
+        if not isinstance(self.tol, int | float) or not np.isfinite(self.tol):
+            raise ValueError(f"`tol` must be a finite number; got {self.tol!r}")
+        if not isinstance(self.var_floor, int | float) or not self.var_floor > 0:
+            raise ValueError(
+                f"`var_floor` must be a positive number (relative to the data variance); got "
+                f"{self.var_floor!r}. Use e.g. 1e-9 for almost no flooring"
+            )
+        self._kernels()
+
+    def _resolve_topology(self) -> Topology:
+        topo = resolve(self.topology, self.n_states)
+        if topo.n_states != self.n_states:
+            raise ValueError(
+                f"`topology` has {topo.n_states} states but `n_states` is {self.n_states}"
+            )
+        return topo
+
+    @property
+    def topology_(self) -> Topology:
+        """The structural masks in force (resolved from ``topology``)."""
+        self._check_fitted()
+        return self._topology
+
+    @property
+    def n_features_(self) -> int:
+        """Number of features the model was fitted with."""
+        self._check_fitted()
+        return int(self.emission_.n_features)
+
+    # ------------------------------------------------------------------ parameters as logs
+    def _log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        log_end = np.ascontiguousarray(self._topology.log_endprob(), dtype=np.float64)
+        return _log(self.startprob_), _log(self.transmat_), log_end
+
+    def _set_chain(self, startprob: np.ndarray, transmat: np.ndarray, topology: Topology) -> None:
+        self._topology = topology
+        self.startprob_ = np.ascontiguousarray(startprob, dtype=np.float64)
+        self.transmat_ = np.ascontiguousarray(transmat, dtype=np.float64)
+
+    # ------------------------------------------------------------------ inference over blocks
+    def _too_short_message(self, bounds: np.ndarray, bad: np.ndarray) -> str:
+        lengths = np.diff(bounds)
+        need = self._topology.min_length()
+        first = int(bad[0])
+        detail = f"sequence {first} has {int(lengths[first])} samples" + (
+            f" and the {self._topology.name} topology needs at least {need}"
+            if lengths[first] < need
+            else ""
+        )
+        return (
+            f"{bad.size} sequence(s) have zero probability under the model (indices "
+            f"{bad[:10].tolist()}{'...' if bad.size > 10 else ''}); {detail}. Drop sequences the "
+            "topology cannot emit, or allow more transitions/end states"
+        )
+
+    def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray):
+        """Yield ``(rows, block_bounds, log_prob, gamma, trans_counts, start_counts)`` per block."""
+        kern = self._kernels()
+        log_start, log_trans, log_end = self._log_params()
+        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
+            r0, r1 = int(bounds[s0]), int(bounds[s1])
+            local = bounds[s0 : s1 + 1] - r0
+            log_lik = self.emission_.log_likelihood(X[r0:r1])
+            out = kern.posteriors(log_start, log_trans, log_end, log_lik, local)
+            yield (r0, r1), s0, *out
+
+    def _per_sequence(self, op: str, X: np.ndarray, bounds: np.ndarray) -> list[Any]:
+        kern = self._kernels()
+        fn = getattr(kern, op)
+        log_start, log_trans, log_end = self._log_params()
+        results = []
+        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
+            r0, r1 = int(bounds[s0]), int(bounds[s1])
+            log_lik = self.emission_.log_likelihood(X[r0:r1])
+            results.append(fn(log_start, log_trans, log_end, log_lik, bounds[s0 : s1 + 1] - r0))
+        return results
+
+    # ------------------------------------------------------------------ public inference
+    def score_sequences(self, X: Any, lengths: Any = None) -> np.ndarray:
+        """Log-likelihood of each sequence.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+        lengths : array-like of int, optional
+
+        Returns
+        -------
+        ndarray of shape (n_sequences,)
+            ``-inf`` for sequences the model cannot emit (e.g. too short for the topology).
+        """
+        self._check_fitted()
+        X, bounds = self._check_X(X, lengths, fitting=False)
+        parts = self._per_sequence("score", X, bounds)
+        return np.concatenate(parts)
+
+    def score(self, X: Any, lengths: Any = None) -> float:
+        """Total log-likelihood of all sequences, ``log p(X)``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+            Observations, sequences concatenated.
+        lengths : array-like of int, optional
+            Sequence lengths; ``None`` for one sequence.
+
+        Returns
+        -------
+        float
+            ``-inf`` when some sequence is impossible under the model.
+        """
+        return float(np.sum(self.score_sequences(X, lengths)))
+
+    def _posteriors(self, X: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        gamma = np.empty((X.shape[0], self.n_states))
+        log_probs = np.empty(len(bounds) - 1)
+        for (r0, r1), s0, log_prob, g, _, _ in self._posteriors_blocks(X, bounds):
+            gamma[r0:r1] = g
+            log_probs[s0 : s0 + log_prob.size] = log_prob
+        bad = np.flatnonzero(~np.isfinite(log_probs))
+        if bad.size:
+            raise ValueError(self._too_short_message(bounds, bad))
+        return log_probs, gamma
+
+    def score_samples(self, X: Any, lengths: Any = None) -> tuple[float, np.ndarray]:
+        """Total log-likelihood and smoothed state posteriors.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+        lengths : array-like of int, optional
+
+        Returns
+        -------
+        log_prob : float
+        posteriors : ndarray of shape (n_samples, n_states)
+            ``P(z_t = k | x_{1:T})`` within each sequence.
+        """
+        self._check_fitted()
+        X, bounds = self._check_X(X, lengths, fitting=False)
+        log_probs, gamma = self._posteriors(X, bounds)
+        return float(log_probs.sum()), gamma
+
+    def predict_proba(self, X: Any, lengths: Any = None) -> np.ndarray:
+        """Smoothed state posteriors, shape (n_samples, n_states)."""
+        return self.score_samples(X, lengths)[1]
+
+    def decode(
+        self, X: Any, lengths: Any = None, algorithm: str = "viterbi"
+    ) -> tuple[float, np.ndarray]:
+        """Most likely state sequence.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+        lengths : array-like of int, optional
+        algorithm : {"viterbi", "map"}
+            "viterbi": the jointly most likely path; "map": the most likely state at each time
+            (argmax of the posteriors; the path may use forbidden transitions).
+
+        Returns
+        -------
+        log_prob : float
+            Viterbi: log-probability of the best path (summed over sequences); MAP: the total
+            log-likelihood.
+        states : ndarray of shape (n_samples,), int
+        """
+        self._check_fitted()
+        X, bounds = self._check_X(X, lengths, fitting=False)
+        if algorithm == "map":
+            log_probs, gamma = self._posteriors(X, bounds)
+            return float(log_probs.sum()), np.argmax(gamma, axis=1)
+        if algorithm != "viterbi":
+            raise ValueError(f"`algorithm` must be 'viterbi' or 'map'; got {algorithm!r}")
+        parts = self._per_sequence("viterbi", X, bounds)
+        log_probs = np.concatenate([p[0] for p in parts])
+        bad = np.flatnonzero(~np.isfinite(log_probs))
+        if bad.size:
+            raise ValueError(self._too_short_message(bounds, bad))
+        return float(log_probs.sum()), np.concatenate([p[1] for p in parts])
+
+    def predict(self, X: Any, lengths: Any = None) -> np.ndarray:
+        """Viterbi state sequence, shape (n_samples,)."""
+        return self.decode(X, lengths)[1]
+
+    def sample_posterior(
+        self, X: Any, lengths: Any = None, n_draws: int = 1, random_state: Any = None
+    ) -> np.ndarray:
+        """Draw state paths from ``p(z | X)`` by forward filtering, backward sampling.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+        lengths : array-like of int, optional
+        n_draws : int
+            Number of paths to draw.
+        random_state : None, int, SeedSequence or Generator
+            Defaults to the model's ``random_state``.
+
+        Returns
+        -------
+        ndarray of shape (n_draws, n_samples), int
+        """
+        self._check_fitted()
+        X, bounds = self._check_X(X, lengths, fitting=False)
+        n_draws = check_positive_int(n_draws, "n_draws")
+        rng = check_random_state(self.random_state if random_state is None else random_state)
+        log_start, log_trans, log_end = self._log_params()
+        uniforms = rng.random((n_draws, X.shape[0]))
+        log_lik = self.emission_.log_likelihood(X)
+        paths = self._kernels().sample_paths(
+            log_start, log_trans, log_end, log_lik, bounds, uniforms
+        )
+        if np.any(paths < 0):
+            bad = np.unique(np.searchsorted(bounds, np.flatnonzero(paths[0] < 0), side="right") - 1)
+            raise ValueError(self._too_short_message(bounds, bad))
+        return paths
+
+    def sample(
+        self, n_samples: int = 1, random_state: Any = None, currstate: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Generate one sequence from the model.
+
+        Parameters
+        ----------
+        n_samples : int
+            Length of the sequence.
+        random_state : None, int, SeedSequence or Generator
+            Defaults to the model's ``random_state``.
+        currstate : int, optional
+            Start in this state instead of drawing from ``startprob_``.
+
+        Returns
+        -------
+        X : ndarray of shape (n_samples, n_features)
+        states : ndarray of shape (n_samples,), int
+        """
+        self._check_fitted()
+        n_samples = check_positive_int(n_samples, "n_samples")
+        rng = check_random_state(self.random_state if random_state is None else random_state)
+        cum_start = np.cumsum(self.startprob_)
+        cum_trans = np.cumsum(self.transmat_, axis=1)
+        u = rng.random(n_samples)
+        states = np.empty(n_samples, dtype=np.int64)
+        if currstate is None:
+            state = int(np.searchsorted(cum_start, u[0] * cum_start[-1], side="right"))
+        else:
+            state = check_positive_int(currstate, "currstate", minimum=0)
+            if state >= self.n_states:
+                raise ValueError(f"`currstate` must be < n_states={self.n_states}; got {state}")
+        states[0] = min(state, self.n_states - 1)
+        for t in range(1, n_samples):
+            row = cum_trans[states[t - 1]]
+            states[t] = min(
+                int(np.searchsorted(row, u[t] * row[-1], side="right")), self.n_states - 1
+            )
+        return self.emission_.sample(states, rng), states
+
+    # ------------------------------------------------------------------ model selection
+    def n_parameters(self) -> int:
+        """Number of free parameters (allowed start/transition probabilities and emissions)."""
+        self._check_fitted()
+        topo = self._topology
+        n_start = max(int(topo.start_mask.sum()) - 1, 0)
+        n_trans = int(np.maximum(topo.trans_mask.sum(axis=1) - 1, 0).sum())
+        return n_start + n_trans + int(self.emission_.n_parameters())
+
+    def bic(self, X: Any, lengths: Any = None) -> float:
+        """Bayesian information criterion, ``-2 log p(X) + n_parameters * log(n_samples)``."""
+        X, bounds = self._check_X(X, lengths, fitting=False)
+        return -2.0 * self.score(X, np.diff(bounds)) + self.n_parameters() * np.log(X.shape[0])
+
+    def aic(self, X: Any, lengths: Any = None) -> float:
+        """Akaike information criterion, ``-2 log p(X) + 2 n_parameters``."""
+        return -2.0 * self.score(X, lengths) + 2.0 * self.n_parameters()
+
+    # ------------------------------------------------------------------ fitting
+    def _initialize(self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator) -> None:
+        topo = self._resolve_topology()
+        if self.init == "keep":
+            if not self._is_fitted():
+                raise ValueError(
+                    "`init='keep'` needs current parameters; build the model with from_params(...) "
+                    "or fit it once with another `init`"
+                )
+            if X.shape[1] != self.n_features_:
+                raise ValueError(
+                    f"`X` has {X.shape[1]} features but the model has {self.n_features_}"
+                )
+            return
+        method = self.init
+        if method == "auto":
+            backward = np.any(np.tril(topo.trans_mask, k=-1))
+            method = "kmeans" if backward else "uniform"
+        lengths = np.diff(bounds)
+        if method == "kmeans":
+            labels = kmeans_assignments(X, self.n_states, rng)
+            transmat = topo.initial_transmat()
+        else:
+            labels = uniform_segmentation(lengths, self.n_states)
+            transmat = topo.initial_transmat(segment_durations(labels, lengths, self.n_states))
+        emission = self._make_emission(X.shape[1])
+        if emission.kind != "frozen":
+            emission.init_from_assignments(X, labels, rng)
+        self.emission_ = emission
+        self._set_chain(topo.initial_startprob(), transmat, topo)
+
+    def _check_trainable(self, X: np.ndarray, bounds: np.ndarray) -> None:
+        need = self._topology.min_length()
+        short = np.flatnonzero(np.diff(bounds) < need)
+        if short.size:
+            raise ValueError(
+                f"{short.size} training sequence(s) are shorter than the {need} samples the "
+                f"{self._topology.name} topology needs to reach an end state (indices "
+                f"{short[:10].tolist()}); they would score -inf. Drop them or allow earlier ends"
+            )
+
+    def fit(self, X: Any, lengths: Any = None) -> Self:
+        """Estimate parameters by expectation–maximization (Baum–Welch).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of arrays
+            Training sequences, concatenated.
+        lengths : array-like of int, optional
+            Sequence lengths; ``None`` for one sequence.
+
+        Returns
+        -------
+        self
+        """
+        self._check_settings()
+        X, bounds = self._check_X(X, lengths, fitting=self.init != "keep")
+        rng = check_random_state(self.random_state)
+        self._initialize(X, bounds, rng)
+        self._check_trainable(X, bounds)
+        self.monitor_ = ConvergenceMonitor(tol=float(self.tol), n_iter=int(self.n_iter))
+        topo = self._topology
+        notes: list[str] = []
+        for iteration in range(int(self.n_iter)):
+            stats = self.emission_.new_stats()
+            trans_counts = np.zeros((self.n_states, self.n_states))
+            start_counts = np.zeros(self.n_states)
+            total = 0.0
+            for (r0, r1), s0, log_prob, gamma, tc, sc in self._posteriors_blocks(X, bounds):
+                if not np.all(np.isfinite(log_prob)):
+                    bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
+                    raise ValueError(
+                        f"at EM iteration {iteration}: " + self._too_short_message(bounds, bad)
+                    )
+                total += float(log_prob.sum())
+                trans_counts += tc
+                start_counts += sc
+                self.emission_.accumulate(stats, X[r0:r1], gamma)
+            history = self.monitor_.history
+            if history and total < history[-1] - 1e-8 * abs(history[-1]) - 1e-8:
+                notes.append(
+                    f"log-likelihood decreased from {history[-1]:.6g} to {total:.6g} at "
+                    f"iteration {iteration} (variance floors or empty states were active)"
+                )
+            if self.verbose:
+                print(f"{type(self).__name__} iteration {iteration}: log-likelihood {total:.6f}")
+            converged = self.monitor_.report(total)
+            self._m_step_chain(start_counts, trans_counts, topo)
+            notes.extend(self.emission_.m_step(stats))
+            if converged:
+                break
+        for note in dict.fromkeys(notes):
+            warnings.warn(note, NumericalWarning, stacklevel=2)
+        if self.n_iter > 0 and not self.monitor_.converged and self.tol > 0:
+            warnings.warn(
+                f"{type(self).__name__} did not converge in {self.n_iter} iterations (last gain "
+                f"{self._last_gain():.3g} >= tol={self.tol}); raise `n_iter` or `tol`",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def _last_gain(self) -> float:
+        h = self.monitor_.history
+        return h[-1] - h[-2] if len(h) >= 2 else float("inf")
+
+    @property
+    def converged_(self) -> bool:
+        """Whether the last `fit` met its tolerance."""
+        return bool(getattr(self, "monitor_", None) and self.monitor_.converged)
+
+    def _m_step_chain(
+        self, start_counts: np.ndarray, trans_counts: np.ndarray, topo: Topology
+    ) -> None:
+        start = np.where(topo.start_mask, start_counts, 0.0)
+        if start.sum() > 0:
+            self.startprob_ = start / start.sum()
+        counts = np.where(topo.trans_mask, trans_counts, 0.0)
+        row_sums = counts.sum(axis=1, keepdims=True)
+        visited = row_sums[:, 0] > 0
+        # A state never left keeps its previous row rather than becoming 0/0.
+        self.transmat_ = np.where(
+            visited[:, None], counts / np.where(row_sums > 0, row_sums, 1.0), self.transmat_
+        )
+
+    # ------------------------------------------------------------------ building from parameters
+    def _adopt_chain(self, startprob: Any, transmat: Any, topology: str | Topology | None) -> None:
+        transmat = np.asarray(transmat)
+        if transmat.ndim != 2 or transmat.shape[0] != transmat.shape[1]:
+            raise ValueError(
+                f"`transmat` must be square (n_states, n_states); got shape {transmat.shape}"
+            )
+        n = transmat.shape[0]
+        transmat = check_stochastic(transmat, "transmat", (n, n))
+        startprob = check_stochastic(startprob, "startprob", (n,))
+        self.n_states = n
+        if topology is None:
+            topo = custom(startprob > 0, transmat > 0, name="from-params")
+        else:
+            topo = resolve(topology, n)
+            if np.any((startprob > 0) & ~topo.start_mask) or np.any(
+                (transmat > 0) & ~topo.trans_mask
+            ):
+                raise ValueError(
+                    f"`startprob`/`transmat` put probability on moves the {topo.name} topology "
+                    "forbids; zero them or choose a topology that allows them"
+                )
+        self.topology = topo
+        self._set_chain(startprob, transmat, topo)
+
+    # ------------------------------------------------------------------ files
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The JSON metadata and arrays that `save` writes (also used by containers)."""
+        self._check_fitted()
+        params = self.get_params()
+        topo = self._topology
+        params["topology"] = params["topology"] if isinstance(params["topology"], str) else None
+        if "emission" in params:  # the generic HMM: its emission is saved as arrays below
+            params["emission"] = None
+        params["random_state"] = (
+            params["random_state"] if isinstance(params["random_state"], int | None) else None
+        )
+        meta = {
+            "params": params,
+            "topology": topo.to_dict(),
+            "emission": self.emission_.config(),
+            "history": getattr(self, "monitor_", None) and self.monitor_.history,
+            "converged": self.converged_,
+        }
+        arrays = {"startprob": self.startprob_, "transmat": self.transmat_}
+        for name, arr in self.emission_.to_arrays().items():
+            arrays[f"emission.{name}"] = arr
+        return meta, arrays
+
+    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
+        """Save the fitted model as versioned JSON + .npz (no pickle).
+
+        Parameters
+        ----------
+        path : str or path-like
+            File stem; ``path.json`` and ``path.npz`` are written.
+
+        Returns
+        -------
+        Path
+            The JSON header's path. Load it with `bayes_intent.load`.
+        """
+        meta, arrays = self._bundle_parts()
+        return write_bundle(
+            path, kind=type(self).__name__, version=SCHEMA_VERSION, meta=meta, arrays=arrays
+        )
+
+    @classmethod
+    def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
+        meta = header["meta"]
+        try:
+            params = dict(meta["params"])
+            topo = Topology.from_dict(meta["topology"])
+            if params.get("topology") is None:
+                params["topology"] = topo
+            emission_arrays = {
+                k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith("emission.")
+            }
+            emission = emission_from_arrays(meta["emission"], emission_arrays)
+            emission.validate()
+            if "emission" in params:
+                params["emission"] = emission.copy()
+            model = cls(**params)
+            startprob = check_stochastic(arrays["startprob"], "startprob", (topo.n_states,))
+            transmat = check_stochastic(arrays["transmat"], "transmat", (topo.n_states,) * 2)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BundleError(
+                f"the saved {cls.__name__} is damaged or inconsistent: {exc}"
+            ) from exc
+        model.emission_ = emission
+        model._set_chain(startprob, transmat, topo)
+        if meta.get("history") is not None:
+            model.monitor_ = ConvergenceMonitor(tol=float(model.tol), n_iter=int(model.n_iter))
+            model.monitor_.history = list(meta["history"])
+            model.monitor_.converged = bool(meta.get("converged"))
+        return model

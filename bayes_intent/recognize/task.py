@@ -1,0 +1,319 @@
+"""Continuous task recognition: unit HMMs under a grammar, trained from labelled frames."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any, Self
+
+import numpy as np
+
+from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._registry import register
+from bayes_intent.exceptions import NotFittedError
+from bayes_intent.network.compile import CompiledNetwork, Segment
+from bayes_intent.network.grammar import Grammar
+from bayes_intent.network.graph import (
+    WordNetwork,
+    as_network,
+    bigram_network,
+    free_network,
+    label_runs,
+    linear_network,
+)
+from bayes_intent.network.training import embedded_reestimate, train_unit
+from bayes_intent.network.units import UnitHMM
+
+__all__ = ["TaskRecognizer"]
+
+SCHEMA_VERSION = 1
+
+
+class TaskRecognizer:
+    """Segment and recognize a task as a sentence of units (HTK-style).
+
+    Parameters
+    ----------
+    n_states : int, default 7
+        Emitting states per unit (linear left-right).
+    n_mix : int, default 1
+        Gaussian components per state (grown by splitting).
+    grammar : "free", "bigram", grammar text, Grammar or WordNetwork, default "free"
+        Decoding network: any unit in any order; the same loop weighted by bigram
+        unit-transition probabilities learned from the training label sequences; or a grammar.
+    silence : bool, default True
+        Give the ``silence_label`` unit ``silence_states`` states.
+    silence_label : str, default "QUIESCENT"
+    silence_states : int, default 3
+    insertion_penalty : float, default 0
+        Log score added at each unit entry while decoding.
+    grammar_scale : float, default 1
+    beam : float, optional
+        Beam width (log units) for decoding; no pruning if None.
+    skip : bool, default False
+        Allow skipping a state inside units.
+    n_iter : int, default 10
+        Baum-Welch iterations of isolated unit training.
+    n_embedded : int, default 2
+        Embedded re-estimation iterations on whole recordings.
+    var_floor : float, default 1e-3
+    random_state : None, int, SeedSequence or Generator
+
+    Attributes
+    ----------
+    units_ : dict of str to UnitHMM
+    classes_ : list of str
+    transcripts_ : list of list of str
+        Training label sequences.
+    network_ : CompiledNetwork
+    """
+
+    def __init__(
+        self,
+        n_states: int = 7,
+        n_mix: int = 1,
+        grammar: str | Grammar | WordNetwork = "free",
+        silence: bool = True,
+        *,
+        silence_label: str = "QUIESCENT",
+        silence_states: int = 3,
+        insertion_penalty: float = 0.0,
+        grammar_scale: float = 1.0,
+        beam: float | None = None,
+        skip: bool = False,
+        n_iter: int = 10,
+        n_embedded: int = 2,
+        var_floor: float = 1e-3,
+        random_state: Any = None,
+    ) -> None:
+        self.n_states = n_states
+        self.n_mix = n_mix
+        self.grammar = grammar
+        self.silence = silence
+        self.silence_label = silence_label
+        self.silence_states = silence_states
+        self.insertion_penalty = insertion_penalty
+        self.grammar_scale = grammar_scale
+        self.beam = beam
+        self.skip = skip
+        self.n_iter = n_iter
+        self.n_embedded = n_embedded
+        self.var_floor = var_floor
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ training
+    @staticmethod
+    def _check_sequences(sequences: Any) -> list[np.ndarray]:
+        if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
+            raise TypeError(
+                "`sequences` must be a list of (n_frames_i, n_features) arrays; got "
+                f"{type(sequences).__name__}"
+            )
+        if not sequences:
+            raise ValueError("`sequences` must hold at least one recording; got an empty list")
+        out = []
+        for i, x in enumerate(sequences):
+            arr = np.asarray(x, dtype=np.float64)
+            if arr.ndim != 2 or arr.shape[0] == 0 or not np.all(np.isfinite(arr)):
+                raise ValueError(
+                    f"`sequences[{i}]` must be a finite non-empty 2-D array; got shape {arr.shape}"
+                )
+            out.append(np.ascontiguousarray(arr))
+        return out
+
+    def _unit_states(self, label: str) -> int:
+        return (
+            self.silence_states if self.silence and label == self.silence_label else self.n_states
+        )
+
+    def fit(self, sequences: Sequence[Any], frame_labels: Sequence[Any]) -> Self:
+        """Train the units from labelled frames, then re-estimate them on whole recordings.
+
+        Parameters
+        ----------
+        sequences : list of array-like of shape (n_frames_i, n_features)
+        frame_labels : list of array-like of shape (n_frames_i,)
+            The unit label of every frame.
+
+        Returns
+        -------
+        self
+        """
+        seqs = self._check_sequences(sequences)
+        if len(frame_labels) != len(seqs):
+            raise ValueError(
+                f"`frame_labels` must give one label array per sequence ({len(seqs)}); got "
+                f"{len(frame_labels)}"
+            )
+        rng = np.random.default_rng(self.random_state)
+        segments: dict[str, list[np.ndarray]] = {}
+        transcripts = []
+        for i, (X, lab) in enumerate(zip(seqs, frame_labels, strict=True)):
+            lab = np.asarray(lab)
+            if lab.shape != (X.shape[0],):
+                raise ValueError(
+                    f"`frame_labels[{i}]` must have shape ({X.shape[0]},) like `sequences[{i}]`; "
+                    f"got {lab.shape}"
+                )
+            names, bounds = label_runs(lab.astype(str))
+            transcripts.append([str(n) for n in names])
+            for n, a, b in zip(names, bounds[:-1], bounds[1:], strict=True):
+                segments.setdefault(str(n), []).append(X[a:b])
+        units = {}
+        for name in sorted(segments):
+            units[name] = train_unit(
+                name,
+                segments[name],
+                self._unit_states(name),
+                self.n_mix,
+                skip=self.skip,
+                n_iter=self.n_iter,
+                var_floor=self.var_floor,
+                random_state=rng,
+            )
+        if self.n_embedded > 0:
+            self.embedded_history_ = embedded_reestimate(units, seqs, transcripts, self.n_embedded)
+        self.units_ = units
+        self.classes_ = sorted(units)
+        self.transcripts_ = transcripts
+        self._build()
+        return self
+
+    def _build(self) -> None:
+        spec = self.grammar
+        if isinstance(spec, str) and spec == "free":
+            net = free_network(self.classes_)
+        elif isinstance(spec, str) and spec == "bigram":
+            net = bigram_network(self.transcripts_, self.classes_)
+        else:
+            net = as_network(spec)
+        self.network_ = CompiledNetwork(net, self.units_)
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "units_"):
+            raise NotFittedError(
+                "this TaskRecognizer has no units yet; call fit(sequences, frame_labels)"
+            )
+
+    # ------------------------------------------------------------------ inference
+    def _one(self, X: Any) -> np.ndarray:
+        arr = self._check_sequences([X])[0]
+        d = next(iter(self.units_.values())).emission.n_features
+        if arr.shape[1] != d:
+            raise ValueError(f"`X` has {arr.shape[1]} features but the units have {d}")
+        return arr
+
+    def decode(self, X: Any) -> list[Segment]:
+        """Recognized segments ``(label, start, end, score, log_likelihood)`` of one recording.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_frames, n_features)
+
+        Returns
+        -------
+        list of Segment
+            Empty if the network cannot explain ``X`` (too short for any path).
+        """
+        self._check_fitted()
+        return self.network_.viterbi(
+            self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
+        ).segments
+
+    def predict(self, X: Any) -> np.ndarray:
+        """Per-frame unit labels of one recording (None where no path exists).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_frames, n_features)
+
+        Returns
+        -------
+        ndarray of object, shape (n_frames,)
+        """
+        self._check_fitted()
+        res = self.network_.viterbi(
+            self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
+        )
+        return res.frame_labels
+
+    def align(self, X: Any, transcript: Sequence[str]) -> np.ndarray:
+        """Forced alignment: per-frame labels for a given unit sequence.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_frames, n_features)
+        transcript : sequence of str
+
+        Returns
+        -------
+        ndarray of object, shape (n_frames,)
+        """
+        self._check_fitted()
+        unknown = [u for u in transcript if u not in self.units_]
+        if unknown:
+            raise ValueError(f"`transcript` names unknown units {unknown}; known: {self.classes_}")
+        net = CompiledNetwork(linear_network(list(transcript)), self.units_)
+        res = net.viterbi(self._one(X), beam=self.beam)
+        if not np.isfinite(res.log_prob):
+            raise ValueError(
+                f"`X` ({len(res.state_path)} frames) is too short for the transcript "
+                f"of {len(transcript)} units"
+            )
+        return res.frame_labels
+
+    # ------------------------------------------------------------------ files
+    _SETTINGS = (
+        "n_states", "n_mix", "silence", "silence_label", "silence_states", "insertion_penalty",
+        "grammar_scale", "beam", "skip", "n_iter", "n_embedded", "var_floor",
+    )  # fmt: skip
+
+    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
+        """Save as versioned JSON + .npz; load with `bayes_intent.load`."""
+        self._check_fitted()
+        if not isinstance(self.grammar, str):
+            net = self.network_.network
+            grammar: Any = {
+                "labels": net.labels,
+                "arcs": [list(a) for a in net.arcs],
+                "start": net.start,
+                "end": net.end,
+            }
+        else:
+            grammar = self.grammar
+        arrays: dict[str, np.ndarray] = {}
+        for i, name in enumerate(self.classes_):
+            arrays.update(self.units_[name].to_arrays(f"unit{i}."))
+        meta = {
+            "settings": {k: getattr(self, k) for k in self._SETTINGS},
+            "grammar": grammar,
+            "units": [self.units_[n].config() for n in self.classes_],
+            "transcripts": self.transcripts_,
+        }
+        return write_bundle(
+            path, kind="TaskRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
+        )
+
+    @classmethod
+    def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
+        meta = header["meta"]
+        try:
+            g = meta["grammar"]
+            if isinstance(g, dict):
+                g = WordNetwork(
+                    list(g["labels"]), [tuple(a) for a in g["arcs"]], g["start"], g["end"]
+                )
+            rec = cls(grammar=g, **meta["settings"])
+            units = [
+                UnitHMM.from_arrays(c, arrays, f"unit{i}.") for i, c in enumerate(meta["units"])
+            ]
+            rec.units_ = {u.name: u for u in units}
+            rec.classes_ = sorted(rec.units_)
+            rec.transcripts_ = [list(t) for t in meta["transcripts"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BundleError(f"the saved TaskRecognizer is damaged: {exc}") from exc
+        rec._build()
+        return rec
+
+
+register("TaskRecognizer")(TaskRecognizer)

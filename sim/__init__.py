@@ -1,0 +1,1 @@
+"""DART simulations that produce `bayes_intent.data.Recording` data sets (see `sim.datasets`)."""

@@ -1,0 +1,119 @@
+"""Seeding, parallel execution, caching and progress shared by the scenario functions."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.data import Recording, load_dataset, save_dataset
+
+__all__ = ["CACHE_VERSION", "cached", "check_count", "check_seed", "run_tasks", "seed_sequences"]
+
+#: Bumped whenever the generators change what they produce, so old caches are not reused.
+CACHE_VERSION = 1
+
+
+def check_count(value: Any, name: str, minimum: int = 1) -> int:
+    """Validate a count argument."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def check_seed(seed: Any) -> int:
+    """Validate a seed: a non-negative integer (kept so caches and metadata can name it)."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"`seed` must be a non-negative integer; got {seed!r}")
+    return int(seed)
+
+
+def seed_sequences(seed: int, stream: str, n: int) -> list[np.random.SeedSequence]:
+    """``n`` independent seed sequences for one named stream of a scenario.
+
+    The stream name keeps, e.g., the people of `gestures` and of `gesture_sequences` with
+    the same seed independent of each other, and item ``i`` never depends on ``n``.
+    """
+    tag = int.from_bytes(hashlib.sha256(stream.encode()).digest()[:4], "little")
+    return [np.random.SeedSequence([seed, tag, i]) for i in range(n)]
+
+
+def run_tasks(
+    fn: Callable[..., list[Recording]],
+    tasks: Sequence[tuple[Any, ...]],
+    *,
+    executor: Executor | None,
+    progress: bool,
+    description: str,
+) -> list[Recording]:
+    """Run ``fn(*task)`` for each task, in order, optionally on an executor, with progress.
+
+    Each task returns a list of recordings; the lists are concatenated in task order, so
+    the result does not depend on the executor or on scheduling.
+    """
+    if executor is not None and not isinstance(executor, Executor):
+        raise TypeError(
+            f"`executor` must be a concurrent.futures.Executor or None; got "
+            f"{type(executor).__name__}"
+        )
+    results: list[list[Recording] | None] = [None] * len(tasks)
+    from rich.progress import Progress
+
+    with Progress(disable=not progress, transient=True) as bar:
+        job = bar.add_task(description, total=len(tasks))
+        if executor is None:
+            for i, task in enumerate(tasks):
+                results[i] = fn(*task)
+                bar.advance(job)
+        else:
+            futures = {executor.submit(fn, *task): i for i, task in enumerate(tasks)}
+            from concurrent.futures import as_completed
+
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar.advance(job)
+    out: list[Recording] = []
+    for r in results:
+        assert r is not None
+        out.extend(r)
+    return out
+
+
+def cached(
+    name: str,
+    params: dict[str, Any],
+    cache_dir: str | Path | None,
+    build: Callable[[], list[Recording]],
+) -> list[Recording]:
+    """Return ``build()``, through a data-set folder under ``cache_dir`` keyed by the params.
+
+    Parameters
+    ----------
+    name : str
+        Scenario name (the folder prefix).
+    params : dict
+        Every argument that changes the output (JSON-serializable).
+    cache_dir : str, path-like or None
+        Cache root; None disables caching.
+    build : callable
+        Produces the recordings when the cache has no copy.
+
+    Returns
+    -------
+    list of Recording
+    """
+    if cache_dir is None:
+        return build()
+    doc = json.dumps({"name": name, "version": CACHE_VERSION, **params}, sort_keys=True)
+    key = hashlib.sha256(doc.encode()).hexdigest()[:16]
+    folder = Path(cache_dir) / f"{name}-{key}"
+    if (folder / "manifest.json").is_file():
+        return load_dataset(folder)
+    recs = build()
+    save_dataset(recs, folder, meta={"scenario": name, "params": params}, overwrite=True)
+    return recs

@@ -1,0 +1,311 @@
+"""Scenario functions of the human simulations: seeded lists of `Recording`.
+
+Every function is deterministic for a seed (whatever the executor), can run its people or
+operators on a `concurrent.futures.Executor`, can cache its output in a data-set folder, and
+shows a rich progress bar unless ``progress=False``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+from bayes_intent.data import Recording
+from sim.human._runner import cached, check_count, check_seed, run_tasks, seed_sequences
+from sim.human.gesture_plans import AMPLITUDES, DIRECTIONS, GESTURES, NON_GESTURES, SPEEDS
+
+__all__ = ["assembly", "gesture_sequences", "gestures", "teleop_reach"]
+
+
+def _choices(value: Any, allowed: Sequence[str], name: str) -> list[str]:
+    if isinstance(value, str) or not isinstance(value, Sequence):
+        raise TypeError(
+            f"`{name}` must be a sequence of names from {tuple(allowed)}; got {value!r}"
+        )
+    bad = [v for v in value if v not in allowed]
+    if bad:
+        raise ValueError(f"`{name}` holds unknown names {bad}; choose from {tuple(allowed)}")
+    return list(value)
+
+
+def gestures(
+    n_people: int = 4,
+    n_repetitions: int = 1,
+    *,
+    seed: int = 0,
+    gestures: Sequence[str] = GESTURES,
+    directions: Sequence[str] = DIRECTIONS,
+    speeds: Sequence[str] = tuple(SPEEDS),
+    amplitudes: Sequence[str] = tuple(AMPLITUDES),
+    objects: Sequence[str] = ("mug", "bottle", "box"),
+    non_gestures: Sequence[str] = NON_GESTURES,
+    physics: bool = True,
+    noise: bool = True,
+    rate: float = 30.0,
+    executor: Executor | None = None,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> list[Recording]:
+    """Isolated gestures toward table objects, seen by an RGB-D skeleton tracker.
+
+    Each person performs every combination of gesture, direction, speed and amplitude once
+    per repetition (the target object cycles through ``objects``), plus each non-gesture at
+    each speed. A recording is rest - motion - rest at ``rate`` Hz: 33 channels
+    ``<joint>_x/_y/_z`` (camera frame, m) for the joints in `sim.human.skeleton.JOINT_NAMES`,
+    labels per frame (``"rest"`` or the motion's name), and meta with the person, the
+    factors, the scene's objects and (with ``physics``) the effect of the action on its
+    object.
+
+    Parameters
+    ----------
+    n_people : int, default 4
+        Number of people (they differ in body size and habits).
+    n_repetitions : int, default 1
+        Repetitions of the whole design per person.
+    seed : int, default 0
+        Seed of everything.
+    gestures, directions, speeds, amplitudes, objects, non_gestures : sequence of str
+        The factors to include (defaults: all).
+    physics : bool, default True
+        Simulate the object's response in the DART table scene (``meta["effects"]``).
+    noise : bool, default True
+        Tracker noise, glitches and dropped frames (False: exact joint positions).
+    rate : float, default 30.0
+        Frame rate, Hz.
+    executor : concurrent.futures.Executor, optional
+        Runs people in parallel (each worker builds its own DART objects).
+    cache_dir : str or path-like, optional
+        Folder for cached data sets.
+    progress : bool, default True
+        Show a progress bar.
+
+    Returns
+    -------
+    list of Recording
+        Ordered by person, then repetition, then design order.
+    """
+    from sim.human.gesture_data import gesture_person
+
+    n_people = check_count(n_people, "n_people")
+    config: dict[str, Any] = {
+        "n_repetitions": check_count(n_repetitions, "n_repetitions"),
+        "seed": check_seed(seed),
+        "gestures": _choices(gestures, GESTURES, "gestures"),
+        "directions": _choices(directions, DIRECTIONS, "directions"),
+        "speeds": _choices(speeds, tuple(SPEEDS), "speeds"),
+        "amplitudes": _choices(amplitudes, tuple(AMPLITUDES), "amplitudes"),
+        "objects": _choices(objects, ("mug", "bottle", "box"), "objects"),
+        "non_gestures": _choices(non_gestures, NON_GESTURES, "non_gestures"),
+        "physics": bool(physics),
+        "noise": bool(noise),
+        "rate": float(rate),
+    }
+    if not config["objects"] and config["gestures"]:
+        raise ValueError("`objects` must name at least one object when gestures are requested")
+    seqs = seed_sequences(config["seed"], "gestures", n_people)
+    tasks = [(seqs[p], p, config) for p in range(n_people)]
+    return cached(
+        "gestures",
+        {"n_people": n_people, **config},
+        cache_dir,
+        lambda: run_tasks(
+            gesture_person, tasks, executor=executor, progress=progress, description="gestures"
+        ),
+    )
+
+
+def gesture_sequences(
+    n_people: int = 3,
+    n_sequences: int = 4,
+    *,
+    seed: int = 0,
+    scenes: Sequence[str] = ("push_tap_grasp", "tap_push_grasp", "random"),
+    p_non_gesture: float = 0.3,
+    physics: bool = True,
+    noise: bool = True,
+    rate: float = 30.0,
+    executor: Executor | None = None,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> list[Recording]:
+    """Continuous gesture sequences with natural transitions, per-frame labels.
+
+    The scripted scenes act on the standard layout: ``push_tap_grasp`` pushes the mug past
+    the obstacle, taps the bottle and carries the mug to the goal (the goal is achieved);
+    ``tap_push_grasp`` performs the same gestures in the other order, so the mug is carried
+    straight into the obstacle (a constraint is violated). ``random`` scenes chain 3-5
+    random gestures with occasional non-gestures. Between gestures the hand either rests at
+    home or heads straight for the next object.
+
+    Parameters
+    ----------
+    n_people : int, default 3
+        Number of people.
+    n_sequences : int, default 4
+        Sequences per person and scene.
+    seed : int, default 0
+        Seed of everything.
+    scenes : sequence of str
+        Any of ``"push_tap_grasp"``, ``"tap_push_grasp"``, ``"random"``.
+    p_non_gesture : float, default 0.3
+        Probability of a non-gesture before each gesture of a random scene.
+    physics : bool, default True
+        Simulate the objects; ``meta["effects"]`` per action, and for the scripted scenes
+        ``meta["goal_achieved"]`` and ``meta["constraint_violated"]`` from the simulation.
+    noise, rate, executor, cache_dir, progress
+        As in `gestures`.
+
+    Returns
+    -------
+    list of Recording
+        Tracker data as in `gestures`; ``meta["plan"]`` lists the motions in order.
+    """
+    from sim.human.gesture_data import SCENES, sequence_person
+
+    n_people = check_count(n_people, "n_people")
+    if not (isinstance(p_non_gesture, int | float) and 0.0 <= p_non_gesture <= 1.0):
+        raise ValueError(f"`p_non_gesture` must be a probability in [0, 1]; got {p_non_gesture!r}")
+    config: dict[str, Any] = {
+        "n_sequences": check_count(n_sequences, "n_sequences"),
+        "seed": check_seed(seed),
+        "scenes": _choices(scenes, (*SCENES, "random"), "scenes"),
+        "p_non_gesture": float(p_non_gesture),
+        "physics": bool(physics),
+        "noise": bool(noise),
+        "rate": float(rate),
+    }
+    seqs = seed_sequences(config["seed"], "gesture_sequences", n_people)
+    tasks = [(seqs[p], p, config) for p in range(n_people)]
+    return cached(
+        "gesture_sequences",
+        {"n_people": n_people, **config},
+        cache_dir,
+        lambda: run_tasks(
+            sequence_person,
+            tasks,
+            executor=executor,
+            progress=progress,
+            description="gesture sequences",
+        ),
+    )
+
+
+def teleop_reach(
+    n_operators: int = 4,
+    n_days: int = 2,
+    n_trials: int = 10,
+    *,
+    seed: int = 0,
+    rate: float = 15.0,
+    executor: Executor | None = None,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> list[Recording]:
+    """Tele-operators reaching for a vertical or horizontal hand rail (command stream).
+
+    See `sim.human.teleop` for the channels and the task phases.
+
+    Parameters
+    ----------
+    n_operators : int, default 4
+        Operators; their experience alternates between inexperienced and experienced.
+    n_days : int, default 2
+        Sessions on different days (shifted initial conditions, slowly changing habits).
+    n_trials : int, default 10
+        Trials per operator and day; the target rail alternates randomly.
+    seed : int, default 0
+        Seed of everything.
+    rate : float, default 15.0
+        Command rate, Hz.
+    executor, cache_dir, progress
+        As in `gestures`.
+
+    Returns
+    -------
+    list of Recording
+        Ordered by operator, day, trial.
+    """
+    from sim.human.teleop import operator_recordings
+
+    n_operators = check_count(n_operators, "n_operators")
+    config: dict[str, Any] = {
+        "n_days": check_count(n_days, "n_days"),
+        "n_trials": check_count(n_trials, "n_trials"),
+        "seed": check_seed(seed),
+        "rate": float(rate),
+    }
+    seqs = seed_sequences(config["seed"], "teleop_reach", n_operators)
+    tasks = [(seqs[k], k, config) for k in range(n_operators)]
+    return cached(
+        "teleop_reach",
+        {"n_operators": n_operators, **config},
+        cache_dir,
+        lambda: run_tasks(
+            operator_recordings,
+            tasks,
+            executor=executor,
+            progress=progress,
+            description="tele-operation",
+        ),
+    )
+
+
+def assembly(
+    n_positive: int = 20,
+    n_imprecise: int = 10,
+    n_differing: int = 10,
+    n_random: int = 10,
+    *,
+    seed: int = 0,
+    rate: float = 30.0,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> list[Recording]:
+    """Assembly workers with a pressure glove moving three bricks (8 channels).
+
+    ``n_positive`` recordings of each workflow (``"stack"`` and ``"side_by_side"``) with
+    parabola-like carries, then ``n_imprecise`` imprecise ones per workflow (straight
+    up-across-down carries reaching the same goal), ``n_differing`` of other arrangements and
+    ``n_random`` of random handling. See `sim.human.workbench` for the channels.
+
+    Parameters
+    ----------
+    n_positive, n_imprecise, n_differing, n_random : int
+        Counts (``n_positive`` >= 1, the others >= 0).
+    seed : int, default 0
+        Seed of everything.
+    rate : float, default 30.0
+        Sample rate, Hz.
+    cache_dir, progress
+        As in `gestures`.
+
+    Returns
+    -------
+    list of Recording
+        ``meta["workflow"]`` and ``meta["kind"]`` name what each recording shows.
+    """
+    from sim.human.workbench import assembly_recordings
+
+    config: dict[str, Any] = {
+        "n_positive": check_count(n_positive, "n_positive"),
+        "n_imprecise": check_count(n_imprecise, "n_imprecise", 0),
+        "n_differing": check_count(n_differing, "n_differing", 0),
+        "n_random": check_count(n_random, "n_random", 0),
+        "seed": check_seed(seed),
+        "rate": float(rate),
+    }
+    seqs = seed_sequences(config["seed"], "assembly", 1)
+    return cached(
+        "assembly",
+        config,
+        cache_dir,
+        lambda: run_tasks(
+            assembly_recordings,
+            [(seqs[0], config)],
+            executor=None,
+            progress=progress,
+            description="assembly",
+        ),
+    )

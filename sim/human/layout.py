@@ -1,0 +1,146 @@
+"""The table scene's geometry: table, objects with their features, and where people sit.
+
+World frame: z up, the table's near edge runs along x at y = `TABLE_NEAR`, the person sits
+at the origin facing +y. Everything here is plain data, so gesture planning does not need a
+physics world; `sim.human.scene` builds the DART bodies from the same specs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "GOAL_X",
+    "OBJECT_NAMES",
+    "TABLE_HEIGHT",
+    "TABLE_NEAR",
+    "TABLE_SIZE",
+    "ObjectSpec",
+    "default_objects",
+    "jitter_objects",
+]
+
+#: Height of the table top above the floor, m.
+TABLE_HEIGHT = 0.72
+#: y of the table's near edge (the person's side), m.
+TABLE_NEAR = 0.15
+#: Table top size (x, y), m.
+TABLE_SIZE = (1.3, 0.75)
+#: The scene's objects, in a fixed order.
+OBJECT_NAMES: tuple[str, ...] = ("mug", "bottle", "box", "obstacle")
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object on the table and its features.
+
+    Parameters
+    ----------
+    name : str
+        Identifier (``"mug"``, ``"bottle"``, ``"box"``, ``"obstacle"``).
+    shape : {"cylinder", "box"}
+        Geometry type.
+    size : tuple of float
+        ``(radius, height)`` for a cylinder, ``(sx, sy, sz)`` for a box, m.
+    colour : str
+        Colour name (a feature for the affordance layer).
+    mass : float
+        kg.
+    xy : tuple of float
+        Centre on the table, world x and y, m.
+    friction : float
+        Coulomb friction coefficient against the table.
+    """
+
+    name: str
+    shape: str
+    size: tuple[float, ...]
+    colour: str
+    mass: float
+    xy: tuple[float, float]
+    friction: float = 0.5
+
+    @property
+    def height(self) -> float:
+        """Vertical extent, m."""
+        return float(self.size[1] if self.shape == "cylinder" else self.size[2])
+
+    @property
+    def radius(self) -> float:
+        """Horizontal half-extent (radius, or half the larger box side), m."""
+        return float(self.size[0] if self.shape == "cylinder" else max(self.size[:2]) / 2)
+
+    @property
+    def half_extent(self) -> np.ndarray:
+        """Half sizes along world x and y (the footprint), shape (2,)."""
+        if self.shape == "cylinder":
+            return np.array([self.size[0], self.size[0]])
+        return np.array([self.size[0] / 2, self.size[1] / 2])
+
+    @property
+    def centre(self) -> np.ndarray:
+        """World position of the centre of mass when standing on the table, shape (3,)."""
+        return np.array([self.xy[0], self.xy[1], TABLE_HEIGHT + self.height / 2])
+
+    @property
+    def top(self) -> np.ndarray:
+        """World position of the middle of the top face, shape (3,)."""
+        return np.array([self.xy[0], self.xy[1], TABLE_HEIGHT + self.height])
+
+    def features(self) -> dict[str, Any]:
+        """JSON-ready features (shape, size, colour, mass, position)."""
+        d = asdict(self)
+        d["size"] = [float(v) for v in self.size]
+        d["xy"] = [float(v) for v in self.xy]
+        return d
+
+
+def default_objects() -> tuple[ObjectSpec, ...]:
+    """Return the standard layout: the mug right of a low wall (the obstacle), bottle, box.
+
+    The obstacle stands between the mug and the goal spot on its left, so carrying the mug
+    straight across hits it unless the mug was first pushed forward past the wall.
+
+    Returns
+    -------
+    tuple of ObjectSpec
+        In `OBJECT_NAMES` order.
+    """
+    return (
+        ObjectSpec("mug", "cylinder", (0.04, 0.10), "white", 0.30, (0.13, 0.31)),
+        ObjectSpec("bottle", "cylinder", (0.035, 0.24), "green", 0.45, (0.33, 0.30)),
+        ObjectSpec("box", "box", (0.12, 0.09, 0.07), "brown", 0.25, (0.33, 0.53), 0.6),
+        ObjectSpec("obstacle", "box", (0.04, 0.10, 0.14), "red", 2.5, (-0.02, 0.31), 0.8),
+    )
+
+
+#: Where the sequence scenes want the mug to end (world x; y stays the mug's row).
+GOAL_X = -0.15
+
+
+def jitter_objects(
+    objects: tuple[ObjectSpec, ...], rng: np.random.Generator, scale: float = 0.02
+) -> tuple[ObjectSpec, ...]:
+    """Shift each object's position by N(0, scale^2) per axis.
+
+    Parameters
+    ----------
+    objects : tuple of ObjectSpec
+        The layout.
+    rng : numpy.random.Generator
+        Source of randomness.
+    scale : float, default 0.02
+        Standard deviation of the shift, m.
+
+    Returns
+    -------
+    tuple of ObjectSpec
+    """
+    out = []
+    for o in objects:
+        dx, dy = rng.normal(0.0, scale, 2)
+        out.append(replace(o, xy=(float(o.xy[0] + dx), float(o.xy[1] + dy))))
+    return tuple(out)

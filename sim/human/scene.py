@@ -1,0 +1,330 @@
+"""The physical table scene: DART rigid bodies that respond to what the hand does.
+
+The table is static; the mug, bottle, box and obstacle are free rigid bodies with their
+shape, size, mass and friction. The palm is a velocity-driven (kinematic) sphere that follows
+the planned hand path exactly, so it pushes whatever it meets; when the fingers close next to
+an object a weld constraint attaches it to the palm (a grasp) until they open again. Object
+poses are logged at the tracker rate, and every action gets an effect label from the
+object's motion during it: ``knocked_over``, ``lifted``, ``moved_far``, ``moved_little`` or
+``not_moved``, with whether the hand touched it and which other objects it hit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import dartpy as dart
+import numpy as np
+
+from sim.human.gesture_plans import HAND_RADIUS
+from sim.human.layout import TABLE_HEIGHT, TABLE_NEAR, TABLE_SIZE, ObjectSpec
+from sim.human.motion import HandPlan
+
+__all__ = ["EFFECTS", "SceneResult", "TableScene", "classify_effect"]
+
+#: Effect labels, from strongest to weakest.
+EFFECTS: tuple[str, ...] = ("knocked_over", "lifted", "moved_far", "moved_little", "not_moved")
+
+# Thresholds of the effect labels.
+_FAR = 0.05  # m of horizontal displacement
+_LITTLE = 0.004
+_LIFT = 0.02  # m above the resting height
+_TIPPED = np.deg2rad(45.0)
+
+
+def _detector(name: str) -> Any:
+    # ODE and Bullet keep a sliding cylinder on the table; DART's own detector let a pushed
+    # mug sink slowly into it, and FCL approximates cylinders.
+    makers = {
+        "ode": getattr(dart.collision, "OdeCollisionDetector", None),
+        "bullet": getattr(dart.collision, "BulletCollisionDetector", None),
+        "dart": dart.collision.DARTCollisionDetector,
+        "fcl": dart.collision.FCLCollisionDetector,
+    }
+    maker = makers.get(name)
+    if maker is None:
+        raise ValueError(
+            f"`detector` must be one of {sorted(k for k, v in makers.items() if v)}; got {name!r}"
+        )
+    return maker()
+
+
+def _iso(p: Any) -> Any:
+    t = dart.math.Isometry3()
+    t.set_translation(np.asarray(p, dtype=float))
+    return t
+
+
+def classify_effect(displacement: float, lift: float, tilt: float) -> str:
+    """Effect label from an object's motion during an action.
+
+    Parameters
+    ----------
+    displacement : float
+        Horizontal distance between start and end position, m.
+    lift : float
+        Largest height above the resting height during the action, m.
+    tilt : float
+        Tilt of the object's vertical axis at the end, rad.
+
+    Returns
+    -------
+    str
+        One of `EFFECTS`.
+    """
+    if tilt > _TIPPED:
+        return "knocked_over"
+    if lift > _LIFT:
+        return "lifted"
+    if displacement > _FAR:
+        return "moved_far"
+    if displacement > _LITTLE:
+        return "moved_little"
+    return "not_moved"
+
+
+@dataclass
+class SceneResult:
+    """Object trajectories and per-action effects of one scene run.
+
+    Attributes
+    ----------
+    time : ndarray of shape (n_frames,)
+        Log times, s.
+    positions : ndarray of shape (n_frames, n_objects, 3)
+        Object centres, world, m.
+    tilt : ndarray of shape (n_frames, n_objects)
+        Angle between each object's vertical axis and world z, rad.
+    names : tuple of str
+        Object names, in column order.
+    effects : list of dict
+        One per action: gesture, object, effect, contact, displacement (x, y), lift, tilt,
+        hits (names of other objects the target touched), t0, t1.
+    contacts : dict of str to float
+        First time of each contact pair ``"a|b"`` (hand, objects; not the table).
+    """
+
+    time: np.ndarray
+    positions: np.ndarray
+    tilt: np.ndarray
+    names: tuple[str, ...]
+    effects: list[dict[str, Any]]
+    contacts: dict[str, float]
+
+
+class TableScene:
+    """A fresh DART world with the table, the objects and a kinematic palm.
+
+    Parameters
+    ----------
+    objects : sequence of ObjectSpec
+        The objects, at their starting positions.
+    time_step : float, default 0.002
+        Physics step, s.
+    detector : {"ode", "bullet", "dart", "fcl"}, default "ode"
+        Collision detector.
+    """
+
+    def __init__(self, objects: Any, *, time_step: float = 0.002, detector: str = "ode") -> None:
+        self.objects = tuple(objects)
+        for o in self.objects:
+            if not isinstance(o, ObjectSpec):
+                raise TypeError(f"`objects` must hold ObjectSpec; got {type(o).__name__}")
+        self.time_step = float(time_step)
+        w = dart.simulation.World()
+        w.setGravity(np.array([0.0, 0.0, -9.81]))
+        w.setTimeStep(self.time_step)
+        w.getConstraintSolver().setCollisionDetector(_detector(detector))
+        self.world = w
+        table = dart.dynamics.Skeleton("table")
+        _, tb = table.createWeldJointAndBodyNodePair(None)
+        sx, sy = TABLE_SIZE
+        self._add_shape(tb, dart.dynamics.BoxShape(np.array([sx, sy, 0.04])), "table", 0.6)
+        tb.getParentJoint().setTransformFromParentBodyNode(
+            _iso([0.0, TABLE_NEAR + sy / 2, TABLE_HEIGHT - 0.02])
+        )
+        w.addSkeleton(table)
+        self._skels: list[Any] = []
+        self._bodies: list[Any] = []
+        for o in self.objects:
+            sk = dart.dynamics.Skeleton(o.name)
+            _, body = sk.createFreeJointAndBodyNodePair(None)
+            if o.shape == "cylinder":
+                shape = dart.dynamics.CylinderShape(o.size[0], o.size[1])
+            elif o.shape == "box":
+                shape = dart.dynamics.BoxShape(np.asarray(o.size, dtype=float))
+            else:
+                raise ValueError(f"object {o.name!r} has unknown shape {o.shape!r}")
+            self._add_shape(body, shape, o.name, o.friction)
+            body.setInertia(
+                dart.dynamics.Inertia(o.mass, np.zeros(3), shape.computeInertia(o.mass))
+            )
+            sk.setPositions(np.r_[0.0, 0.0, 0.0, o.centre + [0.0, 0.0, 0.0005]])
+            w.addSkeleton(sk)
+            self._skels.append(sk)
+            self._bodies.append(body)
+        hand = dart.dynamics.Skeleton("hand")
+        joint, hb = hand.createFreeJointAndBodyNodePair(None)
+        sphere = dart.dynamics.SphereShape(HAND_RADIUS)
+        self._add_shape(hb, sphere, "hand", 0.9)
+        hb.setInertia(dart.dynamics.Inertia(0.4, np.zeros(3), sphere.computeInertia(0.4)))
+        # Velocity actuation makes the palm kinematic: it follows the plan whatever it hits.
+        joint.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        w.addSkeleton(hand)
+        self._hand = hand
+        self._hand_body = hb
+        self._weld: Any = None
+        self._held: int | None = None
+
+    @staticmethod
+    def _add_shape(body: Any, shape: Any, name: str, friction: float) -> None:
+        node = body.createShapeNode(shape)
+        node.setName(name)
+        node.createVisualAspect()
+        node.createCollisionAspect()
+        node.createDynamicsAspect()
+        node.getDynamicsAspect().setFrictionCoeff(float(friction))
+        node.getDynamicsAspect().setRestitutionCoeff(0.0)
+
+    # ------------------------------------------------------------------ grasping
+    def _near_object(self, p: np.ndarray) -> int | None:
+        """Index of the nearest object whose surface is within 3 cm of the palm sphere."""
+        best, best_gap = None, 0.03
+        for k, (o, sk) in enumerate(zip(self.objects, self._skels, strict=True)):
+            c = np.asarray(sk.getPositions()[3:])
+            d = p - c
+            horiz = np.linalg.norm(d[:2]) - o.radius - HAND_RADIUS
+            vert = abs(d[2]) - o.height / 2 - HAND_RADIUS
+            gap = max(horiz, vert)
+            if gap < best_gap:
+                best, best_gap = k, gap
+        return best
+
+    def _update_grip(self, closure: float) -> None:
+        solver = self.world.getConstraintSolver()
+        if self._weld is None and closure >= 0.9:
+            k = self._near_object(np.asarray(self._hand.getPositions()[3:]))
+            if k is not None:
+                self._weld = dart.constraint.WeldJointConstraint(self._hand_body, self._bodies[k])
+                solver.addConstraint(self._weld)
+                self._held = k
+        elif self._weld is not None and closure < 0.5:
+            solver.removeConstraint(self._weld)
+            self._weld = None
+            self._held = None
+
+    # ------------------------------------------------------------------ running
+    def run(
+        self,
+        plan: HandPlan,
+        actions: list[dict[str, Any]],
+        *,
+        rate: float = 30.0,
+        settle: float = 0.5,
+    ) -> SceneResult:
+        """Drive the palm along ``plan`` and log what the objects do.
+
+        Parameters
+        ----------
+        plan : HandPlan
+            The right palm's plan (position and finger closure).
+        actions : list of dict
+            Actions with ``gesture``, ``object``, ``t0``, ``t1`` (as `add_gesture` returns);
+            each with an object gets an effect entry.
+        rate : float, default 30.0
+            Log rate of object poses, Hz.
+        settle : float, default 0.5
+            Extra simulated time after the plan ends, s, so objects come to rest.
+
+        Returns
+        -------
+        SceneResult
+        """
+        dt = self.time_step
+        duration = plan.duration + settle
+        n_steps = int(np.ceil(duration / dt))
+        t_steps = np.arange(n_steps + 1) * dt
+        target, closure, _ = plan.evaluate(t_steps)
+        self._hand.setPositions(np.r_[0.0, 0.0, 0.0, target[0]])
+        every = max(1, int(round(1.0 / (rate * dt))))
+        names = tuple(o.name for o in self.objects)
+        idx = {n: i for i, n in enumerate(names)}
+        log_t, log_p, log_tilt = [], [], []
+        frames: dict[str, set[int]] = {}  # contact pair -> log frames with that contact
+        for step in range(n_steps):
+            if step % every == 0:
+                log_t.append(step * dt)
+                log_p.append([sk.getPositions()[3:] for sk in self._skels])
+                log_tilt.append([self._tilt(b) for b in self._bodies])
+            self._update_grip(float(closure[step]))
+            if self._held is not None:  # holding counts as touching
+                frames.setdefault("|".join(sorted(("hand", names[self._held]))), set()).add(
+                    step // every
+                )
+            p = np.asarray(self._hand.getPositions()[3:])
+            v = (target[step + 1] - p) / dt
+            self._hand.setCommands(np.r_[0.0, 0.0, 0.0, v])
+            self.world.step()
+            if step % 4:
+                continue  # contacts at 125 Hz are fine enough and much cheaper to scan
+            res = self.world.getLastCollisionResult()
+            for i in range(res.getNumContacts()):
+                c = res.getContact(i)
+                a = c.collisionObject1.getShapeFrame().getName()
+                b = c.collisionObject2.getShapeFrame().getName()
+                if a == "table" or b == "table":
+                    continue
+                frames.setdefault("|".join(sorted((a, b))), set()).add(step // every)
+        time = np.asarray(log_t)
+        pos = np.asarray(log_p, dtype=float)
+        tilt = np.asarray(log_tilt, dtype=float)
+        touching = {k: np.array(sorted(v)) for k, v in frames.items()}
+        contacts = {k: float(time[min(v[0], time.size - 1)]) for k, v in touching.items()}
+        effects = [
+            self._effect(a, time, pos, tilt, idx, touching) for a in actions if a.get("object")
+        ]
+        return SceneResult(time, pos, tilt, names, effects, contacts)
+
+    @staticmethod
+    def _tilt(body: Any) -> float:
+        z = body.getWorldTransform().rotation()[:, 2]
+        return float(np.arccos(np.clip(z[2], -1.0, 1.0)))
+
+    def _effect(
+        self,
+        action: dict[str, Any],
+        time: np.ndarray,
+        pos: np.ndarray,
+        tilt: np.ndarray,
+        idx: dict[str, int],
+        touching: dict[str, np.ndarray],
+    ) -> dict[str, Any]:
+        k = idx[action["object"]]
+        t0, t1 = float(action["t0"]), float(action["t1"])
+        i0 = int(np.searchsorted(time, t0))
+        i1 = min(int(np.searchsorted(time, t1)), time.size - 1)
+        seg = pos[i0 : i1 + 1, k]
+        rest_z = self.objects[k].centre[2]
+        disp = seg[-1, :2] - seg[0, :2]
+        lift = float(seg[:, 2].max() - rest_z)
+        end_tilt = float(tilt[i1, k])
+        name = action["object"]
+
+        def touched(other: str) -> bool:
+            f = touching.get("|".join(sorted((name, other))))
+            return f is not None and bool(np.any((f >= i0) & (f <= i1)))
+
+        hits = [o for o in idx if o != name and touched(o)]
+        return {
+            "gesture": action["gesture"],
+            "object": name,
+            "effect": classify_effect(float(np.linalg.norm(disp)), lift, end_tilt),
+            "contact": touched("hand"),
+            "displacement": [float(v) for v in disp],
+            "lift": lift,
+            "tilt": end_tilt,
+            "hits": hits,
+            "t0": t0,
+            "t1": t1,
+        }

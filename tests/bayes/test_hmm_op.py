@@ -1,0 +1,249 @@
+"""The HMM marginal-likelihood Op: value, gradient, numba dispatch, and the PyMC model builder."""
+
+from __future__ import annotations
+
+import numpy as np
+import pymc as pm
+import pytensor
+import pytensor.tensor as pt
+import pytest
+from pytensor.gradient import verify_grad
+
+from bayes_intent.bayes.hmm_model import build_bayesian_hmm, model_info
+from bayes_intent.bayes.hmm_op import HMMLogLikOp, hmm_loglik, scan_loglik
+from bayes_intent.hmm import GaussianHMM, _kernels_ref
+from bayes_intent.hmm.topology import left_right
+
+K, N = 3, 23
+BOUNDS = np.array([0, 9, 10, 23])  # includes a length-1 sequence
+
+
+def _params(rng, structural=False):
+    A = rng.dirichlet(np.ones(K), K)
+    p = rng.dirichlet(np.ones(K))
+    if structural:  # left-right: zeros below the diagonal and beyond one jump
+        A = np.triu(A) * np.tri(K, K, 1).T
+        A /= A.sum(1, keepdims=True)
+        p = np.array([1.0, 0.0, 0.0])
+    with np.errstate(divide="ignore"):
+        return np.log(p), np.log(A), rng.normal(size=(N, K)) * 2.0
+
+
+def _fn(builder, mode, lend):
+    lpi, la, ll = pt.dvector("lpi"), pt.dmatrix("la"), pt.dmatrix("ll")
+    out = builder(lpi, la, ll, BOUNDS, lend)
+    grads = pytensor.grad(out, [lpi, la, ll])
+    return pytensor.function([lpi, la, ll], [out, *grads], mode=mode)
+
+
+@pytest.mark.parametrize("structural", [False, True])
+def test_value_matches_reference_kernels_and_scan(structural):
+    lpi, la, ll = _params(np.random.default_rng(0), structural)
+    lend = np.array([0.0, 0.0, -np.inf]) if structural else np.zeros(K)
+    want = _kernels_ref.score(lpi, la, lend, ll, BOUNDS).sum()
+    op = _fn(hmm_loglik, "FAST_COMPILE", lend)(lpi, la, ll)
+    sc = _fn(scan_loglik, "FAST_COMPILE", lend)(lpi, la, ll)
+    assert op[0] == pytest.approx(want, abs=1e-10)
+    assert sc[0] == pytest.approx(want, abs=1e-10)
+    for g_op, g_sc in zip(op[1:], sc[1:], strict=False):
+        # the scan cannot give a gradient at -inf entries' masks, the Op gives 0 there
+        np.testing.assert_allclose(np.where(np.isfinite(g_op), g_op, 0), g_sc, atol=1e-10)
+        assert np.all(np.isfinite(g_op))
+
+
+def test_gradient_is_expected_counts_and_passes_verify_grad():
+    rng = np.random.default_rng(1)
+    lpi, la, ll = _params(rng)
+    lend = np.zeros(K)
+    _, g_pi, g_a, g_ll = _fn(hmm_loglik, "FAST_COMPILE", lend)(lpi, la, ll)
+    # expected counts: gamma rows sum to one, start counts sum to n_seq, transitions to N - n_seq
+    np.testing.assert_allclose(g_ll.sum(1), 1.0, atol=1e-12)
+    assert g_pi.sum() == pytest.approx(3.0) and g_a.sum() == pytest.approx(N - 3)
+    op = HMMLogLikOp(tuple(BOUNDS.tolist()), tuple(lend.tolist()))
+    verify_grad(
+        lambda a, b, c: op(a, b, c)[0],
+        [lpi, la, ll],
+        rng=np.random.default_rng(2),
+        mode="FAST_COMPILE",
+    )
+
+
+def test_finite_differences_on_unnormalized_parameters():
+    rng = np.random.default_rng(3)
+    lpi, la, ll = _params(rng)
+    f = _fn(hmm_loglik, "FAST_COMPILE", np.zeros(K))
+    _, g_pi, g_a, g_ll = f(lpi, la, ll)
+    eps = 1e-6
+    for arr_idx, idx in [(1, (0, 2)), (2, (5, 1)), (0, (1,))]:
+        args = [lpi.copy(), la.copy(), ll.copy()]
+        args[arr_idx][idx] += eps
+        up = f(*args)[0]
+        args[arr_idx][idx] -= 2 * eps
+        down = f(*args)[0]
+        want = (up - down) / (2 * eps)
+        got = [g_pi, g_a, g_ll][arr_idx][idx]
+        assert got == pytest.approx(want, abs=1e-6)
+
+
+def test_far_tail_gradient_stays_finite():
+    # a sequence log-likelihood far below -745 (where naive log-sum-exp gradients turn NaN)
+    lpi, la, ll = _params(np.random.default_rng(4))
+    ll = ll - 400.0
+    for builder in (hmm_loglik, scan_loglik):
+        out = _fn(builder, "FAST_COMPILE", np.zeros(K))(lpi, la, ll)
+        assert out[0] < -5000
+        assert all(np.all(np.isfinite(g)) for g in out[1:])
+
+
+def test_numba_mode_uses_registered_kernel():
+    from pytensor.link.numba.dispatch import numba_funcify
+
+    lpi, la, ll = _params(np.random.default_rng(5))
+    op = HMMLogLikOp(tuple(BOUNDS.tolist()), (0.0, 0.0, 0.0))
+    node = op.make_node(pt.dvector(), pt.dmatrix(), pt.dmatrix())
+    impl = numba_funcify(op, node)
+    assert impl.py_func.__name__ == "hmm_loglik_numba"  # not the object-mode fallback
+    value, start, trans, gamma = impl(lpi, la, ll)
+    ref = _fn(hmm_loglik, "FAST_COMPILE", np.zeros(K))(lpi, la, ll)
+    assert float(value) == pytest.approx(ref[0], abs=1e-10)
+    np.testing.assert_allclose(gamma, ref[3], atol=1e-12)
+    np.testing.assert_allclose(trans, ref[2], atol=1e-12)
+    out = _fn(hmm_loglik, "NUMBA", np.zeros(K))(lpi, la, ll)
+    assert out[0] == pytest.approx(ref[0], abs=1e-10)
+
+
+def test_op_rejects_bad_inputs():
+    op = HMMLogLikOp((0, 3), (0.0, 0.0))
+    with pytest.raises(TypeError, match="HMMLogLikOp takes log_startprob"):
+        op(pt.dmatrix(), pt.dmatrix(), pt.dmatrix())
+    out = op(pt.dvector("a"), pt.dmatrix("b"), pt.dmatrix("c"))
+    with pytest.raises(NotImplementedError, match="through its log_prob output only"):
+        pytensor.grad(out[1].sum(), out[1].owner.inputs[0])
+
+
+# --- the PyMC model -----------------------------------------------------------------------
+
+
+def _truth():
+    return GaussianHMM.from_params(
+        [1.0, 0.0, 0.0],
+        [[0.8, 0.2, 0.0], [0.0, 0.8, 0.2], [0.0, 0.0, 1.0]],
+        means=[[0.0, 0.0], [3.0, 1.0], [6.0, -1.0]],
+        covars=[[0.5, 0.5]] * 3,
+    )
+
+
+def _potential_value(model):
+    out = model.replace_rvs_by_values([model.potentials[0]])[0]
+    fn = model.compile_fn(
+        out, inputs=model.value_vars, point_fn=True, mode="FAST_COMPILE", on_unused_input="ignore"
+    )
+    return fn(model.initial_point())
+
+
+def _point_values(model, names):
+    outs = model.replace_rvs_by_values([model[n] for n in names])
+    fn = model.compile_fn(
+        outs, inputs=model.value_vars, point_fn=True, mode="FAST_COMPILE", on_unused_input="ignore"
+    )
+    return dict(zip(names, fn(model.initial_point()), strict=False))
+
+
+@pytest.mark.parametrize("topology", ["left-right", "ergodic"])
+def test_model_likelihood_equals_estimator_score(topology):
+    truth = _truth()
+    seqs = [truth.sample(30, random_state=i)[0] for i in range(3)]
+    model = build_bayesian_hmm(seqs, 3, topology=topology, priors="default")
+    vals = _point_values(model, ["startprob", "transmat", "means", "covars"])
+    if topology == "left-right":
+        assert vals["transmat"][2, 0] == 0.0 and vals["transmat"][0, 2] == 0.0
+        assert vals["startprob"].tolist() == [1.0, 0.0, 0.0]
+    else:  # ordered first feature removes label switching
+        assert np.all(np.diff(vals["means"][:, 0]) > 0)
+        assert "means_ordered" in model.named_vars
+    est = GaussianHMM.from_params(
+        vals["startprob"], vals["transmat"], vals["means"], vals["covars"], topology=topology
+    )
+    X = np.concatenate(seqs)
+    assert _potential_value(model) == pytest.approx(est.score(X, [30, 30, 30]), abs=1e-8)
+    info = model_info(model)
+    assert info.topology.name and info.bounds.tolist() == [0, 30, 60, 90]
+
+
+@pytest.mark.parametrize(("emission", "cov"), [("gaussian", "full"), ("gmm", "diag")])
+def test_op_and_scan_models_agree(emission, cov):
+    # one short sequence, two states: scan graphs are slow to compile
+    seqs = [_truth().sample(8, random_state=0)[0]]
+    ip = None
+    vals = []
+    for lik in ("op", "scan"):
+        model = build_bayesian_hmm(
+            seqs,
+            2,
+            topology="ergodic",
+            emission=emission,
+            covariance_type=cov,
+            priors="default",
+            likelihood=lik,
+        )
+        ip = model.initial_point() if ip is None else ip
+        logp = model.compile_logp(mode="FAST_COMPILE")(ip)
+        dlogp = model.compile_dlogp(mode="FAST_COMPILE")(ip)
+        vals.append((logp, dlogp))
+    assert vals[0][0] == pytest.approx(vals[1][0], abs=1e-9)
+    np.testing.assert_allclose(vals[0][1], vals[1][1], atol=1e-8)
+
+
+def test_default_prior_warning_and_prior_errors():
+    X = _truth().sample(20, random_state=0)[0]
+    with pytest.warns(UserWarning, match="no `priors` given"):
+        build_bayesian_hmm(X, 3)
+    with pytest.warns(UserWarning, match=r"no prior given for \['transmat'"):
+        build_bayesian_hmm(X, 3, priors={"startprob": 1.0})
+    with pytest.raises(ValueError, match="`priors` has unknown keys"):
+        build_bayesian_hmm(X, 3, priors={"foo": 1})
+    with pytest.raises(TypeError, match="`priors` must be None, 'default' or a dict"):
+        build_bayesian_hmm(X, 3, priors=3)
+    full = {
+        "startprob": 1.0,
+        "transmat": -1.0,
+        "means": (0.0, 1.0),
+        "sigma": 1.0,
+        "lkj_eta": 2.0,
+        "weights": 1.0,
+    }
+    with pytest.raises(ValueError, match=r"`priors\['transmat'\]` concentrations must be positive"):
+        build_bayesian_hmm(X, 3, priors=full)
+    with pytest.raises(ValueError, match=r"`priors\['weights'\]` concentrations must be positive"):
+        build_bayesian_hmm(X, 3, emission="gmm", priors={**full, "transmat": 1.0, "weights": 0.0})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "match"),
+    [
+        ({"emission": "poisson"}, ValueError, "`emission` must be 'gaussian' or 'gmm'"),
+        ({"covariance_type": "tied"}, ValueError, "`covariance_type` must be 'diag' or 'full'"),
+        (
+            {"emission": "gmm", "covariance_type": "full"},
+            ValueError,
+            "supports covariance_type='diag' only",
+        ),
+        ({"likelihood": "forward"}, ValueError, "`likelihood` must be 'op' or 'scan'"),
+        (
+            {"topology": "ergodic", "order_feature": 5},
+            ValueError,
+            "`order_feature` must be a feature index",
+        ),
+        ({"n_mix": 0}, ValueError, "`n_mix` must be an integer >= 1"),
+        ({"topology": left_right(2)}, ValueError, "`topology` has 2 states"),
+    ],
+)
+def test_builder_errors(kwargs, exc, match):
+    X = _truth().sample(20, random_state=0)[0]
+    with pytest.raises(exc, match=match):
+        build_bayesian_hmm(X, 3, priors="default", **kwargs)
+
+
+def test_model_info_error():
+    with pytest.raises(TypeError, match="returned by build_bayesian_hmm"):
+        model_info(pm.Model())

@@ -1,0 +1,212 @@
+"""Every input message of the estimators, one test each."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bayes_intent.exceptions import NotFittedError
+from bayes_intent.hmm import CategoricalHMM, GaussianHMM
+
+START = [1.0, 0.0]
+TRANS = [[0.9, 0.1], [0.0, 1.0]]
+
+
+def _model(**kw):
+    return GaussianHMM.from_params(START, TRANS, [[0.0], [3.0]], [[1.0], [1.0]], **kw)
+
+
+def test_nan_in_X():
+    X = np.zeros((10, 1))
+    X[4] = np.nan
+    with pytest.raises(ValueError, match="NaN or infinite values in 1 rows \\(first at row 4\\)"):
+        _model().score(X)
+
+
+def test_inf_in_X_when_fitting():
+    X = np.zeros((10, 2))
+    X[2, 1] = np.inf
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        GaussianHMM(2).fit(X)
+
+
+def test_wrong_n_features():
+    with pytest.raises(ValueError, match="`X` has 3 features but the model was fitted with 1"):
+        _model().score(np.zeros((5, 3)))
+
+
+def test_one_dimensional_X():
+    with pytest.raises(ValueError, match="must be 2-D .*reshape\\(-1, 1\\)"):
+        _model().score(np.zeros(5))
+
+
+def test_non_numeric_X():
+    with pytest.raises(TypeError, match="must hold real numbers"):
+        _model().score(np.array([["a"], ["b"]]))
+
+
+def test_lengths_do_not_sum():
+    with pytest.raises(
+        ValueError, match="`lengths` must sum to the number of rows of `X` \\(10\\); they sum to 9"
+    ):
+        _model().score(np.zeros((10, 1)), [4, 5])
+
+
+def test_lengths_with_zero():
+    with pytest.raises(ValueError, match="`lengths` must be positive; entries \\[1\\]"):
+        _model().score(np.zeros((10, 1)), [10, 0])
+
+
+def test_lengths_not_integers():
+    with pytest.raises(TypeError, match="`lengths` must be a 1-D sequence of integers"):
+        _model().score(np.zeros((10, 1)), [4.5, 5.5])
+
+
+def test_lengths_with_list_input():
+    with pytest.raises(ValueError, match="`lengths` must be None when `X` is a list"):
+        _model().score([np.zeros((3, 1))], [3])
+
+
+def test_ragged_feature_counts_in_list():
+    with pytest.raises(ValueError, match="same number of features"):
+        _model().score([np.zeros((3, 1)), np.zeros((3, 2))])
+
+
+def test_sequence_too_short_for_left_right_fit():
+    model = GaussianHMM(4, topology="linear")
+    X = np.random.default_rng(0).normal(size=(23, 1))
+    with pytest.raises(ValueError, match="shorter than the 4 samples the linear topology needs"):
+        model.fit(X, [20, 3])
+
+
+def test_too_short_sequence_scores_minus_inf_and_decode_says_why():
+    model = GaussianHMM.from_params(START, TRANS, [[0.0], [3.0]], [[1.0], [1.0]], topology="linear")
+    assert model.score(np.zeros((1, 1))) == -np.inf
+    with pytest.raises(
+        ValueError, match="sequence 0 has 1 samples and the linear topology needs at least 2"
+    ):
+        model.decode(np.zeros((1, 1)))
+
+
+def test_non_stochastic_transmat():
+    with pytest.raises(
+        ValueError, match="`transmat` must be stochastic .* row\\(s\\) \\[1\\] sum to \\[0.5\\]"
+    ):
+        GaussianHMM.from_params(START, [[0.9, 0.1], [0.0, 0.5]], [[0.0], [3.0]], [[1.0], [1.0]])
+
+
+def test_non_stochastic_startprob():
+    with pytest.raises(ValueError, match="`startprob` must be stochastic"):
+        GaussianHMM.from_params([0.5, 0.6], TRANS, [[0.0], [3.0]], [[1.0], [1.0]])
+
+
+def test_negative_probability():
+    with pytest.raises(ValueError, match="`transmat` must hold finite non-negative probabilities"):
+        GaussianHMM.from_params(START, [[1.1, -0.1], [0.0, 1.0]], [[0.0], [3.0]], [[1.0], [1.0]])
+
+
+def test_non_square_transmat():
+    with pytest.raises(ValueError, match="`transmat` must be square"):
+        GaussianHMM.from_params(START, [[1.0, 0.0]], [[0.0], [3.0]], [[1.0], [1.0]])
+
+
+def test_negative_variance():
+    with pytest.raises(ValueError, match="covars"):
+        GaussianHMM.from_params(START, TRANS, [[0.0], [3.0]], [[1.0], [-1.0]])
+
+
+def test_singular_full_covariance():
+    with pytest.raises(ValueError, match="covars"):
+        GaussianHMM.from_params(
+            START, TRANS, [[0.0, 0.0], [3.0, 3.0]], [np.eye(2), [[1.0, 1.0], [1.0, 1.0]]], "full"
+        )
+
+
+def test_means_and_transmat_disagree_on_states():
+    with pytest.raises(ValueError, match="`means` describe 3 states but `transmat` has 2"):
+        GaussianHMM.from_params(START, TRANS, np.zeros((3, 1)), np.ones((3, 1)))
+
+
+def test_parameters_forbidden_by_topology():
+    with pytest.raises(ValueError, match="forbids"):
+        GaussianHMM.from_params(
+            [0.5, 0.5], TRANS, [[0.0], [3.0]], [[1.0], [1.0]], topology="left-right"
+        )
+
+
+def test_bad_covariance_type():
+    with pytest.raises(
+        ValueError, match="`covariance_type` must be one of \\['diag', 'full'\\]; got 'spherical'"
+    ):
+        GaussianHMM(2, covariance_type="spherical").fit(np.zeros((10, 1)) + np.arange(10)[:, None])
+
+
+def test_bad_n_states():
+    with pytest.raises(ValueError, match="`n_states` must be an integer >= 1; got 0"):
+        GaussianHMM(0).fit(np.zeros((10, 1)))
+
+
+def test_bad_n_states_type():
+    with pytest.raises(TypeError, match="`n_states` must be an integer >= 1; got 2.5"):
+        GaussianHMM(2.5).fit(np.zeros((10, 1)))  # type: ignore[arg-type]
+
+
+def test_bad_init():
+    with pytest.raises(ValueError, match="`init` must be one of"):
+        GaussianHMM(2, init="random").fit(np.zeros((10, 1)))
+
+
+def test_init_keep_without_parameters():
+    with pytest.raises(ValueError, match="`init='keep'` needs current parameters"):
+        GaussianHMM(2, init="keep").fit(np.zeros((10, 1)))
+
+
+def test_bad_implementation():
+    with pytest.raises(
+        ValueError, match="`implementation` must be one of \\['numba', 'reference'\\]"
+    ):
+        GaussianHMM(2, implementation="cuda").fit(np.zeros((10, 1)))
+
+
+def test_bad_random_state():
+    with pytest.raises(TypeError, match="`random_state` must be None, an int"):
+        GaussianHMM(2, random_state="seed").fit(np.arange(10.0)[:, None])
+
+
+def test_unknown_parameter_in_set_params():
+    with pytest.raises(ValueError, match="GaussianHMM has no parameter 'n_components'"):
+        GaussianHMM().set_params(n_components=3)
+
+
+def test_not_fitted():
+    with pytest.raises(
+        NotFittedError, match="call fit\\(X, lengths\\) or build it with GaussianHMM.from_params"
+    ):
+        GaussianHMM(2).score(np.zeros((3, 1)))
+
+
+def test_categorical_symbol_out_of_range():
+    model = CategoricalHMM.from_params([1.0], [[1.0]], [[0.5, 0.5]])
+    with pytest.raises(ValueError, match="holds symbol 2 but the model knows 2 symbols \\(0..1\\)"):
+        model.score(np.array([[0], [2]]))
+
+
+def test_categorical_non_integer_symbol():
+    model = CategoricalHMM.from_params([1.0], [[1.0]], [[0.5, 0.5]])
+    with pytest.raises(ValueError, match="must hold integer symbols >= 0; row 1 holds 0.5"):
+        model.score(np.array([[0.0], [0.5]]))
+
+
+def test_categorical_negative_symbol():
+    with pytest.raises(ValueError, match="integer symbols >= 0"):
+        CategoricalHMM(2).fit(np.array([[0], [-1], [1]]))
+
+
+def test_bad_algorithm():
+    with pytest.raises(ValueError, match="`algorithm` must be 'viterbi' or 'map'"):
+        _model().decode(np.zeros((3, 1)), algorithm="beam")
+
+
+def test_bad_n_samples():
+    with pytest.raises(ValueError, match="`n_samples` must be an integer >= 1; got 0"):
+        _model().sample(0)

@@ -1,0 +1,118 @@
+"""Initial segmentations: k-means labels, uniform segmentation, run durations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sklearn.cluster import KMeans
+from sklearn.metrics import adjusted_rand_score
+
+from bayes_intent.hmm.initialization import (
+    kmeans_assignments,
+    segment_durations,
+    uniform_segmentation,
+)
+
+
+def blobs(rng, n=150):
+    centers = np.array([[0.0, 0.0], [6.0, 0.0], [0.0, 60.0]])  # feature 1 on a larger scale
+    labels = np.repeat(np.arange(3), n)
+    X = centers[labels] + rng.normal(size=(3 * n, 2)) * [1.0, 10.0]
+    return X, labels
+
+
+def test_kmeans_recovers_separated_clusters_like_sklearn():
+    rng = np.random.default_rng(1)
+    X, truth = blobs(rng)
+    labels = kmeans_assignments(X, 3, rng=0)
+    assert labels.shape == truth.shape and labels.dtype == np.intp
+    assert adjusted_rand_score(truth, labels) > 0.95
+    z = (X - X.mean(0)) / X.std(0)
+    ref = KMeans(3, n_init=5, random_state=0).fit_predict(z)
+    assert adjusted_rand_score(ref, labels) > 0.95
+
+
+def test_kmeans_is_seeded_and_subsamples():
+    rng = np.random.default_rng(2)
+    X, truth = blobs(rng, n=400)
+    a = kmeans_assignments(X, 3, rng=5, max_samples=100, n_init=2)
+    b = kmeans_assignments(X, 3, rng=np.random.default_rng(5), max_samples=100, n_init=2)
+    np.testing.assert_array_equal(a, b)
+    assert adjusted_rand_score(truth, a) > 0.9
+    assert np.all(kmeans_assignments(X, 1, rng=0) == 0)
+
+
+def test_kmeans_constant_feature_and_messages():
+    X = np.c_[np.r_[np.zeros(10), np.ones(10)], np.full(20, 3.0)]
+    labels = kmeans_assignments(X, 2, rng=0)
+    assert len(set(labels[:10])) == 1 and labels[0] != labels[-1]
+    with pytest.raises(
+        ValueError, match=r"`n_states` \(5\) must not exceed the number of samples \(3\)"
+    ):
+        kmeans_assignments(np.zeros((3, 1)), 5, rng=0)
+    with pytest.raises(ValueError, match=r"`X` must be 2-D of shape \(n_samples, n_features\)"):
+        kmeans_assignments(np.zeros(5), 2, rng=0)
+    with pytest.raises(ValueError, match=r"`X` must be finite for k-means"):
+        kmeans_assignments(np.array([[0.0], [np.nan]]), 1, rng=0)
+    with pytest.raises(TypeError, match=r"`X` must be a numeric array"):
+        kmeans_assignments([["a"], ["b"]], 1, rng=0)
+    with pytest.raises(ValueError, match=r"`n_states` must be an integer >= 1; got 0"):
+        kmeans_assignments(np.zeros((3, 1)), 0, rng=0)
+    with pytest.raises(TypeError, match=r"`rng` must be None, an int"):
+        kmeans_assignments(np.zeros((3, 1)), 2, rng="x")
+
+
+def test_uniform_segmentation():
+    seg = uniform_segmentation([6, 7, 2], 3)
+    assert seg.tolist() == [0, 0, 1, 1, 2, 2] + [0, 0, 0, 1, 1, 2, 2] + [0, 1]
+    # parts differ in size by at most one, and every state appears once per long sequence
+    for T in range(3, 40):
+        counts = np.bincount(uniform_segmentation([T], 3), minlength=3)
+        assert counts.max() - counts.min() <= 1 and counts.sum() == T
+        assert np.all(np.diff(uniform_segmentation([T], 3)) >= 0)
+    assert uniform_segmentation(np.array([4]), 1).tolist() == [0, 0, 0, 0]
+
+
+def test_segment_durations():
+    labels = np.array([0, 0, 1, 1, 1, 0, 1])
+    # runs: state 0 -> 2 and 1 samples, state 1 -> 3 and 1, state 2 never (1.0 by convention)
+    np.testing.assert_allclose(segment_durations(labels, [5, 2], 3), [1.5, 2.0, 1.0])
+    # a run does not continue across a sequence boundary
+    np.testing.assert_allclose(segment_durations(np.zeros(6, int), [3, 3], 1), [3.0])
+    # on a uniform segmentation the durations are the part sizes
+    seg = uniform_segmentation([9, 12], 3)
+    np.testing.assert_allclose(segment_durations(seg, [9, 12], 3), [3.5, 3.5, 3.5])
+
+
+def test_segmentation_messages():
+    with pytest.raises(TypeError, match=r"`lengths` must be a 1-D array of integers"):
+        uniform_segmentation([2.5, 3.0], 2)
+    with pytest.raises(
+        ValueError, match=r"`lengths` must hold at least one positive sequence length"
+    ):
+        uniform_segmentation([3, 0], 2)
+    with pytest.raises(ValueError, match=r"`lengths` must hold at least one positive"):
+        uniform_segmentation([], 2)
+    with pytest.raises(ValueError, match=r"`n_states` must be an integer >= 1"):
+        uniform_segmentation([3], 0)
+    with pytest.raises(
+        ValueError, match=r"`state_of_row` must have shape \(5,\) = \(sum\(lengths\),\)"
+    ):
+        segment_durations(np.zeros(4, int), [5], 2)
+    with pytest.raises(
+        ValueError, match=r"`state_of_row` must hold states in \[0, 2\); got values from 0 to 3"
+    ):
+        segment_durations(np.array([0, 3]), [2], 2)
+    with pytest.raises(TypeError, match=r"`state_of_row` must be an integer array"):
+        segment_durations(np.zeros(2), [2], 2)
+
+
+def test_kmeans_with_fewer_distinct_rows_than_clusters_is_quiet():
+    import warnings
+
+    X = np.r_[np.ones((10, 2)), np.zeros((2, 2))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        labels = kmeans_assignments(X, 3, rng=0)
+    assert labels.shape == (12,) and labels.min() >= 0 and labels.max() < 3
+    assert len(set(labels[:10])) == 1 and labels[0] != labels[-1]

@@ -1,0 +1,188 @@
+"""Numerical stability: long sequences, many states, extreme emissions, structural zeros.
+
+The scaled fast path must either be exact or hand the sequence to the log-space
+recursion; these cases check both routes against independent log-space oracles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bayes_intent.hmm import _kernels as fast
+from bayes_intent.hmm import _kernels_log as klog
+from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm._kernels import _model
+from bayes_intent.hmm._kernels_scaled import forward_seq
+from bayes_intent.hmm._kernels_simd import aligned_empty
+from tests.hmm.kernel_oracles import NINF, assert_close_log, bounds_of, left_right, random_model
+
+
+def _no_nan(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        assert not np.isnan(np.asarray(a, dtype=float)).any()
+
+
+def _scaled(lpi, la, lend, ll, force_dense: bool = False) -> tuple[bool, float]:  # noqa: ANN001
+    pi_p, a_p, _, end_p, sparse = _model(lpi, la, lend)
+    kp = pi_p.shape[0]
+    e = aligned_empty((1, kp), 0.0)
+    ok, lp, _ = forward_seq(
+        pi_p, a_p, end_p, ll, 0, ll.shape[0], sparse and not force_dense, e, False, e, False,
+        np.zeros(1), aligned_empty((4, kp), 0.0),
+    )  # fmt: skip
+    return bool(ok), float(lp)
+
+
+def _scaled_ok(lpi, la, lend, ll, force_dense: bool = False) -> bool:  # noqa: ANN001
+    """Whether the fast path certifies a single sequence (False: log-space fallback)."""
+    return _scaled(lpi, la, lend, ll, force_dense)[0]
+
+
+def _scaled_lp(lpi, la, lend, ll) -> float:  # noqa: ANN001
+    """Log probability from the scaled pass without the sparse-model bookkeeping."""
+    return _scaled(lpi, la, lend, ll, force_dense=True)[1]
+
+
+def test_million_steps_k3() -> None:
+    rng = np.random.default_rng(1)
+    lpi, la, lend = random_model(rng, 3)
+    t_len = 1_000_000
+    ll = rng.normal(scale=2.0, size=(t_len, 3))
+    b = bounds_of([t_len])
+    lp = fast.score(lpi, la, lend, ll, b)
+    lp_log = klog.forward_log_seq(lpi, np.ascontiguousarray(la.T), lend, ll, 0, t_len,
+                                  np.zeros((1, 3)), False)  # fmt: skip
+    np.testing.assert_allclose(lp[0], lp_log, rtol=1e-10)
+    vlp, path = fast.viterbi(lpi, la, lend, ll, b)
+    path_log = np.empty(t_len, dtype=np.int64)
+    vlp_log = klog.viterbi_log_seq(lpi, np.ascontiguousarray(la.T), lend, ll, 0, t_len, path_log)
+    np.testing.assert_allclose(vlp[0], vlp_log, rtol=1e-10)
+    assert (path == path_log).mean() > 0.9999  # near-ties at 1e-9 may differ
+    plp, gamma, trans, start = fast.posteriors(lpi, la, lend, ll, b)
+    _no_nan(plp, gamma, trans, start)
+    np.testing.assert_allclose(plp, lp, rtol=1e-12)
+    np.testing.assert_allclose(gamma.sum(axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(trans.sum(), t_len - 1, rtol=1e-10)
+    # Over 1e6 steps log-space alphas reach -1e6, where one rounding is ~1e-10 nats; the
+    # log-space posteriors of the whole sequence are then good to ~1e-6 only.  The scaled
+    # pass keeps every step normalized, so check it to 1e-10 against windows: the chain
+    # forgets its start and end within ~100 steps, so the reference posteriors of a window
+    # of +-400 steps agree with the full-sequence posteriors at its centre.
+    for c in (400, 123_456, 500_000, t_len - 401):
+        w = slice(c - 400, c + 401)
+        _, g_win, _, _ = ref.posteriors(lpi, la, lend, ll[w], bounds_of([801]))
+        np.testing.assert_allclose(gamma[c - 50 : c + 51], g_win[350:451], atol=1e-10)
+    g_log = np.empty((t_len, 3))
+    tr_log, st_log = np.zeros((3, 3)), np.zeros(3)
+    klog.posteriors_log_seq(lpi, la, np.ascontiguousarray(la.T), lend, ll, 0, t_len,
+                            g_log, tr_log, st_log)  # fmt: skip
+    np.testing.assert_allclose(gamma, g_log, atol=1e-5)
+    np.testing.assert_allclose(trans, tr_log, rtol=1e-6)
+
+
+def test_k100_t10000_against_reference() -> None:
+    rng = np.random.default_rng(2)
+    lpi, la, lend = random_model(rng, 100)
+    b = bounds_of([10_000])
+    ll = rng.normal(scale=3.0, size=(10_000, 100))
+    assert_close_log(fast.score(lpi, la, lend, ll, b), ref.score(lpi, la, lend, ll, b), 1e-10)
+    got = fast.posteriors(lpi, la, lend, ll, b)
+    want = ref.posteriors(lpi, la, lend, ll, b)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-11)
+    vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
+    np.testing.assert_allclose(vg[0], vw[0], rtol=1e-10)
+    np.testing.assert_array_equal(vg[1], vw[1])
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+@pytest.mark.parametrize("spread", [50.0, 3000.0])
+def test_extreme_emission_spreads(sparse: bool, spread: float) -> None:
+    rng = np.random.default_rng(3 + int(sparse))
+    k = 6
+    lpi, la, lend = random_model(rng, k, sparse=sparse, end="exit")
+    b = bounds_of([40, 3, 77, 1, 25])
+    ll = rng.normal(scale=spread, size=(b[-1], k))
+    ll[rng.random(ll.shape) < 0.1] = NINF
+    ll[10] = NINF  # impossible row inside the first sequence
+    for name in ("score", "backward"):
+        assert_close_log(getattr(fast, name)(lpi, la, lend, ll, b),
+                         getattr(ref, name)(lpi, la, lend, ll, b), 1e-10, 1e-10)  # fmt: skip
+    got, want = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    assert_close_log(got[0], want[0], 1e-10, 1e-10)
+    for g, w in zip(got[1:], want[1:], strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-9)
+    fl, fr = fast.forward(lpi, la, lend, ll, b), ref.forward(lpi, la, lend, ll, b)
+    assert_close_log(fl[0], fr[0], 1e-10, 1e-10)
+    np.testing.assert_allclose(fl[1], fr[1], atol=1e-9)
+    vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
+    assert_close_log(vg[0], vw[0], 1e-10, 1e-10)
+    np.testing.assert_array_equal(vg[1], vw[1])
+    _no_nan(*got, *fl, vg[0])
+
+
+def _outlier_left_right() -> tuple[tuple, np.ndarray]:
+    """Left-right model and a sequence with one outlier row.
+
+    The data fit state 2 except at row 10, where staying in state 2 costs 700 nats and
+    moving on costs 300 (state 3) or nothing (states 4, 5).  The product for state 2
+    underflows there while every step normalizer stays moderate (>= 1e-24); afterwards
+    state 2 fits and states 3-5 cost >= 20 nats per row, so after 60 rows only the path
+    that stayed in state 2 matters and a scaled pass that silently dropped it would be
+    wrong by hundreds of nats.
+    """
+    k = 6
+    lpi, la, lend = left_right(k, stay=0.9)
+    lend = np.zeros(k)
+    ll = np.tile([-100.0, -50.0, 0.0, -30.0, -20.0, -40.0], (71, 1))
+    ll[:10, 4] = -200.0
+    ll[10] = [-1000.0, -1000.0, -700.0, -300.0, 0.0, 0.0]
+    return (lpi, la, lend), ll
+
+
+def test_dropped_path_that_later_dominates_is_caught() -> None:
+    (lpi, la, lend), ll = _outlier_left_right()
+    assert not _scaled_ok(lpi, la, lend, ll)  # the fast path must refuse this sequence
+    b = bounds_of([ll.shape[0]])
+    assert_close_log(fast.score(lpi, la, lend, ll, b), ref.score(lpi, la, lend, ll, b), 1e-12)
+    got, want = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
+    # the true posterior stays in state 2 through the outlier
+    assert got[1][10, 2] > 0.99
+    # a scaled pass without the dropped-mass bound would accept it and be far off
+    assert _scaled_ok(lpi, la, lend, ll, force_dense=True)
+    assert _scaled_lp(lpi, la, lend, ll) < ref.score(lpi, la, lend, ll, b)[0] - 100
+
+
+def test_fast_path_used_for_ordinary_data() -> None:
+    rng = np.random.default_rng(5)
+    for k in (3, 5, 20):
+        lpi, la, lend = random_model(rng, k)
+        assert _scaled_ok(lpi, la, lend, rng.normal(scale=3.0, size=(500, k)))
+    lpi, la, lend = left_right(5)
+    ll = -0.5 * (np.repeat(np.arange(5.0), 20)[:, None] - np.arange(5.0)[None, :]) ** 2
+    assert _scaled_ok(lpi, la, lend, ll)
+
+
+def test_degenerate_inputs_never_nan() -> None:
+    rng = np.random.default_rng(6)
+    k = 4
+    lpi, la, lend = random_model(rng, k, end="exit")
+    la[1] = NINF  # state 1 always exits
+    ll = rng.normal(size=(30, k))
+    ll[:, 3] = NINF  # state 3 never emits
+    ll[5, :2] = NINF
+    b = bounds_of([10, 10, 10])
+    for name in ("score", "backward"):
+        out = getattr(fast, name)(lpi, la, lend, ll, b)
+        _no_nan(out)
+        assert_close_log(out, getattr(ref, name)(lpi, la, lend, ll, b), 1e-10, 1e-12)
+    outs = fast.posteriors(lpi, la, lend, ll, b)
+    _no_nan(*outs)
+    for g, w in zip(outs[1:], ref.posteriors(lpi, la, lend, ll, b)[1:], strict=True):
+        np.testing.assert_allclose(g, w, atol=1e-12)
+    vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
+    assert_close_log(vg[0], vw[0], 1e-10, 1e-12)
+    np.testing.assert_array_equal(vg[1], vw[1])

@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+
+from bayes_intent._io import read_bundle
+from bayes_intent.evaluation import htk_scores, sample_accuracy
+from bayes_intent.exceptions import NotFittedError
+from bayes_intent.hmm.emissions import GaussianEmission
+from bayes_intent.network import UnitHMM, label_runs
+from bayes_intent.network.threshold import ThresholdModel, reject_by_threshold
+from bayes_intent.recognize.task import TaskRecognizer
+
+
+def sample_units(units, sequence, rng):
+    xs, labs = [], []
+    for name in sequence:
+        u = units[name]
+        s = rng.choice(u.n_states, p=u.startprob)
+        while True:
+            xs.append(u.emission.sample(np.array([s]), rng)[0])
+            labs.append(name)
+            p = np.append(u.transmat[s], u.exitprob[s])
+            s = rng.choice(u.n_states + 1, p=p)
+            if s == u.n_states:
+                break
+    return np.array(xs), np.array(labs)
+
+
+@pytest.fixture(scope="module")
+def task_data():
+    rng = np.random.default_rng(7)
+    units = {}
+    for i, n in enumerate(["PLACE", "POSITION", "INSERT", "REMOVE"]):
+        em = GaussianEmission(
+            rng.normal(scale=2.0, size=(3, 3)) + 3.0 * i, np.full((3, 3), 0.6), "diag"
+        )
+        units[n] = UnitHMM.linear(n, em, self_loop=0.85)
+    units["QUIESCENT"] = UnitHMM.linear(
+        "QUIESCENT",
+        GaussianEmission(np.zeros((2, 3)), np.full((2, 3), 0.05), "diag"),
+        self_loop=0.9,
+    )
+    order = ["QUIESCENT", "PLACE", "POSITION", "INSERT", "REMOVE", "QUIESCENT"]
+    data = [sample_units(units, order, rng) for _ in range(14)]
+    return units, data
+
+
+def test_fit_predict_align_decode(task_data, tmp_path):
+    _, data = task_data
+    train, test = data[:10], data[10:]
+    rec = TaskRecognizer(n_states=3, grammar="free", random_state=0, n_iter=5)
+    rec.fit([x for x, _ in train], [lab for _, lab in train])
+    assert rec.classes_ == ["INSERT", "PLACE", "POSITION", "QUIESCENT", "REMOVE"]
+    assert rec.units_["QUIESCENT"].n_states == 3  # silence_states
+    pred = [rec.predict(x) for x, _ in test]
+    acc = sample_accuracy([lab for _, lab in test], pred)
+    assert acc > 0.9
+    refs = [label_runs(lab)[0] for _, lab in test]
+    hyps = [[s.label for s in rec.decode(x)] for x, _ in test]
+    assert htk_scores(refs, hyps).accuracy > 80.0
+    al = rec.align(test[0][0], refs[0])
+    assert label_runs(al)[0] == refs[0]
+    assert np.mean(al == test[0][1]) > 0.9
+    # a grammar forcing the true order is at least as good as the free loop
+    g = TaskRecognizer(
+        n_states=3,
+        grammar="QUIESCENT PLACE POSITION INSERT REMOVE QUIESCENT",
+        random_state=0,
+        n_iter=5,
+    )
+    g.fit([x for x, _ in train], [lab for _, lab in train])
+    assert sample_accuracy([lab for _, lab in test], [g.predict(x) for x, _ in test]) >= acc - 0.02
+    # bigram network
+    b = TaskRecognizer(n_states=3, grammar="bigram", random_state=0, n_iter=5, n_embedded=1)
+    b.fit([x for x, _ in train], [lab for _, lab in train])
+    assert sample_accuracy([lab for _, lab in test], [b.predict(x) for x, _ in test]) > 0.9
+    # save / load round trip
+    import bayes_intent
+
+    path = rec.save(tmp_path / "task")
+    header, _ = read_bundle(path)
+    assert header["kind"] == "TaskRecognizer"
+    again = bayes_intent.load(path)
+    np.testing.assert_array_equal(again.predict(test[0][0]), pred[0])
+
+
+def test_errors(task_data):
+    _, data = task_data
+    rec = TaskRecognizer(n_states=3)
+    with pytest.raises(NotFittedError, match="call fit"):
+        rec.predict(data[0][0])
+    with pytest.raises(TypeError, match="`sequences` must be a list"):
+        rec.fit(data[0][0], [data[0][1]])
+    with pytest.raises(ValueError, match="one label array per sequence"):
+        rec.fit([data[0][0]], [])
+    with pytest.raises(ValueError, match=r"`frame_labels\[0\]` must have shape"):
+        rec.fit([data[0][0]], [data[0][1][:-1]])
+    rec.fit([x for x, _ in data[:4]], [lab for _, lab in data[:4]])
+    with pytest.raises(ValueError, match="features but the units have 3"):
+        rec.predict(np.zeros((10, 2)))
+    with pytest.raises(ValueError, match="names unknown units"):
+        rec.align(data[0][0], ["NOPE"])
+
+
+def test_threshold_model_structure_and_rejection(task_data):
+    units, data = task_data
+    thr = ThresholdModel([units[n] for n in ["PLACE", "POSITION"]])
+    n = thr.n_states
+    assert n == 6
+    np.testing.assert_allclose(thr.transmat_.sum(1), 1.0)
+    np.testing.assert_allclose(np.diag(thr.transmat_), 0.85)
+    np.testing.assert_allclose(thr.transmat_[0, 1:], 0.15 / 5)
+    # brute-force forward over all state paths for a 3-frame input (oracle for score_sequences)
+    import itertools
+
+    from scipy.special import logsumexp
+
+    X = data[0][0][:3]
+    ll = thr.log_likelihood(X)
+    tot = []
+    for p in itertools.product(range(n), repeat=3):
+        lp = np.log(thr.startprob_[p[0]]) + ll[0, p[0]]
+        for t in range(1, 3):
+            lp += np.log(thr.transmat_[p[t - 1], p[t]]) + ll[t, p[t]]
+        tot.append(lp)
+    assert np.isclose(thr.score_sequences([X])[0], logsumexp(tot))
+    unit = thr.as_unit()
+    np.testing.assert_allclose(unit.transmat.sum(1) + unit.exitprob, 1.0)
+    mask = reject_by_threshold(np.array([[-1.0, -5.0], [-9.0, -8.0]]), np.array([-3.0, -3.0]))
+    np.testing.assert_array_equal(mask, [False, True])
+    with pytest.raises(ValueError, match="non-empty list of fitted models"):
+        ThresholdModel([])
+    with pytest.raises(TypeError, match="built from fitted HMMs or UnitHMMs"):
+        ThresholdModel([3])
