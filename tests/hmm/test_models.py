@@ -288,9 +288,13 @@ def test_tied_mixture_hmm_fits_and_improves():
     from bayes_intent.hmm import HMM, TiedMixtureEmission
 
     rng = np.random.default_rng(SEED + 13)
-    truth = GaussianHMM.from_params([0.5, 0.5], [[0.9, 0.1], [0.1, 0.9]], [[0.0, 0.0], [3.0, 3.0]], np.ones((2, 2)))
+    truth = GaussianHMM.from_params(
+        [0.5, 0.5], [[0.9, 0.1], [0.1, 0.9]], [[0.0, 0.0], [3.0, 3.0]], np.ones((2, 2))
+    )
     X, _ = truth.sample(2000, random_state=rng)
-    codebook = TiedMixtureEmission(np.full((2, 4), 0.25), rng.normal(size=(4, 2)), np.ones((4, 2)), "diag")
+    codebook = TiedMixtureEmission(
+        np.full((2, 4), 0.25), rng.normal(size=(4, 2)), np.ones((4, 2)), "diag"
+    )
     model = HMM(codebook, n_iter=30, random_state=0).fit(X)
     hist = np.array(model.monitor_.history)
     assert np.all(np.diff(hist) >= -1e-8 * np.abs(hist[1:]))

@@ -146,5 +146,7 @@ def test_registered_newer_version_is_refused_by_load(tmp_path):
     header = json.loads(path.read_text())
     header["version"] = 2
     path.write_text(json.dumps(header))
-    with pytest.raises(BundleError, match="GaussianHMM version 2, newer than this bayes_intent reads \\(1\\)"):
+    with pytest.raises(
+        BundleError, match="GaussianHMM version 2, newer than this bayes_intent reads \\(1\\)"
+    ):
         bayes_intent.load(path)

@@ -115,13 +115,19 @@ def test_threshold_rejection_rejects_noise_and_keeps_gestures():
     assert pred_junk.dtype.kind == "U"
     # The mask agrees with comparing the best class score to the threshold model's directly.
     best = clf.log_likelihoods(junk).max(axis=1)
-    np.testing.assert_array_equal(clf.rejected(junk), ~(best > clf.threshold_.score_sequences(junk)))
+    np.testing.assert_array_equal(
+        clf.rejected(junk), ~(best > clf.threshold_.score_sequences(junk))
+    )
 
 
 def test_rejection_round_trip(tmp_path):
     rng = np.random.default_rng(6)
     seqs, labels = _data(rng, 4)
-    clf = HMMClassifier(GaussianHMM(3, topology="left-right", n_iter=5, random_state=0), rejection="threshold", reject_label="none").fit(seqs, labels)
+    clf = HMMClassifier(
+        GaussianHMM(3, topology="left-right", n_iter=5, random_state=0),
+        rejection="threshold",
+        reject_label="none",
+    ).fit(seqs, labels)
     loaded = bayes_intent.load(clf.save(tmp_path / "clf"))
     np.testing.assert_array_equal(loaded.predict(seqs), clf.predict(seqs))
     assert loaded.rejection == "threshold" and loaded.reject_label == "none"
