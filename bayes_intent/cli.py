@@ -8,10 +8,15 @@ from collections.abc import Sequence
 
 __all__ = ["main"]
 
+# Scenario name -> (function in sim.datasets, {its argument: command-line option}).
 _SCENARIOS = {
     "peg-in-hole": ("peg_in_hole", {"n_users": "users", "n_trials": "trials"}),
     "painting": ("painting", {"n_users": "users", "n_trials": "trials"}),
     "targeting": ("targeting", {"n_users": "users", "n_trials": "trials"}),
+    "gestures": ("gestures", {"n_people": "users", "n_repetitions": "trials"}),
+    "gesture-sequences": ("gesture_sequences", {"n_people": "users", "n_sequences": "trials"}),
+    "teleop-reach": ("teleop_reach", {"n_operators": "users", "n_trials": "trials"}),
+    "assembly": ("assembly", {"n_positive": "trials"}),
 }
 
 
@@ -24,8 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--quiet", action="store_true", help="print nothing")
     sim = sub.add_parser("simulate", help="generate a simulated data set into a folder")
     sim.add_argument("scenario", choices=sorted(_SCENARIOS))
-    sim.add_argument("--users", type=int, default=3)
-    sim.add_argument("--trials", type=int, default=2)
+    sim.add_argument("--users", type=int, default=3, help="users, people or operators")
+    sim.add_argument("--trials", type=int, default=2, help="trials (repetitions) per user")
+    sim.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", required=True, help="data-set folder to write")
     return parser
@@ -47,7 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         datasets = importlib.import_module("sim.datasets")  # the library itself never imports sim
         func_name, arg_map = _SCENARIOS[args.scenario]
         kwargs = {name: getattr(args, attr) for name, attr in arg_map.items()}
-        recordings = getattr(datasets, func_name)(seed=args.seed, **kwargs)
+        recordings = getattr(datasets, func_name)(
+            seed=args.seed, progress=not args.no_progress, **kwargs
+        )
         save_dataset(recordings, args.out)
         print(f"wrote {len(recordings)} recordings to {args.out}")
         return 0
