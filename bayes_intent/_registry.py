@@ -19,6 +19,7 @@ _PROVIDERS = (
     "bayes_intent.hmm.models",
     "bayes_intent.recognize.classifier",
     "bayes_intent.recognize.task",
+    "bayes_intent.network.spotting",
     "bayes_intent.data",
 )
 

@@ -7,13 +7,14 @@
    first half of each reach; leave-one-operator-out frame accuracy.
 
 Both should stay below 80% and 90% respectively, so that temporal models have work to do.
-Run: python benchmarks/sim_human.py [--small]
+Run: python benchmarks/sim_human.py [--small] [--jobs N]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 from sklearn.discriminant_analysis import QuadraticDiscriminantAnalysis
@@ -26,8 +27,12 @@ def _qda() -> QuadraticDiscriminantAnalysis:
     return QuadraticDiscriminantAnalysis(reg_param=1e-3)
 
 
-def gesture_frame_accuracy(n_people: int, n_sequences: int, seed: int = 0) -> float:
-    recs = gesture_sequences(n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False)
+def gesture_frame_accuracy(
+    n_people: int, n_sequences: int, seed: int = 0, executor: Executor | None = None
+) -> float:
+    recs = gesture_sequences(
+        n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, executor=executor
+    )
     xs = [skeleton_features(r, velocities=True) for r in recs]
     ys = [r.labels for r in recs]
     people = np.array([r.meta["person"] for r in recs])
@@ -74,9 +79,17 @@ def reach_target_accuracy(n_operators: int, n_days: int, n_trials: int, seed: in
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--small", action="store_true", help="quick run at small sizes")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes for the data")
     args = ap.parse_args()
+    ex = ProcessPoolExecutor(args.jobs) if args.jobs > 1 else None
     t = time.perf_counter()
-    g = gesture_frame_accuracy(3, 2) if args.small else gesture_frame_accuracy(5, 4)
+    g = (
+        gesture_frame_accuracy(3, 2, executor=ex)
+        if args.small
+        else gesture_frame_accuracy(5, 4, executor=ex)
+    )
+    if ex is not None:
+        ex.shutdown()
     tg = time.perf_counter() - t
     t = time.perf_counter()
     rt = reach_target_accuracy(4, 2, 6) if args.small else reach_target_accuracy(6, 3, 12)

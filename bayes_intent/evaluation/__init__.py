@@ -1,4 +1,4 @@
-"""Scores and protocols: sample/sequence accuracy, HTK %Corr/%Acc, confusion, boundary error."""
+"""Scores and protocols: accuracies, HTK %Corr/%Acc, confusion, boundary error, spotting."""
 
 from bayes_intent.evaluation.metrics import (
     EditCounts,
@@ -9,13 +9,27 @@ from bayes_intent.evaluation.metrics import (
     sample_accuracy,
     sequence_accuracy,
 )
+from bayes_intent.evaluation.protocols import (
+    CVResult,
+    cross_validate,
+    kfold_splits,
+    leave_one_group_out,
+)
+from bayes_intent.evaluation.spotting import SpottingScores, as_events, spotting_scores
 
 __all__ = [
+    "CVResult",
     "EditCounts",
+    "SpottingScores",
+    "as_events",
     "boundary_error",
     "confusion_matrix",
+    "cross_validate",
     "edit_alignment",
     "htk_scores",
+    "kfold_splits",
+    "leave_one_group_out",
     "sample_accuracy",
     "sequence_accuracy",
+    "spotting_scores",
 ]

@@ -1,5 +1,9 @@
 """Task networks: a grammar language, unit HMMs under a grammar, token-passing decoding.
 
+Also: unit training (HInit/HRest/HERest), silence and short pauses, garbage and threshold
+fillers with continuous gesture spotting, merged gesture HMMs, and hierarchical state
+machines over units.
+
 Examples
 --------
 >>> from bayes_intent.network import parse
@@ -8,6 +12,7 @@ Examples
 """
 
 from bayes_intent.network.compile import CompiledNetwork, DecodeResult, Segment, compile_network
+from bayes_intent.network.garbage import MergedHMM, gmm_garbage, hmm_garbage, merge_units
 from bayes_intent.network.grammar import Grammar, GrammarError, parse
 from bayes_intent.network.graph import (
     WordNetwork,
@@ -17,6 +22,14 @@ from bayes_intent.network.graph import (
     label_runs,
     linear_network,
 )
+from bayes_intent.network.machine import MachineDecoder, MachineSegment, StateMachine
+from bayes_intent.network.silence import (
+    insert_optional,
+    quiescence_labels,
+    quiescent_segments,
+    train_quiescence,
+)
+from bayes_intent.network.spotting import GestureSpotter, spotting_network
 from bayes_intent.network.threshold import ThresholdModel, reject_by_threshold
 from bayes_intent.network.training import embedded_reestimate, train_unit
 from bayes_intent.network.units import UnitHMM, linear_unit_params
@@ -24,9 +37,14 @@ from bayes_intent.network.units import UnitHMM, linear_unit_params
 __all__ = [
     "CompiledNetwork",
     "DecodeResult",
+    "GestureSpotter",
     "Grammar",
     "GrammarError",
+    "MachineDecoder",
+    "MachineSegment",
+    "MergedHMM",
     "Segment",
+    "StateMachine",
     "ThresholdModel",
     "UnitHMM",
     "WordNetwork",
@@ -35,10 +53,18 @@ __all__ = [
     "compile_network",
     "embedded_reestimate",
     "free_network",
+    "gmm_garbage",
+    "hmm_garbage",
+    "insert_optional",
     "label_runs",
     "linear_network",
     "linear_unit_params",
+    "merge_units",
     "parse",
+    "quiescence_labels",
+    "quiescent_segments",
     "reject_by_threshold",
+    "spotting_network",
+    "train_quiescence",
     "train_unit",
 ]

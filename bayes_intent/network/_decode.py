@@ -34,7 +34,7 @@ def network_viterbi(log_lik, state_col, n_emit, ptr, src_of, dst, w, start, end,
         Start and end null nodes.
     beam : float
         Tokens more than ``beam`` below the frame's best emitting token are dropped
-        (``inf`` keeps all).
+        (``inf`` keeps all); the last frame is not pruned.
 
     Returns
     -------
@@ -98,7 +98,8 @@ def network_viterbi(log_lik, state_col, n_emit, ptr, src_of, dst, w, start, end,
                 nxt[s] += log_lik[t, state_col[s]]
                 if nxt[s] > best:
                     best = nxt[s]
-        floor = best - beam
+        # the last frame keeps every token: any of them may be the one that reaches the end
+        floor = best - beam if t < n_frames - 1 else neg
         count = 0
         for s in range(s_n):
             if nxt[s] < floor:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any, Self
 
 import numpy as np
@@ -21,12 +22,14 @@ from bayes_intent.network.graph import (
     label_runs,
     linear_network,
 )
+from bayes_intent.network.silence import insert_optional, quiescence_labels
 from bayes_intent.network.training import embedded_reestimate, train_unit
 from bayes_intent.network.units import UnitHMM
 
 __all__ = ["TaskRecognizer"]
 
 SCHEMA_VERSION = 1
+PAUSE = "__sp__"
 
 
 class TaskRecognizer:
@@ -57,6 +60,18 @@ class TaskRecognizer:
     n_embedded : int, default 2
         Embedded re-estimation iterations on whole recordings.
     var_floor : float, default 1e-3
+    quiescence_threshold : float, optional
+        If given, frames whose motion (the ``quiescence_channels`` columns of the features)
+        has an L2 norm below it, for at least ``quiescence_min_duration`` frames, are relabelled
+        ``silence_label`` before training, so the quiescence unit is trained on the segments
+        the threshold finds.
+    quiescence_channels : sequence of int, optional
+        Feature columns the threshold applies to (all if None).
+    quiescence_min_duration : int, default 3
+    short_pause : bool, default False
+        Train a one-state short-pause unit on the silence frames and let it optionally follow
+        every non-silence unit of the decoding network; its frames are reported as
+        ``silence_label``. Forced alignment (`align`) follows the transcript without pauses.
     random_state : None, int, SeedSequence or Generator
 
     Attributes
@@ -66,6 +81,8 @@ class TaskRecognizer:
     transcripts_ : list of list of str
         Training label sequences.
     network_ : CompiledNetwork
+    pause_unit_ : UnitHMM or None
+        The short-pause unit (``short_pause=True``).
     """
 
     def __init__(
@@ -84,6 +101,10 @@ class TaskRecognizer:
         n_iter: int = 10,
         n_embedded: int = 2,
         var_floor: float = 1e-3,
+        quiescence_threshold: float | None = None,
+        quiescence_channels: Sequence[int] | None = None,
+        quiescence_min_duration: int = 3,
+        short_pause: bool = False,
         random_state: Any = None,
     ) -> None:
         self.n_states = n_states
@@ -99,6 +120,10 @@ class TaskRecognizer:
         self.n_iter = n_iter
         self.n_embedded = n_embedded
         self.var_floor = var_floor
+        self.quiescence_threshold = quiescence_threshold
+        self.quiescence_channels = quiescence_channels
+        self.quiescence_min_duration = quiescence_min_duration
+        self.short_pause = short_pause
         self.random_state = random_state
 
     # ------------------------------------------------------------------ training
@@ -145,6 +170,23 @@ class TaskRecognizer:
                 f"`frame_labels` must give one label array per sequence ({len(seqs)}); got "
                 f"{len(frame_labels)}"
             )
+        if self.quiescence_threshold is not None:
+            cols = (
+                slice(None) if self.quiescence_channels is None else list(self.quiescence_channels)
+            )
+            for i, (X, lab) in enumerate(zip(seqs, frame_labels, strict=True)):
+                if np.shape(lab) != (X.shape[0],):
+                    raise ValueError(
+                        f"`frame_labels[{i}]` must have shape ({X.shape[0]},) like "
+                        f"`sequences[{i}]`; got {np.shape(lab)}"
+                    )
+            frame_labels = quiescence_labels(
+                [np.asarray(lab).astype(str) for lab in frame_labels],
+                [X[:, cols] for X in seqs],
+                self.quiescence_threshold,
+                label=self.silence_label,
+                min_duration=self.quiescence_min_duration,
+            )
         rng = np.random.default_rng(self.random_state)
         segments: dict[str, list[np.ndarray]] = {}
         transcripts = []
@@ -171,6 +213,17 @@ class TaskRecognizer:
                 var_floor=self.var_floor,
                 random_state=rng,
             )
+        self.pause_unit_: UnitHMM | None = None
+        if self.short_pause:
+            quiet = segments.get(self.silence_label, [])
+            if not quiet:
+                raise ValueError(
+                    f"`short_pause=True` trains the pause on frames labelled "
+                    f"{self.silence_label!r}, and there are none"
+                )
+            self.pause_unit_ = train_unit(
+                PAUSE, quiet, 1, 1, n_iter=self.n_iter, var_floor=self.var_floor, random_state=rng
+            )
         if self.n_embedded > 0:
             self.embedded_history_ = embedded_reestimate(units, seqs, transcripts, self.n_embedded)
         self.units_ = units
@@ -187,7 +240,12 @@ class TaskRecognizer:
             net = bigram_network(self.transcripts_, self.classes_)
         else:
             net = as_network(spec)
-        self.network_ = CompiledNetwork(net, self.units_)
+        table = dict(self.units_)
+        pause = getattr(self, "pause_unit_", None)
+        if pause is not None:
+            net = insert_optional(net, PAUSE, exclude=[self.silence_label])
+            table[PAUSE] = pause
+        self.network_ = CompiledNetwork(net, table)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "units_"):
@@ -216,9 +274,10 @@ class TaskRecognizer:
             Empty if the network cannot explain ``X`` (too short for any path).
         """
         self._check_fitted()
-        return self.network_.viterbi(
+        segs = self.network_.viterbi(
             self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
         ).segments
+        return [replace(s, label=self.silence_label) if s.label == PAUSE else s for s in segs]
 
     def predict(self, X: Any) -> np.ndarray:
         """Per-frame unit labels of one recording (None where no path exists).
@@ -235,7 +294,9 @@ class TaskRecognizer:
         res = self.network_.viterbi(
             self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
         )
-        return res.frame_labels
+        labels = res.frame_labels
+        labels[labels == PAUSE] = self.silence_label
+        return labels
 
     def align(self, X: Any, transcript: Sequence[str]) -> np.ndarray:
         """Forced alignment: per-frame labels for a given unit sequence.
@@ -265,7 +326,8 @@ class TaskRecognizer:
     # ------------------------------------------------------------------ files
     _SETTINGS = (
         "n_states", "n_mix", "silence", "silence_label", "silence_states", "insertion_penalty",
-        "grammar_scale", "beam", "skip", "n_iter", "n_embedded", "var_floor",
+        "grammar_scale", "beam", "skip", "n_iter", "n_embedded", "var_floor", "short_pause",
+        "quiescence_threshold", "quiescence_channels", "quiescence_min_duration",
     )  # fmt: skip
 
     def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
@@ -284,11 +346,14 @@ class TaskRecognizer:
         arrays: dict[str, np.ndarray] = {}
         for i, name in enumerate(self.classes_):
             arrays.update(self.units_[name].to_arrays(f"unit{i}."))
+        if self.pause_unit_ is not None:
+            arrays.update(self.pause_unit_.to_arrays("pause."))
         meta = {
             "settings": {k: getattr(self, k) for k in self._SETTINGS},
             "grammar": grammar,
             "units": [self.units_[n].config() for n in self.classes_],
             "transcripts": self.transcripts_,
+            "pause": None if self.pause_unit_ is None else self.pause_unit_.config(),
         }
         return write_bundle(
             path, kind="TaskRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
@@ -310,6 +375,10 @@ class TaskRecognizer:
             rec.units_ = {u.name: u for u in units}
             rec.classes_ = sorted(rec.units_)
             rec.transcripts_ = [list(t) for t in meta["transcripts"]]
+            pause = meta.get("pause")
+            rec.pause_unit_ = (
+                None if pause is None else UnitHMM.from_arrays(pause, arrays, "pause.")
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise BundleError(f"the saved TaskRecognizer is damaged: {exc}") from exc
         rec._build()

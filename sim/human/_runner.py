@@ -13,10 +13,18 @@ import numpy as np
 
 from bayes_intent.data import Recording, load_dataset, save_dataset
 
-__all__ = ["CACHE_VERSION", "cached", "check_count", "check_seed", "run_tasks", "seed_sequences"]
+__all__ = [
+    "CACHE_VERSION",
+    "cached",
+    "check_count",
+    "check_seed",
+    "chunked",
+    "run_tasks",
+    "seed_sequences",
+]
 
 #: Bumped whenever the generators change what they produce, so old caches are not reused.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def check_count(value: Any, name: str, minimum: int = 1) -> int:
@@ -41,6 +49,17 @@ def seed_sequences(seed: int, stream: str, n: int) -> list[np.random.SeedSequenc
     """
     tag = int.from_bytes(hashlib.sha256(stream.encode()).digest()[:4], "little")
     return [np.random.SeedSequence([seed, tag, i]) for i in range(n)]
+
+
+def chunked(
+    seqs: Sequence[np.random.SeedSequence], config: dict[str, Any], n_trials: int, size: int
+) -> list[tuple[Any, ...]]:
+    """Tasks ``(seq, person, config, start, stop)`` covering each person's trials in chunks."""
+    return [
+        (seq, p, config, a, min(a + size, n_trials))
+        for p, seq in enumerate(seqs)
+        for a in range(0, n_trials, size)
+    ]
 
 
 def run_tasks(

@@ -13,10 +13,21 @@ from pathlib import Path
 from typing import Any
 
 from bayes_intent.data import Recording
-from sim.human._runner import cached, check_count, check_seed, run_tasks, seed_sequences
+from sim.human._runner import (
+    cached,
+    check_count,
+    check_seed,
+    chunked,
+    run_tasks,
+    seed_sequences,
+)
 from sim.human.gesture_plans import AMPLITUDES, DIRECTIONS, GESTURES, NON_GESTURES, SPEEDS
 
 __all__ = ["assembly", "gesture_sequences", "gestures", "teleop_reach"]
+
+# Recordings per task: small enough for a live progress bar and parallel work.
+_GESTURE_CHUNK = 8
+_SEQUENCE_CHUNK = 2
 
 
 def _choices(value: Any, allowed: Sequence[str], name: str) -> list[str]:
@@ -56,7 +67,10 @@ def gestures(
     ``<joint>_x/_y/_z`` (camera frame, m) for the joints in `sim.human.skeleton.JOINT_NAMES`,
     labels per frame (``"rest"`` or the motion's name), and meta with the person, the
     factors, the scene's objects and (with ``physics``) the effect of the action on its
-    object.
+    object. With ``physics`` 20 more channels follow the joints: per object (mug, bottle,
+    box, obstacle) its simulated centre ``object_<name>_x/_y/_z`` (camera frame, m, exact),
+    ``object_<name>_tilt`` (rad) and ``object_<name>_contact`` (1 while the hand touches or
+    holds it); see `sim.human.scene.object_channels`.
 
     Parameters
     ----------
@@ -69,13 +83,15 @@ def gestures(
     gestures, directions, speeds, amplitudes, objects, non_gestures : sequence of str
         The factors to include (defaults: all).
     physics : bool, default True
-        Simulate the object's response in the DART table scene (``meta["effects"]``).
+        Simulate the object's response in the DART table scene (``meta["effects"]`` and the
+        object channels).
     noise : bool, default True
         Tracker noise, glitches and dropped frames (False: exact joint positions).
     rate : float, default 30.0
         Frame rate, Hz.
     executor : concurrent.futures.Executor, optional
-        Runs people in parallel (each worker builds its own DART objects).
+        Runs chunks of each person's recordings in parallel (each task builds its own
+        DART objects); the output does not depend on it.
     cache_dir : str or path-like, optional
         Folder for cached data sets.
     progress : bool, default True
@@ -86,7 +102,7 @@ def gestures(
     list of Recording
         Ordered by person, then repetition, then design order.
     """
-    from sim.human.gesture_data import gesture_person
+    from sim.human.gesture_data import gesture_person, n_gesture_trials
 
     n_people = check_count(n_people, "n_people")
     config: dict[str, Any] = {
@@ -105,7 +121,7 @@ def gestures(
     if not config["objects"] and config["gestures"]:
         raise ValueError("`objects` must name at least one object when gestures are requested")
     seqs = seed_sequences(config["seed"], "gestures", n_people)
-    tasks = [(seqs[p], p, config) for p in range(n_people)]
+    tasks = chunked(seqs, config, n_gesture_trials(config), _GESTURE_CHUNK)
     return cached(
         "gestures",
         {"n_people": n_people, **config},
@@ -152,7 +168,8 @@ def gesture_sequences(
     p_non_gesture : float, default 0.3
         Probability of a non-gesture before each gesture of a random scene.
     physics : bool, default True
-        Simulate the objects; ``meta["effects"]`` per action, and for the scripted scenes
+        Simulate the objects; object channels as in `gestures`, ``meta["effects"]`` per
+        action, and for the scripted scenes
         ``meta["goal_achieved"]`` and ``meta["constraint_violated"]`` from the simulation.
     noise, rate, executor, cache_dir, progress
         As in `gestures`.
@@ -162,7 +179,7 @@ def gesture_sequences(
     list of Recording
         Tracker data as in `gestures`; ``meta["plan"]`` lists the motions in order.
     """
-    from sim.human.gesture_data import SCENES, sequence_person
+    from sim.human.gesture_data import SCENES, n_sequence_trials, sequence_person
 
     n_people = check_count(n_people, "n_people")
     if not (isinstance(p_non_gesture, int | float) and 0.0 <= p_non_gesture <= 1.0):
@@ -177,7 +194,7 @@ def gesture_sequences(
         "rate": float(rate),
     }
     seqs = seed_sequences(config["seed"], "gesture_sequences", n_people)
-    tasks = [(seqs[p], p, config) for p in range(n_people)]
+    tasks = chunked(seqs, config, n_sequence_trials(config), _SEQUENCE_CHUNK)
     return cached(
         "gesture_sequences",
         {"n_people": n_people, **config},

@@ -1,7 +1,9 @@
 """Per-person generators of isolated gestures and of continuous gesture sequences.
 
-Each function produces every recording of one person, so it is the unit of parallel work
-(a process builds its own DART skeleton and scene; they cannot be pickled).
+Each function makes a range of one person's recordings, the unit of parallel work and of
+progress (a process builds its own DART skeleton and scenes; they cannot be pickled). Every
+trial has its own seed and starts the skeleton afresh, so the chunking never shows in the
+output.
 """
 
 from __future__ import annotations
@@ -26,9 +28,9 @@ from sim.human.gesture_plans import (
 from sim.human.layout import GOAL_X, TABLE_HEIGHT, ObjectSpec, default_objects, jitter_objects
 from sim.human.motion import HandPlan
 from sim.human.perform import build_skeleton, perform
-from sim.human.tracker import TrackerNoise
+from sim.human.tracker import Camera, TrackerNoise
 
-__all__ = ["SCENES", "gesture_person", "sequence_person"]
+__all__ = ["SCENES", "gesture_person", "n_gesture_trials", "n_sequence_trials", "sequence_person"]
 
 #: Scripted sequence scenes: (gesture, object, direction) steps; the last grasp carries the
 #: mug to the goal. The first order clears the mug past the obstacle before carrying it; the
@@ -52,6 +54,10 @@ SCENES: dict[str, tuple[tuple[str, str, str], ...]] = {
 _SCRIPTED_PUSH = {"mug": "medium", "bottle": "narrow"}
 
 
+# The tracker's camera; the object channels are mapped into the same frame as the joints.
+_CAMERA = Camera()
+
+
 def _noise(noisy: bool) -> TrackerNoise:
     return TrackerNoise() if noisy else TrackerNoise.none()
 
@@ -66,10 +72,36 @@ def _physics(objects: tuple[ObjectSpec, ...], plan: HandPlan, actions: list[dict
     return TableScene(objects).run(plan, actions)
 
 
+def _trial_rng(seq: np.random.SeedSequence, trial: int) -> np.random.Generator:
+    """Independent generator of one trial of a person (so any range of trials can be made)."""
+    return np.random.default_rng(
+        np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, 1, int(trial)))
+    )
+
+
+def n_gesture_trials(config: dict[str, Any]) -> int:
+    """Number of recordings `gesture_person` makes per person for ``config``."""
+    n = len(config["gestures"]) * len(config["directions"]) * len(config["speeds"])
+    n *= len(config["amplitudes"])
+    return config["n_repetitions"] * (n + len(config["non_gestures"]) * len(config["speeds"]))
+
+
+def n_sequence_trials(config: dict[str, Any]) -> int:
+    """Number of recordings `sequence_person` makes per person for ``config``."""
+    return len(config["scenes"]) * config["n_sequences"]
+
+
 def gesture_person(
-    seq: np.random.SeedSequence, person_index: int, config: dict[str, Any]
+    seq: np.random.SeedSequence,
+    person_index: int,
+    config: dict[str, Any],
+    start: int = 0,
+    stop: int | None = None,
 ) -> list[Recording]:
-    """All isolated gesture and non-gesture recordings of one person.
+    """Isolated gesture and non-gesture recordings of one person (trials ``start:stop``).
+
+    Every trial draws from its own generator and starts the skeleton afresh, so a range of
+    trials is the same whether it is made alone or as part of the whole design.
 
     Parameters
     ----------
@@ -80,13 +112,15 @@ def gesture_person(
     config : dict
         ``gestures``, ``directions``, ``speeds``, ``amplitudes``, ``objects``,
         ``non_gestures``, ``n_repetitions``, ``physics``, ``noise``, ``rate``, ``seed``.
+    start, stop : int, optional
+        Range of trials (design order) to make; default all.
 
     Returns
     -------
     list of Recording
     """
-    rng = np.random.default_rng(seq)
-    person = sample_person(person_index, rng)
+    person = sample_person(person_index, np.random.default_rng(seq))
+    stop = n_gesture_trials(config) if stop is None else stop
     skel = build_skeleton(person)
     base = default_objects()
     by_name = {o.name: i for i, o in enumerate(base)}
@@ -99,6 +133,10 @@ def gesture_person(
             )
         )
         for k, (g, d, s, a) in enumerate(combos):
+            if not start <= trial < stop:
+                trial += 1
+                continue
+            rng = _trial_rng(seq, trial)
             objects = jitter_objects(base, rng, 0.015)
             target = config["objects"][(k + rep) % len(config["objects"])]
             plan = HandPlan(home_position(person))
@@ -128,8 +166,12 @@ def gesture_person(
                 "person_info": person.to_dict(),
                 "actions": [info],
             }
+            extra = None
             if config["physics"]:
-                meta["effects"] = _physics(objects, plan, [info]).effects
+                result = _physics(objects, plan, [info])
+                meta["effects"] = result.effects
+                meta["physics_capped"] = result.n_capped
+                extra = result.channel_block(_CAMERA.to_camera)
             rec, _ = perform(
                 person,
                 plan,
@@ -138,10 +180,16 @@ def gesture_person(
                 rate=config["rate"],
                 meta=meta,
                 skeleton=skel,
+                camera=_CAMERA,
+                extra=extra,
             )
             out.append(rec)
             trial += 1
         for kind, speed in itertools.product(config["non_gestures"], config["speeds"]):
+            if not start <= trial < stop:
+                trial += 1
+                continue
+            rng = _trial_rng(seq, trial)
             side = "left" if kind in ("scratch", "adjust") and rng.random() < 0.3 else "right"
             moving = HandPlan(home_position(person, side))
             moving.hold(float(rng.uniform(0.4, 0.8)), "rest")
@@ -150,6 +198,7 @@ def gesture_person(
             right, left = (
                 (moving, None) if side == "right" else (HandPlan(home_position(person)), moving)
             )
+            right.extend_to(moving.duration, "rest")  # the scene runs as long as the motion
             meta = {
                 "scenario": "gestures",
                 "trial": trial,
@@ -158,9 +207,16 @@ def gesture_person(
                 "gesture": kind,
                 "hand": side,
                 "speed": speed,
+                "objects": _scene_meta(base),
                 "person_info": person.to_dict(),
                 "actions": [info],
             }
+            extra = None
+            if config["physics"]:  # objects stay put, but the recording has their channels
+                result = _physics(base, right, [])
+                meta["effects"] = result.effects
+                meta["physics_capped"] = result.n_capped
+                extra = result.channel_block(_CAMERA.to_camera)
             rec, _ = perform(
                 person,
                 right,
@@ -170,6 +226,8 @@ def gesture_person(
                 rate=config["rate"],
                 meta=meta,
                 skeleton=skel,
+                camera=_CAMERA,
+                extra=extra,
             )
             out.append(rec)
             trial += 1
@@ -187,9 +245,15 @@ def _moved(obj: ObjectSpec, info: dict[str, Any], amplitude_push: float) -> Obje
 
 
 def sequence_person(
-    seq: np.random.SeedSequence, person_index: int, config: dict[str, Any]
+    seq: np.random.SeedSequence,
+    person_index: int,
+    config: dict[str, Any],
+    start: int = 0,
+    stop: int | None = None,
 ) -> list[Recording]:
-    """All continuous gesture sequences of one person.
+    """Continuous gesture sequences of one person (trials ``start:stop``).
+
+    As in `gesture_person`, every trial has its own generator and a fresh skeleton start.
 
     Parameters
     ----------
@@ -200,6 +264,8 @@ def sequence_person(
     config : dict
         ``scenes``, ``n_sequences``, ``physics``, ``noise``, ``rate``, ``seed``,
         ``p_non_gesture``.
+    start, stop : int, optional
+        Range of trials (scene-major order) to make; default all.
 
     Returns
     -------
@@ -207,12 +273,16 @@ def sequence_person(
     """
     from sim.human.gesture_plans import _PUSH  # push distance per amplitude
 
-    rng = np.random.default_rng(seq)
-    person = sample_person(person_index, rng)
+    person = sample_person(person_index, np.random.default_rng(seq))
+    stop = n_sequence_trials(config) if stop is None else stop
     skel = build_skeleton(person)
     out: list[Recording] = []
     trial = 0
     for scene, n in itertools.product(config["scenes"], range(config["n_sequences"])):
+        if not start <= trial < stop:
+            trial += 1
+            continue
+        rng = _trial_rng(seq, trial)
         objects = list(jitter_objects(default_objects(), rng, 0.01))
         initial = tuple(objects)
         by_name = {o.name: i for i, o in enumerate(objects)}
@@ -302,9 +372,12 @@ def sequence_person(
             "objects": _scene_meta(initial),
             "person_info": person.to_dict(),
         }
+        extra = None
         if config["physics"]:
             result = _physics(initial, plan, actions)
             meta["effects"] = result.effects
+            meta["physics_capped"] = result.n_capped
+            extra = result.channel_block(_CAMERA.to_camera)
             if scene in SCENES:
                 k = by_name["mug"]
                 final = result.positions[-1, k]
@@ -324,6 +397,8 @@ def sequence_person(
             rate=config["rate"],
             meta=meta,
             skeleton=skel,
+            camera=_CAMERA,
+            extra=extra,
         )
         out.append(rec)
         trial += 1

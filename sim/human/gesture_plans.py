@@ -353,9 +353,11 @@ def add_non_gesture(
             wiggle_hz=float(rng.uniform(1.0, 2.0)),
         )
         plan.move(home, _dur(0.8, speed, person, rng), kind, via=via)
-    else:  # reach somewhere without an object: far right, or far left of the table
-        spot = seat + np.array([sign * rng.uniform(0.30, 0.42), rng.uniform(0.25, 0.40), 0.0])
-        spot[2] = TABLE_HEIGHT + HAND_RADIUS + rng.uniform(0.01, 0.08)
+    else:  # reach somewhere without an object: out beside the near corner of the table
+        # Kept clear of the objects (the bottle stands right of the person), so the physical
+        # scene is not disturbed by a non-gesture.
+        spot = seat + np.array([sign * rng.uniform(0.40, 0.50), rng.uniform(0.08, 0.18), 0.0])
+        spot[2] = TABLE_HEIGHT + HAND_RADIUS + rng.uniform(0.04, 0.12)
         via = _approach_via(plan.position, spot, np.array([sign, 0.0, 0.0]), person.arc)
         plan.move(spot, _dur(1.0, speed, person, rng), kind, via=via)
         plan.hold(float(rng.uniform(0.2, 0.6)), kind)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -18,10 +19,15 @@ __all__ = ["build_skeleton", "perform", "plan_labels"]
 def build_skeleton(person: Person) -> HumanSkeleton:
     """Build a skeleton for ``person`` seated at their place with both hands at home."""
     skel = HumanSkeleton(person.body, position=person.seat, yaw=person.yaw)
-    for _ in range(4):  # settle the IK from the rest pose onto the home targets
-        skel.reach("left", home_position(person, "left"))
-        skel.reach("right", home_position(person, "right"))
+    _settle(skel, home_position(person, "left"), home_position(person, "right"))
     return skel
+
+
+def _settle(skel: HumanSkeleton, left: np.ndarray, right: np.ndarray) -> None:
+    skel.rest()
+    for _ in range(4):  # settle the IK from the rest pose onto the first targets
+        skel.reach("left", left)
+        skel.reach("right", right)
 
 
 def plan_labels(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -40,6 +46,7 @@ def perform(
     rng: np.random.Generator,
     meta: dict[str, Any] | None = None,
     skeleton: HumanSkeleton | None = None,
+    extra: tuple[Sequence[str], Sequence[str], np.ndarray] | None = None,
 ) -> tuple[Recording, dict[str, np.ndarray]]:
     """Perform hand plans and record them as a skeleton tracker sees them.
 
@@ -60,12 +67,18 @@ def perform(
     meta : dict, optional
         Extra metadata for the recording.
     skeleton : HumanSkeleton, optional
-        A skeleton of ``person`` to reuse (built when absent).
+        A skeleton of ``person`` to reuse (built when absent); it is reset to the rest
+        pose and settled on the plans' first targets before the first frame.
+    extra : tuple (channels, units, data), optional
+        More channels appended after the joints, e.g. the object block of
+        `SceneResult.channel_block`; ``data`` has one row per frame ``k`` (time ``k / rate``)
+        and at least as many rows as the recording has frames before dropping.
 
     Returns
     -------
     recording : Recording
-        Joint positions in the camera frame (``<joint>_x/_y/_z``, m), labels per frame, meta
+        Joint positions in the camera frame (``<joint>_x/_y/_z``, m), then the ``extra``
+        channels, labels per frame, meta
         with the person, IK residual statistics and the number of dropped frames.
     truth : dict of ndarray
         Exact values per frame before dropping: ``time`` (n,), ``joints`` (n, n_joints, 3)
@@ -83,6 +96,8 @@ def perform(
     p_left, _, lab_left = left.evaluate(t)
     labels = plan_labels(lab_left, lab_right)
     skel = build_skeleton(person) if skeleton is None else skeleton
+    # Start afresh, so a recording does not depend on what the skeleton did before.
+    _settle(skel, p_left[0], p_right[0])
     joints = np.empty((n, len(JOINT_NAMES), 3))
     residual = np.empty((n, 2))
     positions = np.empty((n, skel.positions.size))
@@ -106,12 +121,23 @@ def perform(
     }
     if meta:
         info.update(meta)
-    channels = joint_channels()
+    channels = list(joint_channels())
+    units = ["m"] * len(channels)
+    if extra is not None:
+        names, extra_units, block = extra
+        block = np.asarray(block, dtype=float)
+        if block.ndim != 2 or block.shape[0] < n or block.shape[1] != len(names):
+            raise ValueError(
+                f"`extra` data must have shape (>= {n}, {len(names)}); got {block.shape}"
+            )
+        data = np.column_stack([data, block[:n][kept]])
+        channels += list(names)
+        units += list(extra_units)
     rec = Recording(
         t[kept],
         data,
         channels,
-        ["m"] * len(channels),
+        units,
         rate,
         labels=labels[kept],
         meta=info,

@@ -1,12 +1,14 @@
 """The physical table scene: DART rigid bodies that respond to what the hand does.
 
-The table is static; the mug, bottle, box and obstacle are free rigid bodies with their
-shape, size, mass and friction. The palm is a velocity-driven (kinematic) sphere that follows
-the planned hand path exactly, so it pushes whatever it meets; when the fingers close next to
-an object a weld constraint attaches it to the palm (a grasp) until they open again. Object
-poses are logged at the tracker rate, and every action gets an effect label from the
-object's motion during it: ``knocked_over``, ``lifted``, ``moved_far``, ``moved_little`` or
-``not_moved``, with whether the hand touched it and which other objects it hit.
+The table (and the floor below it) are static; the mug, bottle, box and obstacle are free
+rigid bodies with their shape, size, mass and friction. The palm is a velocity-driven
+(kinematic) sphere that follows the planned hand path exactly, so it pushes whatever it
+meets; when the fingers close next to an object a weld constraint attaches it to the palm (a
+grasp) until they open again. Object poses are logged at the tracker's frame times, and
+every action gets an effect label from the object's motion during it: ``knocked_over``,
+``lifted``, ``moved_far``, ``moved_little`` or ``not_moved``, with whether the hand touched
+it and which other objects it hit. The logged trajectories and hand contacts become channels
+of the recordings (`SceneResult.channel_block`, names from `object_channels`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from sim.human.gesture_plans import HAND_RADIUS
 from sim.human.layout import TABLE_HEIGHT, TABLE_NEAR, TABLE_SIZE, ObjectSpec
 from sim.human.motion import HandPlan
 
-__all__ = ["EFFECTS", "SceneResult", "TableScene", "classify_effect"]
+__all__ = ["EFFECTS", "SceneResult", "TableScene", "classify_effect", "object_channels"]
 
 #: Effect labels, from strongest to weakest.
 EFFECTS: tuple[str, ...] = ("knocked_over", "lifted", "moved_far", "moved_little", "not_moved")
@@ -31,6 +33,15 @@ _FAR = 0.05  # m of horizontal displacement
 _LITTLE = 0.004
 _LIFT = 0.02  # m above the resting height
 _TIPPED = np.deg2rad(45.0)
+# Static supports: contacts with them are not logged.
+_SUPPORTS = ("table", "floor")
+# Speed limits of the objects (m/s, rad/s): above a fall from the table and anything a hand
+# does to them. The kinematic palm can wedge an object against another with unbounded force,
+# and the launched body then spins up numerically; capping keeps the world sane (and the
+# collision detector within its coordinate range). Cappings are counted in
+# `SceneResult.n_capped`.
+_MAX_SPEED = 6.0
+_MAX_SPIN = 40.0
 
 
 def _detector(name: str) -> Any:
@@ -54,6 +65,30 @@ def _iso(p: Any) -> Any:
     t = dart.math.Isometry3()
     t.set_translation(np.asarray(p, dtype=float))
     return t
+
+
+def object_channels(names: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Channel names and units of the object block of a recording.
+
+    Per object, in order: ``object_<name>_x``, ``_y``, ``_z`` (centre, m, in the recording's
+    frame), ``object_<name>_tilt`` (rad between the object's vertical axis and world z) and
+    ``object_<name>_contact`` (1 while the hand touches or holds it, else 0).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Object names.
+
+    Returns
+    -------
+    channels, units : tuple of str
+    """
+    chans: list[str] = []
+    units: list[str] = []
+    for n in names:
+        chans += [f"object_{n}_{a}" for a in ("x", "y", "z", "tilt", "contact")]
+        units += ["m", "m", "m", "rad", "1"]
+    return tuple(chans), tuple(units)
 
 
 def classify_effect(displacement: float, lift: float, tilt: float) -> str:
@@ -100,9 +135,14 @@ class SceneResult:
         Object names, in column order.
     effects : list of dict
         One per action: gesture, object, effect, contact, displacement (x, y), lift, tilt,
-        hits (names of other objects the target touched), t0, t1.
+        hits (names of other objects the target touched), hand_also_touched (other objects
+        the hand touched during the action), t0, t1.
     contacts : dict of str to float
         First time of each contact pair ``"a|b"`` (hand, objects; not the table).
+    hand_contact : ndarray of shape (n_frames, n_objects) of bool
+        Whether the hand touches (or holds) each object at each frame.
+    n_capped : int
+        How often an object's velocity was capped (0 in a well-behaved run).
     """
 
     time: np.ndarray
@@ -111,6 +151,31 @@ class SceneResult:
     names: tuple[str, ...]
     effects: list[dict[str, Any]]
     contacts: dict[str, float]
+    hand_contact: np.ndarray
+    n_capped: int = 0
+
+    def channel_block(self, to_frame: Any = None) -> tuple[tuple[str, ...], tuple[str, ...], Any]:
+        """The object trajectories as recording channels (see `object_channels`).
+
+        Parameters
+        ----------
+        to_frame : callable, optional
+            Maps world points of shape (..., 3) to the recording's frame (e.g.
+            `Camera.to_camera`); world coordinates when absent.
+
+        Returns
+        -------
+        channels, units : tuple of str
+        data : ndarray of shape (n_frames, 5 * n_objects)
+            Row ``k`` is frame ``k`` (time ``k / rate``).
+        """
+        pos = self.positions if to_frame is None else to_frame(self.positions)
+        n, m = self.tilt.shape
+        block = np.concatenate(
+            [pos, self.tilt[:, :, None], self.hand_contact[:, :, None].astype(float)], axis=2
+        ).reshape(n, 5 * m)
+        chans, units = object_channels(self.names)
+        return chans, units, block
 
 
 class TableScene:
@@ -145,6 +210,12 @@ class TableScene:
             _iso([0.0, TABLE_NEAR + sy / 2, TABLE_HEIGHT - 0.02])
         )
         w.addSkeleton(table)
+        # The floor catches whatever is knocked off the table.
+        floor = dart.dynamics.Skeleton("floor")
+        _, fb = floor.createWeldJointAndBodyNodePair(None)
+        self._add_shape(fb, dart.dynamics.BoxShape(np.array([6.0, 6.0, 0.1])), "floor", 0.8)
+        fb.getParentJoint().setTransformFromParentBodyNode(_iso([0.0, 0.0, -0.05]))
+        w.addSkeleton(floor)
         self._skels: list[Any] = []
         self._bodies: list[Any] = []
         for o in self.objects:
@@ -247,20 +318,27 @@ class TableScene:
         t_steps = np.arange(n_steps + 1) * dt
         target, closure, _ = plan.evaluate(t_steps)
         self._hand.setPositions(np.r_[0.0, 0.0, 0.0, target[0]])
-        every = max(1, int(round(1.0 / (rate * dt))))
+        # Log frame k at the step nearest to k / rate, so frames line up with the tracker's.
+        n_frames = int(np.floor(n_steps * dt * rate)) + 1
+        log_steps = np.minimum(np.round(np.arange(n_frames) / (rate * dt)).astype(int), n_steps)
+        log_steps = log_steps[log_steps < n_steps]
+        frame_of = np.searchsorted(log_steps, np.arange(n_steps), side="right") - 1
+        is_log = np.zeros(n_steps, bool)
+        is_log[log_steps] = True
         names = tuple(o.name for o in self.objects)
         idx = {n: i for i, n in enumerate(names)}
         log_t, log_p, log_tilt = [], [], []
         frames: dict[str, set[int]] = {}  # contact pair -> log frames with that contact
+        n_capped = 0
         for step in range(n_steps):
-            if step % every == 0:
+            if is_log[step]:
                 log_t.append(step * dt)
                 log_p.append([sk.getPositions()[3:] for sk in self._skels])
                 log_tilt.append([self._tilt(b) for b in self._bodies])
             self._update_grip(float(closure[step]))
             if self._held is not None:  # holding counts as touching
                 frames.setdefault("|".join(sorted(("hand", names[self._held]))), set()).add(
-                    step // every
+                    int(frame_of[step])
                 )
             p = np.asarray(self._hand.getPositions()[3:])
             v = (target[step + 1] - p) / dt
@@ -268,14 +346,15 @@ class TableScene:
             self.world.step()
             if step % 4:
                 continue  # contacts at 125 Hz are fine enough and much cheaper to scan
+            n_capped += self._cap_velocities()
             res = self.world.getLastCollisionResult()
             for i in range(res.getNumContacts()):
                 c = res.getContact(i)
                 a = c.collisionObject1.getShapeFrame().getName()
                 b = c.collisionObject2.getShapeFrame().getName()
-                if a == "table" or b == "table":
+                if a in _SUPPORTS or b in _SUPPORTS:
                     continue
-                frames.setdefault("|".join(sorted((a, b))), set()).add(step // every)
+                frames.setdefault("|".join(sorted((a, b))), set()).add(int(frame_of[step]))
         time = np.asarray(log_t)
         pos = np.asarray(log_p, dtype=float)
         tilt = np.asarray(log_tilt, dtype=float)
@@ -284,7 +363,25 @@ class TableScene:
         effects = [
             self._effect(a, time, pos, tilt, idx, touching) for a in actions if a.get("object")
         ]
-        return SceneResult(time, pos, tilt, names, effects, contacts)
+        hand_contact = np.zeros((time.size, len(names)), bool)
+        for k, name in enumerate(names):
+            f = touching.get("|".join(sorted(("hand", name))))
+            if f is not None:
+                hand_contact[f[f < time.size], k] = True
+        return SceneResult(time, pos, tilt, names, effects, contacts, hand_contact, n_capped)
+
+    def _cap_velocities(self) -> int:
+        """Scale down object velocities above the limits; return how many were capped."""
+        n = 0
+        for sk in self._skels:
+            v = np.asarray(sk.getVelocities(), dtype=float)  # angular (3), then linear (3)
+            spin, speed = np.linalg.norm(v[:3]), np.linalg.norm(v[3:])
+            if spin > _MAX_SPIN or speed > _MAX_SPEED:
+                v[:3] *= min(1.0, _MAX_SPIN / max(spin, 1e-12))
+                v[3:] *= min(1.0, _MAX_SPEED / max(speed, 1e-12))
+                sk.setVelocities(v)
+                n += 1
+        return n
 
     @staticmethod
     def _tilt(body: Any) -> float:
@@ -311,11 +408,13 @@ class TableScene:
         end_tilt = float(tilt[i1, k])
         name = action["object"]
 
-        def touched(other: str) -> bool:
-            f = touching.get("|".join(sorted((name, other))))
+        def touched(other: str, this: str = name) -> bool:
+            f = touching.get("|".join(sorted((this, other))))
             return f is not None and bool(np.any((f >= i0) & (f <= i1)))
 
         hits = [o for o in idx if o != name and touched(o)]
+        # Other objects the hand brushed on the way (paths do not plan around objects).
+        brushed = [o for o in idx if o != name and touched(o, "hand")]
         return {
             "gesture": action["gesture"],
             "object": name,
@@ -325,6 +424,7 @@ class TableScene:
             "lift": lift,
             "tilt": end_tilt,
             "hits": hits,
+            "hand_also_touched": brushed,
             "t0": t0,
             "t1": t1,
         }

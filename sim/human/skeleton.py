@@ -398,3 +398,52 @@ class HumanSkeleton:
             residual[i, 1] = self.reach("right", right[i])
             joints[i] = self.joint_positions()
         return joints, residual
+
+    def shoulder_position(self, side: str) -> np.ndarray:
+        """World position of a shoulder joint, shape (3,)."""
+        if side not in self._ik:
+            raise ValueError(f"`side` must be 'left' or 'right'; got {side!r}")
+        return np.asarray(self._bodies[f"shoulder_{side}"].getWorldTransform().translation())
+
+    def track(
+        self, side: str, targets: Any, *, settle: int = 4
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Drive one palm along a target path by IK, starting afresh from the rest pose.
+
+        The arm is reset to the rest pose and settled onto the first target before tracking,
+        so the result depends only on the path (not on what the skeleton did before).
+
+        Parameters
+        ----------
+        side : {"left", "right"}
+            Which hand.
+        targets : array-like of shape (n_frames, 3)
+            World targets of the palm centre, one per frame.
+        settle : int, default 4
+            IK solves on the first target before the first frame.
+
+        Returns
+        -------
+        hand : ndarray of shape (n_frames, 3)
+            IK-solved world palm positions (what a marker on the hand reports).
+        residual : ndarray of shape (n_frames,)
+            Distance between the solved palm and its target per frame, m.
+        positions : ndarray of shape (n_frames, 12)
+            Joint angles per frame (see `positions`).
+        """
+        if side not in self._ik:
+            raise ValueError(f"`side` must be 'left' or 'right'; got {side!r}")
+        tgt = np.asarray(targets, dtype=float)
+        if tgt.ndim != 2 or tgt.shape[1] != 3 or tgt.shape[0] == 0:
+            raise ValueError(f"`targets` must have shape (n_frames, 3); got {tgt.shape}")
+        self.rest()
+        for _ in range(int(settle)):
+            self.reach(side, tgt[0])
+        hand = np.empty_like(tgt)
+        residual = np.empty(tgt.shape[0])
+        q = np.empty((tgt.shape[0], self.positions.size))
+        for i in range(tgt.shape[0]):
+            residual[i] = self.reach(side, tgt[i])
+            hand[i] = self.hand_position(side)
+            q[i] = self.positions
+        return hand, residual, q

@@ -8,6 +8,12 @@ flexed), and the distances from the hand to each object the robot knows, ``dist_
 (from the instant the fingers close), ``pull`` (pull the rail off), ``move`` (over the box),
 ``drop``, ``return``.
 
+The hand positions come from a DART skeleton of the operator (`HumanSkeleton`): the planned
+command path is mapped into the operator's arm workspace (a per-operator scale, as a
+calibrated tele-operation mapping would do), the right palm is driven there by inverse
+kinematics, and the recorded command is the IK-solved palm mapped back to the robot frame.
+The IK residual is logged in ``meta`` (``ik_residual_max``, ``ik_residual_mean``, m).
+
 Operators differ in experience (inexperienced: large variance and hesitations; experienced:
 small variance), all pre-flatten the hand during the reach whatever the target, and drift
 from day to day: each session starts from shifted initial conditions and their habits (tempo,
@@ -22,8 +28,17 @@ import numpy as np
 
 from bayes_intent.data import Recording
 from sim.human.motion import HandPlan, minimum_jerk
+from sim.human.skeleton import BodyDimensions, HumanSkeleton, sample_body
 
-__all__ = ["CHANNELS", "FINGERS", "OBJECTS", "UNITS", "operator_recordings", "teleop_trial"]
+__all__ = [
+    "CHANNELS",
+    "FINGERS",
+    "OBJECTS",
+    "UNITS",
+    "command_mapping",
+    "operator_recordings",
+    "teleop_trial",
+]
 
 #: Objects known to the robot: position (robot frame, m).
 OBJECTS: dict[str, np.ndarray] = {
@@ -52,6 +67,31 @@ _GRASP_RPY = {"vertical": np.array([0.0, 0.0, 0.2]), "horizontal": np.array([1.4
 GRASP_THRESHOLD = 0.5
 
 
+# Robot-frame origin relative to the right shoulder, in robot metres, and the arm length for
+# which one metre of hand motion commands one metre (workspaces scale with the arm).
+_ANCHOR = np.array([0.02, 0.12, -0.15])
+_ARM_REF = 0.75
+
+
+def command_mapping(skeleton: HumanSkeleton) -> tuple[np.ndarray, float]:
+    """The operator's hand-to-command mapping ``command = (hand - origin) / scale``.
+
+    Parameters
+    ----------
+    skeleton : HumanSkeleton
+        The operator.
+
+    Returns
+    -------
+    origin : ndarray of shape (3,)
+        World point that commands the robot-frame origin, m.
+    scale : float
+        Metres of hand motion per metre of command.
+    """
+    scale = skeleton.body.arm_length / _ARM_REF
+    return skeleton.shoulder_position("right") + scale * _ANCHOR, float(scale)
+
+
 def _profile(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return minimum_jerk((t - t0) / max(t1 - t0, 1e-9))
 
@@ -63,7 +103,8 @@ def teleop_trial(
     rng: np.random.Generator,
     *,
     rate: float = 15.0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+    skeleton: HumanSkeleton | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float], dict[str, np.ndarray]]:
     """Simulate one reach-grasp-pull-drop trial.
 
     Parameters
@@ -79,6 +120,8 @@ def teleop_trial(
         Source of randomness.
     rate : float, default 15.0
         Command rate, Hz.
+    skeleton : HumanSkeleton, optional
+        The operator's body (default: a 1.75 m person); its right palm is driven by IK.
 
     Returns
     -------
@@ -86,7 +129,11 @@ def teleop_trial(
     data : ndarray of shape (n_samples, 14)
     labels : ndarray of shape (n_samples,) of str
     marks : dict
-        ``reach_start``, ``reach_end``, ``grasp_time`` (s).
+        ``reach_start``, ``reach_end``, ``grasp_time`` (s), ``ik_residual_max`` and
+        ``ik_residual_mean`` (m).
+    kinematics : dict of ndarray
+        ``hand`` (n_samples, 3) IK-solved world palm positions, ``residual`` (n_samples,) IK
+        residuals (m), ``positions`` (n_samples, 12) joint angles of the skeleton.
     """
     if target not in _GRASP_RPY:
         raise ValueError(f"`target` must be 'vertical' or 'horizontal'; got {target!r}")
@@ -126,7 +173,11 @@ def teleop_trial(
     plan.hold(dur(0.4), "return")
     n = int(plan.duration * rate) + 1
     t = np.arange(n) / rate
-    pos, closure, labels = plan.evaluate(t)
+    planned, closure, labels = plan.evaluate(t)
+    skel = HumanSkeleton(BodyDimensions.from_height(1.75)) if skeleton is None else skeleton
+    origin, scale = command_mapping(skel)
+    hand, residual, q = skel.track("right", origin + scale * planned)
+    pos = (hand - origin) / scale
     # The grasp instant is when the fingers pass the closure threshold; label from there on.
     hold = next(p for p in plan.pieces if p.label == "grasp")
     grasp_time = hold.t0 + float(
@@ -150,8 +201,15 @@ def teleop_trial(
     pos_noisy = pos + rng.normal(0.0, 0.002, pos.shape)
     dist = np.stack([np.linalg.norm(pos_noisy - p, axis=1) for p in OBJECTS.values()], axis=1)
     data = np.column_stack([pos_noisy, rpy, fingers, dist])
-    marks = {"reach_start": reach_start, "reach_end": reach_end, "grasp_time": grasp_time}
-    return t, data, labels.astype(str), marks
+    marks = {
+        "reach_start": reach_start,
+        "reach_end": reach_end,
+        "grasp_time": grasp_time,
+        "ik_residual_max": float(residual.max()),
+        "ik_residual_mean": float(residual.mean()),
+    }
+    kinematics = {"hand": hand, "residual": residual, "positions": q}
+    return t, data, labels.astype(str), marks, kinematics
 
 
 def operator_recordings(
@@ -191,6 +249,9 @@ def operator_recordings(
             rng.uniform(0.55, 0.8) if experience == "inexperienced" else rng.uniform(0.3, 0.5)
         ),
     }
+    body = sample_body(rng)
+    skel = HumanSkeleton(body)
+    _, scale = command_mapping(skel)
     out = []
     trial = 0
     for day in range(config["n_days"]):
@@ -202,7 +263,9 @@ def operator_recordings(
         for k in range(config["n_trials"]):
             target = str(rng.choice(["vertical", "horizontal"]))
             state = {**habit, "start": day_start}
-            t, x, lab, marks = teleop_trial(target, operator, state, rng, rate=config["rate"])
+            t, x, lab, marks, _ = teleop_trial(
+                target, operator, state, rng, rate=config["rate"], skeleton=skel
+            )
             out.append(
                 Recording(
                     t,
@@ -222,6 +285,8 @@ def operator_recordings(
                         "target": target,
                         "seed": config["seed"],
                         "objects": list(OBJECTS),
+                        "body": body.to_dict(),
+                        "command_scale": scale,
                         "habit": {
                             "tempo": habit["tempo"],
                             "arc": habit["arc"],

@@ -8,6 +8,11 @@ carried along a parabola-like arc and set down (pressures fall). Negative exampl
 ``"imprecise"`` reaches the same goal with straight up-across-down carries, ``"differing"``
 builds another arrangement (a pyramid or a diagonal), ``"random"`` handles bricks at random.
 The pressure sensors occasionally report single-frame blips (measurement errors).
+
+The marker follows the right palm of a DART skeleton of the worker (`HumanSkeleton`), seated
+at the bench according to their arm length: the planned hand path is the IK target and the
+marker reports the IK-solved palm; the residual is logged in ``meta`` (``ik_residual_max``,
+``ik_residual_mean``, m).
 """
 
 from __future__ import annotations
@@ -18,8 +23,16 @@ import numpy as np
 
 from bayes_intent.data import Recording
 from sim.human.motion import HandPlan
+from sim.human.skeleton import BodyDimensions, HumanSkeleton, sample_body
 
-__all__ = ["CHANNELS", "FINGERS", "UNITS", "assembly_recordings", "assembly_trial"]
+__all__ = [
+    "CHANNELS",
+    "FINGERS",
+    "UNITS",
+    "assembly_recordings",
+    "assembly_trial",
+    "seat_worker",
+]
 
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 CHANNELS: tuple[str, ...] = (
@@ -37,6 +50,37 @@ _T = np.array([0.25, 0.05])
 _FINGER_SHARE = np.array([1.0, 0.8, 0.7, 0.4, 0.25])
 
 
+# Where a worker's right shoulder sits relative to the bench origin (x, y per unit of arm
+# length relative to the reference, height above the bench), m.
+_SHOULDER_AT = np.array([0.18, -0.40, 0.26])
+_ARM_REF = 0.643
+
+
+def seat_worker(body: BodyDimensions, rng: np.random.Generator | None = None) -> HumanSkeleton:
+    """A worker's skeleton seated at the bench (bench frame: origin on the surface, z up).
+
+    People sit closer or farther by arm length, with a little individual offset.
+
+    Parameters
+    ----------
+    body : BodyDimensions
+        The worker.
+    rng : numpy.random.Generator, optional
+        Source of the individual seat offset (none when absent).
+
+    Returns
+    -------
+    HumanSkeleton
+    """
+    skel = HumanSkeleton(body, position=(0.0, 0.0, 0.0))
+    s = body.arm_length / _ARM_REF
+    want = _SHOULDER_AT * np.array([1.0, s, 1.0])
+    if rng is not None:
+        want = want + np.r_[rng.normal(0.0, 0.01, 2), 0.0]
+    skel.place(want - skel.shoulder_position("right"))
+    return skel
+
+
 def _goal(workflow: str, i: int, rng: np.random.Generator) -> np.ndarray:
     """Where brick ``i`` (0 = the first moved, the top of the tower) is set down (x, y, z)."""
     if workflow == "stack":
@@ -49,7 +93,7 @@ def _goal(workflow: str, i: int, rng: np.random.Generator) -> np.ndarray:
     elif workflow == "diagonal":
         xy, z = _T + np.array([0.06 * (i - 1), 0.06 * (i - 1)]), 0.0
     else:  # random
-        xy, z = rng.uniform([0.1, -0.15], [0.35, 0.2]), 0.0
+        xy, z = rng.uniform([0.1, -0.15], [0.32, 0.12]), 0.0
     return np.array([xy[0], xy[1], z + _BRICK / 2])
 
 
@@ -62,7 +106,8 @@ def assembly_trial(
     lift: float = 0.12,
     grip: float = 4.0,
     rate: float = 30.0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    skeleton: HumanSkeleton | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Simulate one trial.
 
     Parameters
@@ -82,6 +127,8 @@ def assembly_trial(
         Grip force of the thumb, N.
     rate : float, default 30.0
         Sample rate, Hz.
+    skeleton : HumanSkeleton, optional
+        The worker at the bench (default: a 1.75 m person seated by `seat_worker`).
 
     Returns
     -------
@@ -89,6 +136,9 @@ def assembly_trial(
     data : ndarray of shape (n_samples, 8)
     labels : ndarray of shape (n_samples,) of str
         ``"idle"``, ``"reach"``, ``"carry"``.
+    kinematics : dict of ndarray
+        ``hand`` (n_samples, 3) IK-solved palm positions (bench frame), ``residual``
+        (n_samples,) IK residuals (m), ``positions`` (n_samples, 12) joint angles.
     """
     hand0 = np.array([0.12, -0.2, 0.08])
     plan = HandPlan(hand0, label="idle")
@@ -127,15 +177,26 @@ def assembly_trial(
     plan.hold(float(rng.uniform(0.3, 0.6)), "idle")
     n = int(plan.duration * rate) + 1
     t = np.arange(n) / rate
-    pos, closure, labels = plan.evaluate(t)
+    planned, closure, labels = plan.evaluate(t)
+    skel = seat_worker(BodyDimensions.from_height(1.75)) if skeleton is None else skeleton
+    pos, residual, q = skel.track("right", planned)
+    kinematics = {"hand": pos.copy(), "residual": residual, "positions": q}
     force = grip * rng.uniform(0.9, 1.1) * np.clip(closure, 0.0, 1.0)[:, None] * _FINGER_SHARE
     # Grip fluctuation while holding, sensor noise at rest, then single-frame blips.
     force = force * (1.0 + 0.05 * rng.normal(size=force.shape))
     force = force + np.abs(rng.normal(0.0, 0.02, force.shape))
     blips = rng.random(force.shape) < 0.004
+    # Blips are single-frame errors: drop any that would follow another within two frames
+    # (two close blips would look like a brief touch, which is not what is simulated).
+    last = -3
+    for i in np.flatnonzero(blips.any(axis=1)).tolist():
+        if i - last < 3:
+            blips[i] = False
+        else:
+            last = i
     force[blips] += rng.uniform(0.8, 2.5, int(blips.sum()))
     pos = pos + rng.normal(0.0, 0.001, pos.shape)
-    return t, np.column_stack([np.clip(force, 0.0, None), pos]), labels
+    return t, np.column_stack([np.clip(force, 0.0, None), pos]), labels, kinematics
 
 
 def assembly_recordings(seq: np.random.SeedSequence, config: dict[str, Any]) -> list[Recording]:
@@ -161,6 +222,8 @@ def assembly_recordings(seq: np.random.SeedSequence, config: dict[str, Any]) -> 
         }
         for _ in range(4)
     ]
+    bodies = [sample_body(rng) for _ in workers]
+    skeletons = [seat_worker(b, rng) for b in bodies]
     design: list[tuple[str, str]] = []
     for wf in ("stack", "side_by_side"):
         design += [(wf, "positive")] * config["n_positive"]
@@ -173,7 +236,9 @@ def assembly_recordings(seq: np.random.SeedSequence, config: dict[str, Any]) -> 
     out = []
     for trial, (wf, kind) in enumerate(design):
         w = trial % len(workers)
-        t, x, lab = assembly_trial(wf, kind, rng, rate=config["rate"], **workers[w])
+        t, x, lab, kin = assembly_trial(
+            wf, kind, rng, rate=config["rate"], skeleton=skeletons[w], **workers[w]
+        )
         out.append(
             Recording(
                 t,
@@ -189,6 +254,10 @@ def assembly_recordings(seq: np.random.SeedSequence, config: dict[str, Any]) -> 
                     "trial": trial,
                     "user": f"worker_{w}",
                     "worker": workers[w],
+                    "body": bodies[w].to_dict(),
+                    "seat": [float(v) for v in skeletons[w].position],
+                    "ik_residual_max": float(kin["residual"].max()),
+                    "ik_residual_mean": float(kin["residual"].mean()),
                     "seed": config["seed"],
                 },
             )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -46,10 +46,24 @@ def test_classifier_recovers_classes_and_matches_bayes_rule():
     np.testing.assert_allclose(proba, expected / expected.sum(axis=1, keepdims=True), rtol=1e-10)
 
 
-def test_executor_gives_the_same_models():
+def test_process_pool_gives_the_same_models():
     rng = np.random.default_rng(1)
     seqs, labels = _data(rng, 6)
     est = GaussianHMM(3, topology="left-right", n_iter=10, random_state=0)
+    a = HMMClassifier(est).fit(seqs, labels)
+    with ProcessPoolExecutor(2) as pool:
+        b = HMMClassifier(est, executor=pool).fit(seqs, labels)
+    for ma, mb in zip(a.models_, b.models_, strict=True):
+        np.testing.assert_array_equal(ma.means_, mb.means_)
+
+
+@pytest.mark.parametrize("implementation", ["reference", "numba"])
+def test_thread_pool_gives_the_same_models(implementation):
+    rng = np.random.default_rng(1)
+    seqs, labels = _data(rng, 6)
+    est = GaussianHMM(
+        3, topology="left-right", n_iter=10, random_state=0, implementation=implementation
+    )
     a = HMMClassifier(est).fit(seqs, labels)
     with ThreadPoolExecutor(2) as pool:
         b = HMMClassifier(est, executor=pool).fit(seqs, labels)

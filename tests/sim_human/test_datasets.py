@@ -26,7 +26,7 @@ def test_gestures_shape_labels_and_order(small_gestures):
     recs = small_gestures
     assert len(recs) == 2 * 3
     for r in recs:
-        assert isinstance(r, Recording) and r.n_channels == 33 and r.rate == 30.0
+        assert isinstance(r, Recording) and r.n_channels == 33 + 20 and r.rate == 30.0
         motions = [s[0] for s in r.segments() if s[0] != "rest"]
         assert motions == [r.meta["gesture"]]  # labels in plan order
         assert np.all(np.diff(r.time) > 0)
@@ -164,3 +164,29 @@ def test_assembly_channels_and_kinds():
 def test_argument_errors(call, match):
     with pytest.raises((ValueError, TypeError), match=match):
         call()
+
+
+def test_any_range_of_trials_is_made_the_same_way():
+    # Recordings are made in chunks (progress, parallel work): a chunk equals the same
+    # trials of the whole design, so the output cannot depend on the chunking.
+    from sim.human._runner import seed_sequences
+    from sim.human.gesture_data import gesture_person
+
+    config = dict(
+        n_repetitions=1,
+        seed=3,
+        gestures=["tap"],
+        directions=["front", "left"],
+        speeds=["fast"],
+        amplitudes=["narrow"],
+        objects=["mug"],
+        non_gestures=["scratch"],
+        physics=False,
+        noise=True,
+        rate=30.0,
+    )
+    seq = seed_sequences(3, "gestures", 1)[0]
+    whole = gesture_person(seq, 0, config)
+    assert len(whole) == 3
+    assert gesture_person(seq, 0, config, 1, 3) == whole[1:]
+    assert gesture_person(seq, 0, config, 2, 3) == whole[2:]

@@ -88,3 +88,20 @@ def test_push_agrees_across_collision_detectors():
     info = add_gesture(plan, "push", box, person=person, rng=rng, direction="left")
     bullet = TableScene(default_objects(), detector="bullet").run(plan, [info]).effects[0]
     assert np.allclose(ode["displacement"], bullet["displacement"], atol=0.01)
+
+
+def test_knocked_off_objects_land_on_the_floor_and_speeds_are_capped():
+    from dataclasses import replace
+
+    mug = replace(default_objects()[0], xy=(1.0, 0.3))  # beside the table: it falls
+    scene = TableScene([mug])
+    plan = HandPlan([0.0, 0.0, 1.2]).hold(1.0, "rest")
+    result = scene.run(plan, [])
+    assert result.positions[-1, 0, 2] == pytest.approx(mug.height / 2, abs=0.01)
+    assert result.n_capped == 0  # a free fall stays below the limits
+    # A numerically launched body is slowed to the limits (and counted).
+    scene._skels[0].setVelocities(np.r_[0.0, 0.0, 500.0, 40.0, 0.0, 0.0])
+    assert scene._cap_velocities() == 1
+    v = np.asarray(scene._skels[0].getVelocities())
+    assert np.linalg.norm(v[:3]) == pytest.approx(40.0)
+    assert np.linalg.norm(v[3:]) == pytest.approx(6.0)

@@ -1,0 +1,274 @@
+"""Garbage models and merged gesture HMMs for continuous recognition.
+
+* A GMM garbage model: one emitting state with a Gaussian mixture, trained on non-gesture
+  frames (:func:`gmm_garbage`).
+* An HMM garbage model: a small ergodic HMM trained on non-gesture segments
+  (:func:`hmm_garbage`).
+* :func:`merge_units` concatenates units into one ordinary HMM (block transitions, entry into
+  the first states of any unit from the exit states of any unit), which is what a loop
+  network over the units compiles to.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.exceptions import ConvergenceWarning
+from bayes_intent.hmm import GMMHMM
+from bayes_intent.hmm.emissions import Emission
+from bayes_intent.network.composite import ConcatenatedEmission
+from bayes_intent.network.units import UnitHMM
+
+__all__ = ["GARBAGE", "MergedHMM", "gmm_garbage", "hmm_garbage", "merge_units"]
+
+GARBAGE = "__garbage__"
+
+
+def _segments(segments: Any, name: str = "segments") -> list[np.ndarray]:
+    if isinstance(segments, np.ndarray) or not isinstance(segments, Sequence) or not segments:
+        raise ValueError(f"`{name}` must be a non-empty list of (n_frames_i, n_features) arrays")
+    out = []
+    for i, s in enumerate(segments):
+        arr = np.asarray(s, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[0] == 0 or not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"`{name}[{i}]` must be a finite non-empty 2-D array; got shape {arr.shape}"
+            )
+        out.append(arr)
+    return out
+
+
+def _fit_quiet(model: GMMHMM, X: np.ndarray, lengths: np.ndarray) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model.fit(X, lengths)
+
+
+def _exit_from_posteriors(
+    model: GMMHMM, X: np.ndarray, lengths: np.ndarray, floor: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray]:
+    """HRest-style exit estimate: each segment leaves once, from the state of its last frame."""
+    gamma = model.predict_proba(X, lengths)
+    last = np.cumsum(lengths) - 1
+    exits = gamma[last].sum(axis=0)
+    occ = gamma.sum(axis=0)
+    exitprob = np.clip(exits / np.maximum(occ, 1e-300), floor, 1.0 - floor)
+    trans = model.transmat_ * (1.0 - exitprob)[:, None]
+    return trans, exitprob
+
+
+def gmm_garbage(
+    segments: Sequence[np.ndarray],
+    n_mix: int = 4,
+    *,
+    name: str = GARBAGE,
+    covariance_type: str = "diag",
+    n_iter: int = 50,
+    var_floor: float = 1e-3,
+    random_state: Any = None,
+) -> UnitHMM:
+    """A one-state garbage unit with a Gaussian-mixture emission.
+
+    Parameters
+    ----------
+    segments : list of ndarray of shape (n_frames_i, n_features)
+        Non-gesture motion.
+    n_mix : int, default 4
+        Mixture components.
+    name : str, default "__garbage__"
+    covariance_type : {"diag", "full"}
+    n_iter : int, default 50
+        EM iterations.
+    var_floor : float, default 1e-3
+    random_state : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    UnitHMM
+        One state whose exit probability is the number of segments over the number of frames
+        (the maximum-likelihood geometric duration).
+    """
+    segs = _segments(segments)
+    if isinstance(n_mix, bool) or not isinstance(n_mix, int | np.integer) or n_mix < 1:
+        raise ValueError(f"`n_mix` must be a positive integer; got {n_mix!r}")
+    X = np.concatenate(segs)
+    lengths = np.array([s.shape[0] for s in segs])
+    model = GMMHMM(
+        1,
+        int(n_mix),
+        covariance_type,
+        n_iter=n_iter,
+        var_floor=var_floor,
+        random_state=np.random.default_rng(random_state),
+    )
+    _fit_quiet(model, X, lengths)
+    exit_p = float(np.clip(lengths.size / X.shape[0], 1e-6, 1.0 - 1e-6))
+    return UnitHMM(
+        name, np.ones(1), np.array([[1.0 - exit_p]]), np.array([exit_p]), model.emission_
+    )
+
+
+def hmm_garbage(
+    segments: Sequence[np.ndarray],
+    n_states: int = 3,
+    n_mix: int = 1,
+    *,
+    name: str = GARBAGE,
+    covariance_type: str = "diag",
+    n_iter: int = 30,
+    var_floor: float = 1e-3,
+    random_state: Any = None,
+) -> UnitHMM:
+    """An ergodic HMM garbage unit trained on non-gesture segments.
+
+    Parameters
+    ----------
+    segments : list of ndarray of shape (n_frames_i, n_features)
+        Non-gesture motion, one array per stretch between gestures.
+    n_states : int, default 3
+    n_mix : int, default 1
+    name : str, default "__garbage__"
+    covariance_type : {"diag", "full"}
+    n_iter : int, default 30
+    var_floor : float, default 1e-3
+    random_state : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    UnitHMM
+        Entered by the fitted start distribution; every state may exit, with the HRest-style
+        estimate (expected segment ends in the state over its expected occupancy).
+    """
+    segs = _segments(segments)
+    for arg, value in (("n_states", n_states), ("n_mix", n_mix)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"`{arg}` must be a positive integer; got {value!r}")
+    X = np.concatenate(segs)
+    lengths = np.array([s.shape[0] for s in segs])
+    model = GMMHMM(
+        int(n_states),
+        int(n_mix),
+        covariance_type,
+        topology="ergodic",
+        n_iter=n_iter,
+        var_floor=var_floor,
+        random_state=np.random.default_rng(random_state),
+    )
+    _fit_quiet(model, X, lengths)
+    trans, exitprob = _exit_from_posteriors(model, X, lengths)
+    return UnitHMM(name, model.startprob_, trans, exitprob, model.emission_)
+
+
+@dataclass
+class MergedHMM:
+    """Units concatenated into one ordinary HMM.
+
+    Attributes
+    ----------
+    startprob : ndarray of shape (n_states,)
+    transmat : ndarray of shape (n_states, n_states)
+        Within-unit transitions plus, from every state that can exit, entry into any unit.
+    endprob : ndarray of shape (n_states,)
+        Probability of ending the sequence after each state (the exit probabilities).
+    emission : Emission
+        The units' emissions side by side.
+    state_unit : ndarray of int64, shape (n_states,)
+        Index of the unit owning each state.
+    names : list of str
+    """
+
+    startprob: np.ndarray
+    transmat: np.ndarray
+    endprob: np.ndarray
+    emission: Emission
+    state_unit: np.ndarray
+    names: list[str]
+
+    def log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Logs of start, transition and end probabilities (log 0 = -inf)."""
+        with np.errstate(divide="ignore"):
+            return np.log(self.startprob), np.log(self.transmat), np.log(self.endprob)
+
+    def decode(self, X: np.ndarray) -> tuple[float, np.ndarray]:
+        """Viterbi path of one sequence.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_frames, n_features)
+
+        Returns
+        -------
+        log_prob : float
+        labels : ndarray of object, shape (n_frames,)
+            Name of the unit of each frame (None if no path).
+        """
+        from bayes_intent.hmm import _kernels
+
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        ls, lt, le = self.log_params()
+        ll = np.ascontiguousarray(self.emission.log_likelihood(X))
+        lp, path = _kernels.viterbi(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))
+        names = np.array(self.names, dtype=object)
+        labels = np.full(path.shape[0], None, dtype=object)
+        ok = path >= 0
+        labels[ok] = names[self.state_unit[path[ok]]]
+        return float(lp[0]), labels
+
+
+def merge_units(
+    units: Sequence[UnitHMM], unit_prior: Sequence[float] | None = None, *, end: bool = True
+) -> MergedHMM:
+    """Concatenate units into one HMM: leaving any unit enters any unit.
+
+    Parameters
+    ----------
+    units : sequence of UnitHMM
+    unit_prior : sequence of float, optional
+        Probability of entering each unit (at the start and after every exit); uniform if
+        None. Must sum to one.
+    end : bool, default True
+        Let the sequence end after any exit; if False the exit mass goes to re-entry only and
+        ``endprob`` is zero.
+
+    Returns
+    -------
+    MergedHMM
+        ``transmat[i, j] = a_ij`` inside a unit plus ``exit_i * prior_v * start_v[j]`` for
+        state ``j`` of unit ``v``, so every row of ``transmat`` sums to one. ``endprob`` repeats
+        the exit probabilities as the weight of ending after a state (as in the loop network,
+        where an exit may either re-enter a unit or end the sequence); it is zero if ``end`` is
+        False.
+    """
+    if not units or not all(isinstance(u, UnitHMM) for u in units):
+        raise TypeError("`units` must be a non-empty list of UnitHMM")
+    n_u = len(units)
+    if unit_prior is None:
+        prior = np.full(n_u, 1.0 / n_u)
+    else:
+        prior = np.asarray(unit_prior, dtype=np.float64)
+        if prior.shape != (n_u,) or np.any(prior < 0) or not np.isclose(prior.sum(), 1.0):
+            raise ValueError(
+                f"`unit_prior` must be {n_u} non-negative numbers summing to 1; got {unit_prior!r}"
+            )
+    sizes = [u.n_states for u in units]
+    offs = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    n = int(offs[-1])
+    start = np.concatenate([p * u.startprob for p, u in zip(prior, units, strict=True)])
+    exitp = np.concatenate([u.exitprob for u in units])
+    trans = np.outer(exitp, start)
+    for i, u in enumerate(units):
+        trans[offs[i] : offs[i + 1], offs[i] : offs[i + 1]] += u.transmat
+    state_unit = np.repeat(np.arange(n_u, dtype=np.int64), sizes)
+    return MergedHMM(
+        start,
+        trans,
+        exitp.copy() if end else np.zeros(n),
+        ConcatenatedEmission([u.emission for u in units]),
+        state_unit,
+        [u.name for u in units],
+    )

@@ -1,0 +1,358 @@
+"""Task-language benchmark: unit HMMs on simulated peg-in-hole trials, and decoding speed.
+
+Per user, leave-one-trial-out: units are trained on the user's other trials (labelled frames,
+then embedded re-estimation), and the held-out trial is
+
+* aligned to its true transcript (forced alignment, sample accuracy), and
+* recognized through the fully connected ("free") network (sample accuracy, and sequence
+  accuracy of the collapsed label sequence),
+
+for 3, 5 and 7 states per unit, for 7 states with the optional short-pause unit, and with the
+PLACE, POSITION and REMOVE units trained on simulated painting trials instead (transfer).
+Gesture spotting with each filler is measured on synthetic streams.
+Decoding speed is measured on a synthetic 10-minute, 100 Hz recording through a 20-unit free
+network of 7-state units, with beam pruning off and on.
+
+Run ``python -m benchmarks.task_language --cache DIR`` (DIR caches the simulated trials).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.evaluation import (
+    leave_one_group_out,
+    sample_accuracy,
+    sequence_accuracy,
+)
+from bayes_intent.features import force_translation
+from bayes_intent.hmm.emissions import GaussianEmission
+from bayes_intent.network import UnitHMM, compile_network, free_network, label_runs
+from bayes_intent.recognize.task import TaskRecognizer
+
+PENALTIES = (0.0, -50.0, -100.0, -200.0, -400.0)
+
+PUBLISHED = {
+    "alignment_by_states": {3: 87.6, 5: 89.0, 7: 88.9},
+    "recognition_by_states": {3: 83.2, 5: 83.9, 7: 84.3},
+    "alignment_user_range": (84.95, 91.5),
+    "recognition_user_range": (76.17, 89.33),
+    "sequence_accuracy": 97.62,
+}
+
+
+def _fold(
+    settings: dict[str, Any],
+    penalties: list[float],
+    train_x: list,
+    train_y: list,
+    test_x: list,
+    test_y: list,
+) -> dict[str, list]:
+    import warnings
+
+    warnings.simplefilter("ignore")
+    settings = dict(settings)
+    transfer = settings.pop("transfer_units", None)
+    rec = TaskRecognizer(**settings).fit(train_x, train_y)
+    if transfer:
+        # units trained on another task replace the ones trained here
+        for name, unit in transfer.items():
+            rec.units_[name] = unit.copy()
+        rec._build()
+    out: dict[str, list] = {
+        "aligned": [rec.align(x, label_runs(y)[0]) for x, y in zip(test_x, test_y, strict=True)]
+    }
+    for pen in penalties:
+        rec.insertion_penalty = pen
+        out[f"recognized_{pen:g}"] = [rec.predict(x) for x in test_x]
+    return out
+
+
+def evaluate(
+    xs: list[np.ndarray],
+    ys: list[np.ndarray],
+    users: np.ndarray,
+    trials: np.ndarray,
+    settings: dict[str, Any],
+    executor: Executor | None,
+    penalties: tuple[float, ...] = (0.0,),
+) -> dict[str, Any]:
+    """Per-user leave-one-trial-out alignment and recognition accuracies."""
+    jobs = []
+    for u in np.unique(users):
+        idx = np.flatnonzero(users == u)
+        for tr, te in leave_one_group_out(trials[idx]):
+            tr_i, te_i = idx[tr], idx[te]
+            args = (
+                settings,
+                list(penalties),
+                [xs[i] for i in tr_i],
+                [ys[i] for i in tr_i],
+                [xs[i] for i in te_i],
+                [ys[i] for i in te_i],
+            )
+            jobs.append((u, te_i, args))
+    if executor is None:
+        outs = [_fold(*a) for _, _, a in jobs]
+    else:
+        futs = [executor.submit(_fold, *a) for _, _, a in jobs]
+        outs = [f.result() for f in futs]
+    res: dict[str, Any] = {}
+    for pen in penalties:
+        key = f"recognized_{pen:g}"
+        per_user: dict[str, dict[str, list]] = {}
+        for (u, te_i, _), out in zip(jobs, outs, strict=True):
+            d = per_user.setdefault(str(u), {"true": [], "rec": [], "ali": []})
+            d["true"].extend(ys[i] for i in te_i)
+            d["rec"].extend(out[key])
+            d["ali"].extend(out["aligned"])
+        users_res = {
+            u: {
+                "alignment": 100 * sample_accuracy(d["true"], d["ali"]),
+                "recognition": 100 * sample_accuracy(d["true"], d["rec"]),
+            }
+            for u, d in per_user.items()
+        }
+        every_true = [t for d in per_user.values() for t in d["true"]]
+        every_rec = [t for d in per_user.values() for t in d["rec"]]
+        res[f"penalty_{pen:g}"] = {
+            "users": users_res,
+            "alignment_mean": float(np.mean([v["alignment"] for v in users_res.values()])),
+            "recognition_mean": float(np.mean([v["recognition"] for v in users_res.values()])),
+            "sequence_accuracy": 100 * sequence_accuracy(every_true, every_rec),
+        }
+    return res
+
+
+def _sample(units: dict[str, UnitHMM], n_frames: int, rng: np.random.Generator) -> np.ndarray:
+    """Frames generated by random units in sequence, ending at a unit exit."""
+    names = list(units)
+    rows: list[np.ndarray] = []
+    total = 0
+    while total < n_frames:
+        u = units[names[rng.integers(len(names))]]
+        states = []
+        s = rng.choice(u.n_states, p=u.startprob)
+        while True:
+            states.append(s)
+            p = np.append(u.transmat[s], u.exitprob[s])
+            s = rng.choice(u.n_states + 1, p=p)
+            if s == u.n_states:
+                break
+        rows.append(u.emission.sample(np.array(states), rng))
+        total += len(states)
+    return np.concatenate(rows)
+
+
+def decode_speed(
+    n_units: int = 20, n_states: int = 7, minutes: float = 10.0, beams: tuple = (None, 100.0, 30.0)
+) -> dict[str, float]:
+    """Seconds to decode a 100 Hz recording sampled from 20 units through their free network."""
+    rng = np.random.default_rng(0)
+    rate, d = 100.0, 7
+    units = {}
+    for i in range(n_units):
+        em = GaussianEmission(rng.normal(scale=2.0, size=(n_states, d)), np.ones((n_states, d)))
+        units[f"U{i}"] = UnitHMM.linear(f"U{i}", em, self_loop=0.9)
+    X = _sample(units, int(minutes * 60 * rate), rng)
+    net = compile_network(free_network(list(units)), units)
+    net.viterbi(X[:200])  # compile the kernel
+    out: dict[str, float] = {"recording_s": X.shape[0] / rate, "n_states": float(net.n_emit)}
+    t0 = time.perf_counter()
+    ll = net.log_likelihood(X)
+    out["emission_s"] = time.perf_counter() - t0
+    for beam in beams:
+        name = "no_beam" if beam is None else f"beam_{beam:g}"
+        t0 = time.perf_counter()
+        res = net.viterbi_loglik(ll, beam=beam)
+        out[f"{name}_decode_s"] = time.perf_counter() - t0
+        out[f"{name}_mean_active_states"] = float(res.n_active.mean())
+        out[f"{name}_log_prob"] = res.log_prob
+        total = out[f"{name}_decode_s"] + out["emission_s"]
+        out[f"{name}_realtime_factor"] = out["recording_s"] / total
+    return out
+
+
+def _junk(units: dict[str, UnitHMM], length: int, rng: np.random.Generator) -> np.ndarray:
+    """Non-gesture motion: gesture states in random order, and broad noise."""
+    states = [(u, k) for u in units.values() for k in range(u.n_states)]
+    rows: list[np.ndarray] = []
+    total = 0
+    while total < length:
+        n = int(rng.integers(1, 4))
+        if rng.random() < 0.3:
+            rows.append(rng.normal(scale=6.0, size=(n, 2)))
+        else:
+            u, k = states[rng.integers(len(states))]
+            rows.append(u.emission.sample(np.full(n, k), rng))
+        total += n
+    return np.concatenate(rows)[:length]
+
+
+def _stream(units: dict[str, UnitHMM], rng: np.random.Generator, n_gestures: int = 5):
+    xs, labs, events = [], [], []
+    names = list(units)
+    t = 0
+    for _ in range(n_gestures):
+        j = _junk(units, int(rng.integers(8, 16)), rng)
+        g = names[rng.integers(len(names))]
+        x = _sample({g: units[g]}, 1, rng)
+        xs += [j, x]
+        labs += [np.full(len(j), "__garbage__", dtype=object), np.full(len(x), g, dtype=object)]
+        events.append((g, t + len(j), t + len(j) + len(x)))
+        t += len(j) + len(x)
+    j = _junk(units, 10, rng)
+    xs.append(j)
+    labs.append(np.full(len(j), "__garbage__", dtype=object))
+    return np.concatenate(xs), np.concatenate(labs), events
+
+
+def spotting(
+    n_gestures: int = 4, n_train: int = 10, n_test: int = 40, filler_bias: float = 0.0
+) -> dict[str, Any]:
+    """Gesture spotting on synthetic streams with each filler (and none)."""
+    from bayes_intent.evaluation import spotting_scores
+    from bayes_intent.network import GestureSpotter
+
+    rng = np.random.default_rng(1)
+    units = {}
+    for i in range(n_gestures):
+        em = GaussianEmission(rng.normal(scale=4.0, size=(4, 2)), np.full((4, 2), 0.4))
+        units[f"G{i}"] = UnitHMM.linear(f"G{i}", em, self_loop=0.7)
+    train = [_stream(units, rng) for _ in range(n_train)]
+    test = [_stream(units, rng) for _ in range(n_test)]
+    out: dict[str, Any] = {}
+    for garbage in ("threshold", "gmm", "hmm", None):
+        sp = GestureSpotter(4, garbage=garbage, filler_bias=filler_bias, random_state=0)
+        sp.fit([x for x, _, _ in train], [lab for _, lab, _ in train])
+        hyps = [sp.spot(x) for x, _, _ in test]
+        sc = spotting_scores([ev for _, _, ev in test], hyps)
+        truth = [[e[0] for e in ev] for _, _, ev in test]
+        order = np.mean([[h.label for h in hy] == t for hy, t in zip(hyps, truth, strict=True)])
+        out[str(garbage)] = {
+            "precision": sc.precision,
+            "recall": sc.recall,
+            "start_error_frames": sc.start_error,
+            "end_error_frames": sc.end_error,
+            "correct_order": float(order),
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--users", type=int, default=5)
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cache", default=None, help="folder caching the simulated trials")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--decimate", type=int, default=2, help="keep every n-th frame")
+    ap.add_argument("--states", default="3,5,7", help="states per unit to compare")
+    ap.add_argument("--no-short-pause", action="store_true")
+    ap.add_argument("--no-transfer", action="store_true", help="skip the painting transfer test")
+    ap.add_argument("--painting-cache", default=None, help="cache of painting trials")
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
+    args = ap.parse_args()
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    import warnings
+
+    # variance-floor and convergence notes from training on short segments are expected here
+    warnings.simplefilter("ignore")
+    from sim.arm import peg_in_hole
+
+    results: dict[str, Any] = {"published": PUBLISHED}
+    results["decoding"] = decode_speed()
+    print("decoding 10 min through a 20-unit free network:")
+    for key, value in results["decoding"].items():
+        print(f"{'':>4}{key}: {value:.4g}")
+    results["spotting"] = spotting()
+    print("gesture spotting on synthetic streams (4 gestures, 40 test streams of 5):")
+    for key, v in results["spotting"].items():
+        print(
+            f"{'':>4}filler {key:>9}: precision {v['precision']:.3f}  recall {v['recall']:.3f}  "
+            f"boundary error start/end {v['start_error_frames']:.2f}/"
+            f"{v['end_error_frames']:.2f} frames  correct order {100 * v['correct_order']:.1f}%"
+        )
+    recs = peg_in_hole(args.users, args.trials, args.seed, cache_dir=args.cache, progress=False)
+    k = args.decimate
+    xs = [force_translation(r)[::k] for r in recs]
+    ys = [np.asarray(r.labels).astype(str)[::k] for r in recs]
+    users = np.array([r.meta["user"] for r in recs])
+    trials = np.array([r.meta["trial"] for r in recs])
+    configs: list[tuple[str, dict[str, Any]]] = [
+        (f"{s}_states", {"n_states": s, "random_state": 0})
+        for s in map(int, args.states.split(","))
+    ]
+    if not args.no_short_pause:
+        configs.append(
+            ("7_states_short_pause", {"n_states": 7, "short_pause": True, "random_state": 0})
+        )
+    if not args.no_transfer:
+        from sim.arm import painting
+
+        paint = painting(
+            3, 5, args.seed, cache_dir=args.painting_cache or args.cache, progress=False
+        )
+        px = [force_translation(r)[::k] for r in paint]
+        py = [np.asarray(r.labels).astype(str)[::k] for r in paint]
+        donor = TaskRecognizer(n_states=7, random_state=0).fit(px, py)
+        shared = {u: donor.units_[u] for u in ("PLACE", "POSITION", "REMOVE")}
+        configs.append(
+            ("7_states_transfer", {"n_states": 7, "random_state": 0, "transfer_units": shared})
+        )
+    ex = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+    try:
+        for name, settings in configs:
+            t0 = time.perf_counter()
+            pens = PENALTIES if name == "7_states" else (0.0, -200.0)
+            res = evaluate(xs, ys, users, trials, settings, ex, pens)
+            res["wall_s"] = time.perf_counter() - t0
+            results[name] = res
+            for pen in pens:
+                r = res[f"penalty_{pen:g}"]
+                print(
+                    f"{name:>22} (insertion penalty {pen:g}): alignment {r['alignment_mean']:.2f}%"
+                    f"  recognition {r['recognition_mean']:.2f}%  sequence "
+                    f"{r['sequence_accuracy']:.2f}%"
+                )
+                if pen == 0.0:
+                    for u, v in r["users"].items():
+                        print(
+                            f"{'':>24}user {u}: alignment {v['alignment']:.2f}%  "
+                            f"recognition {v['recognition']:.2f}%"
+                        )
+            print(f"{'':>24}({res['wall_s']:.0f} s)")
+    finally:
+        if ex is not None:
+            ex.shutdown()
+    if "7_states_transfer" in results:
+        for pen in (0.0, -200.0):
+            key = f"penalty_{pen:g}"
+            loss = (
+                results["7_states"][key]["recognition_mean"]
+                - results["7_states_transfer"][key]["recognition_mean"]
+            )
+            results[f"transfer_loss_{pen:g}"] = loss
+            print(
+                f"transfer loss (PLACE/POSITION/REMOVE from painting, insertion penalty "
+                f"{pen:g}): {loss:.2f} points (published 1.08)"
+            )
+    print(
+        "published: alignment 3/5/7 states 87.6/89/88.9%, recognition 83.2/83.9/84.3%, "
+        "sequence 97.62%"
+    )
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(results, f, indent=2, default=float)
+
+
+if __name__ == "__main__":
+    main()
