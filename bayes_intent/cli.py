@@ -1,4 +1,4 @@
-"""Command line: ``bayes-intent demo`` and ``bayes-intent simulate SCENARIO``."""
+"""Command line: ``bayes-intent demo``, ``simulate SCENARIO`` and ``report POSTERIOR.nc``."""
 
 from __future__ import annotations
 
@@ -34,6 +34,12 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", required=True, help="data-set folder to write")
+    rep = sub.add_parser("report", help="HTML diagnostic report of a saved posterior (netCDF)")
+    rep.add_argument("idata", help="posterior saved with idata.to_netcdf(...)")
+    rep.add_argument("--out", required=True, help="HTML file to write (figures beside it)")
+    rep.add_argument("--sequence", type=int, default=0, help="sequence to show segmented")
+    rep.add_argument("--rhat-max", type=float, default=1.01)
+    rep.add_argument("--ess-min", type=float, default=400.0)
     return parser
 
 
@@ -59,6 +65,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         save_dataset(recordings, args.out)
         print(f"wrote {len(recordings)} recordings to {args.out}")
         return 0
+    if args.command == "report":
+        from bayes_intent.reports import posterior_report
+
+        report = posterior_report(
+            args.idata,
+            args.out,
+            sequence=args.sequence,
+            rhat_max=args.rhat_max,
+            ess_min=args.ess_min,
+        )
+        print(f"{'PASS' if report.passed else 'FAIL'}: {report.html}")
+        for reason in report.reasons:
+            print(f"  {reason}")
+        return 0 if report.passed else 1
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -103,7 +103,7 @@ def main() -> None:
             bounds = np.arange(0, n + 1, t, dtype=np.int64)
             segs = [slice(int(bounds[i]), int(bounds[i + 1])) for i in range(nseq)]
             hl = _hmmlearn_fns(pi, a, ll, segs)
-            reps = 3 if args.quick or n > 50_000 else 7
+            reps = 3 if args.quick else (5 if n > 50_000 else 9)
             reps_log = 1 if n > 50_000 else 3
             call = (lpi, la, lend, ll, bounds)
             ours = {

@@ -317,6 +317,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--no-mem", action="store_true", help="skip the fresh-process EM memory runs")
     ap.add_argument("--no-firstcall", action="store_true", help="skip the first-call runs")
+    ap.add_argument(
+        "--firstcall-only", action="store_true", help="only the first-call runs (to OUT/raw)"
+    )
+    ap.add_argument(
+        "--from-raw", action="store_true", help="with --render-only: build from OUT/raw files"
+    )
     ap.add_argument("--repeats-fast", type=int, default=5)
     ap.add_argument("--repeats-fit", type=int, default=3)
     ap.add_argument(
@@ -348,27 +354,38 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown --libs {sorted(unknown)}; choose from {', '.join(LIBS)}")
     out_dir = Path(args.out)
     name = "hmm_results_quick" if args.quick else "hmm_results"
+    raw = out_dir / ("raw-quick" if args.quick else "raw")
+    raw.mkdir(parents=True, exist_ok=True)
+    cases = _data.quick_cases() if args.quick else _data.full_cases()
+    cases = [c for c in cases if args.cases in c.name]
     if args.render_only:
-        md = _report.render(json.loads((out_dir / f"{name}.json").read_text()))
+        path = out_dir / f"{name}.json"
+        if path.exists() and not args.from_raw:
+            results = json.loads(path.read_text())
+        else:
+            results = collect_raw(raw, cases, libs, argv, args)
+        md = _report.render(results)
         (out_dir / f"{name}.md").write_text(md)
         if args.readme:
             _report.splice_readme(Path(args.readme), md)
         print(md)
         return 0
-    raw = out_dir / ("raw-quick" if args.quick else "raw")
-    raw.mkdir(parents=True, exist_ok=True)
-    cases = _data.quick_cases() if args.quick else _data.full_cases()
-    cases = [c for c in cases if args.cases in c.name]
 
     t_start = time.perf_counter()
     status = peer_status(libs)
     print("status:", json.dumps(status, indent=1), flush=True)
+    if args.firstcall_only:
+        with tempfile.TemporaryDirectory(prefix="bi-hmm-bench-") as tmp:
+            fc = run_firstcall(status, Path(tmp), args)
+        (raw / "firstcall.json").write_text(json.dumps(fc, indent=1))
+        return 0
     rates = machine_rates(0.5 if args.quick else 2.0)
     print(
         f"rates: {rates['matmul_gflops']:.1f} GFLOP/s matmul, "
         f"{rates['exp_per_s'] / 1e9:.2f} G exp/s",
         flush=True,
     )
+    (raw / "rates.json").write_text(json.dumps(rates))
     results = {
         "meta": {
             "date": _dt.date.today().isoformat(),
@@ -391,6 +408,7 @@ def main(argv: list[str] | None = None) -> int:
             results["runs"][case.name] = run_case(case, libs, status, work, raw, args)
         if not args.no_firstcall:
             results["firstcall"] = run_firstcall(status, work, args)
+            (raw / "firstcall.json").write_text(json.dumps(results["firstcall"], indent=1))
     results["meta"]["loadavg_end"] = os.getloadavg()
     results["meta"]["total_s"] = time.perf_counter() - t_start
     (out_dir / f"{name}.json").write_text(json.dumps(results, indent=1, default=str))
@@ -401,6 +419,48 @@ def main(argv: list[str] | None = None) -> int:
     print(md)
     print(f"total {results['meta']['total_s']:.0f} s", flush=True)
     return 0
+
+
+def collect_raw(raw: Path, cases, libs, argv, args) -> dict:
+    """Results assembled from the per-run files of an unfinished (or running) suite."""
+    rates_file = raw / "rates.json"
+    rates = json.loads(rates_file.read_text()) if rates_file.exists() else machine_rates(2.0)
+    results: dict = {
+        "meta": {
+            "date": _dt.date.today().isoformat(),
+            "command": "python -m benchmarks.run_hmm --out benchmarks/results"
+            + (" --quick" if args.quick else ""),
+            "quick": args.quick,
+            "machine": _machine(),
+            "python": platform.python_version(),
+            "status": peer_status(libs),
+            "rates": rates,
+            "settings": {k: v for k, v in vars(args).items() if k not in ("readme",)},
+            "partial": True,
+        },
+        "cases": {},
+        "runs": {},
+    }
+    for case in cases:
+        runs: dict = {}
+        for lib in libs:
+            f = raw / f"time--{case.name}--{lib}.json"
+            if f.exists():
+                runs[lib] = json.loads(f.read_text())
+        mem = {}
+        for lib in MEM_LIBS:
+            f = raw / f"mem--{case.name}--{lib}.json"
+            if f.exists():
+                mem[lib] = json.loads(f.read_text())
+        if mem:
+            runs["_mem"] = mem
+        if runs:
+            results["cases"][case.name] = case.__dict__ | {"T": case.T, "layout": case.layout}
+            results["runs"][case.name] = runs
+    fc = raw / "firstcall.json"
+    if fc.exists():
+        results["firstcall"] = json.loads(fc.read_text())
+    return results
 
 
 def _machine() -> str:

@@ -5,6 +5,8 @@ moves, in numba); `decompose_task` turns its posterior into a proposal for an HM
 `build_bayesian_hmm` makes a PyMC model whose hidden states are summed out by the HMM
 kernels (`HMMLogLikOp`); `sample_posterior` samples it from EM starts and
 `convergence_report` gates the result on R-hat, ESS, divergences and E-BFMI.
+`bayes_intent.bayes.predictive` runs the HMM kernels per posterior draw: log-likelihoods for
+PSIS-LOO/WAIC, posterior-predictive recognition, segmentation bands and replicated data.
 """
 
 from bayes_intent.bayes.decompose import (
@@ -20,6 +22,16 @@ from bayes_intent.bayes.dp import DPPrior, GammaPrior, dp_mixture, make_prior
 from bayes_intent.bayes.hmm_model import build_bayesian_hmm, model_info
 from bayes_intent.bayes.hmm_op import HMMLogLikOp, hmm_loglik, scan_loglik
 from bayes_intent.bayes.posterior import convergence_report, sample_posterior
+from bayes_intent.bayes.predictive import (
+    add_log_likelihood,
+    log_likelihood,
+    phase_bands,
+    posterior_predictive,
+    predictive_classify,
+    predictive_score,
+    segmentation_draws,
+    waic,
+)
 
 __all__ = [
     "DPPrior",
@@ -27,6 +39,7 @@ __all__ = [
     "HMMLogLikOp",
     "PeaksResult",
     "TaskDecomposition",
+    "add_log_likelihood",
     "build_bayesian_hmm",
     "cluster_count_pmf",
     "coassignment",
@@ -34,10 +47,17 @@ __all__ = [
     "decompose_task",
     "dp_mixture",
     "hmm_loglik",
+    "log_likelihood",
     "make_prior",
     "model_info",
     "peaks_baseline",
+    "phase_bands",
     "point_partition",
+    "posterior_predictive",
+    "predictive_classify",
+    "predictive_score",
     "sample_posterior",
     "scan_loglik",
+    "segmentation_draws",
+    "waic",
 ]

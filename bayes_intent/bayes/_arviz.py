@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["to_datatree", "rhat", "ess", "summary", "posterior_dataset"]
+__all__ = ["to_datatree", "rhat", "ess", "summary", "posterior_dataset", "set_group", "loo", "load"]
 
 
 def to_datatree(
@@ -153,3 +153,40 @@ def bfmi(idata: xr.DataTree) -> np.ndarray:
     if isinstance(out, xr.DataTree):
         out = out.to_dataset()["energy"]
     return np.asarray(out)
+
+
+def set_group(idata: xr.DataTree, name: str, data: xr.Dataset) -> xr.DataTree:
+    """Add (or replace) group ``name`` of ``idata`` in place; returns ``idata``."""
+    idata[name] = xr.DataTree(data)
+    return idata
+
+
+def loo(idata: xr.DataTree, var_name: str | None = None) -> dict[str, Any]:
+    """PSIS-LOO on the ``log_likelihood`` group.
+
+    Returns
+    -------
+    dict
+        ``elpd_loo``, ``se``, ``p_loo``, ``pareto_k`` (ndarray, one per observation) and
+        ``warning`` (bool: some Pareto k too high for a reliable estimate).
+    """
+    import arviz as az
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        res = az.loo(idata, pointwise=True, var_name=var_name)
+    return {
+        "elpd_loo": float(res.elpd),
+        "se": float(res.se),
+        "p_loo": float(res.p),
+        "pareto_k": np.asarray(res.pareto_k).ravel(),
+        "warning": bool(res.warning),
+    }
+
+
+def load(path: Any) -> xr.DataTree:
+    """Read ArviZ data written by ``DataTree.to_netcdf`` (fully loaded, file closed)."""
+    tree = xr.open_datatree(path)
+    loaded = tree.load()
+    tree.close()
+    return loaded

@@ -33,6 +33,31 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 
 @njit(cache=True, nogil=True)
+def _cholesky_lower(a):
+    """In-place Cholesky factor of the SPD matrix whose lower triangle ``a`` holds.
+
+    No allocation and no LAPACK call: for the few features of a mixture this loop is several
+    times faster than ``np.linalg.cholesky``, and it runs twice per point move.
+    """
+    d = a.shape[0]
+    for j in range(d):
+        s = a[j, j]
+        for m in range(j):
+            s -= a[j, m] * a[j, m]
+        if not s > 0.0:
+            raise np.linalg.LinAlgError("Matrix is not positive definite.")
+        s = math.sqrt(s)
+        a[j, j] = s
+        for i in range(j + 1, d):
+            t = a[i, j]
+            for m in range(j):
+                t -= a[i, m] * a[j, m]
+            a[i, j] = t / s
+        for i in range(j):
+            a[i, j] = 0.0
+
+
+@njit(cache=True, nogil=True)
 def _update_cache(
     k, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
 ):
@@ -54,11 +79,13 @@ def _update_cache(
         kn = kappa0 + n
         nun = nu0 + n
         dof = nun - d + 1.0
-        scale = psi0 + sxx[k] - np.outer(sx[k], sx[k]) / kn
-        scale = scale * ((kn + 1.0) / (kn * dof))
-        for j in range(d):
-            loc[k, j] = sx[k, j] / kn
-        chol[k] = np.linalg.cholesky(scale)
+        c = (kn + 1.0) / (kn * dof)
+        ck = chol[k]
+        for a in range(d):
+            loc[k, a] = sx[k, a] / kn
+            for b in range(a + 1):
+                ck[a, b] = c * (psi0[a, b] + sxx[k, a, b] - sx[k, a] * sx[k, b] / kn)
+        _cholesky_lower(ck)
         logdet = 0.0
         for j in range(d):
             logdet += math.log(chol[k, j, j])

@@ -12,6 +12,7 @@ import xarray as xr
 from bayes_intent._validation import check_positive_int
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.hmm_model import HMMModelInfo, model_info
+from bayes_intent.bayes.predictive import ModelData, attach_model_data
 
 __all__ = ["em_initvals", "sample_posterior", "convergence_report"]
 
@@ -115,7 +116,8 @@ def sample_posterior(
     Returns
     -------
     xarray.DataTree
-        Named dims ``state``, ``state_to``, ``feature``, ``mixture``.
+        Named dims ``state``, ``state_to``, ``feature``, ``mixture``; the data and model
+        choices in the ``constant_data`` group (see `bayes_intent.bayes.predictive`).
     """
     info = model_info(model)
     draws = check_positive_int(draws, "draws")
@@ -135,7 +137,7 @@ def sample_posterior(
     initvals = em_initvals(info, seeds[:chains]) if init == "em" else None
     with model:
         if sampler == "nutpie":
-            return pm.sample(
+            idata = pm.sample(
                 draws=draws,
                 tune=tune,
                 chains=chains,
@@ -145,17 +147,24 @@ def sample_posterior(
                 progressbar=progressbar,
                 **kwargs,
             )
-        return pm.sample(
-            draws=draws,
-            tune=tune,
-            chains=chains,
-            random_seed=seeds[-1],
-            initvals=initvals,
-            progressbar=progressbar,
-            compile_kwargs={"mode": "NUMBA"},
-            compute_convergence_checks=False,
-            **kwargs,
-        )
+        else:
+            idata = pm.sample(
+                draws=draws,
+                tune=tune,
+                chains=chains,
+                random_seed=seeds[-1],
+                initvals=initvals,
+                progressbar=progressbar,
+                compile_kwargs={"mode": "NUMBA"},
+                nuts_sampler="pymc",
+                compute_convergence_checks=False,
+                **kwargs,
+            )
+    # the data travel with the draws, so per-draw kernels and reports need only the file
+    data = ModelData(
+        info.X, info.bounds, info.topology.log_endprob(), info.emission, info.covariance_type
+    )
+    return attach_model_data(idata, data)
 
 
 def _free_names(idata: xr.DataTree) -> list[str]:

@@ -7,515 +7,94 @@ log_endprob (K,), log_lik (N, K), bounds (n_seq + 1,))``; sequence ``n`` is the 
 sequence (probability exactly 0) gets log probability -inf, zero posterior rows, no
 count contribution, and path / sampled states -1.
 
-Each sequence is first run through the scaled-probability recursion of
-``_kernels_scaled`` (matrix-vector products in 512-bit vector code, emission
-exponentials computed once per row); if that pass cannot certify full precision for a
-sequence, the sequence is recomputed by the exact log-space recursion of
+Sequences first go through scaled-probability recursions (emission exponentials once
+per row, exact zeros kept, 512-bit vector code; several sequences per pass in vector
+lanes where that pays, see ``_kernels_drivers``); a sequence whose fast pass cannot
+certify full precision is recomputed by the exact log-space recursion of
 ``_kernels_log``.  Viterbi always works in log space (max-plus).
 
 No BLAS is called, so no thread pool needs limiting.  Working memory is
-O(max sequence length * K) per call plus the outputs.
+O(max sequence length * K) per call plus the outputs (work buffers are allocated per call,
+see :func:`_scratch`).  The numba on-disk cache makes the first
+call of a fresh process cheap (about 0.3 s for all six kernels); building the cache
+once takes about 30 s.
 """
 
 from __future__ import annotations
 
+import functools
 import threading
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
-from numba import njit
 
-from bayes_intent.hmm._kernels_log import (
-    backward_log_seq,
-    forward_log_seq,
-    posteriors_log_seq,
-    sample_log_seq,
+from bayes_intent.hmm._kernels_drivers import (
+    LANE_MAX_T,
+    LANES_MIN,
+    _backward_all,
+    _forward_all,
+    _posteriors_all,
+    _sample_all,
+    _score_all,
+    _viterbi_all,
+    model,
 )
-from bayes_intent.hmm._kernels_scaled import (
-    CEND_MIN,
-    DENSE_MIN,
-    XI_BLOCK,
-    beta_seq,
-    forward_seq,
-    sample_seq,
-    smooth_seq,
-    viterbi_seq,
-)
-from bayes_intent.hmm._kernels_simd import (
-    TRANSFER_MAX_K,
-    VW,
-    aligned_empty,
-    aligned_full,
-    forward_lanes8,
-    padded_width,
-    score_lanes8,
-    smooth8,
-    smooth_lanes8,
-    transfer_lanes8,
-    viterbi_lanes8,
-)
+from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
 __all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
 
-
-@njit(cache=True, error_model="numpy")
-def _model(lsp, ltm, lend):  # noqa: ANN001, ANN202
-    """Padded, 64-byte aligned probability-space parameters.
-
-    Returns ``(pi_p (kp,), a_p (k, kp), at_p (k, kp), end_p (kp,), sparse)``, zero padded;
-    `sparse` is True when some transition probability is below ``DENSE_MIN``.
-    """
-    k = lsp.shape[0]
-    kp = -(-k // VW) * VW
-    vec = aligned_full(2, kp, 0.0)
-    a_p = aligned_full(k, kp, 0.0)
-    at_p = aligned_full(k, kp, 0.0)
-    sparse = False
-    for i in range(k):
-        vec[0, i] = np.exp(lsp[i])
-        vec[1, i] = np.exp(lend[i])
-        for j in range(k):
-            p = np.exp(ltm[i, j])
-            a_p[i, j] = p
-            at_p[j, i] = p
-            if not (p >= DENSE_MIN):
-                sparse = True
-    return vec[0], a_p, at_p, vec[1], sparse
+_model = model  # kept for tests and probes
 
 
 def _max_len(bounds: np.ndarray) -> int:
     return max(int(np.max(np.diff(bounds))), 1) if bounds.shape[0] > 1 else 1
 
 
-_POOL = threading.local()
-
-
 def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
-    """An aligned (rows, cols) work buffer, reused across calls in the same thread.
+    """A fresh aligned (rows, cols) work buffer; 1-D of length `rows` if ``cols = 0``.
 
-    1-D of length `rows` if ``cols = 0``.
-
-    E-M calls the kernels repeatedly with the same sizes; reusing the buffers avoids
-    paying the page faults of fresh large allocations on every call.  Contents are
-    unspecified.  At most one buffer per name is kept (the largest requested so far).
+    Contents are unspecified (every kernel writes what it reads).  Buffers were once reused
+    per thread to save page faults; the wrong worker-thread posteriors that prompted fresh
+    buffers came from a kernel writing past its output (fixed in ``smooth8``, see
+    ``tests/hmm/test_kernels_memory.py``), so reuse would be safe again.  ``name`` only
+    documents the buffer's role.
     """
-    pool = getattr(_POOL, "bufs", None)
-    if pool is None:
-        pool = _POOL.bufs = {}
     need = rows * max(cols, 1)
-    buf = pool.get(name)
-    if buf is None or buf.size < need:
-        buf = aligned_empty((need,))
-        pool[name] = buf
-    return buf[:need].reshape(rows, cols) if cols else buf[:need]
+    buf = aligned_empty((need,))
+    return buf.reshape(rows, cols) if cols else buf
 
 
-# ---------------------------------------------------------------------------------------
-# compiled drivers (loop over sequences, scaled pass first, log-space fallback)
+# Calls were serialized while worker threads got wrong results. The cause was smooth8
+# loading and storing back 8 rows of a k-row count array, clobbering memory next to it (for
+# example another thread's arrays); it now touches only the k rows, and the kernels are
+# thread-safe without the lock. Uncontended, the lock costs well under 1 µs.
+_LOCK = threading.Lock()
 
 
-@njit(cache=True, error_model="numpy")
-def _score_one(pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, s, f, e_row, work):  # noqa: ANN001, ANN202
-    dummy1 = np.zeros(1)
-    ok, lp, _ = forward_seq(
-        pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, e_row, False, dummy1, work
-    )
-    if not ok:
-        lp = forward_log_seq(lpi, la_t, lend, ll, s, f, np.zeros((1, ll.shape[1])), False)
-    return lp
+def _serialized[F: Callable[..., Any]](fn: F) -> F:
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with _LOCK:
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
 
 
-CHUNK_MIN = 4096
-"""Sequences at least this long (k <= 5, dense) are scored as 8 chunks in parallel."""
-LANES_MIN = 3
-"""Fewest sequences worth a lane-parallel pass (k <= 8); fewer run one at a time."""
-
-
-@njit(cache=True, error_model="numpy")
-def _score_chunked(pi_p, a_p, end_p, ll, s, f, u_out, log_out, fail, starts8, lens8):  # noqa: ANN001, ANN202
-    """Log p of one long sequence from 8 chunk transfer matrices (nan if not certified)."""
-    k = ll.shape[1]
-    n = f - s
-    size = -(-n // VW)
-    for lane in range(VW):
-        starts8[lane] = min(s + lane * size, f)
-        lens8[lane] = max(0, min(size, f - starts8[lane]))
-    transfer_lanes8(pi_p, a_p, ll, starts8, lens8, lens8.max(), u_out, log_out, fail)
-    for lane in range(VW):
-        if fail[lane] != 0.0 and lens8[lane] > 0:
-            return np.nan
-    # alpha at the end of chunk 0 (all its chains started from pi), then one chunk at a time
-    v = np.empty(k)
-    w = np.empty(k)
-    for j in range(k):
-        v[j] = u_out[0, j, 0]
-    total = log_out[0, 0]
-    for lane in range(1, VW):
-        if lens8[lane] == 0:
-            break
-        wmax = -np.inf
-        for i in range(k):
-            w[i] = np.log(v[i]) + log_out[i, lane] if v[i] > 0.0 else -np.inf
-            wmax = max(wmax, w[i])
-        if wmax == -np.inf:
-            return np.nan
-        tot = 0.0
-        for j in range(k):
-            acc = 0.0
-            for i in range(k):
-                if w[i] > -np.inf:
-                    acc += np.exp(w[i] - wmax) * u_out[i, j, lane]
-            v[j] = acc
-            tot += acc
-        for j in range(k):
-            v[j] /= tot
-        total += wmax + np.log(tot)
-    c_end = 0.0
-    for j in range(k):
-        c_end += v[j] * end_p[j]
-    if not (c_end >= CEND_MIN):
-        return np.nan
-    return total + np.log(c_end)
-
-
-@njit(cache=True, error_model="numpy")
-def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
-    pi_p, a_p, _, end_p, sparse = _model(lpi, la, lend)
-    la_t = np.ascontiguousarray(la.T)
-    kp = pi_p.shape[0]
-    work = aligned_full(4, kp, 0.0)
-    e_row = aligned_full(1, kp, 0.0)
-    nseq = bounds.shape[0] - 1
-    k = ll.shape[1]
-    if sparse or kp != VW or (nseq < 2 and (k > TRANSFER_MAX_K or nseq == 0)):
-        for n in range(nseq):
-            out[n] = _score_one(
-                pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[n], bounds[n + 1], e_row, work
-            )
-        return
-    # small dense models: eight sequences of similar length per pass, one per vector lane;
-    # long sequences of very small models: eight chunks per pass
-    lens = bounds[1:] - bounds[:-1]
-    order = np.argsort(-lens, kind="mergesort")
-    starts8 = np.zeros(VW, dtype=np.int64)
-    lens8 = np.zeros(VW, dtype=np.int64)
-    res = np.zeros(VW)
-    fail = np.zeros(VW)
-    first = 0
-    if k <= TRANSFER_MAX_K:
-        u_out = aligned_full(VW * VW, VW, 0.0).reshape((VW, VW, VW))
-        log_out = np.zeros((VW, VW))
-        while first < nseq and lens[order[first]] >= CHUNK_MIN:
-            q = order[first]
-            lp = _score_chunked(
-                pi_p, a_p, end_p, ll, bounds[q], bounds[q + 1], u_out, log_out, fail, starts8,
-                lens8,
-            )  # fmt: skip
-            if lp != lp:
-                lp = _score_one(
-                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
-                    e_row, work,
-                )  # fmt: skip
-            out[q] = lp
-            first += 1
-    for g in range(first, nseq, VW):
-        nl = min(VW, nseq - g)
-        if nl >= LANES_MIN:
-            for lane in range(VW):
-                q = order[g + lane] if lane < nl else 0
-                starts8[lane] = bounds[q] if lane < nl else 0
-                lens8[lane] = lens[q] if lane < nl else 0
-            score_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, lens8.max(), res, fail)
-        for lane in range(nl):
-            q = order[g + lane]
-            if nl >= LANES_MIN and fail[lane] == 0.0:
-                out[q] = res[lane]
-            else:
-                out[q] = _score_one(
-                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
-                    e_row, work,
-                )  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy")
-def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN001, ANN202
-    pi_p, a_p, _, end_p, sparse = _model(lpi, la, lend)
-    la_t = np.ascontiguousarray(la.T)
-    k = ll.shape[1]
-    kp = pi_p.shape[0]
-    work = aligned_full(4, kp, 0.0)
-    e_row = aligned_full(1, kp, 0.0)
-    dummy1 = np.zeros(1)
-    for n in range(bounds.shape[0] - 1):
-        s, f = bounds[n], bounds[n + 1]
-        ok, lp, _ = forward_seq(
-            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
-        )
-        if ok:
-            for t in range(s, f):
-                for j in range(k):
-                    filtered[t, j] = al_buf[t - s, j]
-        else:
-            la = np.empty((f - s, k))
-            lp = forward_log_seq(lpi, la_t, lend, ll, s, f, la, True)
-            _normalize_log_rows(la, filtered, s)
-        out[n] = lp
-
-
-@njit(cache=True, error_model="numpy")
-def _normalize_log_rows(la, out, s):  # noqa: ANN001, ANN202
-    """out[s + r] = exp(la[r] - logsumexp(la[r])) (zero row if all -inf)."""
-    k = la.shape[1]
-    for r in range(la.shape[0]):
-        m = -np.inf
-        for j in range(k):
-            m = la[r, j] if la[r, j] > m else m
-        if m == -np.inf:
-            out[s + r, :] = 0.0
-            continue
-        tot = 0.0
-        for j in range(k):
-            v = np.exp(la[r, j] - m)
-            out[s + r, j] = v
-            tot += v
-        for j in range(k):
-            out[s + r, j] /= tot
-
-
-@njit(cache=True, error_model="numpy")
-def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
-    _, _, at_p, end_p, _ = _model(lpi, la, lend)
-    work = aligned_full(4, end_p.shape[0], 0.0)
-    k = ll.shape[1]
-    for n in range(bounds.shape[0] - 1):
-        s, f = bounds[n], bounds[n + 1]
-        if not beta_seq(at_p, end_p, ll, s, f, log_beta, work):
-            lb = np.empty((f - s, k))
-            backward_log_seq(la, lend, ll, s, f, lb)
-            log_beta[s:f, :] = lb
-
-
-@njit(cache=True, error_model="numpy")
-def _posteriors_one(  # noqa: ANN202
-    pi_p,
-    a_p,
-    at_p,
-    end_p,
-    sparse,
-    lpi,
-    la,
-    la_t,
-    lend,
-    ll,
-    s,
-    f,  # noqa: ANN001
-    gamma,
-    trans,
-    start,
-    m_tot,
-    e_buf,
-    al_buf,
-    c_buf,
-    m_seq,
-    rt,
-    work,  # noqa: ANN001
-):
-    """One sequence: scaled pass, else log space.  Returns log p."""
-    k = ll.shape[1]
-    kp = pi_p.shape[0]
-    ok, lp, c_end = forward_seq(
-        pi_p, a_p, end_p, ll, s, f, sparse, e_buf, True, al_buf, True, c_buf, work
-    )
-    if ok:
-        if kp == VW:
-            m_seq[:, :] = 0.0
-            ok = smooth8(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq) > 0.0
-        else:
-            ok = smooth_seq(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
-    if ok:
-        m_tot += m_seq
-        for j in range(k):
-            start[j] += gamma[s, j]
-        return lp
-    return posteriors_log_seq(lpi, la, la_t, lend, ll, s, f, gamma, trans, start)
-
-
-@njit(cache=True, error_model="numpy")
-def _posteriors_all(  # noqa: ANN202
-    lpi,
-    la,
-    lend,
-    ll,
-    bounds,
-    log_prob,
-    gamma,
-    trans,
-    start,
-    e_flat,
-    al_flat,
-    c_flat,  # noqa: ANN001
-):
-    pi_p, a_p, at_p, end_p, sparse = _model(lpi, la, lend)
-    la_t = np.ascontiguousarray(la.T)
-    k = ll.shape[1]
-    kp = pi_p.shape[0]
-    work = aligned_full(4, kp, 0.0)
-    m_tot = np.zeros((k, kp))
-    m_seq = np.zeros((k, kp))
-    rt = np.zeros((k, XI_BLOCK))
-    nseq = bounds.shape[0] - 1
-    t_max = c_flat.shape[0] // VW if kp == VW else c_flat.shape[0]
-    e_buf = e_flat[: t_max * kp].reshape((t_max, kp))
-    al_buf = al_flat[: t_max * kp].reshape((t_max, kp))
-    c_buf = c_flat[:t_max]
-    if sparse or kp != VW or nseq < 2:
-        for n in range(nseq):
-            log_prob[n] = _posteriors_one(
-                pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[n],
-                bounds[n + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
-            )  # fmt: skip
-    else:
-        # small dense models: eight sequences of similar length per pass, one per lane
-        ga = al_flat[: t_max * VW * VW].reshape((t_max, VW, VW))
-        ge = e_flat[: t_max * VW * VW].reshape((t_max, VW, VW))
-        gc = c_flat[: t_max * VW].reshape((t_max, VW))
-        lens = bounds[1:] - bounds[:-1]
-        order = np.argsort(-lens, kind="mergesort")
-        starts8 = np.zeros(VW, dtype=np.int64)
-        lens8 = np.zeros(VW, dtype=np.int64)
-        res = np.zeros(VW)
-        fail = np.zeros(VW)
-        c_end = np.zeros(VW)
-        m_lanes = aligned_full(VW * VW, VW, 0.0)
-        for g in range(0, nseq, VW):
-            nl = min(VW, nseq - g)
-            if nl < LANES_MIN:
-                for lane in range(nl):
-                    q = order[g + lane]
-                    log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
-                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
-                        rt, work,
-                    )  # fmt: skip
-                continue
-            for lane in range(VW):
-                q = order[g + lane] if lane < nl else 0
-                starts8[lane] = bounds[q] if lane < nl else 0
-                lens8[lane] = lens[q] if lane < nl else 0
-            tg = lens8.max()
-            forward_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, ga, ge, gc, c_end)
-            smooth_lanes8(a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail)
-            for lane in range(nl):
-                q = order[g + lane]
-                if fail[lane] == 0.0:
-                    log_prob[q] = res[lane]
-                    for j in range(k):
-                        start[j] += gamma[bounds[q], j]
-                    for i in range(k):
-                        for j in range(k):
-                            m_tot[i, j] += m_lanes[VW * i + j, lane]
-            # failed lanes: per-sequence path (reuses the lane buffers' memory)
-            for lane in range(nl):
-                q = order[g + lane]
-                if fail[lane] != 0.0:
-                    log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
-                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
-                        rt, work,
-                    )  # fmt: skip
-    # expected counts: A * sum_t r_t w_{t+1}^T (scaled sequences) + log-space sequences
-    for i in range(k):
-        for j in range(k):
-            trans[i, j] += a_p[i, j] * m_tot[i, j]
-
-
-@njit(cache=True, error_model="numpy")
-def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: ANN001, ANN202
-    pi_p, a_p, at_p, end_p, sparse = _model(lpi, la, lend)
-    la_t = np.ascontiguousarray(la.T)
-    work = aligned_full(4, pi_p.shape[0], 0.0)
-    k = ll.shape[1]
-    e_row = aligned_full(1, pi_p.shape[0], 0.0)
-    dummy1 = np.zeros(1)
-    w = np.empty(k)
-    for n in range(bounds.shape[0] - 1):
-        s, f = bounds[n], bounds[n + 1]
-        ok, _, _ = forward_seq(
-            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
-        )
-        if ok:
-            ok = sample_seq(at_p, end_p, s, f, al_buf, uniforms, paths, w)
-        if not ok:
-            sample_log_seq(lpi, la_t, lend, ll, s, f, uniforms, paths)
-
-
-@njit(cache=True, error_model="numpy")
-def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back):  # noqa: ANN001, ANN202
-    k = lpi.shape[0]
-    kp = d_buf.shape[1]
-    lpi_p = aligned_full(1, kp, -np.inf)[0]
-    la_p = aligned_full(k, kp, -np.inf)
-    lpi_p[:k] = lpi
-    la_p[:, :k] = la
-    la_tp = aligned_full(k, kp, -np.inf)
-    la_tp[:, :k] = la.T
-    tmp = aligned_full(1, kp, 0.0)[0]
-    nseq = bounds.shape[0] - 1
-    if kp != VW or nseq < 2:
-        for n in range(nseq):
-            s, f = bounds[n], bounds[n + 1]
-            log_prob[n] = viterbi_seq(lpi_p, la_p, la_tp, lend, ll, s, f, d_buf, back, tmp, path)
-        return
-    # small models: eight sequences of similar length per pass, one per vector lane
-    lens = bounds[1:] - bounds[:-1]
-    order = np.argsort(-lens, kind="mergesort")
-    starts8 = np.zeros(VW, dtype=np.int64)
-    lens8 = np.zeros(VW, dtype=np.int64)
-    d_last = aligned_full(VW, VW, 0.0)
-    off = np.zeros(VW)
-    back3 = back.reshape((-1, VW, VW))
-    for g in range(0, nseq, VW):
-        nl = min(VW, nseq - g)
-        if nl < LANES_MIN:
-            for lane in range(nl):
-                q = order[g + lane]
-                s, f = bounds[q], bounds[q + 1]
-                log_prob[q] = viterbi_seq(
-                    lpi_p, la_p, la_tp, lend, ll, s, f, d_buf, back, tmp, path
-                )
-            continue
-        for lane in range(VW):
-            q = order[g + lane] if lane < nl else 0
-            starts8[lane] = bounds[q] if lane < nl else 0
-            lens8[lane] = lens[q] if lane < nl else 0
-        viterbi_lanes8(lpi_p, la_p, ll, starts8, lens8, lens8.max(), back3, d_last, off)
-        for lane in range(nl):
-            q = order[g + lane]
-            s, f = bounds[q], bounds[q + 1]
-            best = -np.inf
-            z = -1
-            if off[lane] > -np.inf:
-                for j in range(k):
-                    x = d_last[j, lane] + lend[j]
-                    if x > best:
-                        best = x
-                        z = j
-            if z < 0:
-                log_prob[q] = -np.inf
-                path[s:f] = -1
-                continue
-            log_prob[q] = off[lane] + best
-            path[f - 1] = z
-            for r in range(f - s - 1, 0, -1):
-                z = back3[r, z, lane]
-                path[s + r - 1] = z
+def _lane_rows(bounds: np.ndarray, k: int) -> int:
+    """Rows of the lane-major buffers that posteriors / Viterbi need (0: no lane pass)."""
+    if padded_width(k) != VW or bounds.shape[0] - 1 < LANES_MIN:
+        return 0
+    return min(_max_len(bounds), LANE_MAX_T)
 
 
 # ---------------------------------------------------------------------------------------
 # public API
 
 
+@_serialized
 def score(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -540,11 +119,12 @@ def score(
     -------
     log_prob : ndarray of shape (n_seq,)
     """
-    out = np.empty(bounds.shape[0] - 1)
+    out = np.zeros(bounds.shape[0] - 1)
     _score_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, out)
     return out
 
 
+@_serialized
 def forward(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -567,13 +147,14 @@ def forward(
         ``P(z_t | x_{1:t})`` within each sequence (the end vector is not applied); a row
         whose prefix is impossible is 0.
     """
-    out = np.empty(bounds.shape[0] - 1)
-    filtered = np.empty(log_lik.shape)
+    out = np.zeros(bounds.shape[0] - 1)
+    filtered = np.zeros(log_lik.shape)
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _forward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, out, filtered, al_buf)
     return out, filtered
 
 
+@_serialized
 def backward(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -593,11 +174,12 @@ def backward(
     log_beta : ndarray of shape (N, K)
         The last row of each sequence equals `log_endprob`.
     """
-    log_beta = np.empty(log_lik.shape)
+    log_beta = np.zeros(log_lik.shape)
     _backward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, log_beta)
     return log_beta
 
 
+@_serialized
 def posteriors(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -625,23 +207,25 @@ def posteriors(
     k = log_lik.shape[1]
     kp = padded_width(k)
     t_max = _max_len(bounds)
-    log_prob = np.empty(bounds.shape[0] - 1)
-    gamma = np.empty(log_lik.shape)
+    log_prob = np.zeros(bounds.shape[0] - 1)
+    gamma = np.zeros(log_lik.shape)
     trans = np.zeros((k, k))
     start = np.zeros(k)
-    # flat work buffers: (t_max, kp) rows per sequence, or lane-major (t_max, 8, 8) when
+    # flat work buffers: (t_max, kp) rows per sequence, and lane-major (t_lane, 8, 8) when
     # eight small sequences run together
-    width = VW * VW if kp == VW else kp
-    e_buf = _scratch("emis", t_max * width, 0)
-    al_buf = _scratch("alpha", t_max * width, 0)
-    c_buf = _scratch("norm", t_max * (VW if kp == VW else 1), 0)
+    t_lane = _lane_rows(bounds, k)
+    n_rows = max(t_max * kp, t_lane * VW * VW)
+    e_buf = _scratch("emis", n_rows, 0)
+    al_buf = _scratch("alpha", n_rows, 0)
+    c_buf = _scratch("norm", max(t_max, t_lane * VW), 0)
     _posteriors_all(
         log_startprob, log_transmat, log_endprob, log_lik, bounds,
-        log_prob, gamma, trans, start, e_buf, al_buf, c_buf,
+        log_prob, gamma, trans, start, e_buf, al_buf, c_buf, t_lane,
     )  # fmt: skip
     return log_prob, gamma, trans, start
 
 
+@_serialized
 def viterbi(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -663,23 +247,24 @@ def viterbi(
     path : ndarray of shape (N,), int64
         The maximizing states (first maximal state on ties); -1 for impossible sequences.
     """
-    log_prob = np.empty(bounds.shape[0] - 1)
-    path = np.empty(log_lik.shape[0], dtype=np.int64)
-    kp = padded_width(log_lik.shape[1])
+    log_prob = np.zeros(bounds.shape[0] - 1)
+    path = np.zeros(log_lik.shape[0], dtype=np.int64)
+    k = log_lik.shape[1]
+    kp = padded_width(k)
     t_max = _max_len(bounds)
-    if kp == VW:
-        # int8 back pointers: (t_max, 8) per sequence, or (t_max, 8 states, 8 lanes)
-        d_buf = _scratch("alpha", 1, kp)
-        back = _scratch("back", t_max, VW).view(np.int8).reshape(t_max * VW, VW)
-    else:
-        d_buf = _scratch("alpha", t_max, kp)
-        back = _scratch("back", 1, 1).view(np.int8).reshape(1, VW)
+    t_lane = _lane_rows(bounds, k)
+    # k <= 8: int8 back pointers, (t_max, 8) per sequence or (t_lane, 8 states, 8 lanes)
+    d_buf = _scratch("alpha", 1 if kp == VW else t_max, kp)
+    n_back = max(t_max * VW, t_lane * VW * VW) if kp == VW else VW
+    back = _scratch("back", -(-n_back // 8), 0).view(np.int8)
     _viterbi_all(
-        log_startprob, log_transmat, log_endprob, log_lik, bounds, log_prob, path, d_buf, back
-    )
+        log_startprob, log_transmat, log_endprob, log_lik, bounds, log_prob, path, d_buf, back,
+        t_lane,
+    )  # fmt: skip
     return log_prob, path
 
 
+@_serialized
 def sample_paths(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -703,7 +288,7 @@ def sample_paths(
     paths : ndarray of shape (n_draws, N), int64
         Sampled states; -1 for impossible sequences.
     """
-    paths = np.empty(uniforms.shape, dtype=np.int64)
+    paths = np.zeros(uniforms.shape, dtype=np.int64)
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _sample_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, uniforms, paths, al_buf)
     return paths

@@ -42,15 +42,14 @@ from bayes_intent.hmm._kernels_simd import (
     add_row_shift,
     argmax_sum,
     dot,
-    forward8,
     maxplus,
     mul_drop_sum,
     row_exp,
     scale_into,
     vecmat,
     vecmat_add,
-    viterbi8,
 )
+from bayes_intent.hmm._kernels_simd_small import forward8, viterbi8
 
 DENSE_MIN = 1e-30
 CMIN = 1e-200

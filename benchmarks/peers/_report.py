@@ -207,8 +207,10 @@ def bound_table(results: dict) -> tuple[str, list[dict]]:
         "bound",
         "ours (score)",
         "ours / bound",
+        "fraction of bound",
         "kernel",
         "kernel / bound",
+        "kernel fraction",
     ]
     rows, out = [], []
     for name, c in results["cases"].items():
@@ -230,11 +232,17 @@ def bound_table(results: dict) -> tuple[str, list[dict]]:
                 fmt_t(bound),
                 fmt_t(ours),
                 fmt_x(r1),
+                _pct(r1),
                 fmt_t(kern),
                 fmt_x(r2),
+                _pct(r2),
             ]
         )
     return _table(header, rows), out
+
+
+def _pct(ratio: float | None) -> str:
+    return "—" if not ratio else f"{100.0 / ratio:.0f}%"
 
 
 def firstcall_table(results: dict) -> tuple[str, dict]:
@@ -429,7 +437,7 @@ def render(results: dict) -> str:
         "",
         "```sh",
         "bash benchmarks/envs/make_peer_envs.sh      # peers' own environments, once",
-        meta["command"],
+        meta["command"].replace(" --resume", ""),
         "```",
         "",
         f"Load average at start / end: {_load(meta.get('loadavg_start'))} / "
@@ -472,7 +480,8 @@ def render(results: dict) -> str:
         "",
         f"Bound = 2·T·K² flops at {r['matmul_gflops']:.1f} GFLOP/s (1000² matmul, measured "
         f"in this run) + T·K exps at {r['exp_per_s'] / 1e9:.2f} G/s (np.exp, this run). "
-        "'ours / bound' is how many times the bound our score takes.",
+        "'ours / bound' is how many times the bound our score takes; 'fraction of bound' is "
+        "its inverse (the target, within 3× of the bound, is ≥ 33%).",
         "",
         btable,
         "",

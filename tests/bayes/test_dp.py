@@ -421,3 +421,17 @@ def test_input_errors():
         decompose_task(np.zeros((5, 1)), var_floor=0.0)
     with pytest.raises(ValueError, match="`covariance_type` must be 'full' or 'diag'"):
         decompose_task(np.zeros((5, 1)), covariance_type="x")
+
+
+def test_inplace_cholesky_matches_numpy():
+    from bayes_intent.bayes._dp_kernels import _cholesky_lower
+
+    rng = np.random.default_rng(11)
+    for d in range(1, 7):
+        B = rng.normal(size=(d, d + 2))
+        S = B @ B.T + 0.1 * np.eye(d)
+        work = np.tril(S) + np.triu(rng.normal(size=(d, d)), 1)  # upper garbage is ignored
+        _cholesky_lower(work)
+        np.testing.assert_allclose(work, np.linalg.cholesky(S), rtol=1e-12, atol=1e-14)
+    with pytest.raises(np.linalg.LinAlgError):
+        _cholesky_lower(np.array([[1.0, 0.0], [2.0, 1.0]]))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from bayes_intent.hmm import _kernels as fast
+from bayes_intent.hmm import _kernels_log as klog
 from bayes_intent.hmm import _kernels_ref as ref
 from tests.hmm.kernel_oracles import (
     NINF,
@@ -285,4 +286,33 @@ def test_long_sequence_chunked_score(k: int) -> None:
     lpi, la, lend = random_model(rng, k, end="last")
     b = bounds_of([6000, 30, 9001])
     ll = rng.normal(scale=3.0, size=(b[-1], k))
-    assert_close_log(fast.score(lpi, la, lend, ll, b), ref.score(lpi, la, lend, ll, b), 1e-10)
+    la_t = np.ascontiguousarray(la.T)
+    want = [klog.forward_log_seq(lpi, la_t, lend, ll, b[n], b[n + 1], np.zeros((1, k)), False)
+            for n in range(3)]  # fmt: skip
+    assert_close_log(fast.score(lpi, la, lend, ll, b), np.array(want), 1e-10)
+
+
+def test_long_and_short_sequences_mixed() -> None:
+    # one sequence longer than the lane buffers plus short ones sharing lane passes
+    rng = np.random.default_rng(60)
+    k = 3
+    lpi, la, lend = random_model(rng, k, end="exit")
+    lengths = [17_000, 50, 60, 70, 80, 1]
+    b = bounds_of(lengths)
+    ll = rng.normal(scale=2.0, size=(b[-1], k))
+    la_t = np.ascontiguousarray(la.T)
+    lp, gamma, trans, start = fast.posteriors(lpi, la, lend, ll, b)
+    vlp, path = fast.viterbi(lpi, la, lend, ll, b)
+    g_log = np.zeros_like(gamma)
+    tr_log, st_log = np.zeros((k, k)), np.zeros(k)
+    path_log = np.zeros_like(path)
+    for n in range(len(lengths)):
+        s, f = b[n], b[n + 1]
+        lp_n = klog.posteriors_log_seq(lpi, la, la_t, lend, ll, s, f, g_log, tr_log, st_log)
+        np.testing.assert_allclose(lp[n], lp_n, rtol=1e-10)
+        v_n = klog.viterbi_log_seq(lpi, la_t, lend, ll, s, f, path_log)
+        np.testing.assert_allclose(vlp[n], v_n, rtol=1e-10)
+    np.testing.assert_allclose(gamma, g_log, atol=1e-9)
+    np.testing.assert_allclose(trans, tr_log, rtol=1e-9)
+    np.testing.assert_allclose(start, st_log, atol=1e-12)
+    np.testing.assert_array_equal(path, path_log)

@@ -1,0 +1,502 @@
+"""Compiled drivers of the HMM kernels: loop over sequences and choose the path.
+
+For each call the parameters are converted once to padded, aligned probability-space
+arrays (:func:`model`).  Then, per operation:
+
+* dense models with k <= 8 and several sequences: eight sequences of similar length
+  per lane-parallel pass (``_kernels_lanes``); any k for ``score``
+  (``_kernels_lanes_generic``); very small models on long sequences: 8 chunks at once;
+* otherwise one sequence at a time through the scaled recursions of
+  ``_kernels_scaled`` (which use the fused k <= 8 kernels of ``_kernels_simd_small``);
+* a sequence that any fast path cannot certify is redone in log space
+  (``_kernels_log``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from bayes_intent.hmm._kernels_lanes import (
+    forward_lanes8,
+    score_lanes8,
+    smooth_lanes8,
+    viterbi_lanes8,
+)
+from bayes_intent.hmm._kernels_lanes_generic import TRANSFER_MAX_K, score_lanes, transfer_lanes8
+from bayes_intent.hmm._kernels_log import (
+    backward_log_seq,
+    forward_log_seq,
+    posteriors_log_seq,
+    sample_log_seq,
+)
+from bayes_intent.hmm._kernels_scaled import (
+    CEND_MIN,
+    DENSE_MIN,
+    XI_BLOCK,
+    beta_seq,
+    forward_seq,
+    sample_seq,
+    smooth_seq,
+    viterbi_seq,
+)
+from bayes_intent.hmm._kernels_simd import VW, aligned_full
+from bayes_intent.hmm._kernels_simd_small import smooth8
+
+
+@njit(cache=True, error_model="numpy")
+def model(lsp, ltm, lend):  # noqa: ANN001, ANN202
+    """Padded, 64-byte aligned probability-space parameters.
+
+    Returns ``(pi_p (kp,), a_p (k, kp), at_p (k, kp), end_p (kp,), sparse)``, zero padded;
+    `sparse` is True when some transition probability is below ``DENSE_MIN``.
+    """
+    k = lsp.shape[0]
+    kp = -(-k // VW) * VW
+    vec = aligned_full(2, kp, 0.0)
+    a_p = aligned_full(k, kp, 0.0)
+    at_p = aligned_full(k, kp, 0.0)
+    sparse = False
+    for i in range(k):
+        vec[0, i] = np.exp(lsp[i])
+        vec[1, i] = np.exp(lend[i])
+        for j in range(k):
+            p = np.exp(ltm[i, j])
+            a_p[i, j] = p
+            at_p[j, i] = p
+            if not (p >= DENSE_MIN):
+                sparse = True
+    return vec[0], a_p, at_p, vec[1], sparse
+
+
+# ---------------------------------------------------------------------------------------
+# compiled drivers (loop over sequences, scaled pass first, log-space fallback)
+
+
+@njit(cache=True, error_model="numpy")
+def _score_one(pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, s, f, e_row, work):  # noqa: ANN001, ANN202
+    dummy1 = np.zeros(1)
+    ok, lp, _ = forward_seq(
+        pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, e_row, False, dummy1, work
+    )
+    if not ok:
+        lp = forward_log_seq(lpi, la_t, lend, ll, s, f, np.zeros((1, ll.shape[1])), False)
+    return lp
+
+
+CHUNK_MIN = 4096
+"""Sequences at least this long (k <= 5, dense) are scored as 8 chunks in parallel."""
+LANES_MIN = 3
+"""Fewest sequences worth a lane-parallel pass; fewer run one at a time."""
+LANE_MAX_T = 16384
+"""Longer sequences run one at a time in posteriors / Viterbi (bounds the lane buffers)."""
+
+
+@njit(cache=True, error_model="numpy")
+def _score_chunked(pi_p, a_p, end_p, ll, s, f, u_out, log_out, fail, starts8, lens8):  # noqa: ANN001, ANN202
+    """Log p of one long sequence from 8 chunk transfer matrices (nan if not certified)."""
+    k = ll.shape[1]
+    n = f - s
+    size = -(-n // VW)
+    for lane in range(VW):
+        starts8[lane] = min(s + lane * size, f)
+        lens8[lane] = max(0, min(size, f - starts8[lane]))
+    transfer_lanes8(pi_p, a_p, ll, starts8, lens8, lens8.max(), u_out, log_out, fail)
+    for lane in range(VW):
+        if fail[lane] != 0.0 and lens8[lane] > 0:
+            return np.nan
+    # alpha at the end of chunk 0 (all its chains started from pi), then one chunk at a time
+    v = np.empty(k)
+    w = np.empty(k)
+    for j in range(k):
+        v[j] = u_out[0, j, 0]
+    total = log_out[0, 0]
+    for lane in range(1, VW):
+        if lens8[lane] == 0:
+            break
+        wmax = -np.inf
+        for i in range(k):
+            w[i] = np.log(v[i]) + log_out[i, lane] if v[i] > 0.0 else -np.inf
+            wmax = max(wmax, w[i])
+        if wmax == -np.inf:
+            return np.nan
+        tot = 0.0
+        for j in range(k):
+            acc = 0.0
+            for i in range(k):
+                if w[i] > -np.inf:
+                    acc += np.exp(w[i] - wmax) * u_out[i, j, lane]
+            v[j] = acc
+            tot += acc
+        for j in range(k):
+            v[j] /= tot
+        total += wmax + np.log(tot)
+    c_end = 0.0
+    for j in range(k):
+        c_end += v[j] * end_p[j]
+    if not (c_end >= CEND_MIN):
+        return np.nan
+    return total + np.log(c_end)
+
+
+@njit(cache=True, error_model="numpy")
+def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
+    pi_p, a_p, _, end_p, sparse = model(lpi, la, lend)
+    la_t = np.ascontiguousarray(la.T)
+    kp = pi_p.shape[0]
+    work = aligned_full(4, kp, 0.0)
+    e_row = aligned_full(1, kp, 0.0)
+    nseq = bounds.shape[0] - 1
+    k = ll.shape[1]
+    if (
+        sparse
+        or (kp != VW and nseq < LANES_MIN)
+        or (nseq < 2 and (k > TRANSFER_MAX_K or nseq == 0))
+    ):
+        for n in range(nseq):
+            out[n] = _score_one(
+                pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[n], bounds[n + 1], e_row, work
+            )
+        return
+    # dense models: eight sequences of similar length per pass, one per vector lane; long
+    # sequences of very small models: eight chunks of the sequence per pass
+    lens = bounds[1:] - bounds[:-1]
+    order = np.argsort(-lens, kind="mergesort")
+    starts8 = np.zeros(VW, dtype=np.int64)
+    lens8 = np.zeros(VW, dtype=np.int64)
+    res = np.zeros(VW)
+    fail = np.zeros(VW)
+    first = 0
+    lane_buf = aligned_full(3 * kp, VW, 0.0)
+    if k <= TRANSFER_MAX_K:
+        u_out = aligned_full(VW * VW, VW, 0.0).reshape((VW, VW, VW))
+        log_out = np.zeros((VW, VW))
+        while first < nseq and lens[order[first]] >= CHUNK_MIN:
+            q = order[first]
+            lp = _score_chunked(
+                pi_p, a_p, end_p, ll, bounds[q], bounds[q + 1], u_out, log_out, fail, starts8,
+                lens8,
+            )  # fmt: skip
+            if lp != lp:
+                lp = _score_one(
+                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
+                    e_row, work,
+                )  # fmt: skip
+            out[q] = lp
+            first += 1
+    for g in range(first, nseq, VW):
+        nl = min(VW, nseq - g)
+        if nl >= LANES_MIN:
+            for lane in range(VW):
+                q = order[g + lane] if lane < nl else 0
+                starts8[lane] = bounds[q] if lane < nl else 0
+                lens8[lane] = lens[q] if lane < nl else 0
+            if kp == VW:
+                score_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, lens8.max(), res, fail)
+            else:
+                score_lanes(pi_p, a_p, end_p, ll, starts8, lens8, lens8.max(), res, fail, lane_buf)
+        for lane in range(nl):
+            q = order[g + lane]
+            if nl >= LANES_MIN and fail[lane] == 0.0:
+                out[q] = res[lane]
+            else:
+                out[q] = _score_one(
+                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
+                    e_row, work,
+                )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN001, ANN202
+    pi_p, a_p, _, end_p, sparse = model(lpi, la, lend)
+    la_t = np.ascontiguousarray(la.T)
+    k = ll.shape[1]
+    kp = pi_p.shape[0]
+    work = aligned_full(4, kp, 0.0)
+    e_row = aligned_full(1, kp, 0.0)
+    dummy1 = np.zeros(1)
+    for n in range(bounds.shape[0] - 1):
+        s, f = bounds[n], bounds[n + 1]
+        ok, lp, _ = forward_seq(
+            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
+        )
+        if ok:
+            for t in range(s, f):
+                for j in range(k):
+                    filtered[t, j] = al_buf[t - s, j]
+        else:
+            la = np.empty((f - s, k))
+            lp = forward_log_seq(lpi, la_t, lend, ll, s, f, la, True)
+            _normalize_log_rows(la, filtered, s)
+        out[n] = lp
+
+
+@njit(cache=True, error_model="numpy")
+def _normalize_log_rows(la, out, s):  # noqa: ANN001, ANN202
+    """out[s + r] = exp(la[r] - logsumexp(la[r])) (zero row if all -inf)."""
+    k = la.shape[1]
+    for r in range(la.shape[0]):
+        m = -np.inf
+        for j in range(k):
+            m = la[r, j] if la[r, j] > m else m
+        if m == -np.inf:
+            out[s + r, :] = 0.0
+            continue
+        tot = 0.0
+        for j in range(k):
+            v = np.exp(la[r, j] - m)
+            out[s + r, j] = v
+            tot += v
+        for j in range(k):
+            out[s + r, j] /= tot
+
+
+@njit(cache=True, error_model="numpy")
+def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
+    _, _, at_p, end_p, _ = model(lpi, la, lend)
+    work = aligned_full(4, end_p.shape[0], 0.0)
+    k = ll.shape[1]
+    for n in range(bounds.shape[0] - 1):
+        s, f = bounds[n], bounds[n + 1]
+        if not beta_seq(at_p, end_p, ll, s, f, log_beta, work):
+            lb = np.empty((f - s, k))
+            backward_log_seq(la, lend, ll, s, f, lb)
+            log_beta[s:f, :] = lb
+
+
+@njit(cache=True, error_model="numpy")
+def _posteriors_one(  # noqa: ANN202
+    pi_p,
+    a_p,
+    at_p,
+    end_p,
+    sparse,
+    lpi,
+    la,
+    la_t,
+    lend,
+    ll,
+    s,
+    f,  # noqa: ANN001
+    gamma,
+    trans,
+    start,
+    m_tot,
+    e_buf,
+    al_buf,
+    c_buf,
+    m_seq,
+    rt,
+    work,  # noqa: ANN001
+):
+    """One sequence: scaled pass, else log space.  Returns log p."""
+    k = ll.shape[1]
+    kp = pi_p.shape[0]
+    ok, lp, c_end = forward_seq(
+        pi_p, a_p, end_p, ll, s, f, sparse, e_buf, True, al_buf, True, c_buf, work
+    )
+    if ok:
+        if kp == VW:
+            m_seq[:, :] = 0.0
+            ok = smooth8(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq) > 0.0
+        else:
+            ok = smooth_seq(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
+    if ok:
+        m_tot += m_seq
+        for j in range(k):
+            start[j] += gamma[s, j]
+        return lp
+    return posteriors_log_seq(lpi, la, la_t, lend, ll, s, f, gamma, trans, start)
+
+
+@njit(cache=True, error_model="numpy")
+def _posteriors_all(  # noqa: ANN202
+    lpi,
+    la,
+    lend,
+    ll,
+    bounds,
+    log_prob,
+    gamma,
+    trans,
+    start,
+    e_flat,
+    al_flat,
+    c_flat,
+    t_lane,  # noqa: ANN001
+):
+    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    la_t = np.ascontiguousarray(la.T)
+    k = ll.shape[1]
+    kp = pi_p.shape[0]
+    work = aligned_full(4, kp, 0.0)
+    m_tot = np.zeros((k, kp))
+    m_seq = np.zeros((k, kp))
+    rt = np.zeros((k, XI_BLOCK))
+    nseq = bounds.shape[0] - 1
+    t_max = 1
+    for n in range(nseq):
+        t_max = max(t_max, bounds[n + 1] - bounds[n])
+    e_buf = e_flat[: t_max * kp].reshape((t_max, kp))
+    al_buf = al_flat[: t_max * kp].reshape((t_max, kp))
+    c_buf = c_flat[:t_max]
+    if sparse or t_lane == 0:
+        for n in range(nseq):
+            log_prob[n] = _posteriors_one(
+                pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[n],
+                bounds[n + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
+            )  # fmt: skip
+    else:
+        # small dense models: eight sequences of similar length per pass, one per lane
+        ga = al_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
+        ge = e_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
+        gc = c_flat[: t_lane * VW].reshape((t_lane, VW))
+        lens = bounds[1:] - bounds[:-1]
+        order = np.argsort(-lens, kind="mergesort")
+        starts8 = np.zeros(VW, dtype=np.int64)
+        lens8 = np.zeros(VW, dtype=np.int64)
+        res = np.zeros(VW)
+        fail = np.zeros(VW)
+        c_end = np.zeros(VW)
+        m_lanes = aligned_full(VW * VW, VW, 0.0)
+        first = 0
+        while first < nseq and lens[order[first]] > t_lane:
+            q = order[first]
+            log_prob[q] = _posteriors_one(
+                pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
+            )  # fmt: skip
+            first += 1
+        for g in range(first, nseq, VW):
+            nl = min(VW, nseq - g)
+            if nl < LANES_MIN:
+                for lane in range(nl):
+                    q = order[g + lane]
+                    log_prob[q] = _posteriors_one(
+                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
+                        rt, work,
+                    )  # fmt: skip
+                continue
+            for lane in range(VW):
+                q = order[g + lane] if lane < nl else 0
+                starts8[lane] = bounds[q] if lane < nl else 0
+                lens8[lane] = lens[q] if lane < nl else 0
+            tg = lens8.max()
+            forward_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, ga, ge, gc, c_end)
+            smooth_lanes8(a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail)
+            for lane in range(nl):
+                q = order[g + lane]
+                if fail[lane] == 0.0:
+                    log_prob[q] = res[lane]
+                    for j in range(k):
+                        start[j] += gamma[bounds[q], j]
+                    for i in range(k):
+                        for j in range(k):
+                            m_tot[i, j] += m_lanes[VW * i + j, lane]
+            # failed lanes: per-sequence path (reuses the lane buffers' memory)
+            for lane in range(nl):
+                q = order[g + lane]
+                if fail[lane] != 0.0:
+                    log_prob[q] = _posteriors_one(
+                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
+                        rt, work,
+                    )  # fmt: skip
+    # expected counts: A * sum_t r_t w_{t+1}^T (scaled sequences) + log-space sequences
+    for i in range(k):
+        for j in range(k):
+            trans[i, j] += a_p[i, j] * m_tot[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: ANN001, ANN202
+    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    la_t = np.ascontiguousarray(la.T)
+    work = aligned_full(4, pi_p.shape[0], 0.0)
+    k = ll.shape[1]
+    e_row = aligned_full(1, pi_p.shape[0], 0.0)
+    dummy1 = np.zeros(1)
+    w = np.empty(k)
+    for n in range(bounds.shape[0] - 1):
+        s, f = bounds[n], bounds[n + 1]
+        ok, _, _ = forward_seq(
+            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
+        )
+        if ok:
+            ok = sample_seq(at_p, end_p, s, f, al_buf, uniforms, paths, w)
+        if not ok:
+            sample_log_seq(lpi, la_t, lend, ll, s, f, uniforms, paths)
+
+
+@njit(cache=True, error_model="numpy")
+def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_lane):  # noqa: ANN001, ANN202
+    k = lpi.shape[0]
+    kp = d_buf.shape[1]
+    t_max = 1
+    for n in range(bounds.shape[0] - 1):
+        t_max = max(t_max, bounds[n + 1] - bounds[n])
+    t_back = t_max if kp == VW else 1
+    back = back_flat[: t_back * VW].reshape((t_back, VW))
+    lpi_p = aligned_full(1, kp, -np.inf)[0]
+    la_p = aligned_full(k, kp, -np.inf)
+    lpi_p[:k] = lpi
+    la_p[:, :k] = la
+    la_tp = aligned_full(k, kp, -np.inf)
+    la_tp[:, :k] = la.T
+    tmp = aligned_full(1, kp, 0.0)[0]
+    nseq = bounds.shape[0] - 1
+    if t_lane == 0:
+        for n in range(nseq):
+            s, f = bounds[n], bounds[n + 1]
+            log_prob[n] = viterbi_seq(lpi_p, la_p, la_tp, lend, ll, s, f, d_buf, back, tmp, path)
+        return
+    # small models: eight sequences of similar length per pass, one per vector lane
+    lens = bounds[1:] - bounds[:-1]
+    order = np.argsort(-lens, kind="mergesort")
+    starts8 = np.zeros(VW, dtype=np.int64)
+    lens8 = np.zeros(VW, dtype=np.int64)
+    d_last = aligned_full(VW, VW, 0.0)
+    off = np.zeros(VW)
+    back3 = back_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
+    first = 0
+    while first < nseq and lens[order[first]] > t_lane:
+        q = order[first]
+        s, f = bounds[q], bounds[q + 1]
+        log_prob[q] = viterbi_seq(lpi_p, la_p, la_tp, lend, ll, s, f, d_buf, back, tmp, path)
+        first += 1
+    for g in range(first, nseq, VW):
+        nl = min(VW, nseq - g)
+        if nl < LANES_MIN:
+            for lane in range(nl):
+                q = order[g + lane]
+                s, f = bounds[q], bounds[q + 1]
+                log_prob[q] = viterbi_seq(
+                    lpi_p, la_p, la_tp, lend, ll, s, f, d_buf, back, tmp, path
+                )
+            continue
+        for lane in range(VW):
+            q = order[g + lane] if lane < nl else 0
+            starts8[lane] = bounds[q] if lane < nl else 0
+            lens8[lane] = lens[q] if lane < nl else 0
+        viterbi_lanes8(lpi_p, la_p, ll, starts8, lens8, lens8.max(), back3, d_last, off)
+        for lane in range(nl):
+            q = order[g + lane]
+            s, f = bounds[q], bounds[q + 1]
+            best = -np.inf
+            z = -1
+            if off[lane] > -np.inf:
+                for j in range(k):
+                    x = d_last[j, lane] + lend[j]
+                    if x > best:
+                        best = x
+                        z = j
+            if z < 0:
+                log_prob[q] = -np.inf
+                path[s:f] = -1
+                continue
+            log_prob[q] = off[lane] + best
+            path[f - 1] = z
+            for r in range(f - s - 1, 0, -1):
+                z = back3[r, z, lane]
+                path[s + r - 1] = z

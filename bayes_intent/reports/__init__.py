@@ -1,0 +1,10 @@
+"""Reports: the posterior diagnostic report (HTML with embedded figures, PNGs beside it)."""
+
+from bayes_intent.reports.posterior import (
+    SECTIONS,
+    PosteriorReport,
+    load_posterior,
+    posterior_report,
+)
+
+__all__ = ["SECTIONS", "PosteriorReport", "load_posterior", "posterior_report"]

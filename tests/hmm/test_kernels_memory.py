@@ -1,0 +1,64 @@
+"""Compiled kernels write only inside their output arrays.
+
+A kernel that loads and stores memory just past an output (even writing back what it read)
+clobbers whatever another thread wrote there in between, so results of concurrent fits
+depended on timing.  These tests place each output inside a larger poisoned buffer and
+check that the poison is untouched byte for byte.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from bayes_intent.hmm import _kernels_ref
+from bayes_intent.hmm._kernels_drivers import model
+from bayes_intent.hmm._kernels_scaled import forward_seq
+from bayes_intent.hmm._kernels_simd import VW, aligned_full
+from bayes_intent.hmm._kernels_simd_small import smooth8
+
+
+@njit(error_model="numpy")
+def _smooth8_in_poisoned_buffer(lpi, la, lend, ll, poison):  # noqa: ANN001, ANN202
+    """Run forward + smooth8 on one sequence with ``m_out`` the first k rows of `poison`."""
+    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    t, k = ll.shape
+    kp = pi_p.shape[0]
+    e_buf = aligned_full(t, kp, 0.0)
+    al_buf = aligned_full(t, kp, 0.0)
+    c_buf = np.zeros(t)
+    work = aligned_full(4, kp, 0.0)
+    gamma = np.zeros((t, k))
+    ok, _, c_end = forward_seq(
+        pi_p, a_p, end_p, ll, 0, t, sparse, e_buf, True, al_buf, True, c_buf, work
+    )
+    m_out = poison[: k * kp].reshape((k, kp))
+    m_out[:, :] = 0.0
+    good = ok and smooth8(at_p, end_p, 0, t, c_end, e_buf, al_buf, c_buf, gamma, m_out) > 0.0
+    return good, a_p, gamma
+
+
+@pytest.mark.parametrize("k,left_right", [(2, False), (3, True), (5, False), (7, True)])
+def test_smooth8_touches_only_the_k_rows_of_its_count_output(k, left_right):
+    rng = np.random.default_rng(k)
+    a = rng.dirichlet(np.ones(k), size=k)
+    if left_right:
+        a = np.triu(a)
+        a /= a.sum(axis=1, keepdims=True)
+    start = np.eye(k)[0] if left_right else np.full(k, 1.0 / k)
+    with np.errstate(divide="ignore"):
+        lpi, la = np.log(start), np.log(a)
+    lend = np.zeros(k)
+    ll = rng.normal(size=(40, k))
+    # -0.0 poison: adding a zero product to it (what an unguarded accumulator does) gives +0.0
+    poison = np.full(VW * VW + VW, -0.0)
+    good, a_p, gamma = _smooth8_in_poisoned_buffer(lpi, la, lend, ll, poison)
+    assert good
+    assert poison[k * VW :].tobytes() == np.full(poison.size - k * VW, -0.0).tobytes()
+    # the counts and posteriors themselves agree with the NumPy reference
+    bounds = np.array([0, ll.shape[0]], dtype=np.int64)
+    _, ref_gamma, ref_trans, _ = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
+    trans = a_p[:, :k] * poison[: k * VW].reshape(k, VW)[:, :k]
+    np.testing.assert_allclose(trans, ref_trans, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(gamma, ref_gamma, rtol=1e-10, atol=1e-12)

@@ -1,0 +1,144 @@
+"""The posterior report renders every section and image, and fails loudly on bad samplers."""
+
+from __future__ import annotations
+
+import base64
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from bayes_intent.bayes import _arviz, dp_mixture
+from bayes_intent.bayes.predictive import ModelData, attach_model_data
+from bayes_intent.exceptions import ConvergenceWarning
+from bayes_intent.hmm import GaussianHMM
+from bayes_intent.reports import SECTIONS, posterior_report
+
+PI = np.array([1.0, 0.0, 0.0])
+A = np.array([[0.9, 0.1, 0.0], [0.0, 0.9, 0.1], [0.0, 0.0, 1.0]])
+MU = np.array([[0.0, 0.0], [3.0, 1.0], [6.0, -1.0]])
+VAR = np.ones((3, 2))
+
+
+class _Parse(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.sections, self.images, self.verdict = [], [], []
+        self._in_verdict = False
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "section":
+            self.sections.append(a["id"])
+        if tag == "img":
+            self.images.append((self.sections[-1], a["src"]))
+        if tag == "p" and "verdict" in a.get("class", ""):
+            self._in_verdict = True
+
+    def handle_data(self, data):
+        if self._in_verdict:
+            self.verdict.append(data.strip())
+            self._in_verdict = False
+
+
+def _hmm_idata(chains=4, draws=100, diverging=0, shift=0.0, seed=0):
+    truth = GaussianHMM.from_params(PI, A, means=MU, covars=VAR)
+    X = np.concatenate([truth.sample(50, random_state=i)[0] for i in range(3)])
+    rng = np.random.default_rng(seed)
+    shape = (chains, draws)
+    tm = np.zeros((*shape, 3, 3))
+    tm[..., 0, :2] = rng.dirichlet([90, 10], size=shape)
+    tm[..., 1, 1:] = rng.dirichlet([90, 10], size=shape)
+    tm[..., 2, 2] = 1.0
+    mu = MU + 0.1 * rng.standard_normal((*shape, 3, 2))
+    mu[0] += shift
+    div = np.zeros(shape, dtype=bool)
+    div.flat[:diverging] = True
+    tree = _arviz.to_datatree(
+        {
+            "posterior": {
+                "startprob": np.broadcast_to(PI, (*shape, 3)).copy(),
+                "transmat": tm,
+                "means": mu,
+                "covars": np.broadcast_to(VAR, (*shape, 3, 2)).copy(),
+            },
+            "sample_stats": {"diverging": div, "energy": rng.normal(size=shape)},
+        },
+        dims={
+            "startprob": ["state"],
+            "transmat": ["state", "state_to"],
+            "means": ["state", "feature"],
+        },
+    )
+    lend = np.array([-np.inf, -np.inf, 0.0])
+    return attach_model_data(
+        tree, ModelData(X, np.array([0, 50, 100, 150]), lend, "gaussian", "diag")
+    )
+
+
+def _check_rendered(rep):
+    p = _Parse()
+    p.feed(rep.html.read_text(encoding="utf-8"))
+    assert tuple(p.sections) == SECTIONS
+    assert p.images, "no figures embedded"
+    for _, src in p.images:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+    for path in rep.figures.values():
+        assert path.parent == rep.html.parent and path.read_bytes()[:4] == b"\x89PNG"
+    assert len(rep.figures) == len(p.images)
+    return p
+
+
+def test_hmm_report_renders_every_section_and_passes(tmp_path):
+    rep = posterior_report(_hmm_idata(draws=250), tmp_path / "out", ess_min=100, n_draws=40)
+    p = _check_rendered(rep)
+    assert rep.passed and p.verdict == ["PASS"]
+    assert rep.html.name == "report.html"
+    with_img = {s for s, _ in p.images}
+    assert {"trace", "rank", "sampler", "transitions", "segmentation", "ppc"} <= with_img
+    text = rep.html.read_text(encoding="utf-8")
+    assert "elpd LOO" in text and "means[2,1]" in text
+
+
+def test_report_fails_loudly_on_divergences_and_high_rhat(tmp_path):
+    bad = _hmm_idata(diverging=5, shift=1.5)
+    with pytest.warns(ConvergenceWarning, match="failed its gates"):
+        rep = posterior_report(bad, tmp_path / "bad.html", ess_min=100, n_draws=20)
+    p = _check_rendered(rep)
+    assert not rep.passed and p.verdict == ["FAIL"]
+    text = rep.html.read_text(encoding="utf-8")
+    assert "5 divergent transitions" in text and "R-hat" in rep.reasons[0]
+    assert rep.figures["trace"].name == "bad_trace.png"
+
+
+def test_report_from_netcdf_file_and_model_comparison(tmp_path):
+    nc = tmp_path / "post.nc"
+    _hmm_idata().to_netcdf(nc)
+    other = _hmm_idata(seed=1)
+    rep = posterior_report(
+        nc, tmp_path, ess_min=100, rhat_max=1.05, n_draws=20, compare={"K=3 again": other}
+    )
+    _check_rendered(rep)
+    assert rep.passed
+    text = rep.html.read_text(encoding="utf-8")
+    assert "K=3 again" in text and "log_likelihood" in other.children
+
+
+def test_dp_report_shows_cluster_count(tmp_path):
+    rng = np.random.default_rng(0)
+    X = np.concatenate([rng.normal(m, 0.3, size=(30, 2)) for m in (0.0, 4.0)])
+    idata = dp_mixture(X, draws=150, tune=50, chains=2, random_seed=1)
+    rep = posterior_report(idata, tmp_path, ess_min=10, rhat_max=1.1)
+    p = _check_rendered(rep)
+    assert "count_n_occupied" in rep.figures and ("n_states" in {s for s, _ in p.images})
+    assert "not an HMM" in rep.html.read_text(encoding="utf-8")
+
+
+def test_report_errors(tmp_path):
+    with pytest.raises(TypeError, match="`idata` must be an xarray.DataTree"):
+        posterior_report(42, tmp_path)
+    with pytest.raises(ValueError, match="does not exist"):
+        posterior_report(tmp_path / "missing.nc", tmp_path)
+    with pytest.raises(ValueError, match="`var_names` must name posterior variables"):
+        posterior_report(_hmm_idata(draws=10), tmp_path, var_names=["nope"])
