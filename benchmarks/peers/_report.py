@@ -432,6 +432,11 @@ def render(results: dict) -> str:
         START,
         "## HMM speed results" + (" (quick smoke run)" if meta["quick"] else ""),
         "",
+        *(
+            ["**Partial**: assembled from the runs that had finished when this was rendered.", ""]
+            if meta.get("partial")
+            else []
+        ),
         f"Measured {meta['date']} on {meta['machine']} (Python {meta['python']} for the "
         "project side). Reproduce with:",
         "",
