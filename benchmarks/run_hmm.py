@@ -193,7 +193,7 @@ def run_case(case, libs, status, work: Path, raw: Path, args) -> dict:
         res["agreement"] = agreement(res, ref, params, X, lengths)
         for f in work.glob(f"{case.name}--{lib}.*"):
             f.unlink()
-        raw_file.write_text(json.dumps(res, indent=1))
+        raw_file.write_text(_report.scrub(json.dumps(res, indent=1)))
         results[lib] = res
         print(f"[{case.name}] {lib}: {_brief(res)}", flush=True)
     if not args.no_mem and (not args.quick or case == _data.quick_cases()[0]):
@@ -234,7 +234,7 @@ def run_mem(case, data: Path, status, raw: Path, args) -> dict:
             continue
         spec = {"lib": lib, "data": str(data), "ops": ["em"], "mode": "mem", "artifacts": None}
         res = _run_worker(lib, spec, data.parent, args.timeout)
-        raw_file.write_text(json.dumps(res, indent=1))
+        raw_file.write_text(_report.scrub(json.dumps(res, indent=1)))
         out[lib] = res
         em = res.get("ops", {}).get("em", {})
         print(
@@ -377,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.firstcall_only:
         with tempfile.TemporaryDirectory(prefix="bi-hmm-bench-") as tmp:
             fc = run_firstcall(status, Path(tmp), args)
-        (raw / "firstcall.json").write_text(json.dumps(fc, indent=1))
+        (raw / "firstcall.json").write_text(_report.scrub(json.dumps(fc, indent=1)))
         return 0
     rates = machine_rates(0.5 if args.quick else 2.0)
     print(
@@ -408,10 +408,11 @@ def main(argv: list[str] | None = None) -> int:
             results["runs"][case.name] = run_case(case, libs, status, work, raw, args)
         if not args.no_firstcall:
             results["firstcall"] = run_firstcall(status, work, args)
-            (raw / "firstcall.json").write_text(json.dumps(results["firstcall"], indent=1))
+            fc_text = json.dumps(results["firstcall"], indent=1)
+            (raw / "firstcall.json").write_text(_report.scrub(fc_text))
     results["meta"]["loadavg_end"] = os.getloadavg()
     results["meta"]["total_s"] = time.perf_counter() - t_start
-    (out_dir / f"{name}.json").write_text(json.dumps(results, indent=1, default=str))
+    (out_dir / f"{name}.json").write_text(_report.scrub(json.dumps(results, indent=1, default=str)))
     md = _report.render(results)
     (out_dir / f"{name}.md").write_text(md)
     if args.readme:
