@@ -13,9 +13,11 @@ families share the sweep; the data are centred on the base mean so that the prio
   ``sigma2_d ~ InvGamma(a0, b0_d)``, ``mu_d | sigma2_d ~ N(0, sigma2_d / kappa0)``. The
   predictive is a product of univariate Student t densities.
 
-Pure array functions, no validation. Per-cluster sufficient statistics are the count, the
-sum and the sum of outer products; they are rebuilt from scratch at every sweep so that
-rounding from the add/remove updates cannot accumulate.
+Pure array functions, no validation, no random generator of their own: every random choice
+is read from U(0, 1) variates the caller draws from its `numpy.random.Generator`, so a seed
+fixes a run. Per-cluster sufficient statistics are the count, the sum and the sum of outer
+products; they are rebuilt from scratch at every sweep so that rounding from the add/remove
+updates cannot accumulate.
 """
 
 from __future__ import annotations
@@ -381,7 +383,7 @@ def _seq_add(
 
 
 @njit(cache=True, nogil=True)
-def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alpha, n_moves, seed):
+def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alpha, uniforms):
     """Sequentially-allocated split-merge Metropolis-Hastings moves (Dahl 2003).
 
     Single-site Gibbs cannot merge two large clusters (nor split one) in reasonable time;
@@ -402,20 +404,21 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
         Slot capacity (a split needs a free slot).
     family, lam0, lam, psi0, b0, kappa0, nu0, a0, alpha
         As in `gibbs_sweep`.
-    n_moves : int
-        Proposals to make.
-    seed : int
-        Seed of numba's generator for this call.
+    uniforms : ndarray of shape (n_moves, 3 + 2 * n_max)
+        Caller-drawn U(0, 1) variates, one row per proposal: the pair ``(i, j)``, the
+        acceptance test, ``n_max`` for the random order of the other rows of the pair's
+        cluster(s) and ``n_max`` for the split allocation. ``n_max`` must be at least the
+        number of those other rows, e.g. ``n_samples - 2`` or the sizes of the two largest
+        clusters minus 2; a proposal with more rows is skipped.
 
     Returns
     -------
     int
         Accepted proposals.
     """
-    # numba's own thread-local generator (not numpy's global state), seeded per call from
-    # the caller's numpy Generator, so runs stay reproducible
-    np.random.seed(seed)  # noqa: NPY002
     n, d = X.shape
+    n_moves = uniforms.shape[0]
+    n_max = (uniforms.shape[1] - 3) // 2
     if n < 2:
         return 0
     counts = np.zeros(3)
@@ -433,9 +436,11 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
         sizes[z[r]] += 1
     log_alpha = math.log(alpha)
     accepted = 0
-    for _ in range(n_moves):
-        i = np.random.randint(n)  # noqa: NPY002
-        j = np.random.randint(n - 1)  # noqa: NPY002
+    for move in range(n_moves):
+        u = uniforms[move]
+        # min(): u * n can round up to n for u just below 1
+        i = min(int(u[0] * n), n - 1)
+        j = min(int(u[1] * (n - 1)), n - 2)
         if j >= i:
             j += 1
         ci, cj = z[i], z[j]
@@ -445,8 +450,11 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
             if r != i and r != j and (z[r] == ci or z[r] == cj):
                 members[m] = r
                 m += 1
+        if m > n_max:
+            continue
+        # Fisher-Yates shuffle from the row's order variates
         for a in range(m - 1, 0, -1):
-            b = np.random.randint(a + 1)  # noqa: NPY002
+            b = min(int(u[2 + a] * (a + 1)), a)
             members[a], members[b] = members[b], members[a]
         free = -1
         if ci == cj:
@@ -572,7 +580,7 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
             top = max(l0, l1)
             p0 = math.exp(l0 - top) / (math.exp(l0 - top) + math.exp(l1 - top))
             if ci == cj:
-                s = 0 if np.random.random() < p0 else 1  # noqa: NPY002
+                s = 0 if u[3 + n_max + a] < p0 else 1
             else:
                 s = 0 if z[r] == ci else 1
             log_q += math.log(p0) if s == 0 else math.log1p(-p0)
@@ -626,7 +634,8 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
             log_ratio = log_split - log_merge - log_q
         else:
             log_ratio = log_merge - log_split + log_q
-        if math.log(np.random.random()) < log_ratio:  # noqa: NPY002
+        # log(u) < ratio without log(0); a NaN ratio rejects
+        if log_ratio >= 0.0 or u[2] < math.exp(log_ratio):
             accepted += 1
             if ci == cj:
                 z[j] = free

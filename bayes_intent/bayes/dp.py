@@ -315,8 +315,14 @@ def _run_chain(
     }
     if store_assignments:
         out["assignments"] = np.zeros((draws, n), dtype=np.int32)
+    sizes = np.bincount(z, minlength=n_slots)
     for sweep in range(tune + draws):
         if split_merge_moves:
+            # a proposal reorders and reallocates the rows of two clusters but i and j; after
+            # r merges earlier in this call those two span at most r + 2 of the current
+            # clusters, so the largest moves + 1 bound every proposal (none is skipped)
+            top = min(split_merge_moves + 1, n_slots)
+            n_max = max(int(np.sort(sizes)[-top:].sum()) - 2, 0)
             split_merge(  # type: ignore[call-arg]
                 Xc,
                 z,
@@ -324,8 +330,7 @@ def _run_chain(
                 prior.family,
                 *args,
                 alpha,
-                split_merge_moves,
-                int(rng.integers(2**31)),
+                rng.random((split_merge_moves, 3 + 2 * n_max)),
             )
         capped = gibbs_sweep(  # type: ignore[call-arg]
             Xc, z, counts, sx, sxx, prior.family, *args, alpha, rng.random(n)

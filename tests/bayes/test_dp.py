@@ -435,3 +435,88 @@ def test_inplace_cholesky_matches_numpy():
         np.testing.assert_allclose(work, np.linalg.cholesky(S), rtol=1e-12, atol=1e-14)
     with pytest.raises(np.linalg.LinAlgError):
         _cholesky_lower(np.array([[1.0, 0.0], [2.0, 1.0]]))
+
+
+# --- split-merge moves alone (no Gibbs sweep) against the exact partition posterior --------
+
+
+def _exact_k_pmf_single(X, alpha, log_marginal):
+    """p(K | x) for a fixed alpha by enumerating every partition of the rows of ``X``."""
+    n = X.shape[0]
+    lp, sizes = [], []
+    for labels in _partitions(n):
+        labels = np.array(labels)
+        k = labels.max() + 1
+        ll = sum(log_marginal(X[labels == j]) for j in range(k))
+        lp.append(ll + gammaln(np.bincount(labels)).sum() + k * np.log(alpha))
+        sizes.append(k)
+    lp = np.array(lp)
+    w = np.exp(lp - lp.max())
+    return np.bincount(sizes, weights=w / w.sum(), minlength=n + 1)
+
+
+def _split_merge_chains(Xc, prior, alpha, n_slots, chains, moves, seed):
+    """K after every proposal of split-merge-only chains, randomness from one Generator."""
+    from bayes_intent.bayes._dp_kernels import split_merge
+
+    n = Xc.shape[0]
+    rng = np.random.default_rng(seed)
+    args = prior.kernel_args()
+    out = np.zeros((chains, moves), dtype=np.int64)
+    accepted = 0
+    for c in range(chains):
+        z = np.zeros(n, dtype=np.int64)
+        for t in range(moves):
+            accepted += split_merge(
+                Xc, z, n_slots, prior.family, *args, alpha, rng.random((1, 2 * n + 1))
+            )
+            out[c, t] = np.count_nonzero(np.bincount(z))
+    return out, accepted
+
+
+@pytest.mark.parametrize("family", ["known", "niw"])
+def test_split_merge_alone_matches_enumeration(family):
+    # split-merge moves alone are irreducible over partitions; this checks their MH ratio
+    if family == "known":
+        X = X_TINY
+        s0, sigma = np.array([[4.0]]), np.array([[0.25]])
+        prior = make_prior(X, base_mean=[0.0], base_cov=s0, obs_cov=sigma)
+        assert prior.family == KNOWN
+
+        def log_marginal(Xs):
+            return _log_marginal_known(Xs, s0, sigma)
+    else:
+        X = np.array([[-1.5, -1.0], [-1.2, -1.4], [-1.7, -1.1], [1.3, 1.0], [1.0, 1.6], [0.1, 0.2]])
+        # a broad component covariance spreads p(K | x) over 2-4 clusters
+        prior = make_prior(X, base_mean=[0.0, 0.0], base_cov=2.0, component_cov=0.5)
+        assert prior.family == NIW
+
+        def log_marginal(Xs):
+            return _log_marginal_niw(Xs, prior.kappa0, prior.nu0, prior.psi0)
+
+    alpha = 0.8
+    exact = _exact_k_pmf_single(X, alpha, log_marginal)
+    assert exact[2:5].sum() > 0.5
+    Xc = np.ascontiguousarray(X - prior.base_mean)
+    ks, accepted = _split_merge_chains(Xc, prior, alpha, 10, chains=4, moves=4000, seed=21)
+    assert accepted > 400  # the chains move
+    _check_pmf(_arviz.to_datatree({"posterior": {"n_occupied": ks}}), exact)
+
+
+def test_split_merge_uniforms_determine_the_moves():
+    from bayes_intent.bayes._dp_kernels import split_merge
+
+    prior = make_prior(X_TINY, base_mean=[0.0], base_cov=4.0, obs_cov=0.25)
+    args = prior.kernel_args()
+    u = np.random.default_rng(5).random((50, 2 * 7 + 1))
+    runs = []
+    for _ in range(2):
+        z = np.zeros(7, dtype=np.int64)
+        acc = split_merge(X_TINY, z, 10, prior.family, *args, 0.8, u)
+        runs.append((acc, z.copy()))
+    assert runs[0][0] == runs[1][0] > 0
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    # too few order/allocation variates for the 5 other rows: every proposal is skipped
+    z = np.zeros(7, dtype=np.int64)
+    assert split_merge(X_TINY, z, 10, prior.family, *args, 0.8, u[:, :9]) == 0
+    assert np.all(z == 0)
