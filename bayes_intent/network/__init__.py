@@ -23,6 +23,7 @@ from bayes_intent.network.graph import (
     linear_network,
 )
 from bayes_intent.network.machine import MachineDecoder, MachineSegment, StateMachine
+from bayes_intent.network.nbest import Hypothesis, nbest
 from bayes_intent.network.silence import (
     insert_optional,
     quiescence_labels,
@@ -40,6 +41,7 @@ __all__ = [
     "GestureSpotter",
     "Grammar",
     "GrammarError",
+    "Hypothesis",
     "MachineDecoder",
     "MachineSegment",
     "MergedHMM",
@@ -60,6 +62,7 @@ __all__ = [
     "linear_network",
     "linear_unit_params",
     "merge_units",
+    "nbest",
     "parse",
     "quiescence_labels",
     "quiescent_segments",

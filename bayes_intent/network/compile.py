@@ -297,6 +297,32 @@ class CompiledNetwork:
         """
         return self.viterbi_loglik(self.log_likelihood(X), insertion_penalty, grammar_scale, beam)
 
+    def nbest(
+        self,
+        X: np.ndarray,
+        n_best: int = 5,
+        insertion_penalty: float = 0.0,
+        grammar_scale: float = 1.0,
+        beam: float | None = None,
+    ) -> list[Any]:
+        """The ``n_best`` best distinct unit sequences for one input (exact without a beam).
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_frames, n_features)
+        n_best : int, default 5
+        insertion_penalty, grammar_scale, beam
+            As in :meth:`viterbi`.
+
+        Returns
+        -------
+        list of Hypothesis
+            ``(labels, score)``, best first; see :func:`bayes_intent.network.nbest.nbest`.
+        """
+        from bayes_intent.network.nbest import nbest
+
+        return nbest(self, self.log_likelihood(X), n_best, insertion_penalty, grammar_scale, beam)
+
     def _result(self, log_prob, path, entered, frame_score, n_active, log_lik) -> DecodeResult:
         n = path.shape[0]
         if not np.isfinite(log_prob):

@@ -43,10 +43,39 @@ def _segments(segments: Any, name: str = "segments") -> list[np.ndarray]:
     return out
 
 
-def _fit_quiet(model: GMMHMM, X: np.ndarray, lengths: np.ndarray) -> None:
+def _check_counts(**counts: Any) -> None:
+    for arg, value in counts.items():
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"`{arg}` must be a positive integer; got {value!r}")
+
+
+def _fit_garbage(
+    segments: Sequence[np.ndarray],
+    n_states: int,
+    n_mix: int,
+    covariance_type: str,
+    n_iter: int,
+    var_floor: float,
+    random_state: Any,
+) -> tuple[GMMHMM, np.ndarray, np.ndarray]:
+    """The garbage fitting both kinds share: an ergodic GMM-HMM on the stacked segments."""
+    segs = _segments(segments)
+    _check_counts(n_states=n_states, n_mix=n_mix)
+    X = np.concatenate(segs)
+    lengths = np.array([s.shape[0] for s in segs])
+    model = GMMHMM(
+        int(n_states),
+        int(n_mix),
+        covariance_type,
+        topology="ergodic",
+        n_iter=n_iter,
+        var_floor=var_floor,
+        random_state=np.random.default_rng(random_state),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         model.fit(X, lengths)
+    return model, X, lengths
 
 
 def _exit_from_posteriors(
@@ -93,20 +122,9 @@ def gmm_garbage(
         One state whose exit probability is the number of segments over the number of frames
         (the maximum-likelihood geometric duration).
     """
-    segs = _segments(segments)
-    if isinstance(n_mix, bool) or not isinstance(n_mix, int | np.integer) or n_mix < 1:
-        raise ValueError(f"`n_mix` must be a positive integer; got {n_mix!r}")
-    X = np.concatenate(segs)
-    lengths = np.array([s.shape[0] for s in segs])
-    model = GMMHMM(
-        1,
-        int(n_mix),
-        covariance_type,
-        n_iter=n_iter,
-        var_floor=var_floor,
-        random_state=np.random.default_rng(random_state),
+    model, X, lengths = _fit_garbage(
+        segments, 1, n_mix, covariance_type, n_iter, var_floor, random_state
     )
-    _fit_quiet(model, X, lengths)
     exit_p = float(np.clip(lengths.size / X.shape[0], 1e-6, 1.0 - 1e-6))
     return UnitHMM(
         name, np.ones(1), np.array([[1.0 - exit_p]]), np.array([exit_p]), model.emission_
@@ -144,22 +162,9 @@ def hmm_garbage(
         Entered by the fitted start distribution; every state may exit, with the HRest-style
         estimate (expected segment ends in the state over its expected occupancy).
     """
-    segs = _segments(segments)
-    for arg, value in (("n_states", n_states), ("n_mix", n_mix)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-            raise ValueError(f"`{arg}` must be a positive integer; got {value!r}")
-    X = np.concatenate(segs)
-    lengths = np.array([s.shape[0] for s in segs])
-    model = GMMHMM(
-        int(n_states),
-        int(n_mix),
-        covariance_type,
-        topology="ergodic",
-        n_iter=n_iter,
-        var_floor=var_floor,
-        random_state=np.random.default_rng(random_state),
+    model, X, lengths = _fit_garbage(
+        segments, n_states, n_mix, covariance_type, n_iter, var_floor, random_state
     )
-    _fit_quiet(model, X, lengths)
     trans, exitprob = _exit_from_posteriors(model, X, lengths)
     return UnitHMM(name, model.startprob_, trans, exitprob, model.emission_)
 

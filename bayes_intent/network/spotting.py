@@ -24,7 +24,7 @@ from bayes_intent.network.garbage import GARBAGE, _segments, gmm_garbage, hmm_ga
 from bayes_intent.network.graph import WordNetwork, label_runs
 from bayes_intent.network.threshold import ThresholdModel
 from bayes_intent.network.training import train_unit
-from bayes_intent.network.units import UnitHMM
+from bayes_intent.network.units import UnitHMM, check_n_features
 
 __all__ = ["GestureSpotter", "spotting_network"]
 
@@ -303,10 +303,7 @@ class GestureSpotter:
     def _decode(self, X: Any) -> Any:
         if not hasattr(self, "network_"):
             raise NotFittedError("this GestureSpotter is not fitted; call fit first")
-        arr = _segments([X], "X")[0]
-        d = self.units_[self.classes_[0]].emission.n_features
-        if arr.shape[1] != d:
-            raise ValueError(f"`X` has {arr.shape[1]} features but the units have {d}")
+        arr = check_n_features(_segments([X], "X")[0], self.units_[self.classes_[0]])
         return self.network_.viterbi(arr, self.insertion_penalty, 1.0, self.beam)
 
     def decode(self, X: Any) -> list[Segment]:

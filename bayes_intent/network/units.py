@@ -15,7 +15,7 @@ import numpy as np
 
 from bayes_intent.hmm.emissions import Emission
 
-__all__ = ["UnitHMM", "linear_unit_params"]
+__all__ = ["UnitHMM", "check_n_features", "linear_unit_params"]
 
 
 def _log(p: np.ndarray) -> np.ndarray:
@@ -206,3 +206,25 @@ class UnitHMM:
             arrays[f"{prefix}exitprob"],
             emission,
         )
+
+
+def check_n_features(X: np.ndarray, unit: UnitHMM, name: str = "X") -> np.ndarray:
+    """Return ``X`` if its column count matches the unit's emission, else raise.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_frames, n_features)
+        An input already checked to be a finite 2-D array.
+    unit : UnitHMM
+        Any of the models that will score it (they share their features).
+    name : str, default "X"
+        Argument name used in the message.
+
+    Returns
+    -------
+    ndarray of shape (n_frames, n_features)
+    """
+    d = unit.emission.n_features
+    if X.shape[1] != d:
+        raise ValueError(f"`{name}` has {X.shape[1]} features but the units have {d}")
+    return X

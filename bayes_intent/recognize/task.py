@@ -22,9 +22,10 @@ from bayes_intent.network.graph import (
     label_runs,
     linear_network,
 )
+from bayes_intent.network.nbest import Hypothesis
 from bayes_intent.network.silence import insert_optional, quiescence_labels
 from bayes_intent.network.training import embedded_reestimate, train_unit
-from bayes_intent.network.units import UnitHMM
+from bayes_intent.network.units import UnitHMM, check_n_features
 
 __all__ = ["TaskRecognizer"]
 
@@ -255,11 +256,7 @@ class TaskRecognizer:
 
     # ------------------------------------------------------------------ inference
     def _one(self, X: Any) -> np.ndarray:
-        arr = self._check_sequences([X])[0]
-        d = next(iter(self.units_.values())).emission.n_features
-        if arr.shape[1] != d:
-            raise ValueError(f"`X` has {arr.shape[1]} features but the units have {d}")
-        return arr
+        return check_n_features(self._check_sequences([X])[0], next(iter(self.units_.values())))
 
     def decode(self, X: Any) -> list[Segment]:
         """Recognized segments ``(label, start, end, score, log_likelihood)`` of one recording.
@@ -278,6 +275,33 @@ class TaskRecognizer:
             self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
         ).segments
         return [replace(s, label=self.silence_label) if s.label == PAUSE else s for s in segs]
+
+    def decode_nbest(self, X: Any, n_best: int = 5) -> list[Hypothesis]:
+        """The ``n_best`` best distinct label sequences of one recording, with scores.
+
+        Short pauses are reported as ``silence_label`` (as in `decode`); sequences that then
+        coincide are reported once, with the better score, so fewer than ``n_best`` may come
+        back.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_frames, n_features)
+        n_best : int, default 5
+
+        Returns
+        -------
+        list of Hypothesis
+            Best first; the first matches `decode`.
+        """
+        self._check_fitted()
+        hyps = self.network_.nbest(
+            self._one(X), n_best, self.insertion_penalty, self.grammar_scale, self.beam
+        )
+        out: dict[tuple[str, ...], Hypothesis] = {}
+        for h in hyps:
+            labels = tuple(self.silence_label if lab == PAUSE else lab for lab in h.labels)
+            out.setdefault(labels, Hypothesis(labels, h.score))
+        return list(out.values())
 
     def predict(self, X: Any) -> np.ndarray:
         """Per-frame unit labels of one recording (None where no path exists).

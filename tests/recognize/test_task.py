@@ -131,3 +131,18 @@ def test_threshold_model_structure_and_rejection(task_data):
         ThresholdModel([])
     with pytest.raises(TypeError, match="built from fitted HMMs or UnitHMMs"):
         ThresholdModel([3])
+
+
+def test_decode_nbest(task_data):
+    _, data = task_data
+    train, test = data[:4], data[10:]
+    rec = TaskRecognizer(n_states=3, random_state=0, n_iter=3, n_embedded=1, short_pause=True)
+    rec.fit([x for x, _ in train], [lab for _, lab in train])
+    X = test[0][0]
+    hyps = rec.decode_nbest(X, 4)
+    assert 1 <= len(hyps) <= 4 and len({h.labels for h in hyps}) == len(hyps)
+    assert all("__sp__" not in h.labels for h in hyps)
+    assert all(a.score >= b.score for a, b in zip(hyps, hyps[1:], strict=False))
+    assert list(hyps[0].labels) == [s.label for s in rec.decode(X)]
+    with pytest.raises(ValueError, match="`n_best` must be a positive integer"):
+        rec.decode_nbest(X, 0)

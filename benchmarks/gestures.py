@@ -1,0 +1,345 @@
+"""Continuous gesture recognition on simulated skeleton sequences (issue: task language).
+
+Three model types decode whole recordings of gesture sequences (push, tap, grasp with rest
+and non-gesture motion between them):
+
+* ``gmm``: the gesture units and a one-state GMM garbage filler trained on non-gesture frames;
+* ``hmm``: the gesture units and a 3-state ergodic HMM garbage filler;
+* ``merged``: gesture, rest and non-gesture units merged into one loop network (entry into
+  the first state of any unit from the last state of any other), decoded by Viterbi.
+
+Protocol: leave-one-person-out over the simulated people (default 5 people, 8 sequences per
+scene each; ``--people 8 --sequences 6`` is the larger run reported too). The insertion
+penalty is chosen per fold by an inner leave-one-person-out over the training people only;
+the features, the states per gesture and the mixtures were fixed on a development data set
+of other people (seed 1), never on the people tested here (seed 0).
+
+A sequence counts as correct when its decoded gesture sequence (every gesture occurrence,
+in order) equals the performed one. The wrong strategy check parses the required order
+``push tap grasp`` as a grammar and flags every decoded sequence the grammar rejects.
+
+Run ``python -m benchmarks.gestures`` (1-2 minutes on two cores, plus 2-3 minutes to simulate
+the data the first time; they are cached under ``benchmarks/results/cache``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.data import Recording
+from bayes_intent.features.skeleton import skeleton_features
+from bayes_intent.network import (
+    CompiledNetwork,
+    free_network,
+    gmm_garbage,
+    hmm_garbage,
+    label_runs,
+    parse,
+    spotting_network,
+    train_unit,
+)
+from bayes_intent.network.units import UnitHMM
+
+GESTURES = ("tap", "grasp", "push")
+OBJECTS = ("mug", "bottle", "box")
+REQUIRED = "push tap grasp"
+GARBAGE = "__garbage__"
+KINDS = ("gmm", "hmm", "merged")
+PENALTIES = (0.0, -15.0, -30.0, -60.0, -100.0)
+CACHE = Path(__file__).resolve().parent / "results" / "cache"
+
+
+def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
+    """Centred moving average per column (edges padded with the edge value)."""
+    k = np.ones(width) / width
+    xp = np.pad(x, ((width // 2, width // 2), (0, 0)), mode="edge")
+    return np.stack([np.convolve(xp[:, j], k, mode="valid") for j in range(x.shape[1])], 1)
+
+
+def _cols(rec: Recording, names: Sequence[str]) -> np.ndarray:
+    return rec.data[:, [rec.channels.index(n) for n in names]]
+
+
+def gesture_features(rec: Recording) -> np.ndarray:
+    """Right-arm skeleton features plus what the tracked objects do near the hand.
+
+    Columns: torso-centred, shoulder-scaled elbow/wrist/hand positions and velocities (18),
+    the log distance from the hand to the nearest object, and that object's lift along the
+    body's up axis and horizontal slide from where it started (both arcsinh-compressed at
+    1 cm), so a lift, a slide and a touch without motion look different.
+
+    Parameters
+    ----------
+    rec : Recording
+        A tracker recording with object channels (``physics=True``).
+
+    Returns
+    -------
+    ndarray of shape (n_frames, 21)
+    """
+    arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
+    hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
+    pos = np.stack([_cols(rec, [f"object_{o}_{a}" for a in "xyz"]) for o in OBJECTS], 1)
+    up = _cols(rec, ["neck_x", "neck_y", "neck_z"]) - _cols(rec, ["spine_x", "spine_y", "spine_z"])
+    up = up[:10].mean(0)
+    up /= np.linalg.norm(up)
+    dist = np.linalg.norm(hand[:, None, :] - pos, axis=2)
+    near = np.argmin(dist, 1)
+    rows = np.arange(rec.n_samples)
+    moved = pos - pos[0]
+    lift = moved @ up
+    slide = np.linalg.norm(moved - lift[..., None] * up, axis=2)
+    extra = np.stack(
+        [
+            np.log(dist.min(1) + 0.02),
+            np.arcsinh(lift[rows, near] / 0.01),
+            np.arcsinh(slide[rows, near] / 0.01),
+        ],
+        1,
+    )
+    return np.concatenate([arm, extra], 1)
+
+
+def action_labels(rec: Recording) -> np.ndarray:
+    """Frame labels with every gesture occurrence made distinct (``name#k``).
+
+    Two gestures of the same kind performed back to back form one run of frame labels; the
+    action times in the meta split them, so each training segment is one gesture.
+    """
+    lab = np.asarray(rec.labels).astype(object).copy()
+    k = 0
+    for a in rec.meta["actions"]:
+        if a["gesture"] not in GESTURES:
+            continue
+        m = (rec.time >= a["t0"] - 1e-9) & (rec.time < a["t1"]) & (lab == a["gesture"])
+        lab[m] = f"{a['gesture']}#{k}"
+        k += 1
+    return lab.astype(str)
+
+
+def performed(rec: Recording) -> list[str]:
+    """The gestures performed, in order."""
+    return [a["gesture"] for a in rec.meta["actions"] if a["gesture"] in GESTURES]
+
+
+def _pieces(Z: Sequence[np.ndarray], labels: Sequence[np.ndarray]) -> dict[str, list[np.ndarray]]:
+    """Training segments per unit: gestures, ``rest`` and ``other`` (non-gestures)."""
+    out: dict[str, list[np.ndarray]] = {}
+    for x, lab in zip(Z, labels, strict=True):
+        names, b = label_runs(lab)
+        for n, a, c in zip(names, b[:-1], b[1:], strict=True):
+            base = str(n).split("#")[0]
+            key = base if base in GESTURES or base == "rest" else "other"
+            out.setdefault(key, []).append(x[a:c])
+    return out
+
+
+def build(
+    kind: str, pieces: dict[str, list[np.ndarray]], n_states: int, n_mix: int, seed: int
+) -> CompiledNetwork:
+    """Train the units of one model type and compile its decoding network."""
+    rng = np.random.default_rng(seed)
+    units: dict[str, UnitHMM] = {
+        g: train_unit(g, pieces[g], n_states, n_mix, random_state=rng) for g in GESTURES
+    }
+    if kind == "merged":
+        for n in ("rest", "other"):
+            units[n] = train_unit(n, pieces[n], 3, n_mix, random_state=rng)
+        return CompiledNetwork(free_network(sorted(units)), units)
+    junk = pieces["rest"] + pieces["other"]
+    units[GARBAGE] = (
+        gmm_garbage(junk, 4, random_state=rng)
+        if kind == "gmm"
+        else hmm_garbage(junk, 3, random_state=rng)
+    )
+    return CompiledNetwork(spotting_network(list(GESTURES), GARBAGE), units)
+
+
+def decoded_gestures(net: CompiledNetwork, log_lik: np.ndarray, penalty: float) -> list[str]:
+    """The gesture occurrences on the best path, in order."""
+    res = net.viterbi_loglik(log_lik, penalty)
+    return [s.label for s in res.segments if s.label in GESTURES]
+
+
+def _standardize(train: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    cat = np.concatenate(train)
+    return cat.mean(0), cat.std(0) + 1e-9
+
+
+def _fold(
+    kind: str,
+    X: list[np.ndarray],
+    labels: list[np.ndarray],
+    tr: np.ndarray,
+    te: np.ndarray,
+    n_states: int,
+    n_mix: int,
+    penalty: float,
+    seed: int,
+) -> list[list[str]]:
+    mu, sd = _standardize([X[i] for i in tr])
+    Z = [(X[i] - mu) / sd for i in range(len(X))]
+    net = build(kind, _pieces([Z[i] for i in tr], [labels[i] for i in tr]), n_states, n_mix, seed)
+    return [decoded_gestures(net, net.log_likelihood(Z[i]), penalty) for i in te]
+
+
+def tune_penalty(
+    kind: str,
+    X: list[np.ndarray],
+    labels: list[np.ndarray],
+    truth: list[list[str]],
+    person: np.ndarray,
+    train: np.ndarray,
+    n_states: int,
+    n_mix: int,
+    seed: int,
+) -> float:
+    """Insertion penalty with the best inner leave-one-person-out order accuracy."""
+    hits = np.zeros(len(PENALTIES))
+    for p in np.unique(person[train]):
+        tr, te = train[person[train] != p], train[person[train] == p]
+        mu, sd = _standardize([X[i] for i in tr])
+        Z = {i: (X[i] - mu) / sd for i in np.concatenate([tr, te])}
+        pieces = _pieces([Z[i] for i in tr], [labels[i] for i in tr])
+        net = build(kind, pieces, n_states, n_mix, seed)
+        for i in te:
+            ll = net.log_likelihood(Z[i])
+            for k, pen in enumerate(PENALTIES):
+                hits[k] += decoded_gestures(net, ll, pen) == truth[i]
+    return float(PENALTIES[int(np.argmax(hits))])  # ties: the first, the mildest penalty
+
+
+def run(
+    n_people: int = 5,
+    n_sequences: int = 8,
+    seed: int = 0,
+    n_states: int = 8,
+    n_mix: int = 1,
+    kinds: Sequence[str] = KINDS,
+    cache_dir: Path | None = CACHE,
+) -> dict[str, Any]:
+    """Leave-one-person-out continuous recognition with each model type.
+
+    Returns
+    -------
+    dict
+        Per kind: per scene the fraction of sequences with the right gesture order, the
+        wrong-strategy flags, the penalties chosen, and the decoded sequences.
+    """
+    from sim.human import gesture_sequences
+
+    recs = gesture_sequences(
+        n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, cache_dir=cache_dir
+    )
+    X = [gesture_features(r) for r in recs]
+    labels = [action_labels(r) for r in recs]
+    truth = [performed(r) for r in recs]
+    person = np.array([r.meta["person_info"]["person_id"] for r in recs])
+    scene = np.array([r.meta["scene"] for r in recs])
+    grammar = parse(REQUIRED)
+    out: dict[str, Any] = {
+        "scenes": sorted(set(scene)),
+        "n": {s: int(np.sum(scene == s)) for s in set(scene)},
+    }
+    for kind in kinds:
+        t0 = time.perf_counter()
+        hyp: list[list[str]] = [[] for _ in recs]
+        chosen = []
+        for p in np.unique(person):
+            tr, te = np.flatnonzero(person != p), np.flatnonzero(person == p)
+            pen = tune_penalty(kind, X, labels, truth, person, tr, n_states, n_mix, seed)
+            chosen.append(pen)
+            found = _fold(kind, X, labels, tr, te, n_states, n_mix, pen, seed)
+            for i, h in zip(te, found, strict=True):
+                hyp[i] = h
+        ok = np.array([h == t for h, t in zip(hyp, truth, strict=True)])
+        flagged = np.array([not grammar.accepts(h) for h in hyp])
+        out[kind] = {
+            "order": {s: float(ok[scene == s].mean()) for s in set(scene)},
+            "order_all": float(ok.mean()),
+            "flagged": {s: float(flagged[scene == s].mean()) for s in set(scene)},
+            "penalties": chosen,
+            "seconds": time.perf_counter() - t0,
+            "hyp": hyp,
+        }
+    out["truth"] = truth
+    out["scene"] = scene.tolist()
+    return out
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:5.1f} %"
+
+
+def table(result: dict[str, Any]) -> str:
+    """Markdown tables of one run beside the published figures."""
+    kinds = [k for k in KINDS if k in result]
+    scripted = ["push_tap_grasp", "tap_push_grasp"]
+    lines = [
+        "Correct gesture order (leave-one-person-out; sequences per scene: "
+        + ", ".join(f"{s} {result['n'][s]}" for s in result["scenes"])
+        + ")",
+        "",
+        "| model | push-tap-grasp | tap-push-grasp | scripted (target >= 90 %) | random scenes "
+        "| penalties chosen |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k in kinds:
+        r = result[k]
+        sc = np.array(result["scene"])
+        ok = np.array([h == t for h, t in zip(r["hyp"], result["truth"], strict=True)])
+        scr = float(ok[np.isin(sc, scripted)].mean())
+        lines.append(
+            f"| {k} | {_pct(r['order'].get('push_tap_grasp', np.nan))} | "
+            f"{_pct(r['order'].get('tap_push_grasp', np.nan))} | {_pct(scr)} | "
+            f"{_pct(r['order'].get('random', np.nan))} | {sorted(set(r['penalties']))} |"
+        )
+    lines += [
+        "",
+        f"Wrong strategy flagged (decoded sequence rejected by the grammar `{REQUIRED}`)",
+        "",
+        "| model | tap-push-grasp flagged (should be 100 %) "
+        "| push-tap-grasp flagged (false alarms) |",
+        "|---|---|---|",
+    ]
+    for k in kinds:
+        f = result[k]["flagged"]
+        lines.append(
+            f"| {k} | {_pct(f.get('tap_push_grasp', np.nan))} "
+            f"| {_pct(f.get('push_tap_grasp', np.nan))} |"
+        )
+    lines += [
+        "",
+        "Published (the original gesture study): continuous recognition with all three model "
+        "types; the merged model recognized the right order; the wrong strategy "
+        "(Tap-Push-Grasp where Push-Tap-Grasp is required) was detected.",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command line entry point."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--people", type=int, default=5)
+    ap.add_argument("--sequences", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--states", type=int, default=8)
+    ap.add_argument("--mix", type=int, default=1)
+    ap.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS)
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    t0 = time.perf_counter()
+    res = run(args.people, args.sequences, args.seed, args.states, args.mix, args.kinds)
+    print(table(res))
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
