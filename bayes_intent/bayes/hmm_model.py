@@ -5,6 +5,11 @@ Posterior variables carry the estimators' names (``startprob``, ``transmat``, ``
 the allowed entries of each row only, so structural zeros of the topology stay exactly zero.
 Label switching: a left-to-right topology entered in one state pins the labels; otherwise the
 means of one feature are ordered (for mixtures, within each state).
+
+The data, the sequence offsets and the data-scaled prior locations and scales are ``pm.Data``
+containers, not graph constants: models that differ only in them share one graph structure
+(`HMMModelInfo.structure`), so a sampler compiled for one is reused for the next with new data
+(see `bayes_intent.bayes.posterior`).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from bayes_intent.hmm.topology import Topology, resolve
 __all__ = ["build_bayesian_hmm", "HMMModelInfo", "model_info"]
 
 _PRIOR_KEYS = ("startprob", "transmat", "means", "sigma", "lkj_eta", "weights")
+_DATA_NAMES = ("X", "bounds", "prior_means_mu", "prior_means_sd", "prior_sigma")
 _LOG_2PI = float(np.log(2 * np.pi))
 
 
@@ -39,6 +45,12 @@ class HMMModelInfo:
     n_mix: int
     ordered_feature: int | None
     priors: dict[str, Any]
+    structure: str = ""
+    """Everything the compiled graph depends on except the values of `data`."""
+    data: dict[str, np.ndarray] | None = None
+    """Values of the model's ``pm.Data`` containers, by name."""
+    names: tuple[str, ...] = ()
+    """The model's named variables as built (a model extended later is not reused)."""
 
 
 def model_info(model: pm.Model) -> HMMModelInfo:
@@ -127,27 +139,38 @@ def _dirichlet_rows(
 
 
 def _means(
-    shape: tuple[int, ...], mu: np.ndarray, sd: np.ndarray, ordered: int | None, dims: Any
+    shape: tuple[int, ...],
+    mu_pair: tuple[np.ndarray, Any],
+    sd_pair: tuple[np.ndarray, Any],
+    ordered: int | None,
+    dims: Any,
 ) -> pt.TensorVariable:
-    """Normal prior on means; with ``ordered`` set, that feature increases along axis -2."""
+    """Normal prior on means; with ``ordered`` set, that feature increases along axis -2.
+
+    ``mu_pair`` and ``sd_pair`` hold the values (for the initial point) and the data
+    containers (for the graph) of the prior's location and scale, each of shape (D,).
+    """
+    (mu, mu_d), (sd, sd_d) = mu_pair, sd_pair
     d = shape[-1]
     if ordered is None:
-        return pm.Normal("means", mu=mu, sigma=sd, shape=shape, dims=dims)
+        return pm.Normal("means", mu=mu_d, sigma=sd_d, shape=shape, dims=dims)
     others = [j for j in range(d) if j != ordered]
     lead = shape[:-1]
     # an ordered vector along the state (or mixture) axis; start strictly increasing
     init = np.broadcast_to(np.linspace(-1.0, 1.0, lead[-1]) * sd[ordered] + mu[ordered], lead)
     first = pm.Normal(
         "means_ordered",
-        mu=mu[ordered],
-        sigma=sd[ordered],
+        mu=mu_d[ordered],
+        sigma=sd_d[ordered],
         shape=lead,
         transform=pm.distributions.transforms.ordered,
         initval=np.array(init),
     )
     parts: list[Any] = [None] * d
     if others:
-        rest = pm.Normal("means_rest", mu=mu[others], sigma=sd[others], shape=(*lead, len(others)))
+        rest = pm.Normal(
+            "means_rest", mu=mu_d[others], sigma=sd_d[others], shape=(*lead, len(others))
+        )
         for n, j in enumerate(others):
             parts[j] = rest[..., n]
     parts[ordered] = first
@@ -236,16 +259,19 @@ def build_bayesian_hmm(
         "mixture": np.arange(m_mix),
         "sequence": np.arange(bounds.size - 1),
     }
-    Xc = pt.as_tensor_variable(X)
+    data = {"X": X, "bounds": bounds, "prior_means_mu": mu0, "prior_means_sd": sd0,
+            "prior_sigma": sig}  # fmt: skip
     with pm.Model(coords=coords) as model:
+        Xc = pm.Data("X", X)
+        mu_d, sd_d, sig_d = (pm.Data(n, np.array(data[n])) for n in _DATA_NAMES[2:])
         startprob, log_start = _dirichlet_rows("startprob", topo.start_mask, pri["startprob"], k)
         transmat, log_trans = _dirichlet_rows("transmat", topo.trans_mask, pri["transmat"], k)
         pm.Deterministic("startprob", startprob, dims="state")
         pm.Deterministic("transmat", transmat, dims=("state", "state_to"))
         if emission == "gaussian":
-            means = _means((k, d), mu0, sd0, ordered, ("state", "feature"))
+            means = _means((k, d), (mu0, mu_d), (sd0, sd_d), ordered, ("state", "feature"))
             if covariance_type == "diag":
-                sigma = pm.HalfNormal("sigma", sigma=sig, dims=("state", "feature"))
+                sigma = pm.HalfNormal("sigma", sigma=sig_d, dims=("state", "feature"))
                 pm.Deterministic("covars", sigma**2, dims=("state", "feature"))
                 z = (Xc[:, None, :] - means[None]) / sigma[None]
                 log_lik = (
@@ -260,7 +286,7 @@ def build_bayesian_hmm(
                         f"chol_cov{s}",
                         n=d,
                         eta=pri["lkj_eta"],
-                        sd_dist=pm.HalfNormal.dist(sigma=sig),
+                        sd_dist=pm.HalfNormal.dist(sigma=sig_d),
                         compute_corr=True,
                     )
                     covs.append(chol @ chol.T)
@@ -276,12 +302,12 @@ def build_bayesian_hmm(
             weights, log_w = _mixture_weights(pri["weights"], k, m_mix)
             means = _means(
                 (k, m_mix, d),
-                mu0,
-                sd0,
+                (mu0, mu_d),
+                (sd0, sd_d),
                 ordered if ordered is not None else 0,
                 ("state", "mixture", "feature"),
             )
-            sigma = pm.HalfNormal("sigma", sigma=sig, dims=("state", "mixture", "feature"))
+            sigma = pm.HalfNormal("sigma", sigma=sig_d, dims=("state", "mixture", "feature"))
             pm.Deterministic("covars", sigma**2, dims=("state", "mixture", "feature"))
             z = (Xc[:, None, None, :] - means[None]) / sigma[None]
             comp = (
@@ -289,10 +315,30 @@ def build_bayesian_hmm(
             )
             log_lik = pt.logsumexp(comp + log_w[None], axis=-1)
         lend = topo.log_endprob()
-        f = hmm_loglik if likelihood == "op" else scan_loglik
-        pm.Potential("hmm_loglik", f(log_start, log_trans, log_lik, bounds, lend))
+        if likelihood == "op":
+            loglik = hmm_loglik(log_start, log_trans, log_lik, pm.Data("bounds", bounds), lend)
+        else:  # the scan unrolls one loop per sequence: offsets stay constants
+            loglik = scan_loglik(log_start, log_trans, log_lik, bounds, lend)
+            data.pop("bounds")
+        pm.Potential("hmm_loglik", loglik)
+    structure = repr(
+        (k, d, m_mix, emission, covariance_type, ordered, likelihood, topo.start_mask.tolist(),
+         topo.trans_mask.tolist(), lend.tolist(), None if likelihood == "op" else bounds.tolist(),
+         *(np.asarray(pri[key], float).tolist() for key in ("startprob", "transmat", "weights",
+                                                            "lkj_eta")))
+    )  # fmt: skip
     model._bayes_intent_hmm = HMMModelInfo(
-        X, bounds, topo, emission, covariance_type, m_mix, ordered, pri
+        X,
+        bounds,
+        topo,
+        emission,
+        covariance_type,
+        m_mix,
+        ordered,
+        pri,
+        structure,
+        data,
+        tuple(sorted(model.named_vars)),
     )
     return model
 

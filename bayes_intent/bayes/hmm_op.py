@@ -13,7 +13,9 @@ the product of the output gradient with the other three: a logp+gradient evaluat
 forward-backward once. Structural zeros (-inf) get zero expected counts.
 
 A numba implementation is registered for the Op, so pytensor's numba mode (and nutpie)
-call the compiled kernel instead of falling back to object mode.
+call the compiled kernel instead of falling back to object mode. The sequence offsets are
+either fixed in the Op or a fourth, integer input (`hmm_loglik` with a symbolic ``bounds``):
+then one compiled graph serves any data set with the same parameters' shapes.
 
 `scan_loglik` is an independent pure-pytensor forward algorithm used to check the Op; its
 log-sum-exp shifts by a maximum held under `disconnected_grad` and forbidden moves use a
@@ -44,26 +46,28 @@ class HMMLogLikOp(Op):
 
     Parameters
     ----------
-    bounds : tuple of int
-        Sequence offsets ``(0, l0, l0 + l1, ..., N)`` into the rows of ``log_lik``.
+    bounds : tuple of int or None
+        Sequence offsets ``(0, l0, l0 + l1, ..., N)`` into the rows of ``log_lik``; ``None``
+        makes them a fourth (integer, non-differentiable) input, so one compiled graph serves
+        data sets of any length and number of sequences.
     log_endprob : tuple of float
         Log exit probabilities per state (0 where a sequence may end, -inf where not).
 
     Notes
     -----
-    Inputs: ``log_startprob`` (K,), ``log_transmat`` (K, K), ``log_lik`` (N, K).
-    Outputs: ``log_prob`` (scalar), ``start_counts`` (K,), ``trans_counts`` (K, K),
-    ``gamma`` (N, K). Only ``log_prob`` is differentiable.
+    Inputs: ``log_startprob`` (K,), ``log_transmat`` (K, K), ``log_lik`` (N, K)
+    [, ``bounds`` (n_sequences + 1,)]. Outputs: ``log_prob`` (scalar), ``start_counts`` (K,),
+    ``trans_counts`` (K, K), ``gamma`` (N, K). Only ``log_prob`` is differentiable.
     """
 
     __props__ = ("bounds", "log_endprob")
 
-    def __init__(self, bounds: tuple[int, ...], log_endprob: tuple[float, ...]) -> None:
-        self.bounds = tuple(int(b) for b in bounds)
+    def __init__(self, bounds: tuple[int, ...] | None, log_endprob: tuple[float, ...]) -> None:
+        self.bounds = None if bounds is None else tuple(int(b) for b in bounds)
         self.log_endprob = tuple(float(v) for v in log_endprob)
 
-    def make_node(self, log_startprob: Any, log_transmat: Any, log_lik: Any) -> Apply:  # type: ignore[override]
-        """Build the apply node (inputs cast to float64 tensors)."""
+    def make_node(self, log_startprob: Any, log_transmat: Any, log_lik: Any, *bounds: Any) -> Apply:  # type: ignore[override]
+        """Build the apply node (inputs cast to float64 tensors, bounds to int64)."""
         lpi = pt.as_tensor_variable(log_startprob).astype("float64")
         la = pt.as_tensor_variable(log_transmat).astype("float64")
         ll = pt.as_tensor_variable(log_lik).astype("float64")
@@ -72,14 +76,25 @@ class HMMLogLikOp(Op):
                 "HMMLogLikOp takes log_startprob (K,), log_transmat (K, K) and log_lik (N, K); "
                 f"got {lpi.ndim}-D, {la.ndim}-D and {ll.ndim}-D inputs"
             )
+        inputs = [lpi, la, ll]
+        if (self.bounds is None) != (len(bounds) == 1) or len(bounds) > 1:
+            raise TypeError(
+                "HMMLogLikOp takes `bounds` as a fourth input exactly when it was built with "
+                f"bounds=None; built with bounds={self.bounds!r}, got {len(bounds)} extra inputs"
+            )
+        if bounds:
+            b = pt.as_tensor_variable(bounds[0])
+            if b.ndim != 1 or not b.dtype.startswith("int"):
+                raise TypeError(f"`bounds` must be a 1-D integer tensor; got {b.type}")
+            inputs.append(b.astype("int64"))
         outputs = [pt.dscalar(), pt.dvector(), pt.dmatrix(), pt.dmatrix()]
-        return Apply(self, [lpi, la, ll], outputs)
+        return Apply(self, inputs, outputs)
 
     def perform(self, node: Apply, inputs: Any, output_storage: Any) -> None:
         """Evaluate with the fast kernels (object / C modes)."""
-        lpi, la, ll = (np.ascontiguousarray(x, dtype=np.float64) for x in inputs)
+        lpi, la, ll = (np.ascontiguousarray(x, dtype=np.float64) for x in inputs[:3])
         lend = np.asarray(self.log_endprob, dtype=np.float64)
-        bounds = np.asarray(self.bounds, dtype=np.int64)
+        bounds = np.asarray(self.bounds if self.bounds is not None else inputs[3], np.int64)
         log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
         output_storage[0][0] = np.asarray(log_prob.sum())
         output_storage[1][0] = start
@@ -100,11 +115,17 @@ class HMMLogLikOp(Op):
                 )
         _, start, trans, gamma = outputs
         g = cotangents[0]
-        return [g * start, g * trans, g * gamma]
+        grads = [g * start, g * trans, g * gamma]
+        if len(inputs) == 4:  # integer offsets carry no gradient
+            grads.append(DisconnectedType()())
+        return grads
 
     def connection_pattern(self, node: Apply) -> list[list[bool]]:
-        """Every input influences every output."""
-        return [[True] * 4 for _ in range(3)]
+        """Every float input influences every output; the offsets are not differentiable."""
+        pattern = [[True] * 4 for _ in range(3)]
+        if len(node.inputs) == 4:
+            pattern.append([False] * 4)
+        return pattern
 
 
 def hmm_loglik(
@@ -118,8 +139,9 @@ def hmm_loglik(
     log_transmat : tensor of shape (K, K)
     log_lik : tensor of shape (N, K)
         Emission log-likelihoods of every row under every state.
-    bounds : array-like of int, shape (n_sequences + 1,)
-        Cumulative sequence offsets.
+    bounds : array-like of int or integer tensor, shape (n_sequences + 1,)
+        Cumulative sequence offsets. A symbolic tensor (e.g. ``pm.Data``) keeps them out of
+        the graph's constants, so a compiled model can be reused with new data.
     log_endprob : array-like of shape (K,), optional
         Log exit probabilities; default 0 (any state may end a sequence).
 
@@ -128,14 +150,16 @@ def hmm_loglik(
     TensorVariable
         Scalar log p(x).
     """
-    bounds = np.asarray(bounds, dtype=np.int64)
     if log_endprob is None:
         k = int(pt.as_tensor_variable(log_startprob).type.shape[0] or 0)
         if k == 0:
             raise ValueError("`log_endprob` is required when the number of states is not static")
         log_endprob = np.zeros(k)
-    op = HMMLogLikOp(tuple(bounds.tolist()), tuple(np.asarray(log_endprob, float).tolist()))
-    return op(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
+    lend = tuple(np.asarray(log_endprob, float).tolist())
+    if isinstance(bounds, pytensor.graph.basic.Variable):
+        return HMMLogLikOp(None, lend)(log_startprob, log_transmat, log_lik, bounds)[0]  # type: ignore[index,return-value]
+    b = np.asarray(bounds, dtype=np.int64)
+    return HMMLogLikOp(tuple(b.tolist()), lend)(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
 
 
 def _register_numba() -> None:
@@ -144,12 +168,10 @@ def _register_numba() -> None:
 
     @register_funcify_default_op_cache_key(HMMLogLikOp)
     def _funcify(op: HMMLogLikOp, node: Any = None, **kwargs: Any) -> Any:
-        bounds = np.asarray(op.bounds, dtype=np.int64)
         lend = np.asarray(op.log_endprob, dtype=np.float64)
-        n_seq = bounds.shape[0] - 1
 
         @njit
-        def hmm_loglik_numba(lpi, la, ll):  # noqa: ANN001, ANN202
+        def run(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
             k = lpi.shape[0]
             lpi_c = np.ascontiguousarray(lpi)
             la_c = np.ascontiguousarray(la)
@@ -159,11 +181,25 @@ def _register_numba() -> None:
             trans = np.zeros((k, k))
             start = np.zeros(k)
             total = 0.0
-            for n in range(n_seq):
+            for n in range(bounds.shape[0] - 1):
                 total += posteriors_log_seq(
                     lpi_c, la_c, la_t, lend, ll_c, bounds[n], bounds[n + 1], gamma, trans, start
                 )
             return np.asarray(total), start, trans, gamma
+
+        if op.bounds is None:
+
+            @njit
+            def hmm_loglik_numba_data(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
+                return run(lpi, la, ll, bounds)
+
+            return hmm_loglik_numba_data
+
+        fixed = np.asarray(op.bounds, dtype=np.int64)
+
+        @njit
+        def hmm_loglik_numba(lpi, la, ll):  # noqa: ANN001, ANN202
+            return run(lpi, la, ll, fixed)
 
         return hmm_loglik_numba
 

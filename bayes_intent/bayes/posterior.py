@@ -1,8 +1,15 @@
-"""Sampling Bayesian HMMs: EM starts for every chain, numba-mode NUTS, convergence gates."""
+"""Sampling Bayesian HMMs: EM starts for every chain, nutpie or numba-mode NUTS, diagnostics."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
+import os
+import sys
+import threading
+import time
+import warnings
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -14,9 +21,16 @@ from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.hmm_model import HMMModelInfo, model_info
 from bayes_intent.bayes.predictive import ModelData, attach_model_data
 
-__all__ = ["em_initvals", "sample_posterior", "convergence_report"]
+__all__ = [
+    "em_initvals",
+    "sample_posterior",
+    "convergence_report",
+    "resolve_sampler",
+    "clear_compile_cache",
+]
 
 _EPS = 1e-4
+_SAMPLERS = ("auto", "nutpie", "pymc")
 
 
 def _simplex(p: np.ndarray) -> np.ndarray:
@@ -83,15 +97,168 @@ def em_initvals(info: HMMModelInfo, seeds: list[int], n_iter: int = 50) -> dict[
     return out
 
 
+def _have_nutpie() -> bool:
+    return importlib.util.find_spec("nutpie") is not None
+
+
+def resolve_sampler(sampler: str) -> str:
+    """The sampler ``sampler`` stands for: "auto" is nutpie when installed, else "pymc"."""
+    if sampler not in _SAMPLERS:
+        raise ValueError(f"`sampler` must be one of {list(_SAMPLERS)}; got {sampler!r}")
+    if sampler == "auto":
+        return "nutpie" if _have_nutpie() else "pymc"
+    if sampler == "nutpie" and not _have_nutpie():
+        raise ImportError(
+            "sampler='nutpie' needs the nutpie package (pip install nutpie); or use sampler='pymc'"
+        )
+    return sampler
+
+
+def _interactive() -> bool:
+    """A terminal, a REPL or a notebook: somebody may watch a progress bar."""
+    if hasattr(sys, "ps1") or "ipykernel" in sys.modules:
+        return True
+    isatty = getattr(sys.stderr, "isatty", None)
+    return bool(isatty and isatty())
+
+
+def _flat_initial_point_fn(model: pm.Model, initvals: dict[str, np.ndarray] | None) -> Any:
+    """Seeded function -> flat unconstrained start, EM values jittered by U(-1, 1) as in PyMC."""
+    from pymc.initial_point import make_initial_point_fn
+
+    fn = make_initial_point_fn(
+        model=model, overrides=initvals, jitter_rvs=set(model.free_RVs), return_transformed=True
+    )
+    names = [model.rvs_to_values[v].name for v in model.free_RVs]
+    lock = threading.Lock()  # nutpie asks from several threads; the compiled function is not safe
+
+    def flat(seed: Any = None) -> np.ndarray:
+        with lock:
+            point = fn(seed)
+        return np.concatenate([np.asarray(point[n], np.float64).ravel() for n in names])
+
+    return flat
+
+
+# compiled nutpie models by graph structure (`HMMModelInfo.structure`): a model that differs
+# only in its data reuses the compiled logp and gradient (nutpie's `with_data`)
+_NUTPIE_CACHE: OrderedDict[str, Any] = OrderedDict()
+_NUTPIE_CACHE_SIZE = 8
+
+
+def clear_compile_cache() -> None:
+    """Forget the compiled nutpie models (the next `sample_posterior` compiles again)."""
+    _NUTPIE_CACHE.clear()
+
+
+def _nutpie_model(model: pm.Model, info: HMMModelInfo) -> tuple[Any, float, bool]:
+    """A compiled nutpie model for ``model``: (compiled, seconds spent compiling, reused)."""
+    import nutpie
+
+    key, data = info.structure, info.data
+    if info.names != tuple(sorted(model.named_vars)):
+        key = ""  # extended after building: its graph is not the structure's; compile afresh
+    hit = _NUTPIE_CACHE.get(key) if key and data is not None else None
+    if hit is not None and data is not None:
+        _NUTPIE_CACHE.move_to_end(key)
+        return hit.with_data(**data), 0.0, True
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        # numba cannot cache nutpie's wrapper functions; nothing to act on
+        warnings.filterwarnings("ignore", message=".*dynamic globals.*")
+        compiled = nutpie.compile_pymc_model(model, backend="numba")
+    seconds = time.perf_counter() - t0
+    if key and data is not None:
+        _NUTPIE_CACHE[key] = compiled
+        while len(_NUTPIE_CACHE) > _NUTPIE_CACHE_SIZE:
+            _NUTPIE_CACHE.popitem(last=False)
+    return compiled, seconds, False
+
+
+def _sample_nutpie(
+    model: pm.Model,
+    info: HMMModelInfo,
+    initvals: dict[str, np.ndarray] | None,
+    *,
+    draws: int,
+    tune: int,
+    chains: int,
+    cores: int,
+    seed: int,
+    progressbar: bool,
+    **kwargs: Any,
+) -> tuple[xr.DataTree, dict[str, Any]]:
+    import nutpie
+
+    compiled, compile_s, reused = _nutpie_model(model, info)
+    compiled = dataclasses.replace(
+        compiled, initial_point_func=_flat_initial_point_fn(model, initvals)
+    )
+    t0 = time.perf_counter()
+    idata = nutpie.sample(
+        compiled,
+        draws=draws,
+        tune=max(tune, 1),  # nutpie needs one tuning step
+        chains=chains,
+        cores=cores,
+        seed=seed,
+        save_warmup=False,
+        progress_bar=progressbar,
+        **kwargs,
+    )
+    return idata, {
+        "sampling_time": time.perf_counter() - t0,
+        "compile_time": compile_s,
+        "compile_reused": int(reused),
+    }
+
+
+def _sample_pymc(
+    model: pm.Model,
+    initvals: dict[str, np.ndarray] | None,
+    *,
+    draws: int,
+    tune: int,
+    chains: int,
+    cores: int,
+    seed: int,
+    progressbar: bool,
+    **kwargs: Any,
+) -> tuple[xr.DataTree, dict[str, Any]]:
+    # numba mode unless the caller asks for another (the benchmark times the C backend too)
+    compile_kwargs = {"mode": "NUMBA", **kwargs.pop("compile_kwargs", {})}
+    t0 = time.perf_counter()
+    with model:
+        idata = pm.sample(
+            draws=draws,
+            tune=tune,
+            chains=chains,
+            cores=cores,
+            random_seed=seed,
+            initvals=initvals,
+            progressbar=progressbar,
+            compile_kwargs=compile_kwargs,
+            nuts_sampler="pymc",
+            compute_convergence_checks=False,
+            **kwargs,
+        )
+    wall = time.perf_counter() - t0
+    sampling = float(idata["posterior"].attrs.get("sampling_time", wall))
+    # pm.sample compiles inside: what is not sampling is compiling and process start-up
+    return idata, {"sampling_time": sampling, "compile_time": max(wall - sampling, 0.0),
+                   "compile_reused": 0}  # fmt: skip
+
+
 def sample_posterior(
     model: pm.Model,
     draws: int = 1000,
     tune: int = 1000,
     chains: int = 4,
     random_seed: Any = None,
-    sampler: str = "pymc",
+    sampler: str = "auto",
     init: str = "em",
-    progressbar: bool = False,
+    progressbar: bool | None = None,
+    cores: int | None = None,
     **kwargs: Any,
 ) -> xr.DataTree:
     """Sample a model from `build_bayesian_hmm`, every chain started from its own EM fit.
@@ -103,63 +270,69 @@ def sample_posterior(
         At least 4 chains are advised: fewer make R-hat weak.
     random_seed : None, int or numpy.random.SeedSequence
         One seed; chains and EM fits get independent child seeds.
-    sampler : {"pymc", "nutpie"}
-        PyMC's NUTS compiled in numba mode (the C backend finds no BLAS on a pip install),
-        or nutpie when it is installed.
+    sampler : {"auto", "nutpie", "pymc"}
+        "auto" (default) is nutpie when it is installed, else PyMC's NUTS. nutpie runs the
+        numba-compiled logp and gradient from Rust, several times faster per effective sample;
+        its compiled model is kept and reused for later models of the same structure (same
+        states, features, topology and prior concentrations; any data), so repeated fits
+        compile once. "pymc" is PyMC's NUTS compiled in numba mode (the C backend finds no
+        BLAS on a pip install).
     init : {"em", "default"}
         EM starts (advised: jittered defaults put left-right chains in wrong modes) or
         PyMC's jittered defaults.
-    progressbar : bool
+    progressbar : bool, optional
+        The sampler's own progress display; default on in a terminal or notebook, off
+        otherwise (scripts, tests, logs).
+    cores : int, optional
+        Chains run in parallel; default ``min(chains, os.cpu_count())`` for both samplers.
     **kwargs
-        Passed to `pymc.sample`.
+        Passed to `nutpie.sample` or `pymc.sample` (e.g. ``target_accept``; for "pymc",
+        ``compile_kwargs={"mode": ...}`` overrides the numba mode).
 
     Returns
     -------
     xarray.DataTree
         Named dims ``state``, ``state_to``, ``feature``, ``mixture``; the data and model
-        choices in the ``constant_data`` group (see `bayes_intent.bayes.predictive`).
+        choices in the ``constant_data`` group (see `bayes_intent.bayes.predictive`). The
+        posterior's attributes hold ``sampler``, ``cores``, ``sampling_time``,
+        ``compile_time`` (0 when a compiled model was reused), ``compile_reused`` and
+        ``em_time`` in seconds.
     """
     info = model_info(model)
     draws = check_positive_int(draws, "draws")
     tune = check_positive_int(tune, "tune", minimum=0)
     chains = check_positive_int(chains, "chains")
-    if sampler not in ("pymc", "nutpie"):
-        raise ValueError(f"`sampler` must be 'pymc' or 'nutpie'; got {sampler!r}")
     if init not in ("em", "default"):
         raise ValueError(f"`init` must be 'em' or 'default'; got {init!r}")
-    if sampler == "nutpie" and importlib.util.find_spec("nutpie") is None:
-        raise ImportError(
-            "sampler='nutpie' needs the nutpie package (pip install nutpie); or use sampler='pymc'"
-        )
+    if progressbar is None:
+        progressbar = _interactive()
+    elif not isinstance(progressbar, bool | np.bool_):
+        raise TypeError(f"`progressbar` must be True, False or None; got {progressbar!r}")
+    if cores is None:
+        cores = min(chains, os.cpu_count() or 1)
+    cores = check_positive_int(cores, "cores")
+    which = resolve_sampler(sampler)
     root = np.random.SeedSequence(random_seed)
     seeds = [int(s.generate_state(1)[0]) for s in root.spawn(chains + 1)]
-    # one best-of-restarts EM point; PyMC's jitter then spreads the chains around it
+    # one best-of-restarts EM point; the samplers' jitter then spreads the chains around it
+    t0 = time.perf_counter()
     initvals = em_initvals(info, seeds[:chains]) if init == "em" else None
-    with model:
-        if sampler == "nutpie":
-            idata = pm.sample(
-                draws=draws,
-                tune=tune,
-                chains=chains,
-                random_seed=seeds[-1],
-                nuts_sampler="nutpie",
-                initvals=initvals,
-                progressbar=progressbar,
-                **kwargs,
-            )
-        else:
-            idata = pm.sample(
-                draws=draws,
-                tune=tune,
-                chains=chains,
-                random_seed=seeds[-1],
-                initvals=initvals,
-                progressbar=progressbar,
-                compile_kwargs={"mode": "NUMBA"},
-                nuts_sampler="pymc",
-                compute_convergence_checks=False,
-                **kwargs,
-            )
+    em_time = time.perf_counter() - t0
+    run = _sample_nutpie if which == "nutpie" else _sample_pymc
+    extra = {"info": info} if which == "nutpie" else {}
+    idata, times = run(  # type: ignore[operator]
+        model,
+        initvals=initvals,
+        draws=draws,
+        tune=tune,
+        chains=chains,
+        cores=cores,
+        seed=seeds[-1],
+        progressbar=bool(progressbar),
+        **extra,
+        **kwargs,
+    )
+    idata["posterior"].attrs.update({"sampler": which, "cores": cores, "em_time": em_time, **times})
     # the data travel with the draws, so per-draw kernels and reports need only the file
     data = ModelData(
         info.X, info.bounds, info.topology.log_endprob(), info.emission, info.covariance_type

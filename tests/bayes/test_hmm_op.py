@@ -121,6 +121,45 @@ def test_op_rejects_bad_inputs():
         pytensor.grad(out[1].sum(), out[1].owner.inputs[0])
 
 
+@pytest.mark.parametrize("mode", ["FAST_COMPILE", "NUMBA"])
+def test_bounds_as_input_serve_any_segmentation(mode):
+    # one compiled function, offsets given at run time: equal to the reference kernels and to
+    # the Op with the same offsets built in
+    lpi, la, ll = _params(np.random.default_rng(6))
+    lend = np.zeros(K)
+    a, b, c = pt.dvector("lpi"), pt.dmatrix("la"), pt.dmatrix("ll")
+    bounds = pt.lvector("bounds")
+    out = hmm_loglik(a, b, c, bounds, lend)
+    assert out.owner.op.bounds is None
+    fn = pytensor.function([a, b, c, bounds], [out, *pytensor.grad(out, [a, b, c])], mode=mode)
+    static = _fn(hmm_loglik, mode, lend)(lpi, la, ll)
+    got = fn(lpi, la, ll, BOUNDS)
+    for g, want in zip(got, static, strict=True):
+        np.testing.assert_allclose(g, want, atol=1e-12)
+    for other in ([0, N], [0, 1, 2, N], [0, 11, N]):
+        ref = _kernels_ref.score(lpi, la, lend, ll, np.array(other)).sum()
+        assert fn(lpi, la, ll, np.array(other))[0] == pytest.approx(ref, abs=1e-10)
+    # short data: the same function, fewer rows
+    ref = _kernels_ref.score(lpi, la, lend, ll[:7], np.array([0, 3, 7])).sum()
+    assert fn(lpi, la, ll[:7], np.array([0, 3, 7]))[0] == pytest.approx(ref, abs=1e-10)
+    op = HMMLogLikOp(None, tuple(lend.tolist()))
+    verify_grad(
+        lambda x, y, z: op(x, y, z, pt.as_tensor(BOUNDS))[0],
+        [lpi, la, ll],
+        rng=np.random.default_rng(7),
+        mode="FAST_COMPILE",
+    )
+
+
+def test_bounds_input_errors():
+    with pytest.raises(TypeError, match="exactly when it was built with bounds=None"):
+        HMMLogLikOp((0, 3), (0.0, 0.0))(pt.dvector(), pt.dmatrix(), pt.dmatrix(), pt.lvector())
+    with pytest.raises(TypeError, match="exactly when it was built with bounds=None"):
+        HMMLogLikOp(None, (0.0, 0.0))(pt.dvector(), pt.dmatrix(), pt.dmatrix())
+    with pytest.raises(TypeError, match="`bounds` must be a 1-D integer tensor"):
+        HMMLogLikOp(None, (0.0, 0.0))(pt.dvector(), pt.dmatrix(), pt.dmatrix(), pt.dvector())
+
+
 # --- the PyMC model -----------------------------------------------------------------------
 
 
@@ -247,3 +286,31 @@ def test_builder_errors(kwargs, exc, match):
 def test_model_info_error():
     with pytest.raises(TypeError, match="returned by build_bayesian_hmm"):
         model_info(pm.Model())
+
+
+def test_models_differing_only_in_data_share_a_structure():
+    truth = _truth()
+    a = build_bayesian_hmm([truth.sample(30, random_state=0)[0]], 3, priors="default")
+    b = build_bayesian_hmm(
+        [truth.sample(n, random_state=n)[0] * 3.0 for n in (12, 25)], 3, priors="default"
+    )
+    ia, ib = model_info(a), model_info(b)
+    assert ia.structure == ib.structure
+    assert set(ib.data) == {"X", "bounds", "prior_means_mu", "prior_means_sd", "prior_sigma"}
+    assert ib.data["bounds"].tolist() == [0, 12, 37]
+    # the containers hold the values the graph reads
+    np.testing.assert_array_equal(b["X"].get_value(), ib.data["X"])
+    # changing what the graph is built from changes the key
+    for kwargs in ({"topology": "ergodic"}, {"covariance_type": "full"},
+                   {"priors": {**_default(), "transmat": 2.0}}):  # fmt: skip
+        other = build_bayesian_hmm([truth.sample(30, random_state=0)[0]], 3,
+                                   **{"priors": "default", **kwargs})  # fmt: skip
+        assert model_info(other).structure != ia.structure, kwargs
+    scan = build_bayesian_hmm([truth.sample(30, random_state=0)[0]], 3, priors="default",
+                              likelihood="scan")  # fmt: skip
+    assert "bounds" not in model_info(scan).data  # the scan unrolls over constant offsets
+
+
+def _default():
+    return {"startprob": 1.0, "transmat": 1.0, "means": (0.0, 3.0), "sigma": 1.0,
+            "lkj_eta": 2.0, "weights": 1.0}  # fmt: skip

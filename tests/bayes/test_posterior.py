@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
+import os
 import warnings
+from typing import Any
 
 import numpy as np
+import pymc as pm
 import pytest
 
-from bayes_intent.bayes import _arviz
+from bayes_intent.bayes import _arviz, posterior
 from bayes_intent.bayes.hmm_model import build_bayesian_hmm, model_info
 from bayes_intent.bayes.posterior import convergence_report, sample_posterior
 from bayes_intent.bayes.predictive import add_log_likelihood
@@ -23,8 +28,9 @@ def test_left_right_posterior_covers_truth(tmp_path):
     truth = GaussianHMM.from_params([1.0, 0.0, 0.0], TRANS, means=MEANS, covars=[[1.0, 1.0]] * 3)
     seqs = [truth.sample(60, random_state=i)[0] for i in range(5)]
     model = build_bayesian_hmm(seqs, 3, topology="left-right", priors="default")
-    idata = sample_posterior(model, draws=250, tune=250, chains=2, random_seed=3)
+    idata = sample_posterior(model, draws=250, tune=250, chains=2, random_seed=3, sampler="pymc")
     post = idata.posterior
+    assert post.attrs["sampler"] == "pymc" and post.attrs["sampling_time"] > 0
     assert post["transmat"].dims[-2:] == ("state", "state_to")
     # structural zeros stay exactly zero in every draw
     assert float(np.abs(post["transmat"].values[..., 1, 0]).max()) == 0.0
@@ -89,11 +95,128 @@ def test_sample_posterior_errors():
         [1.0, 0.0, 0.0], TRANS, means=MEANS, covars=[[1.0, 1.0]] * 3
     ).sample(20, random_state=0)[0]
     model = build_bayesian_hmm(X, 3, priors="default")
-    with pytest.raises(ValueError, match="`sampler` must be 'pymc' or 'nutpie'"):
+    with pytest.raises(ValueError, match=r"`sampler` must be one of \['auto', 'nutpie', 'pymc'\]"):
         sample_posterior(model, sampler="stan")
+    with pytest.raises(TypeError, match="`progressbar` must be True, False or None"):
+        sample_posterior(model, progressbar="yes")
+    with pytest.raises(ValueError, match="`cores` must be"):
+        sample_posterior(model, cores=0)
     with pytest.raises(ValueError, match="`init` must be 'em' or 'default'"):
         sample_posterior(model, init="map")
     with pytest.raises(TypeError, match="returned by build_bayesian_hmm"):
-        import pymc as pm
-
         sample_posterior(pm.Model())
+
+
+class _Stop(Exception):
+    """Raised by the fake samplers once they have seen their arguments."""
+
+
+@dataclasses.dataclass
+class _FakeCompiled:
+    initial_point_func: Any = None
+
+
+def _tiny_model():
+    X = GaussianHMM.from_params(
+        [1.0, 0.0, 0.0], TRANS, means=MEANS, covars=[[1.0, 1.0]] * 3
+    ).sample(20, random_state=0)[0]
+    return build_bayesian_hmm(X, 3, priors="default")
+
+
+@pytest.mark.parametrize("which", ["pymc", "nutpie"])
+@pytest.mark.parametrize(("given", "interactive", "want"), [
+    (None, False, False), (None, True, True), (True, False, True), (False, True, False)
+])  # fmt: skip
+def test_progressbar_and_cores_reach_the_sampler(monkeypatch, which, given, interactive, want):
+    seen: dict[str, Any] = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        raise _Stop
+
+    monkeypatch.setattr(posterior, "_interactive", lambda: interactive)
+    if which == "pymc":
+        monkeypatch.setattr(pm, "sample", fake)
+        key = "progressbar"
+    else:
+        nutpie = pytest.importorskip("nutpie")
+        monkeypatch.setattr(nutpie, "sample", fake)
+        monkeypatch.setattr(posterior, "_nutpie_model", lambda m, i: (_FakeCompiled(), 0.0, False))
+        key = "progress_bar"
+    with pytest.raises(_Stop):
+        sample_posterior(_tiny_model(), chains=3, sampler=which, progressbar=given, init="default")
+    assert seen[key] is want
+    assert seen["cores"] == min(3, os.cpu_count() or 1)  # equal core budgets for both samplers
+    assert seen["chains"] == 3
+
+
+def test_auto_sampler_prefers_nutpie(monkeypatch):
+    monkeypatch.setattr(posterior, "_have_nutpie", lambda: True)
+    assert posterior.resolve_sampler("auto") == "nutpie"
+    monkeypatch.setattr(posterior, "_have_nutpie", lambda: False)
+    assert posterior.resolve_sampler("auto") == "pymc"
+    with pytest.raises(ImportError, match="needs the nutpie package"):
+        posterior.resolve_sampler("nutpie")
+
+
+def _nutpie_logp(compiled, x):
+    # the compiled C callback nutpie's sampler calls: (dim, x, grad out, logp out, user data)
+    grad, logp = np.zeros(x.size), np.zeros(())
+    ptr = np.ctypeslib.as_ctypes_type(np.float64)
+    rc = compiled.compiled_logp_func.ctypes(
+        x.size,
+        x.ctypes.data_as(ctypes.POINTER(ptr)),
+        grad.ctypes.data_as(ctypes.POINTER(ptr)),
+        logp.ctypes.data_as(ctypes.POINTER(ptr)),
+        compiled.user_data.ctypes.data,
+    )
+    assert rc == 0
+    return float(logp), grad
+
+
+def test_nutpie_reuses_its_compiled_model_for_new_data(tmp_path, monkeypatch):
+    nutpie = pytest.importorskip("nutpie")
+    posterior.clear_compile_cache()
+    truth = GaussianHMM.from_params([1.0, 0.0, 0.0], TRANS, means=MEANS, covars=[[0.3, 0.3]] * 3)
+    first = [truth.sample(40, random_state=i)[0] for i in range(2)]
+    second = [truth.sample(n, random_state=10 + n)[0] + 10.0 for n in (30, 35, 50)]
+    models = [
+        build_bayesian_hmm(s, 3, topology="left-right", priors="default") for s in (first, second)
+    ]
+    infos = [model_info(m) for m in models]
+    assert infos[0].structure == infos[1].structure  # data-scaled priors are data too
+    _, t_first, reused_first = posterior._nutpie_model(models[0], infos[0])
+    compiled, t_second, reused_second = posterior._nutpie_model(models[1], infos[1])
+    assert (reused_first, reused_second) == (False, True) and t_first > 0 and t_second == 0.0
+    # the reused callback evaluates the second model: equal to PyMC's own logp and gradient
+    m = models[1]
+    point = m.initial_point()
+    point = {k: v + 0.1 * np.arange(np.size(v)).reshape(np.shape(v)) for k, v in point.items()}
+    x = np.concatenate([np.ravel(point[m.rvs_to_values[v].name]) for v in m.free_RVs])
+    logp, grad = _nutpie_logp(compiled, x)
+    assert logp == pytest.approx(float(m.compile_logp(mode="FAST_COMPILE")(point)), abs=1e-8)
+    np.testing.assert_allclose(grad, m.compile_dlogp(mode="FAST_COMPILE")(point), atol=1e-8)
+    # a different structure is compiled anew, not confused with the cached one
+    other = build_bayesian_hmm(second, 2, topology="left-right", priors="default")
+    assert model_info(other).structure != infos[1].structure
+    # so is a model extended after building (its graph is not the cached one)
+    extended = build_bayesian_hmm(second, 3, topology="left-right", priors="default")
+    with extended:
+        pm.Normal("extra", 0.0, 1.0)
+    seen = []
+    monkeypatch.setattr(nutpie, "compile_pymc_model", lambda m, **kw: seen.append(m) or compiled)
+    assert posterior._nutpie_model(extended, model_info(extended))[2] is False
+    assert seen == [extended]
+    monkeypatch.undo()
+    # end to end on the reused model: short chains, named dims, the new data stored
+    idata = sample_posterior(m, draws=60, tune=60, chains=2, random_seed=0)
+    post = idata.posterior
+    assert post.attrs["sampler"] == "nutpie" and post.attrs["compile_reused"] == 1
+    assert post["transmat"].dims[-2:] == ("state", "state_to") and post.sizes["chain"] == 2
+    assert float(np.abs(post["transmat"].values[..., 1, 0]).max()) == 0.0
+    assert idata["constant_data"]["bounds"].values.tolist() == [0, 30, 65, 115]
+    assert "diverging" in idata["sample_stats"].data_vars
+    # nutpie's statistics (one is a string per draw) survive netCDF like PyMC's
+    idata.to_netcdf(tmp_path / "nutpie.nc")
+    back = _arviz.load(tmp_path / "nutpie.nc")
+    assert convergence_report(back)["divergences"] == convergence_report(idata)["divergences"]
