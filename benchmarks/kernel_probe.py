@@ -7,9 +7,13 @@ kernels take probabilities for the "scaling" variant, so its emission exponentia
 included in the "+exp" ratios.  Both the median wall time and the minimum CPU time
 of the repeats are printed (the CPU time is robust on a shared machine).
 
+``--trained`` uses transition matrices like those EM produces on separated data: half of
+the off-diagonal entries exactly 0 and a quarter tiny (1e-45 down to subnormal), the
+regime of every fit after its first iterations.
+
 Usage::
 
-    OPENBLAS_NUM_THREADS=1 python -m benchmarks.kernel_probe [--quick]
+    OPENBLAS_NUM_THREADS=1 python -m benchmarks.kernel_probe [--quick] [--trained]
 """
 
 from __future__ import annotations
@@ -83,20 +87,36 @@ def _hmmlearn_fns(pi, a, ll, segs):  # noqa: ANN001, ANN202
     }
 
 
+def _trained_transmat(rng: np.random.Generator, k: int) -> np.ndarray:
+    """Sticky rows; off-diagonal entries: 1/2 exactly 0, 1/4 tiny (1e-45 ... 1e-310)."""
+    a = rng.dirichlet(np.ones(k), k) * 0.2 + 0.8 * np.eye(k)
+    u = rng.random((k, k))
+    np.fill_diagonal(u, 1.0)
+    a[u < 0.5] = 0.0
+    tiny = (u >= 0.5) & (u < 0.75)
+    a[tiny] = 10.0 ** -rng.uniform(45, 310, size=int(tiny.sum()))
+    return a / a.sum(axis=1, keepdims=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
     parser.add_argument("--no-log", action="store_true", help="skip hmmlearn's slow log kernels")
+    parser.add_argument(
+        "--trained", action="store_true", help="sparse transitions with tiny entries, as after EM"
+    )
+    parser.add_argument("--k", type=int, nargs="*", default=[5, 20, 60], help="numbers of states")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     print(
         f"{'K':>3} {'shape':>9} {'op':>10} {'ours ms':>9} {'hl-scal':>9} {'ratio':>6} "
         f"{'+exp':>6} {'hl-log':>9} {'ratio':>6} {'GF/s':>6}   (CPU-time minima; wall medians)"
     )
-    for k in (5, 20, 60):
-        a = rng.dirichlet(np.ones(k), k)
+    for k in args.k:
+        a = _trained_transmat(rng, k) if args.trained else rng.dirichlet(np.ones(k), k)
         pi = rng.dirichlet(np.ones(k))
-        lpi, la, lend = np.log(pi), np.log(a), np.zeros(k)
+        with np.errstate(divide="ignore"):
+            lpi, la, lend = np.log(pi), np.log(a), np.zeros(k)
         for nseq, t in ((20, 500), (1, 200_000)):
             n = nseq * t
             ll = rng.normal(size=(n, k)) * 3.0

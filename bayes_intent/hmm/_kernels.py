@@ -13,19 +13,16 @@ lanes where that pays, see ``_kernels_drivers``); a sequence whose fast pass can
 certify full precision is recomputed by the exact log-space recursion of
 ``_kernels_log``.  Viterbi always works in log space (max-plus).
 
-No BLAS is called, so no thread pool needs limiting.  Working memory is
-O(max sequence length * K) per call plus the outputs (work buffers are allocated per call,
-see :func:`_scratch`).  The numba on-disk cache makes the first
-call of a fresh process cheap (about 0.3 s for all six kernels); building the cache
-once takes about 30 s.
+No BLAS is called, so no thread pool needs limiting, and calls from several threads run
+concurrently.  Working memory is O(max sequence length * K) per call plus the outputs
+(small work buffers are kept per thread, see :func:`_scratch`).  The numba on-disk cache
+makes the first call of a fresh process cheap (a fraction of a second); building
+the cache once takes about 30 s.
 """
 
 from __future__ import annotations
 
-import functools
 import threading
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
@@ -53,34 +50,47 @@ def _max_len(bounds: np.ndarray) -> int:
     return max(int(np.max(np.diff(bounds))), 1) if bounds.shape[0] > 1 else 1
 
 
-def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
-    """A fresh aligned (rows, cols) work buffer; 1-D of length `rows` if ``cols = 0``.
+SCRATCH_KEEP = 1 << 22
+"""Work buffers of at most this many float64 (32 MiB) are kept per thread for reuse.
 
-    Contents are unspecified (every kernel writes what it reads).  Buffers were once reused
-    per thread to save page faults; the wrong worker-thread posteriors that prompted fresh
-    buffers came from a kernel writing past its output (fixed in ``smooth8``, see
-    ``tests/hmm/test_kernels_memory.py``), so reuse would be safe again.  ``name`` only
-    documents the buffer's role.
+That covers models with up to 8 states on sequences of up to 500,000 samples, whose
+posteriors otherwise spend a third of their time in page faults of fresh buffers; larger
+buffers (many states on long sequences) are allocated per call.  At most four buffers are
+kept per thread; :func:`release_scratch` frees the calling thread's.
+"""
+
+_TLS = threading.local()
+_EMPTY = np.empty(0)
+
+
+def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
+    """An aligned (rows, cols) work buffer; 1-D of length `rows` if ``cols = 0``.
+
+    Contents are unspecified (every kernel writes what it reads).  Buffers of up to
+    ``SCRATCH_KEEP`` elements are reused per thread and per `name` (a call never uses one
+    name twice): a fresh buffer of a few hundred KiB costs more in page faults than a
+    small kernel call itself.  Larger ones are allocated per call, so a long sequence
+    leaves nothing behind.  Reuse across threads is never possible (thread-local pools),
+    and the kernels write only inside their buffers (``tests/hmm/test_kernels_memory.py``).
     """
     need = rows * max(cols, 1)
-    buf = aligned_empty((need,))
+    if need > SCRATCH_KEEP:
+        buf = aligned_empty((need,))
+    else:
+        pool: dict[str, np.ndarray] | None = getattr(_TLS, "pool", None)
+        if pool is None:
+            pool = _TLS.pool = {}
+        buf = pool.get(name, _EMPTY)
+        if buf.shape[0] < need:
+            # grow geometrically: slowly rising sizes do not reallocate on every call
+            buf = pool[name] = aligned_empty((min(max(need, 2 * buf.shape[0]), SCRATCH_KEEP),))
+        buf = buf[:need]
     return buf.reshape(rows, cols) if cols else buf
 
 
-# Calls were serialized while worker threads got wrong results. The cause was smooth8
-# loading and storing back 8 rows of a k-row count array, clobbering memory next to it (for
-# example another thread's arrays); it now touches only the k rows, and the kernels are
-# thread-safe without the lock. Uncontended, the lock costs well under 1 µs.
-_LOCK = threading.Lock()
-
-
-def _serialized[F: Callable[..., Any]](fn: F) -> F:
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with _LOCK:
-            return fn(*args, **kwargs)
-
-    return wrapper  # type: ignore[return-value]
+def release_scratch() -> None:
+    """Free the work buffers kept for the calling thread (they are rebuilt on demand)."""
+    _TLS.pool = {}
 
 
 def _lane_rows(bounds: np.ndarray, k: int) -> int:
@@ -94,7 +104,6 @@ def _lane_rows(bounds: np.ndarray, k: int) -> int:
 # public API
 
 
-@_serialized
 def score(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -124,7 +133,6 @@ def score(
     return out
 
 
-@_serialized
 def forward(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -154,7 +162,6 @@ def forward(
     return out, filtered
 
 
-@_serialized
 def backward(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -179,7 +186,6 @@ def backward(
     return log_beta
 
 
-@_serialized
 def posteriors(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -204,11 +210,41 @@ def posteriors(
     start_counts : ndarray of shape (K,)
         Sum of the first posterior row of every sequence.
     """
+    return posteriors_into(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds, np.zeros(log_lik.shape)
+    )
+
+
+def posteriors_into(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+    gamma: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`posteriors` writing the posteriors into a given array.
+
+    EM reuses one `gamma` buffer across iterations: a fresh multi-MiB array each time costs
+    page faults comparable to the kernel itself.  Every row is written (zeros for
+    impossible sequences), so the buffer's previous contents do not matter.
+
+    Parameters
+    ----------
+    log_startprob, log_transmat, log_endprob, log_lik, bounds
+        As in :func:`score`.
+    gamma : ndarray of shape (N, K)
+        C-contiguous float64, any contents; receives the posteriors.
+
+    Returns
+    -------
+    log_prob, gamma, trans_counts, start_counts
+        As in :func:`posteriors` (`gamma` is the array passed in).
+    """
     k = log_lik.shape[1]
     kp = padded_width(k)
     t_max = _max_len(bounds)
     log_prob = np.zeros(bounds.shape[0] - 1)
-    gamma = np.zeros(log_lik.shape)
     trans = np.zeros((k, k))
     start = np.zeros(k)
     # flat work buffers: (t_max, kp) rows per sequence, and lane-major (t_lane, 8, 8) when
@@ -225,7 +261,6 @@ def posteriors(
     return log_prob, gamma, trans, start
 
 
-@_serialized
 def viterbi(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -264,7 +299,6 @@ def viterbi(
     return log_prob, path
 
 
-@_serialized
 def sample_paths(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,

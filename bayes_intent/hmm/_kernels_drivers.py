@@ -33,6 +33,7 @@ from bayes_intent.hmm._kernels_log import (
 from bayes_intent.hmm._kernels_scaled import (
     CEND_MIN,
     DENSE_MIN,
+    TRANS_DROP,
     XI_BLOCK,
     beta_seq,
     forward_seq,
@@ -43,30 +44,57 @@ from bayes_intent.hmm._kernels_scaled import (
 from bayes_intent.hmm._kernels_simd import VW, aligned_full
 from bayes_intent.hmm._kernels_simd_small import smooth8
 
+DROP_MIN_K = 40
+"""Fewest states for which transitions below ``TRANS_DROP`` are left out (see `model`)."""
+
 
 @njit(cache=True, error_model="numpy")
 def model(lsp, ltm, lend):  # noqa: ANN001, ANN202
     """Padded, 64-byte aligned probability-space parameters.
 
-    Returns ``(pi_p (kp,), a_p (k, kp), at_p (k, kp), end_p (kp,), sparse)``, zero padded;
-    `sparse` is True when some transition probability is below ``DENSE_MIN``.
+    Returns ``(pi_p (kp,), a_p (k, kp), at_p (k, kp), end_p (kp,), sparse, a_drop (kp,))``,
+    zero padded.  `sparse` is True when some transition probability is below ``DENSE_MIN``.
+    Transitions below ``TRANS_DROP`` are left out of `a_p` / `at_p`: products of them with
+    small filtered values are subnormal, and subnormal arithmetic runs tens of times slower
+    (EM drives unused transitions towards 0, so trained models are full of them).
+    ``a_drop[j]`` is twice the largest omitted probability into state j, the per-step bound
+    the scaled forward pass adds to its dropped mass, so results stay certified (a sequence
+    for which an omitted transition matters is redone in log space, which has them all).
+    Models with fewer than ``DROP_MIN_K`` states keep every transition: for them the
+    bookkeeping costs more than the subnormal products it avoids (measured at 20 and 60
+    states: 1.5x slower at 20, 4x faster at 60).
     """
     k = lsp.shape[0]
     kp = -(-k // VW) * VW
-    vec = aligned_full(2, kp, 0.0)
+    vec = aligned_full(3, kp, 0.0)
     a_p = aligned_full(k, kp, 0.0)
     at_p = aligned_full(k, kp, 0.0)
     sparse = False
+    drop_below = TRANS_DROP if k >= DROP_MIN_K else 0.0
     for i in range(k):
         vec[0, i] = np.exp(lsp[i])
         vec[1, i] = np.exp(lend[i])
         for j in range(k):
             p = np.exp(ltm[i, j])
-            a_p[i, j] = p
-            at_p[j, i] = p
             if not (p >= DENSE_MIN):
                 sparse = True
-    return vec[0], a_p, at_p, vec[1], sparse
+            if p < drop_below:
+                vec[2, j] = max(vec[2, j], 2.0 * p)
+                p = 0.0
+            a_p[i, j] = p
+            at_p[j, i] = p
+    return vec[0], a_p, at_p, vec[1], sparse, vec[2]
+
+
+@njit(cache=True, error_model="numpy")
+def _full_transpose(la, kp):  # noqa: ANN001, ANN202
+    """``exp(la).T`` zero padded to (k, kp), every transition kept (for exact backward)."""
+    k = la.shape[0]
+    at_p = aligned_full(k, kp, 0.0)
+    for i in range(k):
+        for j in range(k):
+            at_p[j, i] = np.exp(la[i, j])
+    return at_p
 
 
 # ---------------------------------------------------------------------------------------
@@ -74,10 +102,10 @@ def model(lsp, ltm, lend):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True, error_model="numpy")
-def _score_one(pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, s, f, e_row, work):  # noqa: ANN001, ANN202
+def _score_one(pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_row, work):  # noqa: ANN001, ANN202
     dummy1 = np.zeros(1)
     ok, lp, _ = forward_seq(
-        pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, e_row, False, dummy1, work
+        pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_row, False, e_row, False, dummy1, work
     )
     if not ok:
         lp = forward_log_seq(lpi, la_t, lend, ll, s, f, np.zeros((1, ll.shape[1])), False)
@@ -141,7 +169,7 @@ def _score_chunked(pi_p, a_p, end_p, ll, s, f, u_out, log_out, fail, starts8, le
 
 @njit(cache=True, error_model="numpy")
 def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
-    pi_p, a_p, _, end_p, sparse = model(lpi, la, lend)
+    pi_p, a_p, _, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
     kp = pi_p.shape[0]
     work = aligned_full(4, kp, 0.0)
@@ -155,8 +183,9 @@ def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
     ):
         for n in range(nseq):
             out[n] = _score_one(
-                pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[n], bounds[n + 1], e_row, work
-            )
+                pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, bounds[n], bounds[n + 1],
+                e_row, work,
+            )  # fmt: skip
         return
     # dense models: eight sequences of similar length per pass, one per vector lane; long
     # sequences of very small models: eight chunks of the sequence per pass
@@ -179,7 +208,7 @@ def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
             )  # fmt: skip
             if lp != lp:
                 lp = _score_one(
-                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
+                    pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
                     e_row, work,
                 )  # fmt: skip
             out[q] = lp
@@ -201,14 +230,14 @@ def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
                 out[q] = res[lane]
             else:
                 out[q] = _score_one(
-                    pi_p, a_p, end_p, sparse, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
+                    pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, bounds[q], bounds[q + 1],
                     e_row, work,
                 )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN001, ANN202
-    pi_p, a_p, _, end_p, sparse = model(lpi, la, lend)
+    pi_p, a_p, _, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
     k = ll.shape[1]
     kp = pi_p.shape[0]
@@ -218,7 +247,7 @@ def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN
     for n in range(bounds.shape[0] - 1):
         s, f = bounds[n], bounds[n + 1]
         ok, lp, _ = forward_seq(
-            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
+            pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_row, False, al_buf, True, dummy1, work
         )
         if ok:
             for t in range(s, f):
@@ -253,7 +282,9 @@ def _normalize_log_rows(la, out, s):  # noqa: ANN001, ANN202
 
 @njit(cache=True, error_model="numpy")
 def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
-    _, _, at_p, end_p, _ = model(lpi, la, lend)
+    # every entry of log beta is an output, so no transition may be left out here
+    _, _, _, end_p, _, _ = model(lpi, la, lend)
+    at_p = _full_transpose(la, end_p.shape[0])
     work = aligned_full(4, end_p.shape[0], 0.0)
     k = ll.shape[1]
     for n in range(bounds.shape[0] - 1):
@@ -271,6 +302,7 @@ def _posteriors_one(  # noqa: ANN202
     at_p,
     end_p,
     sparse,
+    a_drop,
     lpi,
     la,
     la_t,
@@ -293,7 +325,7 @@ def _posteriors_one(  # noqa: ANN202
     k = ll.shape[1]
     kp = pi_p.shape[0]
     ok, lp, c_end = forward_seq(
-        pi_p, a_p, end_p, ll, s, f, sparse, e_buf, True, al_buf, True, c_buf, work
+        pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
     if ok:
         if kp == VW:
@@ -325,7 +357,7 @@ def _posteriors_all(  # noqa: ANN202
     c_flat,
     t_lane,  # noqa: ANN001
 ):
-    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    pi_p, a_p, at_p, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
     k = ll.shape[1]
     kp = pi_p.shape[0]
@@ -343,7 +375,7 @@ def _posteriors_all(  # noqa: ANN202
     if sparse or t_lane == 0:
         for n in range(nseq):
             log_prob[n] = _posteriors_one(
-                pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[n],
+                pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[n],
                 bounds[n + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
             )  # fmt: skip
     else:
@@ -363,7 +395,7 @@ def _posteriors_all(  # noqa: ANN202
         while first < nseq and lens[order[first]] > t_lane:
             q = order[first]
             log_prob[q] = _posteriors_one(
-                pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
                 bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
             )  # fmt: skip
             first += 1
@@ -373,7 +405,7 @@ def _posteriors_all(  # noqa: ANN202
                 for lane in range(nl):
                     q = order[g + lane]
                     log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                        pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
                         bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
                         rt, work,
                     )  # fmt: skip
@@ -399,7 +431,7 @@ def _posteriors_all(  # noqa: ANN202
                 q = order[g + lane]
                 if fail[lane] != 0.0:
                     log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, lpi, la, la_t, lend, ll, bounds[q],
+                        pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
                         bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
                         rt, work,
                     )  # fmt: skip
@@ -411,7 +443,7 @@ def _posteriors_all(  # noqa: ANN202
 
 @njit(cache=True, error_model="numpy")
 def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: ANN001, ANN202
-    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    pi_p, a_p, at_p, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
     work = aligned_full(4, pi_p.shape[0], 0.0)
     k = ll.shape[1]
@@ -421,7 +453,7 @@ def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: AN
     for n in range(bounds.shape[0] - 1):
         s, f = bounds[n], bounds[n + 1]
         ok, _, _ = forward_seq(
-            pi_p, a_p, end_p, ll, s, f, sparse, e_row, False, al_buf, True, dummy1, work
+            pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_row, False, al_buf, True, dummy1, work
         )
         if ok:
             ok = sample_seq(at_p, end_p, s, f, al_buf, uniforms, paths, w)

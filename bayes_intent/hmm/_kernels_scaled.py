@@ -23,6 +23,13 @@ vector (through the same transition matrix, with emissions bounded above).  Wher
 retained prediction dominates it by 1e30 the bound is absorbed into a running relative
 error; if the bound or that error exceeds ``DTOL`` the sequence is flagged.
 
+*Tiny transitions* (below ``TRANS_DROP`` = 1e-58, common after EM has driven unused moves
+towards 0) are left out of the products altogether: multiplied by filtered values (which
+are >= 1e-250 of the step's mass) they could give subnormal numbers, whose arithmetic is
+tens of times slower; the transitions kept cannot.  Their mass enters
+the same bound (at most twice the largest omitted probability into each state per step),
+so a sequence for which they matter is still flagged and redone in log space.
+
 Posteriors add a local identity check: with smoothed-normalized backward vectors the
 backward normalizer at step t equals the forward normalizer at t + 1 exactly; losses on
 either side break it, so ``|s_t / c_{t+1} - 1| <= ZTOL`` is required at every step.
@@ -52,6 +59,7 @@ from bayes_intent.hmm._kernels_simd import (
 from bayes_intent.hmm._kernels_simd_small import forward8, viterbi8
 
 DENSE_MIN = 1e-30
+TRANS_DROP = 1e-58  # transitions below this are bounded, not multiplied (see model())
 CMIN = 1e-200
 SMIN = 1e-150
 CEND_MIN = 1e-200
@@ -60,6 +68,7 @@ ABSORB = 1e-30
 ZTOL = 1e-8
 EXP_FLUSH_BOUND = 1e-304  # > exp(-700): bound on a flushed shifted emission
 SAMPLE_MIN = 1e-200
+BOUND_FLUSH = 1e-260  # smallest dropped-mass bound entry kept (relative to the step's mass)
 XI_BLOCK = 64  # time steps per block of the transition-count product
 
 _NINF = -np.inf
@@ -71,52 +80,82 @@ def _delta_step(
     k: int,
     pi_p: np.ndarray,
     a_p: np.ndarray,
+    a_drop: np.ndarray,
+    drop: bool,
     invc_prev: float,
     e_buf: np.ndarray,
     er: int,
     ll: np.ndarray,
     t: int,
     work: np.ndarray,
-    dact: bool,
-) -> tuple[float, float]:
+    n_prev: int,
+) -> tuple[float, float, int]:
     """Dropped-mass bookkeeping for one step of a sparse model.
 
     ``work`` rows: 0 = u (this step's unnormalized products), 1 = prediction (before
     scaling by `invc_prev`), 2 = the bound (in: previous, normalized; out: new, not yet
-    normalized), 3 = scratch.  Returns ``(sum of the new bound, relative error absorbed)``.
+    normalized), 3 = the propagated bound.  With `drop`, ``a_drop[j]`` bounds the mass
+    that the transitions left out of `a_p` carry into state j (from the retained and the
+    dropped mass, which sum to at most 2 after normalization).  Returns ``(sum of the new
+    bound, relative error absorbed, its number of nonzero entries)``; `n_prev` is that
+    number for the previous bound.
     """
+    prop = n_prev > 0 or (drop and not first)
+    if prop:
+        if 4 * n_prev > k:
+            # bound entries are >= BOUND_FLUSH (below), which keeps almost all products
+            # here normal
+            kp = work.shape[1]
+            vecmat(work, 2 * kp, a_p, 0, kp, kp, work, 3 * kp, k)
+        else:
+            # a sparse bound: only its nonzero rows of A
+            for j in range(k):
+                work[3, j] = 0.0
+            if n_prev > 0:
+                for i in range(k):
+                    d = work[2, i]
+                    if d > 0.0:
+                        for j in range(k):
+                            work[3, j] += d * a_p[i, j]
+        if drop:
+            for j in range(k):
+                work[3, j] += a_drop[j]
     eps = 0.0
-    if dact:
-        for j in range(k):
-            work[3, j] = 0.0
-        for i in range(k):
-            d = work[2, i]
-            if d > 0.0:
-                for j in range(k):
-                    work[3, j] += d * a_p[i, j]
+    if prop:
         for j in range(k):
             dj = work[3, j]
             if dj > 0.0:
                 pj = work[1, j] * invc_prev
                 if pj > 0.0 and dj <= ABSORB * pj:
-                    r = dj / pj
-                    eps = r if r > eps else eps
+                    # the relative error absorbed is at most ABSORB; charging exactly that
+                    # spares a division (DTOL is reached only after DTOL / ABSORB steps)
+                    eps = ABSORB
                     work[3, j] = 0.0
+    n_new = 0
     tot = 0.0
     for j in range(k):
         lj = ll[t, j]
         v = 0.0
-        if dact and work[3, j] > 0.0:
+        if prop and work[3, j] > 0.0:
             ej = e_buf[er, j]
             if ej == 0.0 and lj > _NINF:
                 ej = EXP_FLUSH_BOUND
             v = work[3, j] * ej
+            # entries below BOUND_FLUSH of the step's mass are flushed rather than left to
+            # turn subnormal (slow); they would have to outgrow the retained mass by 1e260
+            # to matter (underflow did the same below 1e-308)
+            if v < BOUND_FLUSH:
+                v = 0.0
         pj = pi_p[j] if first else work[1, j] * invc_prev
         if pj > 0.0 and work[0, j] == 0.0 and lj > _NINF:
             v += TINY
-        work[2, j] = v
-        tot += v
-    return tot, eps
+        if v > 0.0:
+            work[2, j] = v
+            tot += v
+            n_new += 1
+        else:
+            work[2, j] = 0.0
+    return tot, eps, n_new
 
 
 @njit(cache=True, error_model="numpy")
@@ -128,6 +167,7 @@ def forward_seq(
     s: int,
     f: int,
     sparse: bool,
+    a_drop: np.ndarray,
     e_buf: np.ndarray,
     store_e: bool,
     al_buf: np.ndarray,
@@ -146,6 +186,9 @@ def forward_seq(
     ll : ndarray of shape (n_samples, k)
     sparse : bool
         Track dropped mass (transition matrix with entries below ``DENSE_MIN``).
+    a_drop : ndarray of shape (kp,)
+        Per-step bound of the mass carried by transitions left out of `a_p` (see
+        ``_kernels_drivers.model``); zero when none are.
     e_buf : ndarray of shape (>= f - s, kp) or (1, kp)
         Receives the shifted emissions ``e_t`` in row ``t - s`` if `store_e`, else row 0
         is reused.
@@ -179,7 +222,12 @@ def forward_seq(
     s_prev2 = 1.0
     inv_prev2 = 1.0
     dact = False
+    n_act = 0  # nonzero entries of the bound
     eps_tot = 0.0
+    drop = False
+    if sparse:
+        for j in range(k):
+            drop = drop or a_drop[j] > 0.0
     for t in range(s, f):
         r = t - s
         er = r if store_e else 0
@@ -209,7 +257,9 @@ def forward_seq(
                 prod = 1.0
         inv_st = 1.0 / st
         if sparse:
-            dsum, eps = _delta_step(r == 0, k, pi_p, a_p, g, e_buf, er, ll, t, work, dact)
+            dsum, eps, n_act = _delta_step(
+                r == 0, k, pi_p, a_p, a_drop, drop, g, e_buf, er, ll, t, work, n_act
+            )
             eps_tot += eps
             for j in range(k):
                 work[2, j] *= inv_st

@@ -279,15 +279,35 @@ class BaseHMM:
             "topology cannot emit, or allow more transitions/end states"
         )
 
-    def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray):
-        """Yield ``(rows, block_bounds, log_prob, gamma, trans_counts, start_counts)`` per block."""
+    def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False):
+        """Yield ``(rows, first_sequence, log_prob, gamma, trans_counts, start_counts)`` per block.
+
+        With `reuse` (the EM E-step), every block's `gamma` and emission log-likelihoods are
+        views of buffers kept across blocks, valid only until the next block is produced (EM
+        consumes them at once; fresh multi-MiB arrays cost page faults), and the emission may
+        keep per-component work for the `accumulate` that follows.
+        """
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
-        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
+        blocks = _sequence_blocks(bounds, self.block_rows)
+        into: Any = getattr(kern, "posteriors_into", None) if reuse else None
+        buf = ll_buf = None
+        if reuse:
+            rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
+            ll_buf = np.empty((rows, self.n_states))
+            if into is not None:
+                buf = np.empty((rows, self.n_states))
+        for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
-            log_lik = self.emission_.log_likelihood(X[r0:r1])
-            out = kern.posteriors(log_start, log_trans, log_end, log_lik, local)
+            if ll_buf is not None:
+                log_lik = self.emission_.log_likelihood_for_stats(X[r0:r1], ll_buf[: r1 - r0])
+            else:
+                log_lik = self.emission_.log_likelihood(X[r0:r1])
+            if buf is not None:
+                out = into(log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0])
+            else:
+                out = kern.posteriors(log_start, log_trans, log_end, log_lik, local)
             yield (r0, r1), s0, *out
 
     def _per_sequence(self, op: str, X: np.ndarray, bounds: np.ndarray) -> list[Any]:
@@ -318,7 +338,7 @@ class BaseHMM:
         self._check_fitted()
         X, bounds = self._check_X(X, lengths, fitting=False)
         parts = self._per_sequence("score", X, bounds)
-        return np.concatenate(parts)
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def score(self, X: Any, lengths: Any = None) -> float:
         """Total log-likelihood of all sequences, ``log p(X)``.
@@ -338,11 +358,16 @@ class BaseHMM:
         return float(np.sum(self.score_sequences(X, lengths)))
 
     def _posteriors(self, X: np.ndarray, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        gamma = np.empty((X.shape[0], self.n_states))
-        log_probs = np.empty(len(bounds) - 1)
-        for (r0, r1), s0, log_prob, g, _, _ in self._posteriors_blocks(X, bounds):
-            gamma[r0:r1] = g
-            log_probs[s0 : s0 + log_prob.size] = log_prob
+        blocks = self._posteriors_blocks(X, bounds)
+        if X.shape[0] <= self.block_rows or len(bounds) == 2:
+            # one block (the usual case): the kernel's arrays are the result, no copy
+            _, _, log_probs, gamma, _, _ = next(blocks)
+        else:
+            gamma = np.empty((X.shape[0], self.n_states))
+            log_probs = np.empty(len(bounds) - 1)
+            for (r0, r1), s0, log_prob, g, _, _ in blocks:
+                gamma[r0:r1] = g
+                log_probs[s0 : s0 + log_prob.size] = log_prob
         bad = np.flatnonzero(~np.isfinite(log_probs))
         if bad.size:
             raise ValueError(self._too_short_message(bounds, bad))
@@ -399,11 +424,15 @@ class BaseHMM:
         if algorithm != "viterbi":
             raise ValueError(f"`algorithm` must be 'viterbi' or 'map'; got {algorithm!r}")
         parts = self._per_sequence("viterbi", X, bounds)
-        log_probs = np.concatenate([p[0] for p in parts])
+        if len(parts) == 1:
+            log_probs, path = parts[0]
+        else:
+            log_probs = np.concatenate([p[0] for p in parts])
+            path = np.concatenate([p[1] for p in parts])
         bad = np.flatnonzero(~np.isfinite(log_probs))
         if bad.size:
             raise ValueError(self._too_short_message(bounds, bad))
-        return float(log_probs.sum()), np.concatenate([p[1] for p in parts])
+        return float(log_probs.sum()), path
 
     def predict(self, X: Any, lengths: Any = None) -> np.ndarray:
         """Viterbi state sequence, shape (n_samples,)."""
@@ -568,7 +597,9 @@ class BaseHMM:
             trans_counts = np.zeros((self.n_states, self.n_states))
             start_counts = np.zeros(self.n_states)
             total = 0.0
-            for (r0, r1), s0, log_prob, gamma, tc, sc in self._posteriors_blocks(X, bounds):
+            for (r0, r1), s0, log_prob, gamma, tc, sc in self._posteriors_blocks(
+                X, bounds, reuse=True
+            ):
                 if not np.all(np.isfinite(log_prob)):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
                     raise ValueError(

@@ -8,11 +8,9 @@ emission's ``init_from_assignments`` turns either labelling into initial paramet
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
-from scipy.cluster.vq import kmeans2, vq
 
 from bayes_intent._validation import check_positive_int, check_random_state
 
@@ -43,9 +41,10 @@ def kmeans_assignments(
 
     Features are standardized (divided by their standard deviation; constant features are
     left as they are) so that columns in different units count alike. Centroids come from
-    ``scipy.cluster.vq.kmeans2`` with k-means++ seeding, fitted on at most ``max_samples``
-    randomly chosen rows; every row is then assigned to its nearest centroid. Some labels
-    may be unused (an empty cluster); emissions handle states without rows.
+    Lloyd's algorithm with k-means++ seeding (Arthur and Vassilvitskii, 2007), fitted on at
+    most ``max_samples`` randomly chosen rows; every row is then assigned to its nearest
+    centroid. Some labels may be unused (an empty cluster keeps its centroid); emissions
+    handle states without rows.
 
     Parameters
     ----------
@@ -60,7 +59,7 @@ def kmeans_assignments(
     max_samples : int, default=20000
         Rows used to fit the centroids.
     n_iter : int, default=20
-        Lloyd iterations per restart.
+        Most Lloyd iterations per restart (fewer if the centroids stop moving).
 
     Returns
     -------
@@ -100,20 +99,65 @@ def kmeans_assignments(
     fit = z
     if z.shape[0] > max(max_samples, k):
         fit = z[np.sort(gen.choice(z.shape[0], size=max(max_samples, k), replace=False))]
+    # compiled on first use only: importing this module stays light
+    from bayes_intent.hmm._kernels_kmeans import assign
+
     best: tuple[float, np.ndarray] | None = None
+    sq = np.einsum("ij,ij->i", fit, fit)
+    labels = np.empty(z.shape[0], dtype=np.int64)
+    dist = np.empty(z.shape[0])
     for _ in range(n_init):
-        with warnings.catch_warnings():
-            # An empty cluster is fine here: the emission gives it the global statistics;
-            # fewer distinct rows than clusters makes the k-means++ draw divide 0 by 0.
-            warnings.simplefilter("ignore", UserWarning)
-            warnings.simplefilter("ignore", RuntimeWarning)
-            centroids, _ = kmeans2(fit, k, iter=n_iter, minit="++", rng=gen)
-        labels, dist = vq(z, centroids, check_finite=False)
-        distortion = float(np.sum(dist * dist))
+        centroids = _lloyd(fit, _kmeans_pp(fit, sq, k, gen), n_iter, assign)
+        assign(z, centroids, labels, dist, np.empty_like(centroids), np.empty(k, dtype=np.int64))
+        distortion = float(np.sum(dist))
         if best is None or distortion < best[0]:
-            best = (distortion, labels)
+            best = (distortion, labels.copy())
     assert best is not None
     return best[1].astype(np.intp)
+
+
+def _sq_dist(z: np.ndarray, sq: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Squared distance of every row of `z` to the point `c`."""
+    return np.maximum(sq - 2.0 * (z @ c) + float(c @ c), 0.0)
+
+
+def _kmeans_pp(z: np.ndarray, sq: np.ndarray, k: int, gen: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding: each further centroid is a row drawn with probability ∝ D(x)^2."""
+    n = z.shape[0]
+    centroids = np.empty((k, z.shape[1]))
+    centroids[0] = z[gen.integers(n)]
+    d2 = _sq_dist(z, sq, centroids[0])
+    for c in range(1, k):
+        cum = np.cumsum(d2)
+        if cum[-1] > 0:
+            idx = min(int(np.searchsorted(cum, gen.random() * cum[-1], side="right")), n - 1)
+        else:  # every row already sits on a centroid (fewer distinct rows than clusters)
+            idx = int(gen.integers(n))
+        centroids[c] = z[idx]
+        d2 = np.minimum(d2, _sq_dist(z, sq, centroids[c]))
+    return centroids
+
+
+def _lloyd(z: np.ndarray, centroids: np.ndarray, n_iter: int, assign: Any) -> np.ndarray:
+    """Run at most `n_iter` Lloyd updates, fewer once the centroids stop moving.
+
+    An empty cluster keeps its centroid.  `assign` is the compiled assignment step of
+    ``_kernels_kmeans``.
+    """
+    k, d = centroids.shape
+    labels = np.empty(z.shape[0], dtype=np.int64)
+    dist = np.empty(z.shape[0])
+    sums = np.empty((k, d))
+    counts = np.empty(k, dtype=np.int64)
+    for _ in range(n_iter):
+        assign(z, centroids, labels, dist, sums, counts)
+        filled = counts > 0
+        new = centroids.copy()
+        new[filled] = sums[filled] / counts[filled, None]
+        if np.array_equal(new, centroids):
+            break
+        centroids = new
+    return centroids
 
 
 def uniform_segmentation(lengths: Any, n_states: int) -> np.ndarray:

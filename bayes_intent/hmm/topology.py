@@ -150,6 +150,14 @@ class Topology:
         int
             At least 1.
         """
+        # masks are read-only, so the answer is computed once (fit asks on every call)
+        cached = self.__dict__.get("_min_length")
+        if cached is None:
+            cached = self._shortest_path_length()
+            object.__setattr__(self, "_min_length", cached)
+        return cached
+
+    def _shortest_path_length(self) -> int:
         dist = np.full(self.n_states, -1, dtype=np.int64)
         queue: deque[int] = deque()
         for s in np.flatnonzero(self.start_mask):

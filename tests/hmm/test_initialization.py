@@ -116,3 +116,21 @@ def test_kmeans_with_fewer_distinct_rows_than_clusters_is_quiet():
         labels = kmeans_assignments(X, 3, rng=0)
     assert labels.shape == (12,) and labels.min() >= 0 and labels.max() < 3
     assert len(set(labels[:10])) == 1 and labels[0] != labels[-1]
+
+
+def test_importing_the_hmm_package_stays_light():
+    """`import bayes_intent.hmm` loads no plotting/Bayesian stack and no scipy.cluster.
+
+    These cost seconds in a fresh process; k-means imports what it needs when called.
+    """
+    import subprocess
+    import sys
+
+    heavy = ("scipy.cluster", "pymc", "pytensor", "arviz", "matplotlib", "xarray", "pandas")
+    code = (
+        f"import sys, bayes_intent.hmm; print(','.join(m for m in {heavy!r} if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert out.stdout.strip() == ""

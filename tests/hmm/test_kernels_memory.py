@@ -22,7 +22,7 @@ from bayes_intent.hmm._kernels_simd_small import smooth8
 @njit(error_model="numpy")
 def _smooth8_in_poisoned_buffer(lpi, la, lend, ll, poison):  # noqa: ANN001, ANN202
     """Run forward + smooth8 on one sequence with ``m_out`` the first k rows of `poison`."""
-    pi_p, a_p, at_p, end_p, sparse = model(lpi, la, lend)
+    pi_p, a_p, at_p, end_p, sparse, a_drop = model(lpi, la, lend)
     t, k = ll.shape
     kp = pi_p.shape[0]
     e_buf = aligned_full(t, kp, 0.0)
@@ -31,7 +31,7 @@ def _smooth8_in_poisoned_buffer(lpi, la, lend, ll, poison):  # noqa: ANN001, ANN
     work = aligned_full(4, kp, 0.0)
     gamma = np.zeros((t, k))
     ok, _, c_end = forward_seq(
-        pi_p, a_p, end_p, ll, 0, t, sparse, e_buf, True, al_buf, True, c_buf, work
+        pi_p, a_p, end_p, ll, 0, t, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
     m_out = poison[: k * kp].reshape((k, kp))
     m_out[:, :] = 0.0
@@ -62,3 +62,59 @@ def test_smooth8_touches_only_the_k_rows_of_its_count_output(k, left_right):
     trans = a_p[:, :k] * poison[: k * VW].reshape(k, VW)[:, :k]
     np.testing.assert_allclose(trans, ref_trans, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(gamma, ref_gamma, rtol=1e-10, atol=1e-12)
+
+
+def test_reused_work_buffers_carry_nothing_between_calls():
+    """Work buffers are kept per thread; a call must not read what an earlier one left."""
+    from bayes_intent.hmm import _kernels
+
+    rng = np.random.default_rng(3)
+    for k, n_seq in ((3, 9), (12, 4), (5, 1)):
+        a = rng.dirichlet(np.ones(k), size=k)
+        with np.errstate(divide="ignore"):
+            lpi, la = np.log(np.full(k, 1.0 / k)), np.log(a)
+        lend = np.zeros(k)
+        bounds = np.concatenate([[0], np.cumsum(rng.integers(5, 60, size=n_seq))]).astype(np.int64)
+        ll = rng.normal(size=(int(bounds[-1]), k))
+        want = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
+        want_path = _kernels_ref.viterbi(lpi, la, lend, ll, bounds)[1]
+        _kernels.posteriors(lpi, la, lend, ll, bounds)  # fills the pool at these sizes
+        for buf in _kernels._TLS.pool.values():
+            buf.fill(np.nan)  # what a stale buffer could hold at worst
+        got = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
+        for buf in _kernels._TLS.pool.values():
+            buf.fill(np.nan)
+        np.testing.assert_array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
+        filtered = _kernels.forward(lpi, la, lend, ll, bounds)[1]
+        np.testing.assert_allclose(
+            filtered, _kernels_ref.forward(lpi, la, lend, ll, bounds)[1], rtol=1e-10, atol=1e-12
+        )
+    _kernels.release_scratch()
+    assert _kernels._TLS.pool == {}
+    np.testing.assert_array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
+
+
+def test_posteriors_into_writes_every_row_whatever_the_buffer_held():
+    """EM passes a reused, unzeroed buffer: every path must write every row of it."""
+    from bayes_intent.hmm import _kernels
+    from tests.hmm.kernel_oracles import NINF, bounds_of, left_right, random_model
+
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        k = int(rng.choice([1, 2, 3, 5, 8, 9, 20]))
+        sparse = trial % 2 == 1
+        model = random_model(rng, k, sparse=sparse, end=("free", "last", "exit")[trial % 3])
+        lpi, la, lend = left_right(k) if trial % 10 == 0 and k > 1 else model
+        # 1 or 2 sequences run one at a time, more in vector lanes (k <= 8)
+        bounds = bounds_of(rng.integers(1, 70, size=int(rng.choice([1, 2, 9]))))
+        ll = rng.normal(scale=float(rng.choice([1.0, 30.0, 300.0])), size=(int(bounds[-1]), k))
+        if k > 1:
+            ll[rng.random(ll.shape) < 0.1] = NINF  # includes impossible sequences
+        want = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        gamma = np.full(ll.shape, np.nan)
+        got = _kernels.posteriors_into(lpi, la, lend, ll, bounds, gamma)
+        assert got[1] is gamma
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)

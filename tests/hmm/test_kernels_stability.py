@@ -13,9 +13,17 @@ from bayes_intent.hmm import _kernels as fast
 from bayes_intent.hmm import _kernels_log as klog
 from bayes_intent.hmm import _kernels_ref as ref
 from bayes_intent.hmm._kernels import _model
+from bayes_intent.hmm._kernels_drivers import DROP_MIN_K
 from bayes_intent.hmm._kernels_scaled import forward_seq
 from bayes_intent.hmm._kernels_simd import aligned_empty
-from tests.hmm.kernel_oracles import NINF, assert_close_log, bounds_of, left_right, random_model
+from tests.hmm.kernel_oracles import (
+    NINF,
+    assert_close_log,
+    bounds_of,
+    left_right,
+    log,
+    random_model,
+)
 
 
 def _no_nan(*arrays: np.ndarray) -> None:
@@ -24,12 +32,12 @@ def _no_nan(*arrays: np.ndarray) -> None:
 
 
 def _scaled(lpi, la, lend, ll, force_dense: bool = False) -> tuple[bool, float]:  # noqa: ANN001
-    pi_p, a_p, _, end_p, sparse = _model(lpi, la, lend)
+    pi_p, a_p, _, end_p, sparse, a_drop = _model(lpi, la, lend)
     kp = pi_p.shape[0]
     e = aligned_empty((1, kp), 0.0)
     ok, lp, _ = forward_seq(
-        pi_p, a_p, end_p, ll, 0, ll.shape[0], sparse and not force_dense, e, False, e, False,
-        np.zeros(1), aligned_empty((4, kp), 0.0),
+        pi_p, a_p, end_p, ll, 0, ll.shape[0], sparse and not force_dense, a_drop, e, False, e,
+        False, np.zeros(1), aligned_empty((4, kp), 0.0),
     )  # fmt: skip
     return bool(ok), float(lp)
 
@@ -154,6 +162,68 @@ def test_dropped_path_that_later_dominates_is_caught() -> None:
     # a scaled pass without the dropped-mass bound would accept it and be far off
     assert _scaled_ok(lpi, la, lend, ll, force_dense=True)
     assert _scaled_lp(lpi, la, lend, ll) < ref.score(lpi, la, lend, ll, b)[0] - 100
+
+
+def _all_kernels_match_reference(lpi, la, lend, ll, b) -> None:  # noqa: ANN001
+    for name in ("score", "backward"):
+        got, want = (
+            getattr(fast, name)(lpi, la, lend, ll, b),
+            getattr(ref, name)(lpi, la, lend, ll, b),
+        )
+        assert_close_log(got, want, 1e-10, 1e-10)
+    got_f, want_f = fast.forward(lpi, la, lend, ll, b), ref.forward(lpi, la, lend, ll, b)
+    assert_close_log(got_f[0], want_f[0], 1e-10, 1e-10)
+    np.testing.assert_allclose(got_f[1], want_f[1], rtol=1e-10, atol=1e-10)
+    got_p, want_p = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    assert_close_log(got_p[0], want_p[0], 1e-10, 1e-10)
+    for g, w in zip(got_p[1:], want_p[1:], strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10)
+    vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
+    assert_close_log(vg[0], vw[0], 1e-10, 1e-10)
+    np.testing.assert_array_equal(vg[1], vw[1])
+    u = np.random.default_rng(0).random((2, b[-1]))
+    np.testing.assert_array_equal(
+        fast.sample_paths(lpi, la, lend, ll, b, u), ref.sample_paths(lpi, la, lend, ll, b, u)
+    )
+
+
+@pytest.mark.parametrize("k", [12, DROP_MIN_K])
+def test_tiny_transitions_after_training(k: int) -> None:
+    """Transitions EM drove towards 0 (down to subnormal) are bounded, not multiplied.
+
+    The fast path still certifies ordinary sequences, and every kernel matches the log-space
+    reference (which multiplies every transition).
+    """
+    rng = np.random.default_rng(k)
+    a = rng.dirichlet(np.ones(k), size=k)
+    tiny = rng.random((k, k)) < 0.5
+    np.fill_diagonal(tiny, False)
+    a[tiny] = rng.choice([1e-45, 1e-120, 1e-250, 1e-310, 0.0], size=int(tiny.sum()))
+    a /= a.sum(axis=1, keepdims=True)
+    lpi, la, lend = log(rng.dirichlet(np.ones(k))), log(a), np.zeros(k)
+    assert np.any((a > 0) & (a < 2.3e-308))  # subnormal entries are part of the test
+    ll = rng.normal(scale=3.0, size=(600, k))
+    assert _scaled_ok(lpi, la, lend, ll[:300])
+    _all_kernels_match_reference(lpi, la, lend, ll, bounds_of([300, 1, 150, 149]))
+
+
+def test_tiny_transition_that_matters_is_caught() -> None:
+    """A state reachable only through a 1e-70 transition, demanded by the observations.
+
+    The model has ``DROP_MIN_K`` states (smaller ones keep tiny transitions in the fast
+    pass); states 3 and up are never entered.
+    """
+    k = DROP_MIN_K
+    a = np.eye(k)
+    a[:3, :3] = [[0.9, 0.1, 1e-70], [0.1, 0.9, 0.0], [0.0, 0.0, 1.0]]
+    lpi, la, lend = log(np.eye(k)[0]), log(a), np.zeros(k)
+    ll = np.zeros((20, k))
+    ll[8:, :2] = -400.0  # from step 8 only state 2 explains the data well
+    assert not _scaled_ok(lpi, la, lend, ll)
+    b = bounds_of([20])
+    _all_kernels_match_reference(lpi, la, lend, ll, b)
+    # the posterior really goes through the tiny transition
+    assert fast.posteriors(lpi, la, lend, ll, b)[1][10, 2] > 0.99
 
 
 def test_fast_path_used_for_ordinary_data() -> None:

@@ -299,3 +299,24 @@ def test_tied_mixture_hmm_fits_and_improves():
     hist = np.array(model.monitor_.history)
     assert np.all(np.diff(hist) >= -1e-8 * np.abs(hist[1:]))
     assert hist[-1] > hist[0]
+
+
+def test_em_with_reused_buffers_matches_the_reference_implementation():
+    """EM over blocks of unequal size (one reused posterior buffer) equals the NumPy path."""
+    rng = np.random.default_rng(SEED + 20)
+    lengths = [120, 7, 300, 45, 90, 1, 200]
+    X = (
+        rng.normal(size=(sum(lengths), 2))
+        + np.repeat(rng.integers(0, 3, len(lengths)), lengths)[:, None]
+    )
+    kw = dict(n_iter=4, tol=0.0, random_state=1, block_rows=250)
+    fast = GaussianHMM(3, **kw).fit(X, lengths)
+    ref = GaussianHMM(3, implementation="reference", **kw).fit(X, lengths)
+    np.testing.assert_allclose(fast.monitor_.history, ref.monitor_.history, rtol=1e-10)
+    for name in ("startprob_", "transmat_", "means_", "covars_"):
+        _assert_rel(getattr(fast, name), getattr(ref, name), rtol=1e-9)
+    # posteriors over several blocks and over one block (returned without a copy) agree
+    whole = fast.set_params(block_rows=10**6).predict_proba(X, lengths)
+    parts = fast.set_params(block_rows=250).predict_proba(X, lengths)
+    np.testing.assert_allclose(whole, parts, rtol=1e-12, atol=1e-14)
+    _assert_rel(whole, ref.predict_proba(X, lengths), rtol=1e-9)

@@ -1,8 +1,10 @@
 """Array math for a bank of ``C`` Gaussians, shared by the single, mixture and tied families.
 
 Every family flattens its Gaussians into one bank (states, state x component, or codebook)
-and uses these pure functions: log-densities through BLAS, weighted sufficient statistics,
-closed-form estimates, variance floors, sampling and parameter checks.
+and uses these pure functions: log-densities and per-state mixture log-sum-exps through the
+compiled kernels of `_density_kernels` (with a NumPy reference kept for tests), weighted
+sufficient statistics as matrix products, closed-form estimates, variance floors, sampling
+and parameter checks.
 
 Statistics are taken about a reference point ``shift`` (the mean of the current means):
 accumulating ``x - shift`` instead of ``x`` avoids the cancellation in
@@ -11,23 +13,34 @@ accumulating ``x - shift`` instead of ``x`` avoids the cancellation in
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
 
+from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions.base import row_blocks
 
 __all__ = [
     "COVARIANCE_TYPES",
+    "BankCache",
     "check_covariance_type",
     "estimate",
     "floor_covariances",
+    "bank_arrays",
     "global_floor",
     "log_density",
+    "log_density_bank",
+    "log_density_reference",
+    "moment_columns",
+    "mixture_log_likelihood",
+    "mixture_responsibilities",
     "n_covariance_parameters",
     "sample",
     "sample_moments",
+    "unpack_moments",
     "validate_covariances",
+    "weighted_moments",
     "weighted_stats",
 ]
 
@@ -76,6 +89,129 @@ def _design(xc: np.ndarray, full: bool) -> np.ndarray:
     return out
 
 
+def bank_arrays(
+    means: np.ndarray,
+    covars: np.ndarray,
+    covariance_type: str,
+    log_weights: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-component arrays the compiled kernels read (see `_density_kernels`).
+
+    Parameters
+    ----------
+    means : ndarray of shape (n_components, n_features)
+    covars : ndarray of shape (n_components, n_features) or (n_components, n_features, n_features)
+    covariance_type : {"diag", "full"}
+    log_weights : ndarray of shape (n_components,), optional
+        Added to the constants (``-inf`` gives a ``-inf`` column).
+
+    Returns
+    -------
+    mu : ndarray of shape (n_components, n_features)
+    shape : ndarray
+        Half precisions ``0.5 / variance`` (n_components, n_features) for ``"diag"``; inverse
+        lower Cholesky factors ``L^{-1}`` (n_components, n_features, n_features) for ``"full"``.
+    const : ndarray of shape (n_components,)
+        ``log weight - 0.5 (log det + D log 2 pi)``.
+    """
+    d = means.shape[1]
+    if covariance_type == "full":
+        chol = np.linalg.cholesky(covars)
+        eye = np.broadcast_to(np.eye(d), covars.shape)
+        shape = np.tril(np.linalg.solve(chol, eye))
+        log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
+    else:
+        shape = 0.5 / covars
+        log_det = np.sum(np.log(covars), axis=1)
+    const = -0.5 * (log_det + d * _LOG_2PI)
+    if log_weights is not None:
+        const = const + log_weights
+    return (
+        np.ascontiguousarray(means, dtype=np.float64),
+        np.ascontiguousarray(shape, dtype=np.float64),
+        np.ascontiguousarray(const, dtype=np.float64),
+    )
+
+
+class BankCache:
+    """The `bank_arrays` of the parameters last seen, rebuilt only when one of them changes.
+
+    Emissions are called many times with unchanged parameters (every block of a data set,
+    every frame of an online recognizer), and for full covariances the Cholesky factors cost
+    more than evaluating a few rows. The parameters are compared by value with the copies
+    kept here, so in-place edits of ``means`` / ``covars`` / ``weights`` are seen.
+    """
+
+    __slots__ = ("_entry",)
+
+    def __init__(self) -> None:
+        self._entry: tuple[str, tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None = None
+
+    def get(
+        self,
+        means: np.ndarray,
+        covars: np.ndarray,
+        covariance_type: str,
+        weights: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`bank_arrays` of these parameters (``log(weights)`` folded in when given).
+
+        Parameters
+        ----------
+        means : ndarray of shape (n_components, n_features)
+        covars : ndarray
+            Of shape (n_components, n_features) or (n_components, n_features, n_features).
+        covariance_type : {"diag", "full"}
+        weights : ndarray of shape (n_components,), optional
+
+        Returns
+        -------
+        tuple of ndarray
+            As `bank_arrays`; treat as read-only.
+        """
+        params = (means, covars) if weights is None else (means, covars, weights)
+        entry = self._entry  # one read: another thread may replace it meanwhile
+        if (
+            entry is not None
+            and entry[0] == covariance_type
+            and len(entry[1]) == len(params)
+            and all(
+                a.shape == b.shape and np.array_equal(a, b)
+                for a, b in zip(entry[1], params, strict=True)
+            )
+        ):
+            return entry[2]  # type: ignore[return-value]
+        log_w = None
+        if weights is not None:
+            with np.errstate(divide="ignore"):
+                log_w = np.log(weights)
+        bank = bank_arrays(means, covars, covariance_type, log_w)
+        self._entry = (covariance_type, tuple(np.array(p, copy=True) for p in params), bank)
+        return bank
+
+
+def log_density_bank(
+    X: np.ndarray,
+    bank: tuple[np.ndarray, np.ndarray, np.ndarray],
+    covariance_type: str,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """`log_density` from precomputed `bank_arrays` (e.g. from a `BankCache`).
+
+    ``out``, if given, must be C-contiguous float64 of shape (n_samples, n_components); it is
+    written and returned.
+    """
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    mu, shape, const = bank
+    if out is None:
+        out = np.empty((X.shape[0], mu.shape[0]))
+    if covariance_type == "full":
+        dk.full_bank(X, mu, shape, const, out)
+    else:
+        dk.diag_bank(X, mu, shape, const, out)
+    return out
+
+
 def log_density(
     X: np.ndarray,
     means: np.ndarray,
@@ -83,13 +219,11 @@ def log_density(
     covariance_type: str,
     log_weights: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Log-density of every row under every Gaussian of the bank.
+    """Log-density of every row under every Gaussian of the bank (compiled kernel).
 
-    The quadratic form is expanded about the mean of the means, ``x - shift``, into
-    quadratic, linear and constant terms, so that a block of rows needs a single matrix
-    product with a (terms, n_components) coefficient matrix. Rounding is relative to
-    ``|x - shift|^2`` times the largest precision, which is negligible unless a covariance
-    is extremely ill-conditioned (the variance floor prevents that in training).
+    The quadratic forms are summed from non-negative terms (``(x_j - mu_j)^2 / var_j``, or
+    the squared entries of ``L^{-1}(x - mu)``), so a far outlier gives a large negative value
+    or ``-inf`` but never NaN, and no density exceeds its peak.
 
     Parameters
     ----------
@@ -99,12 +233,107 @@ def log_density(
         Variances (``"diag"``) or covariance matrices (``"full"``), positive definite.
     covariance_type : {"diag", "full"}
     log_weights : ndarray of shape (n_components,), optional
-        Added to every column (mixture weights folded into the same product); ``-inf``
-        entries give ``-inf`` columns.
+        Added to every column (mixture weights); ``-inf`` entries give ``-inf`` columns.
 
     Returns
     -------
     ndarray of shape (n_samples, n_components)
+    """
+    bank = bank_arrays(means, covars, covariance_type, log_weights)
+    return log_density_bank(X, bank, covariance_type)
+
+
+def _mixture_call(
+    X: np.ndarray,
+    bank: tuple[np.ndarray, np.ndarray, np.ndarray],
+    covariance_type: str,
+    n_mix: int,
+    gamma: np.ndarray | None,
+    out: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    mu, shape, const = bank
+    n, n_comp = X.shape[0], mu.shape[0]
+    if out is None:
+        out = np.empty((n, n_comp // n_mix))
+    if gamma is None:
+        g_arr, resp, want = np.empty((0, 0)), np.empty((0, 0)), False
+    else:
+        g_arr = np.ascontiguousarray(gamma, dtype=np.float64)
+        resp, want = np.empty((n, n_comp)), True
+    kernel = dk.mixture_full if covariance_type == "full" else dk.mixture_diag
+    kernel(X, mu, shape, const, int(n_mix), out, g_arr, resp, want)
+    return out, resp
+
+
+def mixture_log_likelihood(
+    X: np.ndarray,
+    bank: tuple[np.ndarray, np.ndarray, np.ndarray],
+    covariance_type: str,
+    n_mix: int,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per-state log-sum-exp over mixture components, in one compiled pass.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    bank : tuple of ndarray
+        `bank_arrays` of the flat bank of ``n_states * n_mix`` components, state-major
+        (state ``k`` owns components ``k * n_mix .. k * n_mix + n_mix - 1``), with the log
+        mixture weights folded into the constants.
+    covariance_type : {"diag", "full"}
+    n_mix : int
+    out : ndarray of shape (n_samples, n_states), optional
+        C-contiguous float64 array to write the result into.
+
+    Returns
+    -------
+    ndarray of shape (n_samples, n_states)
+        ``log sum_m w_km N(x_t | mu_km, S_km)``; ``-inf`` where every term is zero.
+    """
+    return _mixture_call(X, bank, covariance_type, n_mix, None, out)[0]
+
+
+def mixture_responsibilities(
+    X: np.ndarray,
+    bank: tuple[np.ndarray, np.ndarray, np.ndarray],
+    covariance_type: str,
+    n_mix: int,
+    gamma: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`mixture_log_likelihood` and the component responsibilities from the same pass.
+
+    Parameters
+    ----------
+    X, bank, covariance_type, n_mix
+        As in `mixture_log_likelihood`.
+    gamma : ndarray of shape (n_samples, n_states)
+        State posteriors.
+
+    Returns
+    -------
+    log_lik : ndarray of shape (n_samples, n_states)
+    resp : ndarray of shape (n_samples, n_states * n_mix)
+        ``gamma[t, k] p(component m | x_t, state k)`` at column ``k * n_mix + m``; 0 for
+        states of zero likelihood.
+    """
+    return _mixture_call(X, bank, covariance_type, n_mix, gamma)
+
+
+def log_density_reference(
+    X: np.ndarray,
+    means: np.ndarray,
+    covars: np.ndarray,
+    covariance_type: str,
+    log_weights: np.ndarray | None = None,
+) -> np.ndarray:
+    """NumPy version of `log_density` (one matrix product per block), kept for tests.
+
+    The quadratic form is expanded about the mean of the means into quadratic, linear and
+    constant terms, so a block of rows needs one product with a (terms, n_components)
+    coefficient matrix; rounding is relative to ``|x - shift|^2`` times the largest
+    precision. Same parameters and result as `log_density`.
     """
     n, d = X.shape
     shift = means.mean(axis=0)
@@ -138,6 +367,64 @@ def log_density(
     return out
 
 
+def moment_columns(n_features: int, covariance_type: str) -> int:
+    """Columns of `weighted_moments`: quadratic terms, ``D`` linear terms and a count."""
+    d = n_features
+    return (d * (d + 1) // 2 if covariance_type == "full" else d) + d + 1
+
+
+def weighted_moments(
+    X: np.ndarray, resp: np.ndarray, shift: np.ndarray, covariance_type: str
+) -> np.ndarray:
+    """Packed moments ``resp.T @ [quadratic terms, x, 1]`` of ``x - shift`` (see `_design`).
+
+    Additive over row blocks; `unpack_moments` turns the sum into `weighted_stats` form.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    resp : ndarray of shape (n_samples, n_components)
+    shift : ndarray of shape (n_features,)
+    covariance_type : {"diag", "full"}
+
+    Returns
+    -------
+    ndarray of shape (n_components, n_quad + n_features + 1)
+        ``n_quad`` is ``D`` (diag) or ``D (D + 1) / 2`` (upper triangle, row by row).
+    """
+    n, d = X.shape
+    full = covariance_type == "full"
+    n_quad = d * (d + 1) // 2 if full else d
+    # One product per block with the rows [quadratic terms, x, 1] of `_design`.
+    acc = np.zeros((resp.shape[1], n_quad + d + 1))
+    for rows in row_blocks(n, n_quad + d + 1, budget=1 << 18):
+        acc += resp[rows].T @ _design(X[rows] - shift, full)
+    return acc
+
+
+@functools.cache
+def _upper(d: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(d)
+
+
+def unpack_moments(
+    packed: np.ndarray, n_features: int, covariance_type: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(w, s1, s2)`` of `weighted_stats` from (summed) `weighted_moments`."""
+    d = n_features
+    full = covariance_type == "full"
+    n_quad = d * (d + 1) // 2 if full else d
+    w = packed[:, -1].copy()
+    s1 = packed[:, n_quad : n_quad + d].copy()
+    if not full:
+        return w, s1, packed[:, :d].copy()
+    iu, ju = _upper(d)
+    s2 = np.empty((packed.shape[0], d, d))
+    s2[:, iu, ju] = packed[:, :n_quad]
+    s2[:, ju, iu] = packed[:, :n_quad]
+    return w, s1, s2
+
+
 def weighted_stats(
     X: np.ndarray, resp: np.ndarray, shift: np.ndarray, covariance_type: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,22 +445,8 @@ def weighted_stats(
     s1 : ndarray of shape (n_components, n_features)
     s2 : ndarray of shape (n_components, n_features) or (n_components, n_features, n_features)
     """
-    xc = X - shift
-    w = resp.sum(axis=0)
-    s1 = resp.T @ xc
-    if covariance_type == "diag":
-        return w, s1, resp.T @ (xc * xc)
-    n, d = xc.shape
-    n_quad = d * (d + 1) // 2
-    upper = np.zeros((resp.shape[1], n_quad))
-    for rows in row_blocks(n, n_quad + d + 1, budget=1 << 16):
-        # only the upper triangle of x x^T: half the products of the full outer product
-        upper += resp[rows].T @ _design(xc[rows], True)[:, :n_quad]
-    iu, ju = np.triu_indices(d)
-    s2 = np.empty((resp.shape[1], d, d))
-    s2[:, iu, ju] = upper
-    s2[:, ju, iu] = upper
-    return w, s1, s2
+    packed = weighted_moments(X, resp, shift, covariance_type)
+    return unpack_moments(packed, X.shape[1], covariance_type)
 
 
 def estimate(

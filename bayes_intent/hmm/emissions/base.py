@@ -62,6 +62,53 @@ class Emission(abc.ABC):
             ``log p(x_t | z_t = k)``, float64; ``-inf`` where the density is zero, never NaN.
         """
 
+    def log_likelihood_into(self, X: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`log_likelihood` written into the caller's array.
+
+        Reusing one buffer across calls saves allocating (and first touching) a fresh
+        ``(n_samples, n_states)`` matrix each time, which costs as much as computing it for
+        long sequences. The Gaussian families write into ``out`` directly; the default
+        copies.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_samples, n_features)
+        out : ndarray of shape (n_samples, n_states)
+            C-contiguous float64; overwritten.
+
+        Returns
+        -------
+        ndarray
+            ``out``.
+        """
+        X = self._check_X(X)
+        out = self._check_out(out, X.shape[0])
+        out[...] = self.log_likelihood(X)
+        return out
+
+    def log_likelihood_for_stats(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """`log_likelihood` of an E-step block that `accumulate` will be given next.
+
+        Families with costly per-component work (Gaussian mixtures) keep what `accumulate`
+        needs from this pass, so ``log_likelihood_for_stats(X)`` followed by
+        ``accumulate(stats, X, gamma)`` on the same rows does that work once. The result is
+        the same as `log_likelihood`; accumulating other rows, or after a parameter change,
+        is still correct (the kept values are then ignored). The default calls
+        `log_likelihood`, or `log_likelihood_into` when given `out`.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_samples, n_features)
+        out : ndarray of shape (n_samples, n_states), optional
+            A buffer the result may be written into (C-contiguous float64); families that
+            keep per-component work may return a new array instead.
+
+        Returns
+        -------
+        ndarray of shape (n_samples, n_states)
+        """
+        return self.log_likelihood(X) if out is None else self.log_likelihood_into(X, out)
+
     # ------------------------------------------------------------------ learning
     @abc.abstractmethod
     def new_stats(self) -> dict[str, np.ndarray]:
@@ -191,6 +238,20 @@ class Emission(abc.ABC):
                 f"got {arr.shape}"
             )
         return arr
+
+    def _check_out(self, out: Any, n_rows: int) -> np.ndarray:
+        if not isinstance(out, np.ndarray) or out.dtype != np.float64:
+            raise TypeError(
+                f"`out` must be a float64 numpy array; got {type(out).__name__}"
+                + (f" of dtype {out.dtype}" if isinstance(out, np.ndarray) else "")
+            )
+        if out.shape != (n_rows, self.n_states) or not out.flags.c_contiguous:
+            raise ValueError(
+                f"`out` must be C-contiguous of shape ({n_rows}, {self.n_states}) = "
+                f"(rows of X, n_states); got shape {out.shape}"
+                + ("" if out.flags.c_contiguous else " (not C-contiguous)")
+            )
+        return out
 
     def _check_states(self, states: Any) -> np.ndarray:
         arr = np.asarray(states)

@@ -84,6 +84,7 @@ class GaussianEmission(Emission):
         self.n_states, self.n_features = self.means.shape
         self.covars = as_float_array("covars", covars)
         self.variance_floor_ = np.full(self.n_features, self.var_floor)
+        self._bank_cache = g.BankCache()
         self.validate()
 
     @classmethod
@@ -108,7 +109,15 @@ class GaussianEmission(Emission):
     def log_likelihood(self, X: np.ndarray) -> np.ndarray:
         """Log-density of every row under every state; see `Emission.log_likelihood`."""
         X = self._check_X(X)
-        return g.log_density(X, self.means, self.covars, self.covariance_type)
+        bank = self._bank_cache.get(self.means, self.covars, self.covariance_type)
+        return g.log_density_bank(X, bank, self.covariance_type)
+
+    def log_likelihood_into(self, X: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`log_likelihood` computed in place; see `Emission.log_likelihood_into`."""
+        X = self._check_X(X)
+        out = self._check_out(out, X.shape[0])
+        bank = self._bank_cache.get(self.means, self.covars, self.covariance_type)
+        return g.log_density_bank(X, bank, self.covariance_type, out)
 
     # ------------------------------------------------------------------ learning
     def new_stats(self) -> dict[str, np.ndarray]:

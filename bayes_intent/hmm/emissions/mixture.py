@@ -30,14 +30,20 @@ from bayes_intent.hmm.emissions.base import (
     empty_threshold,
     format_indices,
     group_rows,
-    logsumexp_middle,
     require_arrays,
     row_blocks,
-    safe_log,
 )
 from bayes_intent.hmm.initialization import kmeans_assignments
 
 __all__ = ["GaussianMixtureEmission"]
+
+#: Largest number of component posteriors (rows x states x components) that
+#: `GaussianMixtureEmission.log_likelihood_for_stats` keeps for `accumulate` (32 MiB).
+_STATS_CACHE_ELEMENTS = 1 << 22
+
+# Rows per `accumulate` block: responsibilities plus design rows of about this many numbers
+# stay in the L2 cache between the kernel that writes them and the product that reads them.
+_ACC_BLOCK = 1 << 16
 
 
 def _fmt_pairs(pairs: np.ndarray, limit: int = 10) -> str:
@@ -98,6 +104,8 @@ class GaussianMixtureEmission(Emission):
         self.weights = as_float_array("weights", weights)
         self.covars = as_float_array("covars", covars)
         self.variance_floor_ = np.full(self.n_features, self.var_floor)
+        self._bank_cache = g.BankCache()
+        self._stats_cache: tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray] | None = None
         self.validate()
 
     @classmethod
@@ -125,26 +133,49 @@ class GaussianMixtureEmission(Emission):
     def _shift(self) -> np.ndarray:
         return self.means.reshape(-1, self.n_features).mean(axis=0)
 
-    def _per_row(self) -> int:
-        c = self.n_states * self.n_mix
-        return c * (self.n_features + 2 if self.covariance_type == "full" else 3)
-
-    def _component_log(self, X: np.ndarray) -> np.ndarray:
-        """``log w_km + log N(x | mu_km, S_km)``, component-major: shape (n, M, K)."""
-        k, m, d = self.n_states, self.n_mix, self.n_features
-        means = np.swapaxes(self.means, 0, 1).reshape(m * k, d)
-        covars = np.swapaxes(self.covars, 0, 1).reshape((m * k,) + self.covars.shape[2:])
-        log_w = safe_log(self.weights).T.reshape(m * k)
-        return g.log_density(X, means, covars, self.covariance_type, log_w).reshape(-1, m, k)
+    def _bank(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kernel arrays of the flat, state-major bank with the log weights folded in."""
+        means, covars = self._flat()
+        return self._bank_cache.get(means, covars, self.covariance_type, self.weights.reshape(-1))
 
     # ------------------------------------------------------------------ inference
     def log_likelihood(self, X: np.ndarray) -> np.ndarray:
         """Log-sum-exp over each state's components; see `Emission.log_likelihood`."""
         X = self._check_X(X)
-        out = np.empty((X.shape[0], self.n_states))
-        for rows in row_blocks(X.shape[0], self._per_row()):
-            out[rows] = logsumexp_middle(self._component_log(X[rows]))
-        return out
+        return g.mixture_log_likelihood(X, self._bank(), self.covariance_type, self.n_mix)
+
+    def log_likelihood_into(self, X: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`log_likelihood` computed in place; see `Emission.log_likelihood_into`."""
+        X = self._check_X(X)
+        out = self._check_out(out, X.shape[0])
+        return g.mixture_log_likelihood(X, self._bank(), self.covariance_type, self.n_mix, out)
+
+    def log_likelihood_for_stats(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """`log_likelihood`, keeping the component posteriors for the next `accumulate`.
+
+        The posteriors ``p(m | x_t, k)`` of the same pass are kept (with a copy of ``X``)
+        when they hold at most ``_STATS_CACHE_ELEMENTS`` numbers, so `accumulate` on these
+        rows only multiplies them by ``gamma``; see `Emission.log_likelihood_for_stats`.
+        """
+        X = self._check_X(X)
+        n, k = X.shape[0], self.n_states
+        self._stats_cache = None
+        if n * k * self.n_mix > _STATS_CACHE_ELEMENTS:
+            return self.log_likelihood(X) if out is None else self.log_likelihood_into(X, out)
+        bank = self._bank()
+        ll, post = g.mixture_responsibilities(
+            X, bank, self.covariance_type, self.n_mix, np.ones((n, k))
+        )
+        self._stats_cache = (X.copy(), bank, post)
+        return ll
+
+    def _cached_posteriors(self, X: np.ndarray, bank: tuple[np.ndarray, ...]) -> np.ndarray | None:
+        """The kept component posteriors if they belong to these rows and parameters."""
+        cache = getattr(self, "_stats_cache", None)
+        self._stats_cache = None  # used once: do not hold the memory any longer
+        if cache is None or cache[1] is not bank or cache[0].shape != X.shape:
+            return None
+        return cache[2] if np.array_equal(cache[0], X) else None
 
     # ------------------------------------------------------------------ learning
     def new_stats(self) -> dict[str, np.ndarray]:
@@ -154,25 +185,30 @@ class GaussianMixtureEmission(Emission):
         return {"w": np.zeros((k, m)), "s1": np.zeros((k, m, d)), "s2": np.zeros(s2)}
 
     def accumulate(self, stats: dict[str, np.ndarray], X: np.ndarray, gamma: np.ndarray) -> None:
-        """Responsibilities ``gamma[t, k] * p(m | x_t, k)`` and their moments."""
+        """Responsibilities ``gamma[t, k] * p(m | x_t, k)`` and their moments.
+
+        One compiled pass per block gives the component log-densities, the per-state
+        log-sum-exp and the responsibilities (no (rows, components, features) temporaries);
+        the moments are matrix products.
+        """
         X = self._check_X(X)
         gamma = self._check_gamma(gamma, X.shape[0])
         k, m, d = self.n_states, self.n_mix, self.n_features
         shift = self._shift()
-        for rows in row_blocks(X.shape[0], self._per_row()):
-            comp = self._component_log(X[rows])
-            total = logsumexp_middle(comp)
-            total[~np.isfinite(total)] = 0.0
-            comp -= total[:, None, :]
-            resp = np.exp(comp, out=comp)
-            resp *= gamma[rows][:, None, :]
-            w, s1, s2 = g.weighted_stats(
-                X[rows], resp.reshape(-1, m * k), shift, self.covariance_type
-            )
-            # Component-major (M, K) results back to the (K, M) layout of the parameters.
-            stats["w"] += w.reshape(m, k).T
-            stats["s1"] += np.swapaxes(s1.reshape(m, k, d), 0, 1)
-            stats["s2"] += np.swapaxes(s2.reshape((m, k) + s2.shape[1:]), 0, 1)
+        bank = self._bank()
+        ct = self.covariance_type
+        post = self._cached_posteriors(X, bank)
+        packed = np.zeros((k * m, g.moment_columns(d, ct)))
+        for rows in row_blocks(X.shape[0], k * m + 2 * d + 1, budget=_ACC_BLOCK):
+            if post is None:
+                _, resp = g.mixture_responsibilities(X[rows], bank, ct, m, gamma[rows])
+            else:
+                resp = (post[rows].reshape(-1, k, m) * gamma[rows][:, :, None]).reshape(-1, k * m)
+            packed += g.weighted_moments(X[rows], resp, shift, ct)
+        w, s1, s2 = g.unpack_moments(packed, d, ct)
+        stats["w"] += w.reshape(k, m)
+        stats["s1"] += s1.reshape(k, m, d)
+        stats["s2"] += s2.reshape(stats["s2"].shape)
 
     def m_step(self, stats: dict[str, np.ndarray]) -> list[str]:
         """Weights, means and covariances; empty states/components keep theirs."""

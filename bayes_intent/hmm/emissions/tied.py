@@ -111,6 +111,7 @@ class TiedMixtureEmission(Emission):
         self.n_features = self.means.shape[1]
         self.covars = as_float_array("covars", covars)
         self.variance_floor_ = np.full(self.n_features, self.var_floor)
+        self._bank_cache = g.BankCache()
         self.validate()
 
     @classmethod
@@ -144,7 +145,8 @@ class TiedMixtureEmission(Emission):
         products ``P = E @ weights.T``, the state log-likelihoods and the mask of entries
         recomputed exactly.
         """
-        dens = g.log_density(X, self.means, self.covars, self.covariance_type)
+        bank = self._bank_cache.get(self.means, self.covars, self.covariance_type)
+        dens = g.log_density_bank(X, bank, self.covariance_type)
         top = dens.max(axis=1, keepdims=True)
         top = np.where(np.isfinite(top), top, 0.0)
         expd = np.exp(dens - top)

@@ -1,0 +1,395 @@
+"""Compiled log-densities of a bank of Gaussians and per-state mixture log-sum-exp.
+
+The kernels work on blocks of ``_B`` rows held transposed, ``xt[j, b] = X[t0 + b, j]``, so
+every inner loop runs over the 64 rows of a block: it has a fixed trip count and vectorizes
+whatever the number of components or features (a loop over 5 states or 3 features would
+not). Quadratic forms are evaluated directly, ``sum_j h_cj (x_j - mu_cj)^2`` (diagonal) or
+``|P_c (x - mu_c)|^2`` with ``P_c`` the inverse Cholesky factor of the covariance (full):
+every term is non-negative, so there is no cancellation and a far outlier gives a large
+negative value or ``-inf``, never NaN (a full quadratic form whose partial sums overflow
+to ``inf - inf`` is mapped to ``-inf`` when the row itself is finite).
+
+Mixtures are reduced per state with a log-sum-exp whose exponentials and logarithms are
+`_exp_nonpos` and `_log_pos`, polynomial versions accurate to about one rounding that the
+compiler vectorizes (numba's ``np.exp`` / ``np.log`` in a loop are scalar libm calls, several
+times slower). No fast-math anywhere: ``-inf`` (zero mixture weights) and NaN inputs pass
+through exactly.
+
+Component banks are flat: ``n_comp`` Gaussians with means ``mu (n_comp, D)``; a mixture of
+``M`` components per state stores state ``k``'s components at ``k * M .. k * M + M - 1``.
+Callers pass C-contiguous float64 arrays; nothing here validates. The public kernels release
+the GIL (they only touch their arguments and their own scratch), so threads evaluating
+different models run in parallel.
+
+Numba caches each function keyed on this file; after editing it, delete this package's
+``__pycache__/_density_kernels*.nbi`` / ``.nbc`` files if results look stale.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic as _numba_intrinsic
+
+# Typed as Any: mypy reads the decorated function's signature with `typingctx` first.
+intrinsic: Any = _numba_intrinsic
+
+__all__ = ["diag_bank", "full_bank", "mixture_diag", "mixture_full"]
+
+_B = 64
+"""Rows per block (the vector loop length)."""
+
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_EXP_MIN = -708.0
+"""Below this ``exp`` is returned as exactly 0 (``exp(-708)`` is still a normal number)."""
+
+
+@intrinsic
+def _bits_to_f64(typingctx, bits):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, ARG001
+    """Reinterpret an int64 as the float64 with the same bits."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202, ARG001
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return sig, codegen
+
+
+@intrinsic
+def _f64_to_bits(typingctx, value):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, ARG001
+    """Reinterpret a float64 as the int64 with the same bits."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202, ARG001
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _log_pos(x: float) -> float:
+    """``log(x)`` for normal ``x > 0``, relative error about 2e-16; 0 gives ``-inf``.
+
+    ``x = 2**e m`` with ``m`` in ``[sqrt(1/2), sqrt(2))`` read from the bits, then
+    ``log m = 2 atanh(f)``, ``f = (m - 1) / (m + 1)``, by its odd series to ``f**21``
+    (``|f| < 0.172``). Vectorizes, unlike the libm call numba makes for ``np.log``.
+    Subnormal, infinite and NaN arguments are not expected (NaN gives NaN).
+    """
+    bits = _f64_to_bits(x)
+    e = (bits >> 52) - 1023
+    m = _bits_to_f64((bits & 0xFFFFFFFFFFFFF) | 0x3FF0000000000000)
+    big = m > 1.4142135623730951
+    m = 0.5 * m if big else m
+    ef = float(e + 1) if big else float(e)
+    f = (m - 1.0) / (m + 1.0)
+    f2 = f * f
+    p = 1.0 / 21.0
+    p = p * f2 + 1.0 / 19.0
+    p = p * f2 + 1.0 / 17.0
+    p = p * f2 + 1.0 / 15.0
+    p = p * f2 + 1.0 / 13.0
+    p = p * f2 + 1.0 / 11.0
+    p = p * f2 + 1.0 / 9.0
+    p = p * f2 + 1.0 / 7.0
+    p = p * f2 + 1.0 / 5.0
+    p = p * f2 + 1.0 / 3.0
+    v = ef * _LN2_HI + (2.0 * f + (2.0 * f * f2 * p + ef * _LN2_LO))
+    if x > 0.0:
+        return v
+    return -np.inf if x == 0.0 else x - x
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _exp_nonpos(x: float) -> float:
+    """``exp(x)`` for ``x <= 0`` (``-inf`` allowed), relative error below 3e-16.
+
+    ``exp(x) = 2**n exp(r)`` with ``n = round(x / ln 2)``, ``|r| <= ln(2) / 2`` (ln 2 split
+    in two parts so ``n ln 2`` is exact) and the degree-13 Taylor polynomial of ``exp(r)``.
+    Arguments below ``_EXP_MIN`` give exactly 0, and so does NaN (callers keep NaN in the
+    log-sum-exp's shift, see `_mixture_reduce`).
+    """
+    xc = max(x, _EXP_MIN)
+    n = np.floor(xc * _LOG2E + 0.5)
+    r = (xc - n * _LN2_HI) - n * _LN2_LO
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    p = p * r + 1.0
+    v = p * _bits_to_f64((np.int64(n) + 1023) << 52)
+    # one select, no branch: the compiler keeps the loop vectorized
+    return v if x >= _EXP_MIN else 0.0
+
+
+# ---------------------------------------------------------------------------------------
+# one block of component log-densities: acc[c, b] for rows t0 .. t0 + nb - 1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _load_block(X: np.ndarray, t0: int, nb: int, xt: np.ndarray) -> None:
+    # Rows past nb keep earlier (finite) values: the fixed-length loops may read them.
+    for j in range(X.shape[1]):
+        for b in range(nb):
+            xt[j, b] = X[t0 + b, j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_diag(
+    xt: np.ndarray, mu: np.ndarray, hp: np.ndarray, const: np.ndarray, acc: np.ndarray
+) -> None:
+    n_comp, d = mu.shape
+    for c in range(n_comp):
+        cc = const[c]
+        for b in range(_B):
+            acc[c, b] = cc
+        for j in range(d):
+            m = mu[c, j]
+            h = hp[c, j]
+            for b in range(_B):
+                z = xt[j, b] - m
+                acc[c, b] -= h * z * z
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_full(
+    xt: np.ndarray,
+    mu: np.ndarray,
+    inv_chol: np.ndarray,
+    const: np.ndarray,
+    acc: np.ndarray,
+    diff: np.ndarray,
+    z: np.ndarray,
+    row_nan: np.ndarray,
+) -> None:
+    n_comp, d = mu.shape
+    for b in range(_B):
+        bad = False
+        for j in range(d):
+            bad |= xt[j, b] != xt[j, b]
+        row_nan[b] = bad
+    for c in range(n_comp):
+        for j in range(d):
+            m = mu[c, j]
+            for b in range(_B):
+                diff[j, b] = xt[j, b] - m
+        cc = const[c]
+        for b in range(_B):
+            acc[c, b] = cc
+        for j in range(d):
+            for b in range(_B):
+                z[b] = 0.0
+            for i in range(j + 1):
+                p = inv_chol[c, j, i]
+                for b in range(_B):
+                    z[b] += p * diff[i, b]
+            for b in range(_B):
+                acc[c, b] -= 0.5 * z[b] * z[b]
+        for b in range(_B):
+            # NaN here with a finite row means the partial sums overflowed (inf - inf).
+            if acc[c, b] != acc[c, b] and not row_nan[b]:
+                acc[c, b] = -np.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _store_block(acc: np.ndarray, t0: int, nb: int, out: np.ndarray) -> None:
+    for b in range(nb):
+        for c in range(acc.shape[0]):
+            out[t0 + b, c] = acc[c, b]
+
+
+# ---------------------------------------------------------------------------------------
+# per-state log-sum-exp over M components, optionally with the responsibilities
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _mixture_reduce(
+    acc: np.ndarray,
+    n_mix: int,
+    t0: int,
+    nb: int,
+    out: np.ndarray,
+    gamma: np.ndarray,
+    resp: np.ndarray,
+    want_resp: bool,
+    top: np.ndarray,
+    tot: np.ndarray,
+) -> None:
+    """Write ``out[t, k] = log sum_m exp(acc[k M + m])`` for one block.
+
+    With `want_resp` also ``resp[t, k M + m] = gamma[t, k] exp(acc[k M + m] - out[t, k])``
+    (0 where ``out`` is -inf or NaN). ``acc`` is overwritten by the shifted exponentials.
+    A NaN row has a NaN maximum, so its ``out`` is NaN.
+    """
+    n_states = acc.shape[0] // n_mix
+    for k in range(n_states):
+        c0 = k * n_mix
+        for b in range(_B):
+            top[b] = acc[c0, b]
+        for m in range(1, n_mix):
+            for b in range(_B):
+                v = acc[c0 + m, b]
+                top[b] = v if v > top[b] else top[b]
+        for b in range(_B):
+            # all components -inf: shift by 0 so the sum is 0 and the log -inf, not NaN
+            if top[b] == -np.inf:
+                top[b] = 0.0
+            tot[b] = 0.0
+        for m in range(n_mix):
+            for b in range(_B):
+                e = _exp_nonpos(acc[c0 + m, b] - top[b])
+                acc[c0 + m, b] = e
+                tot[b] += e
+        for b in range(nb):
+            out[t0 + b, k] = top[b] + _log_pos(tot[b])
+        if want_resp:
+            for b in range(nb):
+                s = tot[b]
+                scale = gamma[t0 + b, k] / s if s > 0.0 else 0.0
+                for m in range(n_mix):
+                    resp[t0 + b, c0 + m] = acc[c0 + m, b] * scale
+
+
+# ---------------------------------------------------------------------------------------
+# public kernels
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def diag_bank(
+    X: np.ndarray, mu: np.ndarray, hp: np.ndarray, const: np.ndarray, out: np.ndarray
+) -> None:
+    """Diagonal-covariance Gaussian log-densities.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    mu : ndarray of shape (n_comp, n_features)
+        Means.
+    hp : ndarray of shape (n_comp, n_features)
+        Half precisions ``0.5 / variance``.
+    const : ndarray of shape (n_comp,)
+        ``log weight - 0.5 (sum log variance + D log 2 pi)``; ``-inf`` gives a ``-inf`` column.
+    out : ndarray of shape (n_samples, n_comp)
+        Written with ``const_c - sum_j hp_cj (x_j - mu_cj)^2``.
+    """
+    n, d = X.shape
+    xt = np.zeros((d, _B))
+    acc = np.empty((mu.shape[0], _B))
+    for t0 in range(0, n, _B):
+        nb = min(_B, n - t0)
+        _load_block(X, t0, nb, xt)
+        _block_diag(xt, mu, hp, const, acc)
+        _store_block(acc, t0, nb, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def full_bank(
+    X: np.ndarray, mu: np.ndarray, inv_chol: np.ndarray, const: np.ndarray, out: np.ndarray
+) -> None:
+    """Full-covariance Gaussian log-densities.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    mu : ndarray of shape (n_comp, n_features)
+    inv_chol : ndarray of shape (n_comp, n_features, n_features)
+        Lower-triangular ``P_c = L_c^{-1}`` with ``L_c L_c^T`` the covariance (only the
+        lower triangle is read).
+    const : ndarray of shape (n_comp,)
+        ``log weight - 0.5 (log det + D log 2 pi)``.
+    out : ndarray of shape (n_samples, n_comp)
+        Written with ``const_c - 0.5 |P_c (x - mu_c)|^2``.
+    """
+    n, d = X.shape
+    xt = np.zeros((d, _B))
+    acc = np.empty((mu.shape[0], _B))
+    diff = np.empty((d, _B))
+    z = np.empty(_B)
+    row_nan = np.zeros(_B, dtype=np.bool_)
+    for t0 in range(0, n, _B):
+        nb = min(_B, n - t0)
+        _load_block(X, t0, nb, xt)
+        _block_full(xt, mu, inv_chol, const, acc, diff, z, row_nan)
+        _store_block(acc, t0, nb, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_diag(
+    X: np.ndarray,
+    mu: np.ndarray,
+    hp: np.ndarray,
+    const: np.ndarray,
+    n_mix: int,
+    out: np.ndarray,
+    gamma: np.ndarray,
+    resp: np.ndarray,
+    want_resp: bool,
+) -> None:
+    """State log-likelihoods of diagonal Gaussian mixtures, optionally responsibilities.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    mu, hp, const
+        The bank as in `diag_bank`, state-major (``n_comp = n_states * n_mix``); ``const``
+        includes the log mixture weights.
+    n_mix : int
+    out : ndarray of shape (n_samples, n_states)
+        Written with ``log sum_m exp(component log-density)``.
+    gamma : ndarray of shape (n_samples, n_states)
+        State posteriors (read only if `want_resp`).
+    resp : ndarray of shape (n_samples, n_comp)
+        Written with ``gamma[t, k] p(m | x_t, k)`` if `want_resp`.
+    want_resp : bool
+    """
+    n, d = X.shape
+    xt = np.zeros((d, _B))
+    acc = np.empty((mu.shape[0], _B))
+    top = np.empty(_B)
+    tot = np.empty(_B)
+    for t0 in range(0, n, _B):
+        nb = min(_B, n - t0)
+        _load_block(X, t0, nb, xt)
+        _block_diag(xt, mu, hp, const, acc)
+        _mixture_reduce(acc, n_mix, t0, nb, out, gamma, resp, want_resp, top, tot)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def mixture_full(
+    X: np.ndarray,
+    mu: np.ndarray,
+    inv_chol: np.ndarray,
+    const: np.ndarray,
+    n_mix: int,
+    out: np.ndarray,
+    gamma: np.ndarray,
+    resp: np.ndarray,
+    want_resp: bool,
+) -> None:
+    """`mixture_diag` for full covariances (bank as in `full_bank`)."""
+    n, d = X.shape
+    xt = np.zeros((d, _B))
+    acc = np.empty((mu.shape[0], _B))
+    diff = np.empty((d, _B))
+    z = np.empty(_B)
+    row_nan = np.zeros(_B, dtype=np.bool_)
+    top = np.empty(_B)
+    tot = np.empty(_B)
+    for t0 in range(0, n, _B):
+        nb = min(_B, n - t0)
+        _load_block(X, t0, nb, xt)
+        _block_full(xt, mu, inv_chol, const, acc, diff, z, row_nan)
+        _mixture_reduce(acc, n_mix, t0, nb, out, gamma, resp, want_resp, top, tot)
