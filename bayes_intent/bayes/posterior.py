@@ -6,10 +6,10 @@ import dataclasses
 import importlib.util
 import os
 import sys
-import threading
 import time
 import warnings
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,13 @@ __all__ = [
 ]
 
 _EPS = 1e-4
+# Chains start at the EM point jittered by U(-j, j) in every unconstrained coordinate. PyMC's
+# j = 1 scales standard deviations and the gaps of ordered means by up to e, enough to start a
+# chain in the basin of a label-switched mode (states split by another feature) that the
+# ordering then traps: R-hat 1.5 in 2 of 20 ergodic coverage runs. j = 0.1 is about one
+# posterior standard deviation at modest data sizes: chains start apart, inside one basin.
+_EM_JITTER = 0.1
+_DEFAULT_JITTER = 1.0  # init="default": PyMC's jitter around its default point
 _SAMPLERS = ("auto", "nutpie", "pymc")
 
 
@@ -122,20 +129,38 @@ def _interactive() -> bool:
     return bool(isatty and isatty())
 
 
-def _flat_initial_point_fn(model: pm.Model, initvals: dict[str, np.ndarray] | None) -> Any:
-    """Seeded function -> flat unconstrained start, EM values jittered by U(-1, 1) as in PyMC."""
+def _start_fn(
+    model: pm.Model, initvals: dict[str, np.ndarray] | None, jitter: float
+) -> Callable[[Any], dict[str, np.ndarray]]:
+    """Seeded function -> one chain's unconstrained start: the EM (or default) point + U(-j, j).
+
+    The unjittered point is computed once, so the function is cheap and thread safe (nutpie
+    asks for its chains' starts from several threads).
+    """
     from pymc.initial_point import make_initial_point_fn
 
     fn = make_initial_point_fn(
-        model=model, overrides=initvals, jitter_rvs=set(model.free_RVs), return_transformed=True
+        model=model, overrides=initvals, jitter_rvs=set(), return_transformed=True
     )
+    base = {name: np.asarray(v, np.float64) for name, v in fn(0).items()}
+
+    def start(seed: Any = None) -> dict[str, np.ndarray]:
+        rng = np.random.default_rng(seed)
+        return {n: v + rng.uniform(-jitter, jitter, size=v.shape) for n, v in base.items()}
+
+    return start
+
+
+def _flat_initial_point_fn(
+    model: pm.Model, initvals: dict[str, np.ndarray] | None, jitter: float
+) -> Callable[[Any], np.ndarray]:
+    """`_start_fn` flattened in the order of the model's free variables, as nutpie wants it."""
+    start = _start_fn(model, initvals, jitter)
     names = [model.rvs_to_values[v].name for v in model.free_RVs]
-    lock = threading.Lock()  # nutpie asks from several threads; the compiled function is not safe
 
     def flat(seed: Any = None) -> np.ndarray:
-        with lock:
-            point = fn(seed)
-        return np.concatenate([np.asarray(point[n], np.float64).ravel() for n in names])
+        point = start(seed)
+        return np.concatenate([point[n].ravel() for n in names])
 
     return flat
 
@@ -192,7 +217,10 @@ def _sample_nutpie(
 
     compiled, compile_s, reused = _nutpie_model(model, info)
     compiled = dataclasses.replace(
-        compiled, initial_point_func=_flat_initial_point_fn(model, initvals)
+        compiled,
+        initial_point_func=_flat_initial_point_fn(
+            model, initvals, _DEFAULT_JITTER if initvals is None else _EM_JITTER
+        ),
     )
     t0 = time.perf_counter()
     idata = nutpie.sample(
@@ -227,6 +255,11 @@ def _sample_pymc(
 ) -> tuple[xr.DataTree, dict[str, Any]]:
     # numba mode unless the caller asks for another (the benchmark times the C backend too)
     compile_kwargs = {"mode": "NUMBA", **kwargs.pop("compile_kwargs", {})}
+    starts: list[dict[str, np.ndarray]] | None = None
+    if initvals is not None:
+        # the same bounded jitter as for nutpie; PyMC's own jitter is U(-1, 1)
+        start = _start_fn(model, initvals, _EM_JITTER)
+        starts = [start(s) for s in np.random.SeedSequence(seed).spawn(chains)]
     t0 = time.perf_counter()
     with model:
         idata = pm.sample(
@@ -235,7 +268,8 @@ def _sample_pymc(
             chains=chains,
             cores=cores,
             random_seed=seed,
-            initvals=initvals,
+            initvals=starts,
+            init="jitter+adapt_diag" if starts is None else "adapt_diag",
             progressbar=progressbar,
             compile_kwargs=compile_kwargs,
             nuts_sampler="pymc",
@@ -261,7 +295,7 @@ def sample_posterior(
     cores: int | None = None,
     **kwargs: Any,
 ) -> xr.DataTree:
-    """Sample a model from `build_bayesian_hmm`, every chain started from its own EM fit.
+    """Sample a model from `build_bayesian_hmm`, every chain started near the best EM fit.
 
     Parameters
     ----------
@@ -278,8 +312,11 @@ def sample_posterior(
         compile once. "pymc" is PyMC's NUTS compiled in numba mode (the C backend finds no
         BLAS on a pip install).
     init : {"em", "default"}
-        EM starts (advised: jittered defaults put left-right chains in wrong modes) or
-        PyMC's jittered defaults.
+        "em": the best of ``chains`` EM restarts of the NumPy core, jittered per chain by
+        U(-0.1, 0.1) in every unconstrained coordinate (advised: PyMC's U(-1, 1) can start
+        a chain in a label-switched mode that the mean ordering then traps, and jittered
+        defaults put left-right chains in wrong modes). "default": PyMC's default point
+        jittered by U(-1, 1).
     progressbar : bool, optional
         The sampler's own progress display; default on in a terminal or notebook, off
         otherwise (scripts, tests, logs).
@@ -314,7 +351,7 @@ def sample_posterior(
     which = resolve_sampler(sampler)
     root = np.random.SeedSequence(random_seed)
     seeds = [int(s.generate_state(1)[0]) for s in root.spawn(chains + 1)]
-    # one best-of-restarts EM point; the samplers' jitter then spreads the chains around it
+    # one best-of-restarts EM point; a bounded jitter (`_EM_JITTER`) spreads the chains around it
     t0 = time.perf_counter()
     initvals = em_initvals(info, seeds[:chains]) if init == "em" else None
     em_time = time.perf_counter() - t0

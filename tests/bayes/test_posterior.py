@@ -220,3 +220,67 @@ def test_nutpie_reuses_its_compiled_model_for_new_data(tmp_path, monkeypatch):
     idata.to_netcdf(tmp_path / "nutpie.nc")
     back = _arviz.load(tmp_path / "nutpie.nc")
     assert convergence_report(back)["divergences"] == convergence_report(idata)["divergences"]
+
+
+def _ergodic_model():
+    truth = GaussianHMM.from_params(
+        [0.6, 0.4], [[0.9, 0.1], [0.2, 0.8]], means=[[-1.0, 0.5], [1.5, -0.5]],
+        covars=[[1.0, 0.6], [0.5, 1.0]],
+    )  # fmt: skip
+    seqs = [truth.sample(60, random_state=i)[0] for i in range(2)]
+    return build_bayesian_hmm(seqs, 2, topology="ergodic", priors="default", order_feature=0)
+
+
+def _unconstrained(ev):
+    # PyMC's transforms written out: simplex (K=2) 0.5 log(p0 / p1), ordered [x0, log gaps], log
+    logit = {k: 0.5 * np.log(v[:1] / v[1:]) for k, v in ev.items() if k.startswith(("start", "tr"))}
+    gaps = np.log(np.diff(ev["means_ordered"]))
+    return {
+        **{f"{k}_simplex__": v for k, v in logit.items()},
+        "means_ordered_ordered__": np.r_[ev["means_ordered"][0], gaps],
+        "means_rest": ev["means_rest"],
+        "sigma_log__": np.log(ev["sigma"]),
+    }
+
+
+@pytest.mark.parametrize("which", ["pymc", "nutpie"])
+def test_chains_start_in_the_em_basin(monkeypatch, which):
+    # PyMC's U(-1, 1) jitter started a chain in a label-switched mode trapped by the mean
+    # ordering (R-hat 1.5); starts must stay within U(-0.1, 0.1) of the EM point, per chain
+    seen: dict[str, Any] = {}
+    em = posterior.em_initvals
+    monkeypatch.setattr(posterior, "em_initvals", lambda *a: seen.setdefault("em", em(*a)))
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs, args=args)
+        raise _Stop
+
+    if which == "pymc":
+        monkeypatch.setattr(pm, "sample", fake)
+    else:
+        nutpie = pytest.importorskip("nutpie")
+        monkeypatch.setattr(nutpie, "sample", fake)
+        monkeypatch.setattr(posterior, "_nutpie_model", lambda m, i: (_FakeCompiled(), 0.0, False))
+    model = _ergodic_model()
+    with pytest.raises(_Stop):
+        sample_posterior(model, chains=4, sampler=which, random_seed=1)
+    want = _unconstrained(seen["em"])
+    if which == "pymc":
+        assert seen["init"] == "adapt_diag"  # no second jitter on top
+        starts = seen["initvals"]
+    else:
+        names = [model.rvs_to_values[v].name for v in model.free_RVs]
+        sizes = np.cumsum([np.size(want[n]) for n in names])[:-1]
+        flat = [seen["args"][0].initial_point_func(s) for s in (11, 12, 13, 14)]
+        starts = [
+            {
+                n: v.reshape(np.shape(want[n]))
+                for n, v in zip(names, np.split(x, sizes), strict=True)
+            }
+            for x in flat
+        ]
+    assert len(starts) == 4 and set(starts[0]) == set(want)
+    dev = np.array([np.concatenate([np.ravel(st[n] - want[n]) for n in want]) for st in starts])
+    assert np.abs(dev).max() <= 0.1
+    # jittered, differently per chain: R-hat still compares dispersed starts
+    assert np.abs(dev).max() > 0.05 and np.all(np.abs(dev[0] - dev[1:]) > 0)
