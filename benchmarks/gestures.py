@@ -9,10 +9,11 @@ and non-gesture motion between them):
   the first state of any unit from the last state of any other), decoded by Viterbi.
 
 Protocol: leave-one-person-out over the simulated people (default 5 people, 8 sequences per
-scene each; ``--people 8 --sequences 6`` is the larger run reported too). The insertion
-penalty is chosen per fold by an inner leave-one-person-out over the training people only;
-the features, the states per gesture and the mixtures were fixed on a development data set
-of other people (seed 1), never on the people tested here (seed 0).
+scene each; ``--people 8 --sequences 6`` is the larger run reported too). ``--extra 1 8 6``
+also trains every fold on the development people (seed 1), who are never tested. The
+insertion penalty is chosen per fold by an inner leave-one-person-out over the fold's
+tested-set training people only; the features, the states per gesture and the mixtures were
+fixed on the development people (seed 1), never on the people tested here (seed 0).
 
 A sequence counts as correct when its decoded gesture sequence (every gesture occurrence,
 in order) equals the performed one. The wrong strategy check parses the required order
@@ -54,6 +55,8 @@ GARBAGE = "__garbage__"
 KINDS = ("gmm", "hmm", "merged")
 PENALTIES = (0.0, -15.0, -30.0, -60.0, -100.0)
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
+# the development people (seed 1), which ``--extra 1 8 6`` adds to every fold's training data
+EXTRA = (1, 8, 6)
 
 
 def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
@@ -73,7 +76,10 @@ def gesture_features(rec: Recording) -> np.ndarray:
     Columns: torso-centred, shoulder-scaled elbow/wrist/hand positions and velocities (18),
     the log distance from the hand to the nearest object, and that object's lift along the
     body's up axis and horizontal slide from where it started (both arcsinh-compressed at
-    1 cm), so a lift, a slide and a touch without motion look different.
+    1 cm), so a lift, a slide and a touch without motion look different; last, the hand's
+    position relative to the nearest object in the body frame (3, in shoulder widths,
+    tanh-compressed beyond about 0.3), so the approach and the contact look alike wherever
+    the person sits and whichever object is acted on.
 
     Parameters
     ----------
@@ -82,7 +88,7 @@ def gesture_features(rec: Recording) -> np.ndarray:
 
     Returns
     -------
-    ndarray of shape (n_frames, 21)
+    ndarray of shape (n_frames, 24)
     """
     arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
     hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
@@ -104,7 +110,25 @@ def gesture_features(rec: Recording) -> np.ndarray:
         ],
         1,
     )
-    return np.concatenate([arm, extra], 1)
+    rel = (hand - pos[rows, near]) @ _body_axes(rec, up).T
+    rel = 0.3 * np.tanh(rel / (0.3 * _shoulder_width(rec)))
+    return np.concatenate([arm, extra, rel], 1)
+
+
+def _shoulder_width(rec: Recording) -> float:
+    left = _cols(rec, ["shoulder_left_x", "shoulder_left_y", "shoulder_left_z"])[:10].mean(0)
+    right = _cols(rec, ["shoulder_right_x", "shoulder_right_y", "shoulder_right_z"])[:10].mean(0)
+    return float(np.linalg.norm(right - left))
+
+
+def _body_axes(rec: Recording, up: np.ndarray) -> np.ndarray:
+    """Rows: left-to-right shoulder axis, forward, up (from the first frames, orthonormal)."""
+    left = _cols(rec, ["shoulder_left_x", "shoulder_left_y", "shoulder_left_z"])[:10].mean(0)
+    right = _cols(rec, ["shoulder_right_x", "shoulder_right_y", "shoulder_right_z"])[:10].mean(0)
+    ex = right - left
+    ex = ex - (ex @ up) * up
+    ex /= np.linalg.norm(ex)
+    return np.stack([ex, np.cross(up, ex), up])
 
 
 def action_labels(rec: Recording) -> np.ndarray:
@@ -201,9 +225,13 @@ def tune_penalty(
     n_mix: int,
     seed: int,
 ) -> float:
-    """Insertion penalty with the best inner leave-one-person-out order accuracy."""
+    """Insertion penalty with the best inner leave-one-person-out order accuracy.
+
+    Only the tested set's training people are held out in turn (``person >= 0``); extra
+    training people (negative ids) are always trained on, never scored.
+    """
     hits = np.zeros(len(PENALTIES))
-    for p in np.unique(person[train]):
+    for p in np.unique(person[train][person[train] >= 0]):
         tr, te = train[person[train] != p], train[person[train] == p]
         mu, sd = _standardize([X[i] for i in tr])
         Z = {i: (X[i] - mu) / sd for i in np.concatenate([tr, te])}
@@ -224,8 +252,23 @@ def run(
     n_mix: int = 1,
     kinds: Sequence[str] = KINDS,
     cache_dir: Path | None = CACHE,
+    extra: tuple[int, int, int] | None = None,
 ) -> dict[str, Any]:
     """Leave-one-person-out continuous recognition with each model type.
+
+    Parameters
+    ----------
+    n_people, n_sequences, seed
+        The tested data set: people, sequences per person and scene, simulation seed.
+    n_states, n_mix
+        States per gesture unit and Gaussians per state.
+    kinds : sequence of str
+        Model types among ``KINDS``.
+    cache_dir : Path, optional
+        Where simulated data are cached.
+    extra : (seed, n_people, n_sequences), optional
+        Other simulated people added to every fold's training data (never tested); their
+        seed must differ from ``seed`` so that they are different people.
 
     Returns
     -------
@@ -238,11 +281,27 @@ def run(
     recs = gesture_sequences(
         n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, cache_dir=cache_dir
     )
+    n_tested = len(recs)
+    person = np.array([r.meta["person_info"]["person_id"] for r in recs])
+    if extra is not None:
+        if extra[0] == seed:
+            raise ValueError(
+                f"`extra` must use a seed other than the tested one ({seed}); got {extra!r}"
+            )
+        more = gesture_sequences(
+            n_people=extra[1],
+            n_sequences=extra[2],
+            seed=extra[0],
+            progress=False,
+            cache_dir=cache_dir,
+        )
+        recs = recs + more
+        # negative ids: training-only people, never held out
+        person = np.concatenate([person, [-1 - r.meta["person_info"]["person_id"] for r in more]])
     X = [gesture_features(r) for r in recs]
     labels = [action_labels(r) for r in recs]
     truth = [performed(r) for r in recs]
-    person = np.array([r.meta["person_info"]["person_id"] for r in recs])
-    scene = np.array([r.meta["scene"] for r in recs])
+    scene = np.array([r.meta["scene"] for r in recs[:n_tested]])
     grammar = parse(REQUIRED)
     out: dict[str, Any] = {
         "scenes": sorted(set(scene)),
@@ -250,16 +309,16 @@ def run(
     }
     for kind in kinds:
         t0 = time.perf_counter()
-        hyp: list[list[str]] = [[] for _ in recs]
+        hyp: list[list[str]] = [[] for _ in range(n_tested)]
         chosen = []
-        for p in np.unique(person):
+        for p in np.unique(person[person >= 0]):
             tr, te = np.flatnonzero(person != p), np.flatnonzero(person == p)
             pen = tune_penalty(kind, X, labels, truth, person, tr, n_states, n_mix, seed)
             chosen.append(pen)
             found = _fold(kind, X, labels, tr, te, n_states, n_mix, pen, seed)
             for i, h in zip(te, found, strict=True):
                 hyp[i] = h
-        ok = np.array([h == t for h, t in zip(hyp, truth, strict=True)])
+        ok = np.array([h == t for h, t in zip(hyp, truth[:n_tested], strict=True)])
         flagged = np.array([not grammar.accepts(h) for h in hyp])
         out[kind] = {
             "order": {s: float(ok[scene == s].mean()) for s in set(scene)},
@@ -269,7 +328,9 @@ def run(
             "seconds": time.perf_counter() - t0,
             "hyp": hyp,
         }
-    out["truth"] = truth
+    out["truth"] = truth[:n_tested]
+    out["person"] = person[:n_tested].tolist()
+    out["extra"] = extra
     out["scene"] = scene.tolist()
     return out
 
@@ -333,10 +394,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--states", type=int, default=8)
     ap.add_argument("--mix", type=int, default=1)
     ap.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS)
+    ap.add_argument(
+        "--extra",
+        type=int,
+        nargs=3,
+        default=None,
+        metavar=("SEED", "PEOPLE", "SEQUENCES"),
+        help=f"other simulated people added to the training data of every fold, e.g. "
+        f"{' '.join(map(str, EXTRA))} (the development people)",
+    )
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
-    res = run(args.people, args.sequences, args.seed, args.states, args.mix, args.kinds)
+    extra = None if args.extra is None else (args.extra[0], args.extra[1], args.extra[2])
+    res = run(
+        args.people, args.sequences, args.seed, args.states, args.mix, args.kinds, extra=extra
+    )
     print(table(res))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
