@@ -3,10 +3,11 @@
 Each time step works with emission probabilities shifted by the row maximum
 (``e_t = exp(ll_t - max ll_t)``, so ``max e_t = 1``) and a filtered vector normalized to
 sum 1; the log normalizers are accumulated.  Structural zeros stay exact zeros.  A
-product that falls below ``TINY`` (1e-250 of the step's scale) is set to 0 so nothing
-ever becomes subnormal.  Each function returns ``ok = False`` when it cannot guarantee a
-result as exact as the log-space recursion; the caller then reruns that sequence with
-``_kernels_log``.
+product that falls below ``TINY`` (1e-250 of the step's scale) is set to 0 so the
+recursions never turn subnormal (the expected-count products of two such values run with
+flush-to-zero, see :func:`smooth_seq`).  Each function returns ``ok = False`` when it
+cannot guarantee a result as exact as the log-space recursion; the caller then reruns
+that sequence with ``_kernels_log``.
 
 Why dropping tiny products is safe, and when it is not
 -------------------------------------------------------
@@ -49,8 +50,10 @@ from bayes_intent.hmm._kernels_simd import (
     add_row_shift,
     argmax_sum,
     dot,
+    flush_subnormals,
     maxplus,
     mul_drop_sum,
+    restore_fp,
     row_exp,
     scale_into,
     vecmat,
@@ -323,6 +326,11 @@ def smooth_seq(
     m_seq[:, :] = 0.0
     nrt = rt.shape[1]
     hi = n - 2
+    # r_t w_{t+1}^T multiplies two probabilities that may each be near TINY: with many
+    # states and a wide emission range a tenth of those products underflow, and subnormal
+    # arithmetic made this loop 4x slower than the forward pass.  Flushing them changes
+    # nothing above 2.3e-308 absolute (the counts sum to the number of steps).
+    fp_state = flush_subnormals()
     while hi >= 0:
         lo = max(0, hi - nrt + 1)
         for r in range(hi, lo - 1, -1):
@@ -336,6 +344,7 @@ def smooth_seq(
             st = dot(al_buf, r * kp, work, obn, kp)
             ratio = st / c_buf[r + 1]
             if not (ratio >= 1.0 - ZTOL and ratio <= 1.0 + ZTOL):
+                restore_fp(fp_state)
                 return False
             inv_s = 1.0 / st
             col = r - lo
@@ -350,6 +359,7 @@ def smooth_seq(
         for i in range(k):
             vecmat_add(rt, i * nrt, e_buf, (lo + 1) * kp, kp, kp, m_seq, i * kp, nb)
         hi = lo - 1
+    restore_fp(fp_state)
     return True
 
 

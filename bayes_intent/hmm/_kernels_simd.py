@@ -562,6 +562,62 @@ def _address(typingctx, ary):  # noqa: ANN001, ANN202
     return sig, codegen
 
 
+_MXCSR_FTZ_DAZ = 0x8040
+"""MXCSR bits: flush subnormal results to zero (FTZ) and read subnormal inputs as zero (DAZ)."""
+
+_X86 = llvm_binding.get_process_triple().split("-")[0] in ("x86_64", "i386", "i686")
+
+
+@intrinsic
+def _mxcsr_or(typingctx, bits):  # noqa: ANN001, ANN202
+    """Set ``MXCSR |= bits``, or restore it with ``bits = previous | 1 << 32``.
+
+    Returns the previous register value; a no-op returning 0 off x86.
+    """
+    sig = types.int64(types.int64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        if not _X86:
+            return _I64(0)
+        i8p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i8p])
+        st = builder.module.declare_intrinsic("llvm.x86.sse.stmxcsr", fnty=fnty)
+        ld = builder.module.declare_intrinsic("llvm.x86.sse.ldmxcsr", fnty=fnty)
+        slot = cgutils.alloca_once(builder, _I32)
+        ptr = builder.bitcast(slot, i8p)
+        builder.call(st, [ptr])
+        old = builder.load(slot)
+        bits = args[0]
+        restore = builder.icmp_unsigned("!=", builder.lshr(bits, _I64(32)), _I64(0))
+        new = builder.select(
+            restore, builder.trunc(bits, _I32), builder.or_(old, builder.trunc(bits, _I32))
+        )
+        builder.store(new, slot)
+        builder.call(ld, [ptr])
+        return builder.zext(old, _I64)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def flush_subnormals() -> int:
+    """Turn on flush-to-zero for the calling thread; returns the state for :func:`restore_fp`.
+
+    For loops whose products of two small probabilities may underflow: every subnormal
+    result or operand costs a microcode assist (about a hundred cycles), while flushing
+    changes values only below 2.3e-308 absolute.  Keep the section short and call
+    :func:`restore_fp` on every exit: the mode is per thread and outlives the call.
+    """
+    return _mxcsr_or(_MXCSR_FTZ_DAZ)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def restore_fp(state: int) -> None:
+    """Restore the floating-point control state saved by :func:`flush_subnormals`."""
+    if _X86:
+        _mxcsr_or(state | (1 << 32))
+
+
 @njit(cache=True, error_model="numpy")
 def aligned_full(rows: int, cols: int, value: float) -> np.ndarray:
     """Compiled counterpart of :func:`aligned_empty`: a filled, 64-byte aligned array."""

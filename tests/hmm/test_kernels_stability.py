@@ -256,3 +256,61 @@ def test_degenerate_inputs_never_nan() -> None:
     vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
     assert_close_log(vg[0], vw[0], 1e-10, 1e-12)
     np.testing.assert_array_equal(vg[1], vw[1])
+
+
+def _clustered_gaussian_case(k: int, d: int, lengths: list[int], seed: int):  # noqa: ANN202
+    """Sticky dense model, well separated diagonal Gaussians: log-lik rows span > 1000.
+
+    With many states such rows make products of two small probabilities underflow in the
+    count accumulation of the posteriors (the regime the flush-to-zero section is for).
+    """
+    rng = np.random.default_rng(seed)
+    a = 0.2 * rng.dirichlet(np.ones(k - 1), size=k)
+    a = np.array([np.insert(a[i], i, 0.8) for i in range(k)])
+    pi = rng.dirichlet(np.ones(k))
+    means = rng.normal(0.0, 3.0 * k ** (1.0 / d), size=(k, d))
+    var = rng.uniform(0.5, 2.0, size=(k, d))
+    z = [int(rng.choice(k, p=pi))]
+    for _ in range(sum(lengths) - 1):
+        z.append(int(rng.choice(k, p=a[z[-1]])))
+    x = means[z] + np.sqrt(var[z]) * rng.standard_normal((len(z), d))
+    ll = -0.5 * (
+        ((x[:, None, :] - means[None]) ** 2 / var[None]).sum(-1)
+        + np.log(2 * np.pi * var).sum(-1)[None]
+    )
+    return log(pi), log(a), np.zeros(k), np.ascontiguousarray(ll), bounds_of(lengths)
+
+
+def test_wide_emission_range_many_states() -> None:
+    lpi, la, lend, ll, b = _clustered_gaussian_case(60, 3, [300, 250, 200], seed=3)
+    assert np.median(ll.max(axis=1) - ll.min(axis=1)) > 1000
+    assert _scaled_ok(lpi, la, lend, ll[:300])  # the fast path, not the fallback
+    got, want = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    assert_close_log(got[0], want[0], 1e-10, 1e-10)
+    for g, w in zip(got[1:], want[1:], strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-10)
+    # second oracle: counts out of each state = its posterior mass over non-final steps
+    last = b[1:] - 1
+    out_mass = got[1].sum(axis=0) - got[1][last].sum(axis=0)
+    np.testing.assert_allclose(got[2].sum(axis=1), out_mass, rtol=1e-10)
+    # the calling thread's floating-point mode is left as it was: subnormals survive
+    assert np.float64(1e-300) * np.float64(1e-10) > 0.0
+
+
+def test_flush_subnormals_section() -> None:
+    from numba import njit
+
+    from bayes_intent.hmm._kernels_simd import _X86, flush_subnormals, restore_fp
+
+    @njit
+    def products(x, y):  # noqa: ANN001, ANN202
+        # separate operands: the compiler may merge identical products across the switch
+        before = x[0] * y[0]
+        state = flush_subnormals()
+        inside = x[1] * y[1]
+        restore_fp(state)
+        return before, inside, x[2] * y[2]
+
+    before, inside, after = products(np.full(3, 1e-300), np.full(3, 1e-10))
+    assert before > 0.0 and after == before
+    assert inside == (0.0 if _X86 else before)
