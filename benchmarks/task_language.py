@@ -9,6 +9,10 @@ then embedded re-estimation), and the held-out trial is
 
 for 3, 5 and 7 states per unit, for 7 states with the optional short-pause unit, and with the
 PLACE, POSITION and REMOVE units trained on simulated painting trials instead (transfer).
+Painting trials are recognized the same way. The insertion penalty of each fold is chosen from
+a small grid by an inner leave-one-trial-out over that fold's training trials only; the
+recognition at every fixed penalty of the grid is reported beside it for reference. Every
+table is printed beside the published figures, with the issue's targets.
 Gesture spotting with each filler is measured on synthetic streams.
 Decoding speed is measured on a synthetic 10-minute, 100 Hz recording through a 20-unit free
 network of 7-state units, with beam pruning off and on.
@@ -37,15 +41,43 @@ from bayes_intent.hmm.emissions import GaussianEmission
 from bayes_intent.network import UnitHMM, compile_network, free_network, label_runs
 from bayes_intent.recognize.task import TaskRecognizer
 
-PENALTIES = (0.0, -50.0, -100.0, -200.0, -400.0)
+# insertion penalties compared, and the grid each fold chooses from on its training trials
+PENALTIES = (0.0, -25.0, -50.0, -100.0, -200.0, -400.0, -800.0)
 
-PUBLISHED = {
+PUBLISHED: dict[str, Any] = {
     "alignment_by_states": {3: 87.6, 5: 89.0, 7: 88.9},
     "recognition_by_states": {3: 83.2, 5: 83.9, 7: 84.3},
     "alignment_user_range": (84.95, 91.5),
     "recognition_user_range": (76.17, 89.33),
     "sequence_accuracy": 97.62,
+    "painting_recognition": 90.7,
+    "transfer_loss": 1.08,
 }
+
+TARGETS = {"recognition": 88.0, "alignment": 92.0, "sequence_accuracy": 98.0, "transfer_loss": 1.5}
+
+
+def _recognizer(settings: dict[str, Any], xs: list, ys: list) -> TaskRecognizer:
+    """Units trained on ``xs``; units trained on another task replace their namesakes."""
+    settings = dict(settings)
+    transfer = settings.pop("transfer_units", None)
+    rec = TaskRecognizer(**settings).fit(xs, ys)
+    if transfer:
+        for name, unit in transfer.items():
+            rec.units_[name] = unit.copy()
+        rec._build()
+    return rec
+
+
+def choose_penalty(scores: dict[float, tuple[float, float]]) -> float:
+    """The insertion penalty with the best (sequence accuracy, sample accuracy).
+
+    Several penalties often give identical decodings; of those tied for the best the middle
+    one by magnitude (the smaller of two) is taken, so the choice sits inside the plateau.
+    """
+    best = max(scores.values())
+    tied = sorted((p for p, v in scores.items() if v == best), key=abs)
+    return tied[(len(tied) - 1) // 2]
 
 
 def _fold(
@@ -53,26 +85,37 @@ def _fold(
     penalties: list[float],
     train_x: list,
     train_y: list,
+    train_trials: list,
     test_x: list,
     test_y: list,
-) -> dict[str, list]:
+) -> dict[str, Any]:
     import warnings
 
     warnings.simplefilter("ignore")
-    settings = dict(settings)
-    transfer = settings.pop("transfer_units", None)
-    rec = TaskRecognizer(**settings).fit(train_x, train_y)
-    if transfer:
-        # units trained on another task replace the ones trained here
-        for name, unit in transfer.items():
-            rec.units_[name] = unit.copy()
-        rec._build()
-    out: dict[str, list] = {
-        "aligned": [rec.align(x, label_runs(y)[0]) for x, y in zip(test_x, test_y, strict=True)]
+    # inner leave-one-trial-out over the training trials only: the penalty is chosen without
+    # ever seeing the outer test trial
+    inner_true: list = []
+    inner_pred: dict[float, list] = {pen: [] for pen in penalties}
+    for tr, te in leave_one_group_out(list(train_trials)):
+        rec = _recognizer(settings, [train_x[i] for i in tr], [train_y[i] for i in tr])
+        inner_true.extend(train_y[i] for i in te)
+        for pen in penalties:
+            rec.insertion_penalty = pen
+            inner_pred[pen].extend(rec.predict(train_x[i]) for i in te)
+    scores = {
+        pen: (sequence_accuracy(inner_true, p), sample_accuracy(inner_true, p))
+        for pen, p in inner_pred.items()
+    }
+    chosen = choose_penalty(scores)
+    rec = _recognizer(settings, train_x, train_y)
+    out: dict[str, Any] = {
+        "aligned": [rec.align(x, label_runs(y)[0]) for x, y in zip(test_x, test_y, strict=True)],
+        "chosen_penalty": chosen,
     }
     for pen in penalties:
         rec.insertion_penalty = pen
         out[f"recognized_{pen:g}"] = [rec.predict(x) for x in test_x]
+    out["recognized_chosen"] = out[f"recognized_{chosen:g}"]
     return out
 
 
@@ -83,19 +126,25 @@ def evaluate(
     trials: np.ndarray,
     settings: dict[str, Any],
     executor: Executor | None,
-    penalties: tuple[float, ...] = (0.0,),
+    penalties: tuple[float, ...] = PENALTIES,
 ) -> dict[str, Any]:
-    """Per-user leave-one-trial-out alignment and recognition accuracies."""
+    """Per-user leave-one-trial-out alignment and recognition accuracies.
+
+    Recognition is reported at every fixed penalty of ``penalties`` (for reference: choosing
+    among these on the test folds would be optimistic) and at the penalty each fold chose
+    from the same grid by an inner leave-one-trial-out over its training trials ("chosen").
+    """
     jobs = []
     for u in np.unique(users):
         idx = np.flatnonzero(users == u)
-        for tr, te in leave_one_group_out(trials[idx]):
+        for tr, te in leave_one_group_out(trials[idx].tolist()):
             tr_i, te_i = idx[tr], idx[te]
             args = (
                 settings,
                 list(penalties),
                 [xs[i] for i in tr_i],
                 [ys[i] for i in tr_i],
+                [trials[i] for i in tr_i],
                 [xs[i] for i in te_i],
                 [ys[i] for i in te_i],
             )
@@ -105,9 +154,9 @@ def evaluate(
     else:
         futs = [executor.submit(_fold, *a) for _, _, a in jobs]
         outs = [f.result() for f in futs]
-    res: dict[str, Any] = {}
-    for pen in penalties:
-        key = f"recognized_{pen:g}"
+    res: dict[str, Any] = {"chosen_penalties": [float(o["chosen_penalty"]) for o in outs]}
+    for name in [f"{pen:g}" for pen in penalties] + ["chosen"]:
+        key = f"recognized_{name}"
         per_user: dict[str, dict[str, list]] = {}
         for (u, te_i, _), out in zip(jobs, outs, strict=True):
             d = per_user.setdefault(str(u), {"true": [], "rec": [], "ali": []})
@@ -118,12 +167,13 @@ def evaluate(
             u: {
                 "alignment": 100 * sample_accuracy(d["true"], d["ali"]),
                 "recognition": 100 * sample_accuracy(d["true"], d["rec"]),
+                "sequence_accuracy": 100 * sequence_accuracy(d["true"], d["rec"]),
             }
             for u, d in per_user.items()
         }
         every_true = [t for d in per_user.values() for t in d["true"]]
         every_rec = [t for d in per_user.values() for t in d["rec"]]
-        res[f"penalty_{pen:g}"] = {
+        res[f"penalty_{name}"] = {
             "users": users_res,
             "alignment_mean": float(np.mean([v["alignment"] for v in users_res.values()])),
             "recognition_mean": float(np.mean([v["recognition"] for v in users_res.values()])),
@@ -247,6 +297,231 @@ def spotting(
     return out
 
 
+def _table(header: list[str], rows: list[list[str]]) -> None:
+    """Print a Markdown table."""
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print()
+
+
+def _penalties(res: dict[str, Any]) -> str:
+    """How often each insertion penalty was chosen, e.g. ``-200 ×31, -400 ×19``."""
+    vals, counts = np.unique(res["chosen_penalties"], return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    return ", ".join(f"{vals[i]:g} ×{counts[i]}" for i in order)
+
+
+def report(results: dict[str, Any]) -> None:
+    """Print every task-language table beside the published figures."""
+    pub = PUBLISHED
+    main = results["7_states"]
+    ch = main["penalty_chosen"]
+    lo, hi = pub["alignment_user_range"]
+    rlo, rhi = pub["recognition_user_range"]
+    print("\nPer user, 7 states, insertion penalty chosen per fold on the training trials:\n")
+    rows = [
+        [
+            f"user {u}",
+            f"{v['alignment']:.2f} %",
+            f"{v['recognition']:.2f} %",
+            f"{v['sequence_accuracy']:.0f} %",
+        ]
+        for u, v in ch["users"].items()
+    ]
+    rows.append(
+        [
+            "mean",
+            f"**{ch['alignment_mean']:.2f} %**",
+            f"**{ch['recognition_mean']:.2f} %**",
+            f"**{ch['sequence_accuracy']:.0f} %**",
+        ]
+    )
+    rows.append(["published (per-user means)", f"{lo}–{hi} %", f"{rlo}–{rhi} %", "97.62 %"])
+    _table(["user", "alignment", "recognition", "sequence accuracy"], rows)
+    print(f"chosen penalties: {_penalties(main)}\n")
+
+    print("States per unit (recognition at the chosen penalty; at 0 without one):\n")
+    rows = []
+    for s in (3, 5, 7):
+        if f"{s}_states" not in results:
+            continue
+        r = results[f"{s}_states"]
+        rows.append(
+            [
+                f"{s} states",
+                f"{r['penalty_chosen']['alignment_mean']:.2f} %",
+                f"{pub['alignment_by_states'][s]} %",
+                f"{r['penalty_chosen']['recognition_mean']:.2f} %",
+                f"{r['penalty_0']['recognition_mean']:.2f} %",
+                f"{pub['recognition_by_states'][s]} %",
+                f"{r['penalty_chosen']['sequence_accuracy']:.0f} %",
+                _penalties(r),
+            ]
+        )
+    _table(
+        [
+            "units",
+            "alignment",
+            "published",
+            "recognition",
+            "recognition, penalty 0",
+            "published",
+            "sequence accuracy",
+            "chosen penalties",
+        ],
+        rows,
+    )
+
+    print("Sequence accuracy and recognition, 7 states, by insertion penalty:\n")
+    rows = [
+        [
+            f"fixed {pen:g}",
+            f"{main[f'penalty_{pen:g}']['recognition_mean']:.2f} %",
+            f"{main[f'penalty_{pen:g}']['sequence_accuracy']:.0f} %",
+        ]
+        for pen in PENALTIES
+    ]
+    rows.append(
+        [
+            "**chosen per fold**",
+            f"**{ch['recognition_mean']:.2f} %**",
+            f"**{ch['sequence_accuracy']:.0f} %**",
+        ]
+    )
+    rows.append(["published", "84.3 %", "97.62 %"])
+    _table(["insertion penalty", "recognition", "sequence accuracy"], rows)
+
+    if "7_states_short_pause" in results:
+        print("Short pause (7 states, chosen penalty):\n")
+        rows = []
+        for name, label in (("7_states", "without"), ("7_states_short_pause", "with")):
+            r = results[name]
+            c = r["penalty_chosen"]
+            rows.append(
+                [
+                    label,
+                    f"{c['alignment_mean']:.2f} %",
+                    f"{c['recognition_mean']:.2f} %",
+                    f"{r['penalty_0']['recognition_mean']:.2f} %",
+                    f"{c['sequence_accuracy']:.0f} %",
+                    _penalties(r),
+                ]
+            )
+        _table(
+            [
+                "short pause",
+                "alignment",
+                "recognition",
+                "recognition, penalty 0",
+                "sequence accuracy",
+                "chosen penalties",
+            ],
+            rows,
+        )
+
+    if "painting" in results:
+        r = results["painting"]
+        c = r["penalty_chosen"]
+        print("Painting (7 states, leave one trial out per user, chosen penalty):\n")
+        _table(
+            [
+                "task",
+                "alignment",
+                "recognition",
+                "recognition, penalty 0",
+                "sequence accuracy",
+                "published recognition",
+                "chosen penalties",
+            ],
+            [
+                [
+                    "painting",
+                    f"{c['alignment_mean']:.2f} %",
+                    f"{c['recognition_mean']:.2f} %",
+                    f"{r['penalty_0']['recognition_mean']:.2f} %",
+                    f"{c['sequence_accuracy']:.0f} %",
+                    f"≈ {pub['painting_recognition']} %",
+                    _penalties(r),
+                ]
+            ],
+        )
+
+    if "7_states_transfer" in results:
+        t = results["7_states_transfer"]
+        print("Transfer: PLACE/POSITION/REMOVE trained on painting, decoding peg-in-hole:\n")
+        rows = []
+        for key, label in (("penalty_chosen", "chosen per fold"), ("penalty_0", "fixed 0")):
+            loss = main[key]["recognition_mean"] - t[key]["recognition_mean"]
+            rows.append(
+                [
+                    label,
+                    f"{main[key]['recognition_mean']:.2f} %",
+                    f"{t[key]['recognition_mean']:.2f} %",
+                    f"{loss:.2f}",
+                    f"{t[key]['sequence_accuracy']:.0f} %",
+                ]
+            )
+        rows.append(["published", "", "", f"{pub['transfer_loss']}", ""])
+        _table(
+            [
+                "insertion penalty",
+                "own units",
+                "painting units",
+                "loss (points)",
+                "sequence accuracy, painting units",
+            ],
+            rows,
+        )
+
+    print("Targets (7 states, no short pause, penalty chosen per fold):\n")
+    rows = [
+        [
+            "recognition",
+            f"≥ {TARGETS['recognition']} %",
+            f"{ch['recognition_mean']:.2f} %",
+            ch["recognition_mean"] >= TARGETS["recognition"],
+        ],
+        [
+            "alignment",
+            f"≥ {TARGETS['alignment']} %",
+            f"{ch['alignment_mean']:.2f} %",
+            ch["alignment_mean"] >= TARGETS["alignment"],
+        ],
+        [
+            "sequence accuracy",
+            f"≥ {TARGETS['sequence_accuracy']} %",
+            f"{ch['sequence_accuracy']:.0f} %",
+            ch["sequence_accuracy"] >= TARGETS["sequence_accuracy"],
+        ],
+    ]
+    if "transfer_loss_chosen" in results:
+        loss = results["transfer_loss_chosen"]
+        rows.append(
+            [
+                "transfer loss",
+                f"≤ {TARGETS['transfer_loss']} points",
+                f"{loss:.2f}",
+                loss <= TARGETS["transfer_loss"],
+            ]
+        )
+    _table(
+        ["target", "required", "measured", "met"],
+        [[a, b, c, "yes" if ok else "**no**"] for a, b, c, ok in rows],
+    )
+
+
+def _features(recs: list) -> tuple[list, list, np.ndarray, np.ndarray, int]:
+    return (
+        [force_translation(r) for r in recs],
+        [np.asarray(r.labels).astype(str) for r in recs],
+        np.array([r.meta["user"] for r in recs]),
+        np.array([r.meta["trial"] for r in recs]),
+        len(recs),
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--users", type=int, default=5)
@@ -258,6 +533,10 @@ def main() -> None:
     ap.add_argument("--states", default="3,5,7", help="states per unit to compare")
     ap.add_argument("--no-short-pause", action="store_true")
     ap.add_argument("--no-transfer", action="store_true", help="skip the painting transfer test")
+    ap.add_argument("--no-painting", action="store_true", help="skip painting recognition")
+    ap.add_argument("--no-synthetic", action="store_true", help="skip decoding speed, spotting")
+    ap.add_argument("--painting-users", type=int, default=3)
+    ap.add_argument("--painting-trials", type=int, default=5)
     ap.add_argument("--painting-cache", default=None, help="cache of painting trials")
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
@@ -266,43 +545,49 @@ def main() -> None:
 
     # variance-floor and convergence notes from training on short segments are expected here
     warnings.simplefilter("ignore")
-    from sim.arm import peg_in_hole
+    from sim.arm import painting, peg_in_hole
 
-    results: dict[str, Any] = {"published": PUBLISHED}
-    results["decoding"] = decode_speed()
-    print("decoding 10 min through a 20-unit free network:")
-    for key, value in results["decoding"].items():
-        print(f"{'':>4}{key}: {value:.4g}")
-    results["spotting"] = spotting()
-    print("gesture spotting on synthetic streams (4 gestures, 40 test streams of 5):")
-    for key, v in results["spotting"].items():
-        print(
-            f"{'':>4}filler {key:>9}: precision {v['precision']:.3f}  recall {v['recall']:.3f}  "
-            f"boundary error start/end {v['start_error_frames']:.2f}/"
-            f"{v['end_error_frames']:.2f} frames  correct order {100 * v['correct_order']:.1f}%"
-        )
-    recs = peg_in_hole(args.users, args.trials, args.seed, cache_dir=args.cache, progress=False)
+    results: dict[str, Any] = {"published": PUBLISHED, "targets": TARGETS}
+    if not args.no_synthetic:
+        results["decoding"] = decode_speed()
+        print("decoding 10 min through a 20-unit free network:")
+        for key, value in results["decoding"].items():
+            print(f"{'':>4}{key}: {value:.4g}")
+        results["spotting"] = spotting()
+        print("gesture spotting on synthetic streams (4 gestures, 40 test streams of 5):")
+        for key, v in results["spotting"].items():
+            print(
+                f"{'':>4}filler {key:>9}: precision {v['precision']:.3f}  "
+                f"recall {v['recall']:.3f}  boundary error start/end "
+                f"{v['start_error_frames']:.2f}/{v['end_error_frames']:.2f} frames  "
+                f"correct order {100 * v['correct_order']:.1f}%"
+            )
     k = args.decimate
-    xs = [force_translation(r)[::k] for r in recs]
-    ys = [np.asarray(r.labels).astype(str)[::k] for r in recs]
-    users = np.array([r.meta["user"] for r in recs])
-    trials = np.array([r.meta["trial"] for r in recs])
-    configs: list[tuple[str, dict[str, Any]]] = [
+    recs = peg_in_hole(args.users, args.trials, args.seed, cache_dir=args.cache, progress=False)
+    xs, ys, users, trials, _ = _features(recs)
+    xs, ys = [x[::k] for x in xs], [y[::k] for y in ys]
+    configs: list[tuple[str, Any]] = [
         (f"{s}_states", {"n_states": s, "random_state": 0})
         for s in map(int, args.states.split(","))
     ]
+    if "7_states" not in dict(configs):
+        configs.append(("7_states", {"n_states": 7, "random_state": 0}))
     if not args.no_short_pause:
         configs.append(
             ("7_states_short_pause", {"n_states": 7, "short_pause": True, "random_state": 0})
         )
-    if not args.no_transfer:
-        from sim.arm import painting
-
+    paint = None
+    if not (args.no_transfer and args.no_painting):
         paint = painting(
-            3, 5, args.seed, cache_dir=args.painting_cache or args.cache, progress=False
+            args.painting_users,
+            args.painting_trials,
+            args.seed,
+            cache_dir=args.painting_cache or args.cache,
+            progress=False,
         )
-        px = [force_translation(r)[::k] for r in paint]
-        py = [np.asarray(r.labels).astype(str)[::k] for r in paint]
+        px, py, pusers, ptrials, _ = _features(paint)
+        px, py = [x[::k] for x in px], [y[::k] for y in py]
+    if paint is not None and not args.no_transfer:
         donor = TaskRecognizer(n_states=7, random_state=0).fit(px, py)
         shared = {u: donor.units_[u] for u in ("PLACE", "POSITION", "REMOVE")}
         configs.append(
@@ -310,45 +595,32 @@ def main() -> None:
         )
     ex = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
     try:
-        for name, settings in configs:
+        runs = [(name, settings, (xs, ys, users, trials)) for name, settings in configs]
+        if paint is not None and not args.no_painting:
+            runs.append(("painting", {"n_states": 7, "random_state": 0}, (px, py, pusers, ptrials)))
+        for name, settings, data in runs:
             t0 = time.perf_counter()
-            pens = PENALTIES if name == "7_states" else (0.0, -200.0)
-            res = evaluate(xs, ys, users, trials, settings, ex, pens)
+            res = evaluate(*data, settings, ex)
             res["wall_s"] = time.perf_counter() - t0
             results[name] = res
-            for pen in pens:
-                r = res[f"penalty_{pen:g}"]
-                print(
-                    f"{name:>22} (insertion penalty {pen:g}): alignment {r['alignment_mean']:.2f}%"
-                    f"  recognition {r['recognition_mean']:.2f}%  sequence "
-                    f"{r['sequence_accuracy']:.2f}%"
-                )
-                if pen == 0.0:
-                    for u, v in r["users"].items():
-                        print(
-                            f"{'':>24}user {u}: alignment {v['alignment']:.2f}%  "
-                            f"recognition {v['recognition']:.2f}%"
-                        )
-            print(f"{'':>24}({res['wall_s']:.0f} s)")
+            c = res["penalty_chosen"]
+            print(
+                f"{name:>22}: alignment {c['alignment_mean']:.2f}%  recognition "
+                f"{c['recognition_mean']:.2f}% (penalty 0: "
+                f"{res['penalty_0']['recognition_mean']:.2f}%)  sequence "
+                f"{c['sequence_accuracy']:.2f}%  chosen penalties {_penalties(res)}  "
+                f"({res['wall_s']:.0f} s)"
+            )
     finally:
         if ex is not None:
             ex.shutdown()
     if "7_states_transfer" in results:
-        for pen in (0.0, -200.0):
-            key = f"penalty_{pen:g}"
-            loss = (
-                results["7_states"][key]["recognition_mean"]
-                - results["7_states_transfer"][key]["recognition_mean"]
+        for key in ("chosen", "0"):
+            results[f"transfer_loss_{key}"] = (
+                results["7_states"][f"penalty_{key}"]["recognition_mean"]
+                - results["7_states_transfer"][f"penalty_{key}"]["recognition_mean"]
             )
-            results[f"transfer_loss_{pen:g}"] = loss
-            print(
-                f"transfer loss (PLACE/POSITION/REMOVE from painting, insertion penalty "
-                f"{pen:g}): {loss:.2f} points (published 1.08)"
-            )
-    print(
-        "published: alignment 3/5/7 states 87.6/89/88.9%, recognition 83.2/83.9/84.3%, "
-        "sequence 97.62%"
-    )
+    report(results)
     if args.out:
         with open(args.out, "w") as f:
             json.dump(results, f, indent=2, default=float)
