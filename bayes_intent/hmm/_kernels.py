@@ -55,8 +55,9 @@ SCRATCH_KEEP = 1 << 22
 
 That covers models with up to 8 states on sequences of up to 500,000 samples, whose
 posteriors otherwise spend a third of their time in page faults of fresh buffers; larger
-buffers (many states on long sequences) are allocated per call.  At most four buffers are
-kept per thread; :func:`release_scratch` frees the calling thread's.
+buffers (many states on long sequences) are allocated per call.  At most five buffers are
+kept per thread: four for the kernels and the estimators' emission log-likelihoods
+(``"loglik"``); :func:`release_scratch` frees the calling thread's.
 """
 
 _TLS = threading.local()

@@ -133,6 +133,11 @@ class BaseHMM:
     transmat_: np.ndarray
     monitor_: ConvergenceMonitor
 
+    # Lloyd tolerance of the k-means state clustering (see `kmeans_assignments`): EM moves
+    # the states anyway, and 1e-3 gave the same fitted likelihoods as running to a fixed
+    # point on the Gaussian benchmark cases at half the passes
+    _kmeans_tol = 1e-3
+
     def __init__(
         self,
         n_states: int = 1,
@@ -279,13 +284,38 @@ class BaseHMM:
             "topology cannot emit, or allow more transitions/end states"
         )
 
+    def _work(self, kern: ModuleType, name: str, rows: int) -> np.ndarray | None:
+        """A reusable (rows, n_states) work array of the calling thread, or None.
+
+        The compiled kernels keep bounded per-thread buffers (``_kernels._scratch``; freed by
+        ``_kernels.release_scratch``): a fresh multi-MiB emission matrix per call costs page
+        faults comparable to a small kernel call. Only internal arrays live there, never
+        anything returned. The reference kernels have no pool (None: allocate).
+        """
+        scratch = getattr(kern, "_scratch", None)
+        return None if scratch is None else scratch(name, rows, self.emission_.n_states)
+
+    def _log_lik(self, kern: ModuleType, X: np.ndarray) -> np.ndarray:
+        """Emission log-likelihoods of `X`, in the thread's work buffer when that saves work.
+
+        Valid until the next call on this thread. Emissions without their own
+        `log_likelihood_into` (whose default would allocate and copy) allocate as before.
+        """
+        emission = self.emission_
+        if type(emission).log_likelihood_into is Emission.log_likelihood_into:
+            return emission.log_likelihood(X)
+        out = self._work(kern, "loglik", X.shape[0])
+        if out is None:
+            return emission.log_likelihood(X)
+        return emission.log_likelihood_into(X, out)
+
     def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False):
         """Yield ``(rows, first_sequence, log_prob, gamma, trans_counts, start_counts)`` per block.
 
-        With `reuse` (the EM E-step), every block's `gamma` and emission log-likelihoods are
-        views of buffers kept across blocks, valid only until the next block is produced (EM
-        consumes them at once; fresh multi-MiB arrays cost page faults), and the emission may
-        keep per-component work for the `accumulate` that follows.
+        The emission log-likelihoods always live in a reused buffer. With `reuse` (the EM
+        E-step), every block's `gamma` is too: a view of one array kept through the fit,
+        valid only until the next block is produced (EM consumes it at once), and the
+        emission may keep per-component work for the `accumulate` that follows.
         """
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
@@ -294,8 +324,11 @@ class BaseHMM:
         buf = ll_buf = None
         if reuse:
             rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
-            ll_buf = np.empty((rows, self.n_states))
+            ll_buf = self._work(kern, "loglik", rows)
+            if ll_buf is None:
+                ll_buf = np.empty((rows, self.n_states))
             if into is not None:
+                # per fit, not pooled: one allocation serves every iteration
                 buf = np.empty((rows, self.n_states))
         for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
@@ -303,7 +336,7 @@ class BaseHMM:
             if ll_buf is not None:
                 log_lik = self.emission_.log_likelihood_for_stats(X[r0:r1], ll_buf[: r1 - r0])
             else:
-                log_lik = self.emission_.log_likelihood(X[r0:r1])
+                log_lik = self._log_lik(kern, X[r0:r1])
             if buf is not None:
                 out = into(log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0])
             else:
@@ -317,7 +350,7 @@ class BaseHMM:
         results = []
         for s0, s1 in _sequence_blocks(bounds, self.block_rows):
             r0, r1 = int(bounds[s0]), int(bounds[s1])
-            log_lik = self.emission_.log_likelihood(X[r0:r1])
+            log_lik = self._log_lik(kern, X[r0:r1])
             results.append(fn(log_start, log_trans, log_end, log_lik, bounds[s0 : s1 + 1] - r0))
         return results
 
@@ -462,10 +495,9 @@ class BaseHMM:
         rng = check_random_state(self.random_state if random_state is None else random_state)
         log_start, log_trans, log_end = self._log_params()
         uniforms = rng.random((n_draws, X.shape[0]))
-        log_lik = self.emission_.log_likelihood(X)
-        paths = self._kernels().sample_paths(
-            log_start, log_trans, log_end, log_lik, bounds, uniforms
-        )
+        kern = self._kernels()
+        log_lik = self._log_lik(kern, X)
+        paths = kern.sample_paths(log_start, log_trans, log_end, log_lik, bounds, uniforms)
         if np.any(paths < 0):
             bad = np.unique(np.searchsorted(bounds, np.flatnonzero(paths[0] < 0), side="right") - 1)
             raise ValueError(self._too_short_message(bounds, bad))
@@ -549,7 +581,7 @@ class BaseHMM:
             method = "kmeans" if backward else "uniform"
         lengths = np.diff(bounds)
         if method == "kmeans":
-            labels = kmeans_assignments(X, self.n_states, rng)
+            labels = kmeans_assignments(X, self.n_states, rng, tol=self._kmeans_tol)
             transmat = topo.initial_transmat()
         else:
             labels = uniform_segmentation(lengths, self.n_states)

@@ -185,6 +185,10 @@ class GMMHMM(BaseHMM):
     covars_ : ndarray of shape (n_states, n_mix, n_features) or (..., n_features, n_features)
     """
 
+    # k-means to a fixed point: mixture EM is sensitive to where each state's rows start
+    # (a looser tolerance changed which local optimum 20 iterations reached)
+    _kmeans_tol = 0.0
+
     def __init__(
         self,
         n_states: int = 1,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from sklearn.cluster import KMeans
@@ -134,3 +136,81 @@ def test_importing_the_hmm_package_stays_light():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.strip() == ""
+
+
+@pytest.mark.parametrize("n,d,k", [(1, 1, 1), (7, 2, 3), (257, 3, 20), (600, 7, 60), (513, 1, 4)])
+def test_compiled_assignment_matches_brute_force_and_sklearn(n, d, k):
+    from sklearn.metrics import pairwise_distances_argmin_min
+
+    from bayes_intent.hmm._kernels_kmeans import assign
+
+    rng = np.random.default_rng(n + d + k)
+    z = rng.normal(size=(n, d))
+    centroids = rng.normal(size=(k, d))
+    centroids[k // 2] = centroids[0]  # a tie: the first index wins
+    z[:: max(n // 5, 1)] = centroids[0]
+    labels, dist = np.empty(n, dtype=np.int64), np.empty(n)
+    sums, counts = np.empty((k, d)), np.empty(k, dtype=np.int64)
+    assign(z, centroids, labels, dist, sums, counts)
+    d2 = ((z[:, None, :] - centroids[None]) ** 2).sum(-1)  # oracle 1: brute force
+    np.testing.assert_array_equal(labels, np.argmin(d2, axis=1))
+    np.testing.assert_allclose(dist, d2.min(axis=1), rtol=1e-12, atol=1e-12)
+    ref_labels, ref_dist = pairwise_distances_argmin_min(z, centroids)  # oracle 2
+    np.testing.assert_allclose(dist, ref_dist**2, rtol=1e-9, atol=1e-9)
+    assert np.mean(labels == ref_labels) > 0.75  # sklearn breaks exact ties its own way
+    np.testing.assert_array_equal(counts, np.bincount(labels, minlength=k))
+    np.testing.assert_allclose(sums, np.eye(k)[labels].T @ z, rtol=1e-12, atol=1e-12)
+
+
+def test_lloyd_fixed_point_matches_sklearn_and_tol_stops_close_to_it():
+    from bayes_intent.hmm._kernels_kmeans import assign
+    from bayes_intent.hmm.initialization import _lloyd
+
+    rng = np.random.default_rng(4)
+    z = rng.normal(size=(2000, 3))  # no cluster structure: Lloyd needs many passes
+    start = z[rng.choice(2000, size=12, replace=False)]
+    exact = _lloyd(z, start.copy(), 500, assign, 0.0)
+    ref = KMeans(12, init=start, n_init=1, max_iter=500, tol=0.0, algorithm="lloyd").fit(z)
+    np.testing.assert_allclose(exact, ref.cluster_centers_, atol=1e-9)
+
+    def distortion(c):
+        return float(((z[:, None, :] - c[None]) ** 2).sum(-1).min(axis=1).sum())
+
+    early = _lloyd(z, start.copy(), 500, assign, 1e-3)
+    assert distortion(exact) <= distortion(early) < 1.02 * distortion(exact)
+    assert not np.allclose(early, exact)  # it did stop early
+
+
+def test_kmeans_tol_message():
+    bad: Any
+    for bad in (-1.0, np.inf, "x"):
+        with pytest.raises(ValueError, match=r"`tol` must be a finite number >= 0; got"):
+            kmeans_assignments(np.zeros((3, 1)), 2, rng=0, tol=bad)
+
+
+def test_compiled_kmeans_plus_plus_draws_rows_by_squared_distance():
+    from bayes_intent.hmm._kernels_kmeans import seed_plus_plus
+
+    rng = np.random.default_rng(8)
+    z = rng.normal(size=(300, 3))
+    u = rng.random(9)
+    got = np.empty((10, 3))
+    seed_plus_plus(z, 17, u, got)
+    # oracle 1: the textbook loop with NumPy's cumulative sum and inverse CDF
+    expected = [z[17]]
+    d2 = ((z - z[17]) ** 2).sum(1)
+    for c in range(1, 10):
+        cum = np.cumsum(d2)
+        expected.append(z[int(np.searchsorted(cum, u[c - 1] * cum[-1], side="right"))])
+        d2 = np.minimum(d2, ((z - expected[-1]) ** 2).sum(1))
+    np.testing.assert_array_equal(got, np.array(expected))
+    # oracle 2: on three points the second seed is row i exactly for u in its D^2 interval
+    pts = np.array([[0.0], [1.0], [3.0]])  # D^2 from row 0: 0, 1, 9 -> intervals at 0.1
+    for u2, row in [(0.05, 1), (0.0999, 1), (0.1001, 2), (0.99, 2)]:
+        out = np.empty((2, 1))
+        seed_plus_plus(pts, 0, np.array([u2]), out)
+        assert out[1, 0] == pts[row, 0]
+    # every distance zero: rows are taken uniformly, never out of range
+    out = np.empty((3, 1))
+    seed_plus_plus(np.zeros((4, 1)), 0, np.array([0.0, 0.9999]), out)
+    assert np.all(out == 0.0)
