@@ -295,19 +295,20 @@ class BaseHMM:
         scratch = getattr(kern, "_scratch", None)
         return None if scratch is None else scratch(name, rows, self.emission_.n_states)
 
-    def _log_lik(self, kern: ModuleType, X: np.ndarray) -> np.ndarray:
+    def _log_lik(self, kern: ModuleType, X: np.ndarray, for_stats: bool = False) -> np.ndarray:
         """Emission log-likelihoods of `X`, in the thread's work buffer when that saves work.
 
         Valid until the next call on this thread. Emissions without their own
         `log_likelihood_into` (whose default would allocate and copy) allocate as before.
+        With `for_stats` (an E-step block) the emission may keep per-component work for
+        the `accumulate` that follows (`Emission.log_likelihood_for_stats`).
         """
         emission = self.emission_
-        if type(emission).log_likelihood_into is Emission.log_likelihood_into:
-            return emission.log_likelihood(X)
-        out = self._work(kern, "loglik", X.shape[0])
-        if out is None:
-            return emission.log_likelihood(X)
-        return emission.log_likelihood_into(X, out)
+        own_into = type(emission).log_likelihood_into is not Emission.log_likelihood_into
+        out = self._work(kern, "loglik", X.shape[0]) if own_into else None
+        if for_stats:
+            return emission.log_likelihood_for_stats(X, out)
+        return emission.log_likelihood(X) if out is None else emission.log_likelihood_into(X, out)
 
     def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False):
         """Yield ``(rows, first_sequence, log_prob, gamma, trans_counts, start_counts)`` per block.
@@ -321,22 +322,15 @@ class BaseHMM:
         log_start, log_trans, log_end = self._log_params()
         blocks = _sequence_blocks(bounds, self.block_rows)
         into: Any = getattr(kern, "posteriors_into", None) if reuse else None
-        buf = ll_buf = None
-        if reuse:
+        buf = None
+        if into is not None:
+            # per fit, not pooled: one allocation serves every iteration
             rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
-            ll_buf = self._work(kern, "loglik", rows)
-            if ll_buf is None:
-                ll_buf = np.empty((rows, self.n_states))
-            if into is not None:
-                # per fit, not pooled: one allocation serves every iteration
-                buf = np.empty((rows, self.n_states))
+            buf = np.empty((rows, self.n_states))
         for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
-            if ll_buf is not None:
-                log_lik = self.emission_.log_likelihood_for_stats(X[r0:r1], ll_buf[: r1 - r0])
-            else:
-                log_lik = self._log_lik(kern, X[r0:r1])
+            log_lik = self._log_lik(kern, X[r0:r1], for_stats=reuse)
             if buf is not None:
                 out = into(log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0])
             else:
