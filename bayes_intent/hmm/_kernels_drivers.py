@@ -33,6 +33,8 @@ from bayes_intent.hmm._kernels_log import (
 from bayes_intent.hmm._kernels_scaled import (
     CEND_MIN,
     DENSE_MIN,
+    RATIO_CMIN,
+    RATIO_TOL,
     TRANS_DROP,
     XI_BLOCK,
     beta_seq,
@@ -41,7 +43,7 @@ from bayes_intent.hmm._kernels_scaled import (
     smooth_seq,
     viterbi_seq,
 )
-from bayes_intent.hmm._kernels_simd import VW, aligned_full
+from bayes_intent.hmm._kernels_simd import VW, aligned_full, flush_subnormals, restore_fp
 from bayes_intent.hmm._kernels_simd_small import smooth8
 
 DROP_MIN_K = 40
@@ -296,10 +298,22 @@ def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True, error_model="numpy")
+def _ratios_certify(c_buf, n, rprod):  # noqa: ANN001, ANN202
+    """Whether a sparse model's dense pass is exact enough (see ``_kernels_scaled``)."""
+    if not (abs(rprod - 1.0) <= RATIO_TOL):
+        return False
+    for r in range(n):
+        if not (c_buf[r] >= RATIO_CMIN):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def _posteriors_one(  # noqa: ANN202
     pi_p,
     a_p,
     at_p,
+    at_full,
     end_p,
     sparse,
     a_drop,
@@ -314,6 +328,7 @@ def _posteriors_one(  # noqa: ANN202
     trans,
     start,
     m_tot,
+    m_full,
     e_buf,
     al_buf,
     c_buf,
@@ -321,9 +336,35 @@ def _posteriors_one(  # noqa: ANN202
     rt,
     work,  # noqa: ANN001
 ):
-    """One sequence: scaled pass, else log space.  Returns log p."""
+    """One sequence: scaled pass, else log space.  Returns log p.
+
+    Sparse models first run the dense recursions, certified by the identity ratios with
+    every transition in the backward pass (counts into `m_full`), then the dropped-mass
+    bookkeeping (counts into `m_tot`).
+    """
     k = ll.shape[1]
     kp = pi_p.shape[0]
+    n = f - s
+    if sparse:
+        fp_state = flush_subnormals()
+        ok, lp, c_end = forward_seq(
+            pi_p, a_p, end_p, ll, s, f, False, a_drop, e_buf, True, al_buf, True, c_buf, work
+        )
+        rp = 0.0
+        if ok:
+            if kp == VW:
+                m_seq[:, :] = 0.0
+                rp = smooth8(at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq)
+            else:
+                rp = smooth_seq(
+                    at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work
+                )
+        restore_fp(fp_state)
+        if rp > 0.0 and _ratios_certify(c_buf, n, rp):
+            m_full += m_seq
+            for j in range(k):
+                start[j] += gamma[s, j]
+            return lp + np.log(rp)
     ok, lp, c_end = forward_seq(
         pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
@@ -332,7 +373,10 @@ def _posteriors_one(  # noqa: ANN202
             m_seq[:, :] = 0.0
             ok = smooth8(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq) > 0.0
         else:
-            ok = smooth_seq(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
+            ok = (
+                smooth_seq(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
+                > 0.0
+            )
     if ok:
         m_tot += m_seq
         for j in range(k):
@@ -361,10 +405,16 @@ def _posteriors_all(  # noqa: ANN202
     la_t = np.ascontiguousarray(la.T)
     k = ll.shape[1]
     kp = pi_p.shape[0]
+    # the backward pass of the certified dense route needs every transition
+    dropped = False
+    for j in range(k):
+        dropped = dropped or a_drop[j] > 0.0
+    at_full = _full_transpose(la, kp) if dropped else at_p
     work = aligned_full(4, kp, 0.0)
     m_tot = np.zeros((k, kp))
+    m_full = np.zeros((k, kp))
     m_seq = np.zeros((k, kp))
-    rt = np.zeros((k, XI_BLOCK))
+    rt = aligned_full(XI_BLOCK, kp, 0.0)
     nseq = bounds.shape[0] - 1
     t_max = 1
     for n in range(nseq):
@@ -372,14 +422,16 @@ def _posteriors_all(  # noqa: ANN202
     e_buf = e_flat[: t_max * kp].reshape((t_max, kp))
     al_buf = al_flat[: t_max * kp].reshape((t_max, kp))
     c_buf = c_flat[:t_max]
-    if sparse or t_lane == 0:
+    if t_lane == 0:
         for n in range(nseq):
             log_prob[n] = _posteriors_one(
-                pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[n],
-                bounds[n + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
+                pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
+                bounds[n], bounds[n + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
+                c_buf, m_seq, rt, work,
             )  # fmt: skip
     else:
-        # small dense models: eight sequences of similar length per pass, one per lane
+        # small models: eight sequences of similar length per pass, one per lane (sparse
+        # ones certified by their identity ratios, see _kernels_scaled)
         ga = al_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
         ge = e_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
         gc = c_flat[: t_lane * VW].reshape((t_lane, VW))
@@ -390,13 +442,15 @@ def _posteriors_all(  # noqa: ANN202
         res = np.zeros(VW)
         fail = np.zeros(VW)
         c_end = np.zeros(VW)
+        rprod = np.ones(VW)
         m_lanes = aligned_full(VW * VW, VW, 0.0)
         first = 0
         while first < nseq and lens[order[first]] > t_lane:
             q = order[first]
             log_prob[q] = _posteriors_one(
-                pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
-                bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq, rt, work,
+                pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
+                bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
+                c_buf, m_seq, rt, work,
             )  # fmt: skip
             first += 1
         for g in range(first, nseq, VW):
@@ -405,9 +459,9 @@ def _posteriors_all(  # noqa: ANN202
                 for lane in range(nl):
                     q = order[g + lane]
                     log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
-                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
-                        rt, work,
+                        pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
+                        ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
+                        al_buf, c_buf, m_seq, rt, work,
                     )  # fmt: skip
                 continue
             for lane in range(VW):
@@ -415,8 +469,24 @@ def _posteriors_all(  # noqa: ANN202
                 starts8[lane] = bounds[q] if lane < nl else 0
                 lens8[lane] = lens[q] if lane < nl else 0
             tg = lens8.max()
+            # products of tiny transitions may turn subnormal (slow); flushing them is a
+            # loss the identity ratios see
+            fp_state = flush_subnormals()
             forward_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, ga, ge, gc, c_end)
-            smooth_lanes8(a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail)
+            smooth_lanes8(
+                a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod
+            )
+            restore_fp(fp_state)
+            if sparse:
+                for lane in range(nl):
+                    if fail[lane] == 0.0:
+                        ok = abs(rprod[lane] - 1.0) <= RATIO_TOL
+                        for r in range(lens8[lane]):
+                            ok = ok and gc[r, lane] >= RATIO_CMIN
+                        if ok:
+                            res[lane] += np.log(rprod[lane])
+                        else:
+                            fail[lane] = 1.0
             for lane in range(nl):
                 q = order[g + lane]
                 if fail[lane] == 0.0:
@@ -431,14 +501,14 @@ def _posteriors_all(  # noqa: ANN202
                 q = order[g + lane]
                 if fail[lane] != 0.0:
                     log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, end_p, sparse, a_drop, lpi, la, la_t, lend, ll, bounds[q],
-                        bounds[q + 1], gamma, trans, start, m_tot, e_buf, al_buf, c_buf, m_seq,
-                        rt, work,
+                        pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
+                        ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
+                        al_buf, c_buf, m_seq, rt, work,
                     )  # fmt: skip
     # expected counts: A * sum_t r_t w_{t+1}^T (scaled sequences) + log-space sequences
     for i in range(k):
         for j in range(k):
-            trans[i, j] += a_p[i, j] * m_tot[i, j]
+            trans[i, j] += a_p[i, j] * m_tot[i, j] + at_full[j, i] * m_full[i, j]
 
 
 @njit(cache=True, error_model="numpy")

@@ -362,7 +362,7 @@ def forward_lanes8(
 
 
 def _emit_smooth_lanes(
-    builder, k, ap, lda, endp, gbase, ldg, starts, lens, tmax, ga, ge, gc, cep, mp, failp
+    builder, k, ap, lda, endp, gbase, ldg, starts, lens, tmax, ga, ge, gc, cep, mp, failp, rpp
 ):  # noqa: ANN001, ANN202, E501
     """Lane-parallel backward pass (see :func:`smooth_lanes8`) for compile-time k."""
     from bayes_intent.hmm._kernels_scaled import ZTOL  # avoid an import cycle
@@ -389,6 +389,8 @@ def _emit_smooth_lanes(
         builder.store(end[j], b[j])
     invv = cgutils.alloca_once(builder, _VD)
     builder.store(builder.fdiv(one, c_end), invv)
+    rprod = cgutils.alloca_once(builder, _VD)
+    builder.store(one, rprod)
     macc = [[cgutils.alloca_once(builder, _VD) for _ in range(k)] for _ in range(k)]
     for i in range(k):
         for j in range(k):
@@ -441,6 +443,8 @@ def _emit_smooth_lanes(
     bad = builder.and_(step, builder.xor(good, true8))
     builder.store(builder.or_(builder.load(failv), bad), failv)
     live = builder.and_(step, good)
+    rp = builder.load(rprod)
+    builder.store(builder.select(live, builder.fmul(rp, ratio), rp), rprod)
     inv_st = builder.fdiv(one, st)
     q = [builder.fmul(al[i], inv_st) for i in range(k)]
     for i in range(k):
@@ -464,19 +468,23 @@ def _emit_smooth_lanes(
             v = builder.select(okf, builder.load(macc[i][j]), zero)
             _vstore(builder, v, mp, _I64(VW * (VW * i + j)))
     _vstore(builder, builder.uitofp(builder.load(failv), _VD), failp, _I64(0))
+    _vstore(builder, builder.load(rprod), rpp, _I64(0))
 
 
 @intrinsic
 def smooth_lanes8(
-    typingctx, a_p, end_p, starts, lens, tmax, ga, ge, gc, c_end, gamma, m_lanes, fail
+    typingctx, a_p, end_p, starts, lens, tmax, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod
 ):  # noqa: ANN001, ANN201, E501
     """Backward pass for the 8 sequences of a :func:`forward_lanes8` call.
 
     Writes ``gamma`` rows of every lane with ``fail[l] == 0`` and sets
     ``m_lanes[i, j, l] = sum_t r_t[i] w_{t+1}[j]`` (0 for failed lanes); lanes failing
-    the identity check get ``fail[l] = 1`` and must be recomputed.
+    the identity check get ``fail[l] = 1`` and must be recomputed.  ``rprod[l]`` (8,)
+    receives the product of lane l's identity ratios (see ``_kernels_scaled``).
     """
-    sig = types.void(a_p, end_p, starts, lens, types.int64, ga, ge, gc, c_end, gamma, m_lanes, fail)
+    sig = types.void(
+        a_p, end_p, starts, lens, types.int64, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod
+    )
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
         sa = signature.args
@@ -497,10 +505,11 @@ def smooth_lanes8(
         gbase = builder.ptrtoint(garr.data, _I64)
         mp = _ptr(context, builder, sa[10], args[10], _I64(0))
         failp = _ptr(context, builder, sa[11], args[11], _I64(0))
+        rpp = _ptr(context, builder, sa[12], args[12], _I64(0))
         for kk in range(1, VW + 1):
             with builder.if_then(builder.icmp_signed("==", k, _I64(kk))):
                 _emit_smooth_lanes(builder, kk, aarr.data, lda, endp, gbase, ldg, starts, lens,
-                                   args[4], ga, ge, gc, cep, mp, failp)  # fmt: skip
+                                   args[4], ga, ge, gc, cep, mp, failp, rpp)  # fmt: skip
         return context.get_dummy_value()
 
     return sig, codegen

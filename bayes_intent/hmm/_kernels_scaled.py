@@ -34,6 +34,25 @@ so a sequence for which they matter is still flagged and redone in log space.
 Posteriors add a local identity check: with smoothed-normalized backward vectors the
 backward normalizer at step t equals the forward normalizer at t + 1 exactly; losses on
 either side break it, so ``|s_t / c_{t+1} - 1| <= ZTOL`` is required at every step.
+
+Posteriors of sparse models need none of the bookkeeping above
+-------------------------------------------------------------
+The identity measures what the forward pass lost.  Write ``b_t`` for the smoothed
+backward vectors (normalized so that ``alpha_t . b_t = 1``).  Then
+
+    s_t / c_{t+1} = 1 + (dropped_{t+1} . b_{t+1}) / c_{t+1} - (backward loss),
+
+where ``dropped_{t+1}`` is all the forward pass left out at that step (products below
+``TINY``, transitions below ``TRANS_DROP``, products flushed to zero), and the backward
+pass's own loss is at most ``K * TINY / c_{t+1}**2`` (its drops happen before the
+normalization by ``s_{t+1}``), i.e. below ``K * 1e-50`` once every ``c_t >= RATIO_CMIN``.
+The product of the ratios over a sequence is therefore ``p(x) / p_forward(x)``: the
+exact likelihood over the likelihood of the paths the forward pass kept.  So a sparse
+model can run the dense recursions (with flush-to-zero, skipping the bookkeeping) when
+the backward pass uses every transition: if ``|prod - 1| <= RATIO_TOL`` its log p is
+corrected by ``log(prod)`` and every posterior is off by at most ``2 * RATIO_TOL`` (the
+kept paths' share of the probability is at least ``1 - RATIO_TOL``); otherwise the
+sequence is redone with the bookkeeping, or in log space.
 """
 
 from __future__ import annotations
@@ -57,7 +76,7 @@ from bayes_intent.hmm._kernels_simd import (
     row_exp,
     scale_into,
     vecmat,
-    vecmat_add,
+    vecmat_add_strided,
 )
 from bayes_intent.hmm._kernels_simd_small import forward8, viterbi8
 
@@ -69,6 +88,8 @@ CEND_MIN = 1e-200
 DTOL = 1e-13
 ABSORB = 1e-30
 ZTOL = 1e-8
+RATIO_TOL = 1e-11  # sparse models: bound on |prod of identity ratios - 1| (docstring)
+RATIO_CMIN = 1e-100  # sparse models: smallest step factor for which that bound holds
 EXP_FLUSH_BOUND = 1e-304  # > exp(-700): bound on a flushed shifted emission
 SAMPLE_MIN = 1e-200
 BOUND_FLUSH = 1e-260  # smallest dropped-mass bound entry kept (relative to the step's mass)
@@ -304,63 +325,71 @@ def smooth_seq(
     m_seq: np.ndarray,
     rt: np.ndarray,
     work: np.ndarray,
-) -> bool:
+) -> float:
     """Backward pass after :func:`forward_seq` with stored emissions and filtered rows.
 
     Writes the smoothed posteriors into ``gamma[s:f]`` and sets ``m_seq`` (k, kp) to
     ``sum_t r_t w_{t+1}^T``; its elementwise product with the transition matrix is the
     sequence's expected transition counts.  Overwrites ``e_buf[1:f-s]`` with the w
-    vectors.  Returns False if the identity check fails (outputs are then garbage).
+    vectors; `rt` (``XI_BLOCK``, kp), 64-byte aligned, is scratch for the r vectors.
+    Returns the product of the identity ratios (see :data:`RATIO_TOL`), or 0.0 if one of
+    them is off by more than ``ZTOL`` (outputs are then garbage).
     """
     k = gamma.shape[1]
     kp = end_p.shape[0]
     ob = 0  # offsets of b and its successor in work; swapped each step
     obn = kp
-    ow = 2 * kp
     for j in range(kp):
         work[0, j] = end_p[j]
-    inv_s = 1.0 / c_end
     n = f - s
+    inv_end = 1.0 / c_end
     for j in range(k):
-        gamma[f - 1, j] = al_buf[n - 1, j] * end_p[j] * inv_s
+        gamma[f - 1, j] = al_buf[n - 1, j] * end_p[j] * inv_end
     m_seq[:, :] = 0.0
-    nrt = rt.shape[1]
+    nrt = rt.shape[0]
     hi = n - 2
     # r_t w_{t+1}^T multiplies two probabilities that may each be near TINY: with many
     # states and a wide emission range a tenth of those products underflow, and subnormal
     # arithmetic made this loop 4x slower than the forward pass.  Flushing them changes
     # nothing above 2.3e-308 absolute (the counts sum to the number of steps).
     fp_state = flush_subnormals()
+    # b_t is scaled by 1 / c_{t+2} (c_n = c_end), known in advance, rather than by its own
+    # normalizer, so no division sits on the step-to-step dependency chain; then
+    # sigma_t = (alpha_t . b_t) / c_{t+1} = sigma_{t+1} + (what the forward pass dropped),
+    # sigma_{n-1} = 1, and sigma_0 is the product of the identity ratios
+    g = inv_end
+    sigma = 1.0
+    inv_sig_next = 1.0
     while hi >= 0:
         lo = max(0, hi - nrt + 1)
         for r in range(hi, lo - 1, -1):
             eo = (r + 1) * kp
-            # w' = e_{t+1} * b_{t+1}; b_{t+1} is normalized by s_{t+1} after the product
-            # so the division stays off the step-to-step dependency chain
-            mul_drop_sum(e_buf, eo, work, ob, 1.0, work, ow, kp)
-            vecmat(work, ow, at_p, 0, kp, kp, work, obn, k)
-            scale_into(work, obn, inv_s, work, obn, kp)
-            scale_into(work, ow, inv_s, e_buf, eo, kp)
+            # w_{t+1} = e_{t+1} * b_{t+1} * g replaces the emission row (the counts read it)
+            mul_drop_sum(e_buf, eo, work, ob, g, e_buf, eo, kp)
+            vecmat(e_buf, eo, at_p, 0, kp, kp, work, obn, k)
             st = dot(al_buf, r * kp, work, obn, kp)
-            ratio = st / c_buf[r + 1]
+            g = 1.0 / c_buf[r + 1]
+            sigma = st * g
+            ratio = sigma * inv_sig_next
             if not (ratio >= 1.0 - ZTOL and ratio <= 1.0 + ZTOL):
                 restore_fp(fp_state)
-                return False
-            inv_s = 1.0 / st
+                return 0.0
+            inv_st = 1.0 / st
+            inv_sig_next = c_buf[r + 1] * inv_st
+            # r_t = alpha_t / st (row `col` of rt); gamma_t = r_t * b_t
             col = r - lo
+            scale_into(al_buf, r * kp, inv_st, rt, col * kp, kp)
             t = s + r
             rb = obn // kp
             for j in range(k):
-                q = al_buf[r, j] * inv_s
-                rt[j, col] = q
-                gamma[t, j] = q * work[rb, j]
+                gamma[t, j] = rt[col, j] * work[rb, j]
             ob, obn = obn, ob
         nb = hi - lo + 1
         for i in range(k):
-            vecmat_add(rt, i * nrt, e_buf, (lo + 1) * kp, kp, kp, m_seq, i * kp, nb)
+            vecmat_add_strided(rt, i, e_buf, (lo + 1) * kp, kp, kp, m_seq, i * kp, nb, kp)
         hi = lo - 1
     restore_fp(fp_state)
-    return True
+    return sigma
 
 
 @njit(cache=True, error_model="numpy")

@@ -290,10 +290,11 @@ def _shape_strides(builder: ir.IRBuilder, ary) -> tuple[list[ir.Value], list[ir.
 _NSET = 4  # independent accumulator sets per column block: hides the FMA latency
 
 
-def _emit_rows_block(builder, xp, ap, astride, op, n, jb, nv, mode):  # noqa: ANN001, ANN202
+def _emit_rows_block(builder, xp, xs, ap, astride, op, n, jb, nv, mode):  # noqa: ANN001, ANN202
     """Columns [jb, jb + nv * VW): fold rows 0..n-1 of `a` weighted by x into out.
 
     mode 'set' / 'add': out = (or +=) sum_i x[i] * a[i, cols]; 'max': out = max_i x[i] + a[i, cols].
+    The weights are ``x[i * xs]``.
     """
     init = _cvec(-np.inf) if mode == "max" else _cvec(0.0)
     acc = [[cgutils.alloca_once(builder, _VD) for _ in range(nv)] for _ in range(_NSET)]
@@ -302,15 +303,15 @@ def _emit_rows_block(builder, xp, ap, astride, op, n, jb, nv, mode):  # noqa: AN
             builder.store(init, acc[s][v])
 
     def body(i, s):  # noqa: ANN001, ANN202
-        xs = _splat(builder, builder.load(builder.gep(xp, [i], inbounds=True)))
+        xv = _splat(builder, builder.load(builder.gep(xp, [builder.mul(i, xs)], inbounds=True)))
         row = builder.add(builder.mul(i, astride), jb)
         for v in range(nv):
             a = _vload(builder, ap, builder.add(row, _I64(VW * v)))
             old = builder.load(acc[s][v])
             if mode == "max":
-                new = _vmax(builder, builder.fadd(xs, a), old)
+                new = _vmax(builder, builder.fadd(xv, a), old)
             else:
-                new = _fma(builder, xs, a, old)
+                new = _fma(builder, xv, a, old)
             builder.store(new, acc[s][v])
 
     ngrp = builder.sdiv(n, _I64(_NSET))
@@ -335,7 +336,7 @@ def _emit_rows_block(builder, xp, ap, astride, op, n, jb, nv, mode):  # noqa: AN
         _vstore(builder, r, op, off)
 
 
-def _emit_rowfold(context, builder, sig, args, mode):  # noqa: ANN001, ANN202
+def _emit_rowfold(context, builder, sig, args, mode, xs):  # noqa: ANN001, ANN202
     xa = _arr(context, builder, sig.args[0], args[0])
     aa = _arr(context, builder, sig.args[2], args[2])
     oa = _arr(context, builder, sig.args[6], args[6])
@@ -347,13 +348,13 @@ def _emit_rowfold(context, builder, sig, args, mode):  # noqa: ANN001, ANN202
     nbig = builder.sdiv(ncols, _I64(big))
     with cgutils.for_range(builder, nbig) as loop:
         jb = builder.mul(loop.index, _I64(big))
-        _emit_rows_block(builder, xp, ap, lda, op, n, jb, 4, mode)
+        _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, 4, mode)
     jb = builder.mul(nbig, _I64(big))
     # the remaining 1-3 vectors of columns in one pass over the rows
     rem = builder.sdiv(builder.sub(ncols, jb), _I64(VW))
     for nv in (1, 2, 3):
         with builder.if_then(builder.icmp_signed("==", rem, _I64(nv))):
-            _emit_rows_block(builder, xp, ap, lda, op, n, jb, nv, mode)
+            _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, nv, mode)
     return context.get_dummy_value()
 
 
@@ -364,11 +365,27 @@ def _rowfold_intrinsic(mode: str):  # noqa: ANN202
         sig = types.void(x, i64, a, i64, i64, i64, out, i64, i64)
 
         def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-            return _emit_rowfold(context, builder, signature, args, mode)
+            return _emit_rowfold(context, builder, signature, args, mode, _I64(1))
 
         return sig, codegen
 
     return impl
+
+
+@intrinsic
+def vecmat_add_strided(typingctx, x, xo, a, ao, lda, ncols, out, oo, n, xs):  # noqa: ANN001, ANN201
+    """``out += x[::xs] @ A``: :func:`vecmat_add` with weights ``x[xo + i * xs]``.
+
+    For sums over time of outer products whose left factors are stored as rows (one
+    column of a row-major block is the weight vector), so nothing is transposed.
+    """
+    i64 = types.int64
+    sig = types.void(x, i64, a, i64, i64, i64, out, i64, i64, i64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        return _emit_rowfold(context, builder, signature, args, "add", args[9])
+
+    return sig, codegen
 
 
 _ROWFOLD_ARGS = """

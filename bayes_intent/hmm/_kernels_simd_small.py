@@ -270,8 +270,8 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
 
     Reads the stored shifted emissions / filtered rows / step factors of rows ``[s, f)``
     (buffer rows 0..f-s-1), writes ``gamma[s:f]`` and adds ``sum_t r_t w_{t+1}^T`` to
-    `m_out` (k, 8), C-contiguous; only its k rows are touched.  Returns 1.0, or 0.0 if the
-    identity check fails (outputs garbage).
+    `m_out` (k, 8), C-contiguous; only its k rows are touched.  Returns the product of the
+    identity ratios, or 0.0 if the identity check fails (outputs garbage).
     """
     i64 = types.int64
     sig = types.float64(at_p, end_p, i64, i64, types.float64, e_buf, al_buf, c_buf, gamma, m_out)
@@ -352,6 +352,7 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
         builder.cbranch(good, bb_ok, bb_fail)
 
         builder.position_at_end(bb_ok)
+        builder.store(builder.fmul(builder.load(var["ok"]), ratio), var["ok"])
         inv_st = builder.fdiv(one, st)
         q = builder.fmul(al, _splat(builder, inv_st))
         _masked_store(builder, builder.fmul(q, bn), garr.data,

@@ -262,10 +262,12 @@ def test_log_helper_roundtrip() -> None:
 # the lane-parallel (k <= 8, several sequences) and chunked (k <= 4, long sequence) paths
 
 
-@pytest.mark.parametrize("k", [1, 2, 3, 5, 8])
-def test_many_sequences_small_models(k: int) -> None:
-    rng = np.random.default_rng(40 + k)
-    lpi, la, lend = random_model(rng, k, end="exit")
+@pytest.mark.parametrize(("k", "sparse"), [(1, False), (2, False), (3, False), (5, False),
+                                           (8, False), (3, True), (5, True), (8, True)])  # fmt: skip
+def test_many_sequences_small_models(k: int, sparse: bool) -> None:
+    # sparse models: the lane passes are certified by the identity ratios
+    rng = np.random.default_rng(40 + k + 10 * sparse)
+    lpi, la, lend = random_model(rng, k, sparse=sparse, end="exit")
     lengths = rng.integers(1, 90, size=21)  # 3 groups of lanes, the last partly filled
     b = bounds_of(lengths)
     ll = rng.normal(scale=3.0, size=(b[-1], k))

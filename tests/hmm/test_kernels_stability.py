@@ -14,7 +14,7 @@ from bayes_intent.hmm import _kernels_log as klog
 from bayes_intent.hmm import _kernels_ref as ref
 from bayes_intent.hmm._kernels import _model
 from bayes_intent.hmm._kernels_drivers import DROP_MIN_K
-from bayes_intent.hmm._kernels_scaled import forward_seq
+from bayes_intent.hmm._kernels_scaled import RATIO_TOL, XI_BLOCK, forward_seq, smooth_seq
 from bayes_intent.hmm._kernels_simd import aligned_empty
 from tests.hmm.kernel_oracles import (
     NINF,
@@ -164,6 +164,48 @@ def test_dropped_path_that_later_dominates_is_caught() -> None:
     assert _scaled_lp(lpi, la, lend, ll) < ref.score(lpi, la, lend, ll, b)[0] - 100
 
 
+def _dense_pass_with_ratios(lpi, la, lend, ll) -> tuple[float, float]:  # noqa: ANN001
+    """Log p of the dense scaled forward pass and the product of the identity ratios."""
+    pi_p, a_p, at_p, end_p, _, a_drop = _model(lpi, la, lend)
+    kp, (n, k) = pi_p.shape[0], ll.shape
+    e, al, c = aligned_empty((n, kp), 0.0), aligned_empty((n, kp), 0.0), np.zeros(n)
+    work = aligned_empty((4, kp), 0.0)
+    ok, lp, c_end = forward_seq(
+        pi_p, a_p, end_p, ll, 0, n, False, a_drop, e, True, al, True, c, work
+    )
+    assert ok
+    rprod = smooth_seq(
+        at_p, end_p, 0, n, c_end, e, al, c, np.zeros((n, k)), np.zeros((k, kp)),
+        aligned_empty((XI_BLOCK, kp), 0.0), work,
+    )  # fmt: skip
+    return float(lp), float(rprod)
+
+
+def test_identity_ratios_measure_what_the_forward_pass_dropped() -> None:
+    """The product of the ratios is p(x) / p_forward(x) (the sparse-model certificate).
+
+    The outlier case, cut where the dropped path's share is about 1e-9: too small for the
+    per-step check, but the product shows it to full precision, so the kernels do not
+    accept the dense pass (RATIO_TOL) and still match the reference.
+    """
+    (lpi, la, lend), ll = _outlier_left_right()
+    ll = ll[:43].copy()
+    ll[10, 2] = -695.0
+    b = bounds_of([ll.shape[0]])
+    want = ref.score(lpi, la, lend, ll, b)[0]
+    lp, rprod = _dense_pass_with_ratios(lpi, la, lend, ll)
+    assert want - lp > 1e-10  # the dense forward pass alone is measurably wrong
+    assert rprod - 1.0 > 100 * RATIO_TOL
+    assert abs(lp + np.log(rprod) - want) < 1e-12  # the ratios say by exactly how much
+    assert_close_log(fast.score(lpi, la, lend, ll, b), [want], 1e-13, 1e-13)
+    got, ref_p = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    for g, w in zip(got, ref_p, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
+    # one row more and the dropped path dominates a step: the per-step check rejects it
+    (lpi, la, lend), ll = _outlier_left_right()
+    assert _dense_pass_with_ratios(lpi, la, lend, ll[:45])[1] == 0.0
+
+
 def _all_kernels_match_reference(lpi, la, lend, ll, b) -> None:  # noqa: ANN001
     for name in ("score", "backward"):
         got, want = (
@@ -204,6 +246,9 @@ def test_tiny_transitions_after_training(k: int) -> None:
     assert np.any((a > 0) & (a < 2.3e-308))  # subnormal entries are part of the test
     ll = rng.normal(scale=3.0, size=(600, k))
     assert _scaled_ok(lpi, la, lend, ll[:300])
+    # posteriors take the dense pass, certified by the identity ratios
+    lp, rprod = _dense_pass_with_ratios(lpi, la, lend, ll[:300])
+    assert abs(rprod - 1.0) <= RATIO_TOL
     _all_kernels_match_reference(lpi, la, lend, ll, bounds_of([300, 1, 150, 149]))
 
 
