@@ -22,11 +22,14 @@ the cache once takes about 30 s.
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from collections.abc import Iterator
 
 import numpy as np
 
 from bayes_intent.hmm._kernels_drivers import (
+    DROP_MIN_K,
     LANE_MAX_T,
     LANES_MIN,
     _backward_all,
@@ -37,6 +40,7 @@ from bayes_intent.hmm._kernels_drivers import (
     _viterbi_all,
     model,
 )
+from bayes_intent.hmm._kernels_scaled import DENSE_MIN
 from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
@@ -44,6 +48,10 @@ KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample
 __all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
 
 _model = model  # kept for tests and probes
+
+_LOG_DENSE_MIN = float(np.log(DENSE_MIN))
+RATIO_SCORE_ROWS = 1 << 16
+"""Rows per block when :func:`score` runs sparse models through the posteriors pass."""
 
 
 def _max_len(bounds: np.ndarray) -> int:
@@ -55,9 +63,11 @@ SCRATCH_KEEP = 1 << 22
 
 That covers models with up to 8 states on sequences of up to 500,000 samples, whose
 posteriors otherwise spend a third of their time in page faults of fresh buffers; larger
-buffers (many states on long sequences) are allocated per call.  At most five buffers are
-kept per thread: four for the kernels and the estimators' emission log-likelihoods
-(``"loglik"``); :func:`release_scratch` frees the calling thread's.
+buffers (many states on long sequences) are allocated per call, except inside
+:func:`retain_scratch`.  At most six buffers are kept per thread: five for the kernels
+(``"gamma"`` holds the posteriors when :func:`score` runs a sparse model through the
+posteriors pass) and the estimators' emission log-likelihoods (``"loglik"``);
+:func:`release_scratch` frees the calling thread's.
 """
 
 _TLS = threading.local()
@@ -75,7 +85,8 @@ def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
     and the kernels write only inside their buffers (``tests/hmm/test_kernels_memory.py``).
     """
     need = rows * max(cols, 1)
-    if need > SCRATCH_KEEP:
+    retain = getattr(_TLS, "retain", 0) > 0
+    if need > SCRATCH_KEEP and not retain:
         buf = aligned_empty((need,))
     else:
         pool: dict[str, np.ndarray] | None = getattr(_TLS, "pool", None)
@@ -84,7 +95,8 @@ def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
         buf = pool.get(name, _EMPTY)
         if buf.shape[0] < need:
             # grow geometrically: slowly rising sizes do not reallocate on every call
-            buf = pool[name] = aligned_empty((min(max(need, 2 * buf.shape[0]), SCRATCH_KEEP),))
+            cap = max(need, SCRATCH_KEEP)
+            buf = pool[name] = aligned_empty((min(max(need, 2 * buf.shape[0]), cap),))
         buf = buf[:need]
     return buf.reshape(rows, cols) if cols else buf
 
@@ -92,6 +104,25 @@ def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
 def release_scratch() -> None:
     """Free the work buffers kept for the calling thread (they are rebuilt on demand)."""
     _TLS.pool = {}
+
+
+@contextlib.contextmanager
+def retain_scratch() -> Iterator[None]:
+    """Keep the calling thread's work buffers of any size until the block ends.
+
+    For loops of kernel calls on the same data (EM): buffers above ``SCRATCH_KEEP``
+    (many states on long sequences) would otherwise be allocated, and page-faulted in, on
+    every call.  On exit those larger buffers are freed; nested blocks are allowed.
+    """
+    _TLS.retain = getattr(_TLS, "retain", 0) + 1
+    try:
+        yield
+    finally:
+        _TLS.retain -= 1
+        pool: dict[str, np.ndarray] | None = getattr(_TLS, "pool", None)
+        if _TLS.retain == 0 and pool:
+            for name in [n for n, b in pool.items() if b.shape[0] > SCRATCH_KEEP]:
+                del pool[name]
 
 
 def _lane_rows(bounds: np.ndarray, k: int) -> int:
@@ -112,7 +143,7 @@ def score(
     log_lik: np.ndarray,
     bounds: np.ndarray,
 ) -> np.ndarray:
-    """Log probability of each sequence, ``log p(x, end)``, without O(N K) storage.
+    """Log probability of each sequence, ``log p(x, end)``, in O(max length * K) memory.
 
     Parameters
     ----------
@@ -130,6 +161,31 @@ def score(
     log_prob : ndarray of shape (n_seq,)
     """
     out = np.zeros(bounds.shape[0] - 1)
+    k = log_lik.shape[1]
+    if (
+        bounds.shape[0] > 1
+        and (k <= VW or (k < DROP_MIN_K and _max_len(bounds) <= LANE_MAX_T))
+        and bool(np.any(log_transmat < _LOG_DENSE_MIN))
+    ):
+        # Sparse models (every trained one: EM drives unused transitions to 0): the
+        # posteriors pass, certified by its identity ratios, beats the forward pass with
+        # its dropped-mass bookkeeping by 2-6x for k <= 8 and, on sequences of up to
+        # LANE_MAX_T rows, below DROP_MIN_K states (measured: 1.3-2.3x at k = 12-20;
+        # slower at 40 and on long sequences of 20 states).  Blocks of sequences bound the
+        # posteriors buffer.
+        n_seq = bounds.shape[0] - 1
+        first = 0
+        while first < n_seq:
+            last = int(np.searchsorted(bounds, bounds[first] + RATIO_SCORE_ROWS, "right")) - 1
+            last = min(max(last, first + 1), n_seq)
+            rows = slice(int(bounds[first]), int(bounds[last]))
+            sub = bounds[first : last + 1] - bounds[first]
+            gamma = _scratch("gamma", rows.stop - rows.start, k)
+            out[first:last] = _posteriors_run(
+                log_startprob, log_transmat, log_endprob, log_lik[rows], sub, gamma, True
+            )[0]
+            first = last
+        return out
     _score_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, out)
     return out
 
@@ -242,6 +298,19 @@ def posteriors_into(
     log_prob, gamma, trans_counts, start_counts
         As in :func:`posteriors` (`gamma` is the array passed in).
     """
+    return _posteriors_run(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False)
+
+
+def _posteriors_run(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+    gamma: np.ndarray,
+    score_only: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`posteriors_into`; with `score_only` only the log probabilities are exact."""
     k = log_lik.shape[1]
     kp = padded_width(k)
     t_max = _max_len(bounds)
@@ -257,7 +326,7 @@ def posteriors_into(
     c_buf = _scratch("norm", max(t_max, t_lane * VW), 0)
     _posteriors_all(
         log_startprob, log_transmat, log_endprob, log_lik, bounds,
-        log_prob, gamma, trans, start, e_buf, al_buf, c_buf, t_lane,
+        log_prob, gamma, trans, start, e_buf, al_buf, c_buf, t_lane, score_only,
     )  # fmt: skip
     return log_prob, gamma, trans, start
 

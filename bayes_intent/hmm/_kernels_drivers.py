@@ -334,13 +334,16 @@ def _posteriors_one(  # noqa: ANN202
     c_buf,
     m_seq,
     rt,
-    work,  # noqa: ANN001
+    work,
+    score_only,
+    e_row,  # noqa: ANN001
 ):
     """One sequence: scaled pass, else log space.  Returns log p.
 
     Sparse models first run the dense recursions, certified by the identity ratios with
     every transition in the backward pass (counts into `m_full`), then the dropped-mass
-    bookkeeping (counts into `m_tot`).
+    bookkeeping (counts into `m_tot`).  With `score_only` (only log p is wanted) a
+    sequence the ratios do not certify goes to the bookkeeping forward pass alone.
     """
     k = ll.shape[1]
     kp = pi_p.shape[0]
@@ -365,6 +368,10 @@ def _posteriors_one(  # noqa: ANN202
             for j in range(k):
                 start[j] += gamma[s, j]
             return lp + np.log(rp)
+        if score_only:
+            return _score_one(
+                pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_row, work
+            )
     ok, lp, c_end = forward_seq(
         pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
@@ -399,7 +406,8 @@ def _posteriors_all(  # noqa: ANN202
     e_flat,
     al_flat,
     c_flat,
-    t_lane,  # noqa: ANN001
+    t_lane,
+    score_only,  # noqa: ANN001
 ):
     pi_p, a_p, at_p, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
@@ -411,6 +419,7 @@ def _posteriors_all(  # noqa: ANN202
         dropped = dropped or a_drop[j] > 0.0
     at_full = _full_transpose(la, kp) if dropped else at_p
     work = aligned_full(4, kp, 0.0)
+    e_row = aligned_full(1, kp, 0.0)
     m_tot = np.zeros((k, kp))
     m_full = np.zeros((k, kp))
     m_seq = np.zeros((k, kp))
@@ -427,7 +436,7 @@ def _posteriors_all(  # noqa: ANN202
             log_prob[n] = _posteriors_one(
                 pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
                 bounds[n], bounds[n + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
-                c_buf, m_seq, rt, work,
+                c_buf, m_seq, rt, work, score_only, e_row,
             )  # fmt: skip
     else:
         # small models: eight sequences of similar length per pass, one per lane (sparse
@@ -450,7 +459,7 @@ def _posteriors_all(  # noqa: ANN202
             log_prob[q] = _posteriors_one(
                 pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
                 bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
-                c_buf, m_seq, rt, work,
+                c_buf, m_seq, rt, work, score_only, e_row,
             )  # fmt: skip
             first += 1
         for g in range(first, nseq, VW):
@@ -461,7 +470,7 @@ def _posteriors_all(  # noqa: ANN202
                     log_prob[q] = _posteriors_one(
                         pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
                         ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
-                        al_buf, c_buf, m_seq, rt, work,
+                        al_buf, c_buf, m_seq, rt, work, score_only, e_row,
                     )  # fmt: skip
                 continue
             for lane in range(VW):
@@ -503,7 +512,7 @@ def _posteriors_all(  # noqa: ANN202
                     log_prob[q] = _posteriors_one(
                         pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
                         ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
-                        al_buf, c_buf, m_seq, rt, work,
+                        al_buf, c_buf, m_seq, rt, work, score_only, e_row,
                     )  # fmt: skip
     # expected counts: A * sum_t r_t w_{t+1}^T (scaled sequences) + log-space sequences
     for i in range(k):

@@ -118,3 +118,51 @@ def test_posteriors_into_writes_every_row_whatever_the_buffer_held():
         assert got[1] is gamma
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
+
+
+def test_sparse_score_in_blocks_of_sequences(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Sparse models score through the posteriors pass, a block of sequences at a time."""
+    from bayes_intent.hmm import _kernels
+    from tests.hmm.kernel_oracles import assert_close_log, bounds_of, random_model
+
+    rng = np.random.default_rng(21)
+    monkeypatch.setattr(_kernels, "RATIO_SCORE_ROWS", 100)  # blocks of a few sequences
+    for k in (3, 8, 12):
+        lpi, la, lend = random_model(rng, k, sparse=True, end="exit")
+        assert np.isneginf(la).any()
+        # one sequence longer than a block, short ones sharing blocks
+        bounds = bounds_of([250, *rng.integers(1, 60, size=12), 101])
+        ll = rng.normal(scale=3.0, size=(int(bounds[-1]), k))
+        want = _kernels_ref.score(lpi, la, lend, ll, bounds)
+        assert_close_log(_kernels.score(lpi, la, lend, ll, bounds), want, 1e-10, 1e-10)
+        # the bookkeeping forward pass gives the same values
+        out = np.zeros(bounds.shape[0] - 1)
+        _kernels._score_all(lpi, la, lend, ll, bounds, out)
+        assert_close_log(out, want, 1e-10, 1e-10)
+
+
+def test_retain_scratch_keeps_large_buffers_only_inside_the_block(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from bayes_intent.hmm import _kernels
+    from tests.hmm.kernel_oracles import bounds_of, random_model
+
+    rng = np.random.default_rng(22)
+    monkeypatch.setattr(_kernels, "SCRATCH_KEEP", 64)  # every buffer here counts as large
+    lpi, la, lend = random_model(rng, 12)
+    bounds = bounds_of([300, 200])
+    ll = rng.normal(size=(500, 12))
+    want = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
+    _kernels.release_scratch()
+    _kernels.posteriors(lpi, la, lend, ll, bounds)
+    assert _kernels._TLS.pool == {}  # allocated per call
+    with _kernels.retain_scratch():
+        with _kernels.retain_scratch():
+            _kernels.posteriors(lpi, la, lend, ll, bounds)
+        kept = {name: buf.shape[0] for name, buf in _kernels._TLS.pool.items()}
+        assert {"emis", "alpha", "norm"} <= set(kept)  # the inner block's exit freed nothing
+        got = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        assert {name: buf.shape[0] for name, buf in _kernels._TLS.pool.items()} == kept
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
+    assert _kernels._TLS.pool == {}
