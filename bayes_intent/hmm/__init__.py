@@ -7,6 +7,7 @@ Examples
 >>> model.fit(X, lengths).decode(X, lengths)  # doctest: +SKIP
 """
 
+from bayes_intent.hmm._kernels import release_scratch as release_buffers
 from bayes_intent.hmm.base import BaseHMM, ConvergenceMonitor
 from bayes_intent.hmm.emissions import (
     CategoricalEmission,
@@ -37,4 +38,5 @@ __all__ = [
     "ergodic",
     "left_right",
     "linear",
+    "release_buffers",
 ]

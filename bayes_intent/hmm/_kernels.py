@@ -58,12 +58,15 @@ def _max_len(bounds: np.ndarray) -> int:
     return max(int(np.max(np.diff(bounds))), 1) if bounds.shape[0] > 1 else 1
 
 
-SCRATCH_KEEP = 1 << 22
-"""Work buffers of at most this many float64 (32 MiB) are kept per thread for reuse.
+SCRATCH_KEEP = 1 << 23
+"""Work buffers of at most this many float64 (64 MiB) are kept per thread for reuse.
 
-That covers models with up to 8 states on sequences of up to 500,000 samples, whose
-posteriors otherwise spend a third of their time in page faults of fresh buffers; larger
-buffers (many states on long sequences) are allocated per call, except inside
+That covers models with up to 8 states on sequences of up to a million samples and 24
+states on sequences of 300,000, whose posteriors and Viterbi otherwise spend a quarter to a
+third of their time in page faults of fresh buffers (measured at 20 states and 200,000
+samples: 10 of 38 ms, and 5 of 21 ms); the memory stays with the thread until
+:func:`release_scratch` (public as ``bayes_intent.hmm.release_buffers``).  Larger buffers
+(many states on long sequences) are allocated per call, except inside
 :func:`retain_scratch`.  At most six buffers are kept per thread: five for the kernels
 (``"gamma"`` holds the posteriors when :func:`score` runs a sparse model through the
 posteriors pass) and the estimators' emission log-likelihoods (``"loglik"``);

@@ -91,7 +91,9 @@ def test_reused_work_buffers_carry_nothing_between_calls():
         np.testing.assert_allclose(
             filtered, _kernels_ref.forward(lpi, la, lend, ll, bounds)[1], rtol=1e-10, atol=1e-12
         )
-    _kernels.release_scratch()
+    from bayes_intent.hmm import release_buffers  # the public name
+
+    release_buffers()
     assert _kernels._TLS.pool == {}
     np.testing.assert_array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
 
