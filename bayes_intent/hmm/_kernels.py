@@ -31,6 +31,7 @@ import numpy as np
 from bayes_intent.hmm._kernels_drivers import (
     DROP_MIN_K,
     LANE_MAX_T,
+    LANES_KP_MAX,
     LANES_MIN,
     _backward_all,
     _forward_all,
@@ -128,9 +129,13 @@ def retain_scratch() -> Iterator[None]:
                 del pool[name]
 
 
-def _lane_rows(bounds: np.ndarray, k: int) -> int:
-    """Rows of the lane-major buffers that posteriors / Viterbi need (0: no lane pass)."""
-    if padded_width(k) != VW or bounds.shape[0] - 1 < LANES_MIN:
+def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
+    """Rows of the lane-major buffers that posteriors / Viterbi need (0: no lane pass).
+
+    Lane passes exist for models of up to `kp_max` padded states (Viterbi: 8; posteriors:
+    ``LANES_KP_MAX``).
+    """
+    if padded_width(k) > kp_max or bounds.shape[0] - 1 < LANES_MIN:
         return 0
     return min(_max_len(bounds), LANE_MAX_T)
 
@@ -320,10 +325,10 @@ def _posteriors_run(
     log_prob = np.zeros(bounds.shape[0] - 1)
     trans = np.zeros((k, k))
     start = np.zeros(k)
-    # flat work buffers: (t_max, kp) rows per sequence, and lane-major (t_lane, 8, 8) when
+    # flat work buffers: (t_max, kp) rows per sequence, and lane-major (t_lane, kp, 8) when
     # eight small sequences run together
-    t_lane = _lane_rows(bounds, k)
-    n_rows = max(t_max * kp, t_lane * VW * VW)
+    t_lane = _lane_rows(bounds, k, LANES_KP_MAX)
+    n_rows = max(t_max * kp, t_lane * kp * VW)
     e_buf = _scratch("emis", n_rows, 0)
     al_buf = _scratch("alpha", n_rows, 0)
     c_buf = _scratch("norm", max(t_max, t_lane * VW), 0)

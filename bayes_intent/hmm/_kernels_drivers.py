@@ -3,9 +3,10 @@
 For each call the parameters are converted once to padded, aligned probability-space
 arrays (:func:`model`).  Then, per operation:
 
-* dense models with k <= 8 and several sequences: eight sequences of similar length
-  per lane-parallel pass (``_kernels_lanes``); any k for ``score``
-  (``_kernels_lanes_generic``); very small models on long sequences: 8 chunks at once;
+* several sequences: eight sequences of similar length per lane-parallel pass, with
+  the states unrolled for k <= 8 (``_kernels_lanes``) and in runtime loops for
+  posteriors up to 24 states and for dense scores of any k (``_kernels_lanes_generic``,
+  ``_kernels_lanes_smooth``); very small models on long sequences: 8 chunks at once;
 * otherwise one sequence at a time through the scaled recursions of
   ``_kernels_scaled`` (which use the fused k <= 8 kernels of ``_kernels_simd_small``);
 * a sequence that any fast path cannot certify is redone in log space
@@ -23,7 +24,13 @@ from bayes_intent.hmm._kernels_lanes import (
     smooth_lanes8,
     viterbi_lanes8,
 )
-from bayes_intent.hmm._kernels_lanes_generic import TRANSFER_MAX_K, score_lanes, transfer_lanes8
+from bayes_intent.hmm._kernels_lanes_generic import (
+    TRANSFER_MAX_K,
+    forward_lanes,
+    score_lanes,
+    transfer_lanes8,
+)
+from bayes_intent.hmm._kernels_lanes_smooth import smooth_lanes
 from bayes_intent.hmm._kernels_log import (
     backward_log_seq,
     forward_log_seq,
@@ -120,6 +127,13 @@ LANES_MIN = 3
 """Fewest sequences worth a lane-parallel pass; fewer run one at a time."""
 LANE_MAX_T = 16384
 """Longer sequences run one at a time in posteriors / Viterbi (bounds the lane buffers)."""
+LANES_KP_MAX = 24
+"""Posteriors of models with up to this many (padded) states run eight sequences per pass.
+
+Measured against one sequence at a time (CPU time, 8-200 sequences of 50-12,000 rows):
+1.4-2x faster at 9-16 states, 1.1-1.7x at 20-24, 0.9-1.1x at 32 (no padding to save and
+lane buffers beyond L2).
+"""
 
 
 @njit(cache=True, error_model="numpy")
@@ -439,11 +453,12 @@ def _posteriors_all(  # noqa: ANN202
                 c_buf, m_seq, rt, work, score_only, e_row,
             )  # fmt: skip
     else:
-        # small models: eight sequences of similar length per pass, one per lane (sparse
-        # ones certified by their identity ratios, see _kernels_scaled)
-        ga = al_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
-        ge = e_flat[: t_lane * VW * VW].reshape((t_lane, VW, VW))
+        # eight sequences of similar length per pass, one per lane (sparse models are
+        # certified by their identity ratios, see _kernels_scaled)
+        ga = al_flat[: t_lane * kp * VW].reshape((t_lane, kp, VW))
+        ge = e_flat[: t_lane * kp * VW].reshape((t_lane, kp, VW))
         gc = c_flat[: t_lane * VW].reshape((t_lane, VW))
+        lane_buf = aligned_full(3 * kp, VW, 0.0)
         lens = bounds[1:] - bounds[:-1]
         order = np.argsort(-lens, kind="mergesort")
         starts8 = np.zeros(VW, dtype=np.int64)
@@ -452,7 +467,7 @@ def _posteriors_all(  # noqa: ANN202
         fail = np.zeros(VW)
         c_end = np.zeros(VW)
         rprod = np.ones(VW)
-        m_lanes = aligned_full(VW * VW, VW, 0.0)
+        m_lanes = aligned_full(kp * kp, VW, 0.0)
         first = 0
         while first < nseq and lens[order[first]] > t_lane:
             q = order[first]
@@ -481,10 +496,22 @@ def _posteriors_all(  # noqa: ANN202
             # products of tiny transitions may turn subnormal (slow); flushing them is a
             # loss the identity ratios see
             fp_state = flush_subnormals()
-            forward_lanes8(pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, ga, ge, gc, c_end)
-            smooth_lanes8(
-                a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod
-            )
+            if kp == VW:
+                forward_lanes8(
+                    pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, ga, ge, gc, c_end
+                )
+                smooth_lanes8(
+                    a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod
+                )
+            else:
+                forward_lanes(
+                    pi_p, a_p, end_p, ll, starts8, lens8, tg, res, fail, lane_buf, ga, ge, gc,
+                    c_end,
+                )  # fmt: skip
+                smooth_lanes(
+                    a_p, end_p, starts8, lens8, tg, ga, ge, gc, c_end, gamma, m_lanes, fail,
+                    rprod, lane_buf,
+                )  # fmt: skip
             restore_fp(fp_state)
             if sparse:
                 for lane in range(nl):
@@ -504,7 +531,7 @@ def _posteriors_all(  # noqa: ANN202
                         start[j] += gamma[bounds[q], j]
                     for i in range(k):
                         for j in range(k):
-                            m_tot[i, j] += m_lanes[VW * i + j, lane]
+                            m_tot[i, j] += m_lanes[kp * i + j, lane]
             # failed lanes: per-sequence path (reuses the lane buffers' memory)
             for lane in range(nl):
                 q = order[g + lane]

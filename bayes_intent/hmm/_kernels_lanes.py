@@ -16,8 +16,6 @@ from numba import types
 from numba.core import cgutils
 
 from bayes_intent.hmm._kernels_simd import (
-    _F64,
-    _I32,
     _I64,
     _VB,
     _VD,
@@ -28,7 +26,6 @@ from bayes_intent.hmm._kernels_simd import (
     _cvec,
     _fma,
     _gather,
-    _log,
     _ptr,
     _scatter,
     _shape_strides,
@@ -38,7 +35,10 @@ from bayes_intent.hmm._kernels_simd import (
     _vload,
     _vmax,
     _vstore,
+    count_down,
+    finish_lane_forward,
     intrinsic,
+    lane_forward_args,
 )
 
 
@@ -50,7 +50,7 @@ def _emit_score_lanes(builder, k, pip, ap, lda, endp, base, ldl, starts, lens, t
     filtered vectors ``[t, j, lane]``, shifted emissions ``[t, j, lane]``, step factors
     ``[t, lane]`` and the final ``c_end[lane]``.
     """
-    from bayes_intent.hmm._kernels_scaled import CEND_MIN, SMIN  # avoid an import cycle
+    from bayes_intent.hmm._kernels_scaled import SMIN  # avoid an import cycle
 
     one = _cvec(1.0)
     zero = _cvec(0.0)
@@ -147,22 +147,8 @@ def _emit_score_lanes(builder, k, pip, ap, lda, endp, base, ldl, starts, lens, t
     u_end = zero
     for j in range(k):
         u_end = _fma(builder, builder.load(var[f"u{j}"]), end[j], u_end)
-    c_end = builder.fdiv(u_end, builder.load(var["s1"]))
-    if store is not None:
-        _vstore(builder, c_end, store[3], _I64(0))
-    good = builder.fcmp_ordered(">=", c_end, _cvec(CEND_MIN))
-    bad = builder.xor(good, ir.Constant(_VB, [1] * VW))
-    failf = builder.uitofp(builder.or_(builder.load(failv), bad), _VD)
-    _vstore(builder, failf, failp, _I64(0))
-    ln2 = ir.Constant(_F64, float(np.log(2.0)))
-    logacc, pexp, prod = (builder.load(var[nm]) for nm in ("logacc", "pexp", "prod"))
-    for lane in range(VW):
-        li = _I32(lane)
-        val = builder.fadd(builder.extract_element(logacc, li),
-                           builder.fmul(builder.extract_element(pexp, li), ln2))  # fmt: skip
-        val = builder.fadd(val, _log(builder, builder.extract_element(prod, li)))
-        val = builder.fadd(val, _log(builder, builder.extract_element(u_end, li)))
-        builder.store(val, builder.gep(resp, [_I64(lane)], inbounds=True))
+    finish_lane_forward(builder, var, u_end, failv, failp, resp,
+                        None if store is None else store[3])  # fmt: skip
 
 
 @intrinsic
@@ -178,28 +164,13 @@ def score_lanes8(typingctx, pi_p, a_p, end_p, ll, starts, lens, tmax, res, fail)
     sig = types.void(pi_p, a_p, end_p, ll, starts, lens, types.int64, res, fail)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        sa = signature.args
-        pip = _ptr(context, builder, sa[0], args[0], _I64(0))
-        aarr = _arr(context, builder, sa[1], args[1])
-        (k, _), (astr, _) = _shape_strides(builder, aarr)
-        lda = builder.sdiv(astr, _I64(8))
-        endp = _ptr(context, builder, sa[2], args[2], _I64(0))
-        larr = _arr(context, builder, sa[3], args[3])
-        _, lstr = _shape_strides(builder, larr)
-        ldl = builder.sdiv(lstr[0], _I64(8))
-        base = builder.ptrtoint(larr.data, _I64)
-
-        def ivec(i):  # noqa: ANN001, ANN202
-            ptr = _ptr(context, builder, sa[i], args[i], _I64(0))
-            return builder.load(builder.bitcast(ptr, _VI.as_pointer()), align=8)
-
-        starts, lens = ivec(4), ivec(5)
-        resp = _ptr(context, builder, sa[7], args[7], _I64(0))
-        failp = _ptr(context, builder, sa[8], args[8], _I64(0))
+        k, _, pip, adata, lda, endp, base, ldl, starts, lens, tmax, resp, failp = lane_forward_args(
+            context, builder, signature, args
+        )
         for kk in range(1, VW + 1):
             with builder.if_then(builder.icmp_signed("==", k, _I64(kk))):
-                _emit_score_lanes(builder, kk, pip, aarr.data, lda, endp, base, ldl, starts, lens,
-                                  args[6], resp, failp)  # fmt: skip
+                _emit_score_lanes(builder, kk, pip, adata, lda, endp, base, ldl, starts, lens,
+                                  tmax, resp, failp)  # fmt: skip
         return context.get_dummy_value()
 
     return sig, codegen
@@ -333,29 +304,15 @@ def forward_lanes8(
     sig = types.void(pi_p, a_p, end_p, ll, starts, lens, types.int64, res, fail, ga, ge, gc, c_end)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        k, _, pip, adata, lda, endp, base, ldl, starts, lens, tmax, resp, failp = lane_forward_args(
+            context, builder, signature, args
+        )
         sa = signature.args
-        pip = _ptr(context, builder, sa[0], args[0], _I64(0))
-        aarr = _arr(context, builder, sa[1], args[1])
-        (k, _), (astr, _) = _shape_strides(builder, aarr)
-        lda = builder.sdiv(astr, _I64(8))
-        endp = _ptr(context, builder, sa[2], args[2], _I64(0))
-        larr = _arr(context, builder, sa[3], args[3])
-        _, lstr = _shape_strides(builder, larr)
-        ldl = builder.sdiv(lstr[0], _I64(8))
-        base = builder.ptrtoint(larr.data, _I64)
-
-        def ivec(i):  # noqa: ANN001, ANN202
-            ptr = _ptr(context, builder, sa[i], args[i], _I64(0))
-            return builder.load(builder.bitcast(ptr, _VI.as_pointer()), align=8)
-
-        starts, lens = ivec(4), ivec(5)
-        resp = _ptr(context, builder, sa[7], args[7], _I64(0))
-        failp = _ptr(context, builder, sa[8], args[8], _I64(0))
         store = tuple(_ptr(context, builder, sa[i], args[i], _I64(0)) for i in (9, 10, 11, 12))
         for kk in range(1, VW + 1):
             with builder.if_then(builder.icmp_signed("==", k, _I64(kk))):
-                _emit_score_lanes(builder, kk, pip, aarr.data, lda, endp, base, ldl, starts, lens,
-                                  args[6], resp, failp, store)  # fmt: skip
+                _emit_score_lanes(builder, kk, pip, adata, lda, endp, base, ldl, starts, lens,
+                                  tmax, resp, failp, store)  # fmt: skip
         return context.get_dummy_value()
 
     return sig, codegen
@@ -398,70 +355,58 @@ def _emit_smooth_lanes(
     rowstride = _splat_any(builder, builder.mul(ldg, _I64(8)), _VI)
     gb = _splat_any(builder, gbase, _VI)
     last = builder.sub(lens, ir.Constant(_VI, [1] * VW))
-    tvar = cgutils.alloca_once(builder, _I64)
-    builder.store(builder.sub(tmax, _I64(1)), tvar)
-    bb_cond = builder.append_basic_block("s8l.cond")
-    bb_body = builder.append_basic_block("s8l.body")
-    bb_done = builder.append_basic_block("s8l.done")
-    builder.branch(bb_cond)
-    builder.position_at_end(bb_cond)
-    t = builder.load(tvar)
-    builder.cbranch(builder.icmp_signed(">=", t, _I64(0)), bb_body, bb_done)
-
-    builder.position_at_end(bb_body)
-    tv = _splat_any(builder, t, _VI)
-    ok = builder.xor(builder.load(failv), true8)
-    at_last = builder.and_(builder.icmp_signed("==", tv, last), ok)
-    step = builder.and_(builder.icmp_signed("<", tv, last), ok)
-    rows = builder.add(builder.mul(builder.add(starts, tv), rowstride), gb)
-    al = [at(ga, t, i) for i in range(k)]
-    # last row of a sequence: gamma = alpha * end / c_end, b = end
-    inv_end = builder.fdiv(one, c_end)
-    for i in range(k):
-        g_last = builder.fmul(builder.fmul(al[i], end[i]), inv_end)
-        _scatter(builder, g_last, builder.add(rows, ir.Constant(_VI, [8 * i] * VW)), at_last)
-    # earlier rows: w' = e_{t+1} * b, b_new = A w' / s_{t+1}
-    t1 = builder.add(t, _I64(1))
-    inv = builder.load(invv)
-    wv = []
-    for j in range(k):
-        wp = builder.fmul(at(ge, t1, j), builder.load(b[j]))
-        wp = builder.select(builder.fcmp_ordered(">=", wp, _cvec(TINY)), wp, zero)
-        wv.append(builder.fmul(wp, inv))
-    bn = []
-    for i in range(k):
-        acc = builder.fmul(a[i][0], wv[0])
-        for j in range(1, k):
-            acc = _fma(builder, a[i][j], wv[j], acc)
-        bn.append(acc)
-    st = builder.fmul(al[0], bn[0])
-    for i in range(1, k):
-        st = _fma(builder, al[i], bn[i], st)
-    ratio = builder.fdiv(st, _vload(builder, gc, builder.mul(t1, _I64(VW))))
-    good = builder.and_(builder.fcmp_ordered(">=", ratio, _cvec(1.0 - ZTOL)),
-                        builder.fcmp_ordered("<=", ratio, _cvec(1.0 + ZTOL)))  # fmt: skip
-    bad = builder.and_(step, builder.xor(good, true8))
-    builder.store(builder.or_(builder.load(failv), bad), failv)
-    live = builder.and_(step, good)
-    rp = builder.load(rprod)
-    builder.store(builder.select(live, builder.fmul(rp, ratio), rp), rprod)
-    inv_st = builder.fdiv(one, st)
-    q = [builder.fmul(al[i], inv_st) for i in range(k)]
-    for i in range(k):
-        gam = builder.fmul(q[i], bn[i])
-        _scatter(builder, gam, builder.add(rows, ir.Constant(_VI, [8 * i] * VW)), live)
+    with count_down(builder, builder.sub(tmax, _I64(1)), "s8l") as t:
+        tv = _splat_any(builder, t, _VI)
+        ok = builder.xor(builder.load(failv), true8)
+        at_last = builder.and_(builder.icmp_signed("==", tv, last), ok)
+        step = builder.and_(builder.icmp_signed("<", tv, last), ok)
+        rows = builder.add(builder.mul(builder.add(starts, tv), rowstride), gb)
+        al = [at(ga, t, i) for i in range(k)]
+        # last row of a sequence: gamma = alpha * end / c_end, b = end
+        inv_end = builder.fdiv(one, c_end)
+        for i in range(k):
+            g_last = builder.fmul(builder.fmul(al[i], end[i]), inv_end)
+            _scatter(builder, g_last, builder.add(rows, ir.Constant(_VI, [8 * i] * VW)), at_last)
+        # earlier rows: w' = e_{t+1} * b, b_new = A w' / s_{t+1}
+        t1 = builder.add(t, _I64(1))
+        inv = builder.load(invv)
+        wv = []
         for j in range(k):
-            old = builder.load(macc[i][j])
-            builder.store(builder.select(live, _fma(builder, q[i], wv[j], old), old), macc[i][j])
-    for j in range(k):
-        bj = builder.select(at_last, end[j], builder.select(live, bn[j], builder.load(b[j])))
-        builder.store(bj, b[j])
-    inv_new = builder.select(at_last, inv_end, builder.select(live, inv_st, inv))
-    builder.store(inv_new, invv)
-    builder.store(builder.sub(t, _I64(1)), tvar)
-    builder.branch(bb_cond)
-
-    builder.position_at_end(bb_done)
+            wp = builder.fmul(at(ge, t1, j), builder.load(b[j]))
+            wp = builder.select(builder.fcmp_ordered(">=", wp, _cvec(TINY)), wp, zero)
+            wv.append(builder.fmul(wp, inv))
+        bn = []
+        for i in range(k):
+            acc = builder.fmul(a[i][0], wv[0])
+            for j in range(1, k):
+                acc = _fma(builder, a[i][j], wv[j], acc)
+            bn.append(acc)
+        st = builder.fmul(al[0], bn[0])
+        for i in range(1, k):
+            st = _fma(builder, al[i], bn[i], st)
+        ratio = builder.fdiv(st, _vload(builder, gc, builder.mul(t1, _I64(VW))))
+        good = builder.and_(builder.fcmp_ordered(">=", ratio, _cvec(1.0 - ZTOL)),
+                            builder.fcmp_ordered("<=", ratio, _cvec(1.0 + ZTOL)))  # fmt: skip
+        bad = builder.and_(step, builder.xor(good, true8))
+        builder.store(builder.or_(builder.load(failv), bad), failv)
+        live = builder.and_(step, good)
+        rp = builder.load(rprod)
+        builder.store(builder.select(live, builder.fmul(rp, ratio), rp), rprod)
+        inv_st = builder.fdiv(one, st)
+        q = [builder.fmul(al[i], inv_st) for i in range(k)]
+        for i in range(k):
+            gam = builder.fmul(q[i], bn[i])
+            _scatter(builder, gam, builder.add(rows, ir.Constant(_VI, [8 * i] * VW)), live)
+            for j in range(k):
+                old = builder.load(macc[i][j])
+                builder.store(
+                    builder.select(live, _fma(builder, q[i], wv[j], old), old), macc[i][j]
+                )
+        for j in range(k):
+            bj = builder.select(at_last, end[j], builder.select(live, bn[j], builder.load(b[j])))
+            builder.store(bj, b[j])
+        inv_new = builder.select(at_last, inv_end, builder.select(live, inv_st, inv))
+        builder.store(inv_new, invv)
     okf = builder.xor(builder.load(failv), true8)
     for i in range(k):
         for j in range(k):

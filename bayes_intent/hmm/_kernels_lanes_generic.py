@@ -29,7 +29,6 @@ from bayes_intent.hmm._kernels_simd import (
     _fma,
     _fn,
     _gather,
-    _log,
     _ptr,
     _shape_strides,
     _splat,
@@ -38,7 +37,9 @@ from bayes_intent.hmm._kernels_simd import (
     _vload,
     _vmax,
     _vstore,
+    finish_lane_forward,
     intrinsic,
+    lane_forward_args,
 )
 
 TRANSFER_MAX_K = 4
@@ -212,6 +213,135 @@ def transfer_lanes8(typingctx, pi_p, a_p, ll, starts, lens, tmax, u_out, log_out
 _JB = 4  # columns of the transition matrix per pass over its rows (register blocking)
 
 
+def _emit_lanes_forward(builder, head, bp, store=None):  # noqa: ANN001, ANN202
+    """Body of :func:`score_lanes` / :func:`forward_lanes` (states in runtime loops).
+
+    `head` is what ``lane_forward_args`` unpacks, `bp` the (3 * kp, 8) work buffer;
+    `store` = (alpha, emis, norm, c_end) pointers: lane-major buffers receiving the
+    normalized filtered vectors ``[t, j, lane]`` and shifted emissions ``[t, j, lane]``
+    (``(>= tmax, kp, 8)``; emission rows ``j >= k`` are not written), the step factors
+    ``[t, lane]`` and the final ``c_end[lane]``.
+    """
+    from bayes_intent.hmm._kernels_scaled import SMIN  # avoid an import cycle
+
+    k, kp, pip, adata, lda, endp, base, ldl, starts, lens, tmax, resp, failp = head
+    one, zero = _cvec(1.0), _cvec(0.0)
+    true8 = ir.Constant(_VB, [1] * VW)
+
+    def row(which, j):  # noqa: ANN001, ANN202
+        # buffer rows: [0, kp) = u (even steps), [kp, 2kp) = u (odd steps), [2kp, 3kp) = e
+        return builder.mul(builder.add(builder.mul(which, kp), j), _I64(VW))
+
+    def scal(ptr, off):  # noqa: ANN001, ANN202
+        return _splat(builder, builder.load(builder.gep(ptr, [off], inbounds=True)))
+
+    names = ("s1", "s2", "inv2", "logacc", "prod", "pexp")
+    var = {nm: cgutils.alloca_once(builder, _VD) for nm in names}
+    for nm in names:
+        builder.store(one if nm in ("s1", "s2", "inv2", "prod") else zero, var[nm])
+    failv = cgutils.alloca_once(builder, _VB)
+    builder.store(ir.Constant(_VB, [0] * VW), failv)
+    with cgutils.for_range(builder, builder.mul(_I64(3), kp)) as lp_:
+        _vstore(builder, zero, bp, builder.mul(lp_.index, _I64(VW)))
+    mx = cgutils.alloca_once(builder, _VD)
+    ssum = cgutils.alloca_once(builder, _VD)
+    accs = [cgutils.alloca_once(builder, _VD) for _ in range(_JB)]
+    two = _I64(2)
+    rowstride = _splat_any(builder, builder.mul(ldl, _I64(8)), _VI)
+    with cgutils.for_range(builder, tmax) as tl:
+        t = tl.index
+        tv = _splat_any(builder, t, _VI)
+        act = builder.icmp_signed("<", tv, lens)
+        rows = builder.add(builder.mul(builder.add(starts, tv), rowstride),
+                           _splat_any(builder, base, _VI))  # fmt: skip
+        cur = builder.and_(t, _I64(1))  # buffer holding u_{t-1} is 1 - cur
+        prev = builder.sub(_I64(1), cur)
+        builder.store(_cvec(-np.inf), mx)
+        with cgutils.for_range(builder, k) as jl:
+            j = jl.index
+            x = _gather(builder, builder.add(rows, _splat_any(builder, builder.mul(j, _I64(8)),
+                                                               _VI)), act)  # fmt: skip
+            _vstore(builder, x, bp, row(two, j))
+            builder.store(_vmax(builder, x, builder.load(mx)), mx)
+        m = builder.load(mx)
+        dead = builder.fcmp_ordered("==", m, _cvec(-np.inf))
+        shift = builder.select(dead, zero, m)
+        with cgutils.for_range(builder, k) as jl:
+            off = row(two, jl.index)
+            _vstore(builder, _vexp(builder, builder.fsub(_vload(builder, bp, off), shift)),
+                    bp, off)  # fmt: skip
+        if store is not None:
+            # padded rows too (zeros), so later passes may read whole kp-row blocks
+            with cgutils.for_range(builder, kp) as jl:
+                off_t = builder.mul(builder.add(builder.mul(t, kp), jl.index), _I64(VW))
+                _vstore(builder, _vload(builder, bp, row(two, jl.index)), store[1], off_t)
+        even = builder.icmp_signed("==", cur, _I64(0))
+        norm = builder.and_(even, builder.icmp_signed(">=", t, two))
+        g = builder.select(norm, builder.load(var["inv2"]), one)
+        first = builder.icmp_signed("==", t, _I64(0))
+        builder.store(zero, ssum)
+        with cgutils.for_range(builder, builder.sdiv(kp, _I64(_JB))) as jbl:
+            jb = builder.mul(jbl.index, _I64(_JB))
+            for q in range(_JB):
+                builder.store(zero, accs[q])
+            with cgutils.for_range(builder, k) as il:
+                i = il.index
+                u = _vload(builder, bp, row(prev, i))
+                arow = builder.add(builder.mul(i, lda), jb)
+                for q in range(_JB):
+                    aq = scal(adata, builder.add(arow, _I64(q)))
+                    builder.store(_fma(builder, u, aq, builder.load(accs[q])), accs[q])
+            for q in range(_JB):
+                jq = builder.add(jb, _I64(q))
+                p = builder.select(first, scal(pip, jq), builder.load(accs[q]))
+                e = _vload(builder, bp, row(two, jq))
+                v = builder.fmul(p, builder.fmul(e, g))
+                v = builder.select(builder.fcmp_ordered(">=", v, _cvec(TINY)), v, zero)
+                old = _vload(builder, bp, row(prev, jq))
+                _vstore(builder, builder.select(act, v, old), bp, row(cur, jq))
+                builder.store(builder.fadd(builder.load(ssum), v), ssum)
+        s_new = builder.load(ssum)
+        bad = builder.or_(dead, builder.xor(builder.fcmp_ordered(">=", s_new, _cvec(SMIN)),
+                                            true8))  # fmt: skip
+        builder.store(builder.or_(builder.load(failv), builder.and_(act, bad)), failv)
+        builder.store(builder.fadd(builder.load(var["logacc"]), builder.select(act, m, zero)),
+                      var["logacc"])  # fmt: skip
+        s1, s2 = builder.load(var["s1"]), builder.load(var["s2"])
+        if store is not None:
+            inv_s = builder.fdiv(one, s_new)
+            with cgutils.for_range(builder, kp) as jl:
+                off_t = builder.mul(builder.add(builder.mul(t, kp), jl.index), _I64(VW))
+                u_t = _vload(builder, bp, row(cur, jl.index))
+                _vstore(builder, builder.fmul(u_t, inv_s), store[0], off_t)
+            cf = builder.fdiv(s_new, builder.fmul(s1, g))
+            _vstore(builder, builder.select(first, s_new, cf), store[2], builder.mul(t, _I64(VW)))
+        prod = builder.load(var["prod"])
+        prod = builder.select(builder.and_(act, _splat_any(builder, norm, _VB)),
+                              builder.fmul(prod, s2), prod)  # fmt: skip
+        bits = builder.bitcast(prod, _VI)
+        ex = builder.sub(builder.lshr(bits, ir.Constant(_VI, [52] * VW)),
+                         ir.Constant(_VI, [1023] * VW))  # fmt: skip
+        mant = builder.or_(builder.and_(bits, ir.Constant(_VI, [(1 << 52) - 1] * VW)),
+                           ir.Constant(_VI, [1023 << 52] * VW))  # fmt: skip
+        builder.store(builder.bitcast(mant, _VD), var["prod"])
+        builder.store(builder.fadd(builder.load(var["pexp"]), builder.sitofp(ex, _VD)),
+                      var["pexp"])  # fmt: skip
+        builder.store(builder.select(act, s1, s2), var["s2"])
+        inv1 = builder.fdiv(one, s1)
+        builder.store(builder.select(act, inv1, builder.load(var["inv2"])), var["inv2"])
+        builder.store(builder.select(act, s_new, s1), var["s1"])
+    # u of the last step is in buffer (tmax - 1) & 1
+    last = builder.and_(builder.sub(tmax, _I64(1)), _I64(1))
+    builder.store(zero, ssum)
+    with cgutils.for_range(builder, k) as jl:
+        j = jl.index
+        ue = builder.fmul(_vload(builder, bp, row(last, j)), scal(endp, j))
+        builder.store(builder.fadd(builder.load(ssum), ue), ssum)
+    u_end = builder.load(ssum)
+    finish_lane_forward(builder, var, u_end, failv, failp, resp,
+                        None if store is None else store[3])  # fmt: skip
+
+
 @intrinsic
 def score_lanes(typingctx, pi_p, a_p, end_p, ll, starts, lens, tmax, res, fail, buf):  # noqa: ANN001, ANN201
     """Dense scaled forward pass of 8 sequences at once for any k (lane l = sequence l).
@@ -224,141 +354,34 @@ def score_lanes(typingctx, pi_p, a_p, end_p, ll, starts, lens, tmax, res, fail, 
     sig = types.void(pi_p, a_p, end_p, ll, starts, lens, types.int64, res, fail, buf)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        from bayes_intent.hmm._kernels_scaled import CEND_MIN, SMIN  # avoid an import cycle
+        bp = _ptr(context, builder, signature.args[9], args[9], _I64(0))
+        _emit_lanes_forward(builder, lane_forward_args(context, builder, signature, args), bp)
+        return context.get_dummy_value()
 
+    return sig, codegen
+
+
+@intrinsic
+def forward_lanes(
+    typingctx, pi_p, a_p, end_p, ll, starts, lens, tmax, res, fail, buf, ga, ge, gc, c_end
+):  # noqa: ANN001, ANN201, E501
+    """:func:`score_lanes` that also keeps what :func:`smooth_lanes` needs.
+
+    Stored lane-major: the normalized filtered vectors ``ga[t, j, l]`` and the shifted
+    emissions ``ge[t, j, l]`` (both (>= tmax, kp, 8)), the step factors ``gc[t, l]``
+    ((>= tmax, 8)) and ``c_end[l]`` (8,).
+    """
+    sig = types.void(
+        pi_p, a_p, end_p, ll, starts, lens, types.int64, res, fail, buf, ga, ge, gc, c_end
+    )
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
         sa = signature.args
-        pip = _ptr(context, builder, sa[0], args[0], _I64(0))
-        aarr = _arr(context, builder, sa[1], args[1])
-        (k, kp), (astr, _) = _shape_strides(builder, aarr)
-        lda = builder.sdiv(astr, _I64(8))
-        endp = _ptr(context, builder, sa[2], args[2], _I64(0))
-        larr = _arr(context, builder, sa[3], args[3])
-        _, lstr = _shape_strides(builder, larr)
-        ldl = builder.sdiv(lstr[0], _I64(8))
-        base = builder.ptrtoint(larr.data, _I64)
-
-        def ivec(i):  # noqa: ANN001, ANN202
-            ptr = _ptr(context, builder, sa[i], args[i], _I64(0))
-            return builder.load(builder.bitcast(ptr, _VI.as_pointer()), align=8)
-
-        starts, lens = ivec(4), ivec(5)
-        tmax = args[6]
-        resp = _ptr(context, builder, sa[7], args[7], _I64(0))
-        failp = _ptr(context, builder, sa[8], args[8], _I64(0))
         bp = _ptr(context, builder, sa[9], args[9], _I64(0))
-        one, zero = _cvec(1.0), _cvec(0.0)
-        true8 = ir.Constant(_VB, [1] * VW)
-
-        def row(which, j):  # noqa: ANN001, ANN202
-            # buffer rows: [0, kp) = u (even steps), [kp, 2kp) = u (odd steps), [2kp, 3kp) = e
-            return builder.mul(builder.add(builder.mul(which, kp), j), _I64(VW))
-
-        def scal(ptr, off):  # noqa: ANN001, ANN202
-            return _splat(builder, builder.load(builder.gep(ptr, [off], inbounds=True)))
-
-        names = ("s1", "s2", "inv2", "logacc", "prod", "pexp")
-        var = {nm: cgutils.alloca_once(builder, _VD) for nm in names}
-        for nm in names:
-            builder.store(one if nm in ("s1", "s2", "inv2", "prod") else zero, var[nm])
-        failv = cgutils.alloca_once(builder, _VB)
-        builder.store(ir.Constant(_VB, [0] * VW), failv)
-        with cgutils.for_range(builder, builder.mul(_I64(3), kp)) as lp_:
-            _vstore(builder, zero, bp, builder.mul(lp_.index, _I64(VW)))
-        mx = cgutils.alloca_once(builder, _VD)
-        ssum = cgutils.alloca_once(builder, _VD)
-        accs = [cgutils.alloca_once(builder, _VD) for _ in range(_JB)]
-        two = _I64(2)
-        rowstride = _splat_any(builder, builder.mul(ldl, _I64(8)), _VI)
-        with cgutils.for_range(builder, tmax) as tl:
-            t = tl.index
-            tv = _splat_any(builder, t, _VI)
-            act = builder.icmp_signed("<", tv, lens)
-            rows = builder.add(builder.mul(builder.add(starts, tv), rowstride),
-                               _splat_any(builder, base, _VI))  # fmt: skip
-            cur = builder.and_(t, _I64(1))  # buffer holding u_{t-1} is 1 - cur
-            prev = builder.sub(_I64(1), cur)
-            builder.store(_cvec(-np.inf), mx)
-            with cgutils.for_range(builder, k) as jl:
-                j = jl.index
-                x = _gather(builder, builder.add(rows, _splat_any(builder, builder.mul(j, _I64(8)),
-                                                                   _VI)), act)  # fmt: skip
-                _vstore(builder, x, bp, row(two, j))
-                builder.store(_vmax(builder, x, builder.load(mx)), mx)
-            m = builder.load(mx)
-            dead = builder.fcmp_ordered("==", m, _cvec(-np.inf))
-            shift = builder.select(dead, zero, m)
-            with cgutils.for_range(builder, k) as jl:
-                off = row(two, jl.index)
-                _vstore(builder, _vexp(builder, builder.fsub(_vload(builder, bp, off), shift)),
-                        bp, off)  # fmt: skip
-            even = builder.icmp_signed("==", cur, _I64(0))
-            norm = builder.and_(even, builder.icmp_signed(">=", t, two))
-            g = builder.select(norm, builder.load(var["inv2"]), one)
-            first = builder.icmp_signed("==", t, _I64(0))
-            builder.store(zero, ssum)
-            with cgutils.for_range(builder, builder.sdiv(kp, _I64(_JB))) as jbl:
-                jb = builder.mul(jbl.index, _I64(_JB))
-                for q in range(_JB):
-                    builder.store(zero, accs[q])
-                with cgutils.for_range(builder, k) as il:
-                    i = il.index
-                    u = _vload(builder, bp, row(prev, i))
-                    arow = builder.add(builder.mul(i, lda), jb)
-                    for q in range(_JB):
-                        aq = scal(aarr.data, builder.add(arow, _I64(q)))
-                        builder.store(_fma(builder, u, aq, builder.load(accs[q])), accs[q])
-                for q in range(_JB):
-                    jq = builder.add(jb, _I64(q))
-                    p = builder.select(first, scal(pip, jq), builder.load(accs[q]))
-                    e = _vload(builder, bp, row(two, jq))
-                    v = builder.fmul(p, builder.fmul(e, g))
-                    v = builder.select(builder.fcmp_ordered(">=", v, _cvec(TINY)), v, zero)
-                    old = _vload(builder, bp, row(prev, jq))
-                    _vstore(builder, builder.select(act, v, old), bp, row(cur, jq))
-                    builder.store(builder.fadd(builder.load(ssum), v), ssum)
-            s_new = builder.load(ssum)
-            bad = builder.or_(dead, builder.xor(builder.fcmp_ordered(">=", s_new, _cvec(SMIN)),
-                                                true8))  # fmt: skip
-            builder.store(builder.or_(builder.load(failv), builder.and_(act, bad)), failv)
-            builder.store(builder.fadd(builder.load(var["logacc"]), builder.select(act, m, zero)),
-                          var["logacc"])  # fmt: skip
-            s1, s2 = builder.load(var["s1"]), builder.load(var["s2"])
-            prod = builder.load(var["prod"])
-            prod = builder.select(builder.and_(act, _splat_any(builder, norm, _VB)),
-                                  builder.fmul(prod, s2), prod)  # fmt: skip
-            bits = builder.bitcast(prod, _VI)
-            ex = builder.sub(builder.lshr(bits, ir.Constant(_VI, [52] * VW)),
-                             ir.Constant(_VI, [1023] * VW))  # fmt: skip
-            mant = builder.or_(builder.and_(bits, ir.Constant(_VI, [(1 << 52) - 1] * VW)),
-                               ir.Constant(_VI, [1023 << 52] * VW))  # fmt: skip
-            builder.store(builder.bitcast(mant, _VD), var["prod"])
-            builder.store(builder.fadd(builder.load(var["pexp"]), builder.sitofp(ex, _VD)),
-                          var["pexp"])  # fmt: skip
-            builder.store(builder.select(act, s1, s2), var["s2"])
-            inv1 = builder.fdiv(one, s1)
-            builder.store(builder.select(act, inv1, builder.load(var["inv2"])), var["inv2"])
-            builder.store(builder.select(act, s_new, s1), var["s1"])
-        # u of the last step is in buffer (tmax - 1) & 1
-        last = builder.and_(builder.sub(tmax, _I64(1)), _I64(1))
-        builder.store(zero, ssum)
-        with cgutils.for_range(builder, k) as jl:
-            j = jl.index
-            ue = builder.fmul(_vload(builder, bp, row(last, j)), scal(endp, j))
-            builder.store(builder.fadd(builder.load(ssum), ue), ssum)
-        u_end = builder.load(ssum)
-        c_end = builder.fdiv(u_end, builder.load(var["s1"]))
-        good = builder.fcmp_ordered(">=", c_end, _cvec(CEND_MIN))
-        failf = builder.uitofp(builder.or_(builder.load(failv), builder.xor(good, true8)), _VD)
-        _vstore(builder, failf, failp, _I64(0))
-        ln2 = ir.Constant(_F64, float(np.log(2.0)))
-        logacc, pexp, prod = (builder.load(var[nm]) for nm in ("logacc", "pexp", "prod"))
-        for lane in range(VW):
-            li = _I32(lane)
-            val = builder.fadd(builder.extract_element(logacc, li),
-                               builder.fmul(builder.extract_element(pexp, li), ln2))  # fmt: skip
-            val = builder.fadd(val, _log(builder, builder.extract_element(prod, li)))
-            val = builder.fadd(val, _log(builder, builder.extract_element(u_end, li)))
-            builder.store(val, builder.gep(resp, [_I64(lane)], inbounds=True))
+        store = tuple(_ptr(context, builder, sa[i], args[i], _I64(0)) for i in (10, 11, 12, 13))
+        _emit_lanes_forward(
+            builder, lane_forward_args(context, builder, signature, args), bp, store
+        )
         return context.get_dummy_value()
 
     return sig, codegen

@@ -259,13 +259,15 @@ def test_log_helper_roundtrip() -> None:
 
 
 # ---------------------------------------------------------------------------------------
-# the lane-parallel (k <= 8, several sequences) and chunked (k <= 4, long sequence) paths
+# the lane-parallel (several sequences) and chunked (k <= 4, long sequence) paths
 
 
 @pytest.mark.parametrize(("k", "sparse"), [(1, False), (2, False), (3, False), (5, False),
-                                           (8, False), (3, True), (5, True), (8, True)])  # fmt: skip
+                                           (8, False), (3, True), (5, True), (8, True),
+                                           (9, False), (16, True), (20, False), (24, True)])  # fmt: skip
 def test_many_sequences_small_models(k: int, sparse: bool) -> None:
-    # sparse models: the lane passes are certified by the identity ratios
+    # sparse models: the lane passes are certified by the identity ratios; k > 8: the
+    # posteriors lane passes with states in runtime loops
     rng = np.random.default_rng(40 + k + 10 * sparse)
     lpi, la, lend = random_model(rng, k, sparse=sparse, end="exit")
     lengths = rng.integers(1, 90, size=21)  # 3 groups of lanes, the last partly filled
