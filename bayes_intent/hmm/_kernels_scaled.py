@@ -51,8 +51,9 @@ exact likelihood over the likelihood of the paths the forward pass kept.  So a s
 model can run the dense recursions (with flush-to-zero, skipping the bookkeeping) when
 the backward pass uses every transition: if ``|prod - 1| <= RATIO_TOL`` its log p is
 corrected by ``log(prod)`` and every posterior is off by at most ``2 * RATIO_TOL`` (the
-kept paths' share of the probability is at least ``1 - RATIO_TOL``); otherwise the
-sequence is redone with the bookkeeping, or in log space.
+kept paths' share of the probability is at least ``1 - RATIO_TOL``; expected counts, sums
+over the steps, by that much per step); otherwise the sequence is redone with the
+bookkeeping, or in log space.
 """
 
 from __future__ import annotations

@@ -206,6 +206,24 @@ def test_identity_ratios_measure_what_the_forward_pass_dropped() -> None:
     assert _dense_pass_with_ratios(lpi, la, lend, ll[:45])[1] == 0.0
 
 
+def test_accepted_dense_pass_is_corrected_by_the_ratios() -> None:
+    """A share of the dropped path below RATIO_TOL: accepted, log p corrected exactly."""
+    (lpi, la, lend), ll = _outlier_left_right()
+    ll = ll[:43]
+    b = bounds_of([ll.shape[0]])
+    want = ref.score(lpi, la, lend, ll, b)[0]
+    lp, rprod = _dense_pass_with_ratios(lpi, la, lend, ll)
+    assert 1e-12 < rprod - 1.0 <= RATIO_TOL  # the kernels take this pass
+    assert want - lp > 1e-12  # uncorrected, the dense pass would be off by more than 1e-12
+    assert abs(fast.score(lpi, la, lend, ll, b)[0] - want) < 5e-13
+    got, ref_p = fast.posteriors(lpi, la, lend, ll, b), ref.posteriors(lpi, la, lend, ll, b)
+    assert abs(got[0][0] - want) < 5e-13
+    # posteriors within 2 RATIO_TOL, the counts (sums over the steps) within that per step
+    np.testing.assert_allclose(got[1], ref_p[1], rtol=0, atol=2 * RATIO_TOL)
+    np.testing.assert_allclose(got[2], ref_p[2], rtol=0, atol=2 * RATIO_TOL * ll.shape[0])
+    assert np.abs(got[1] - ref_p[1]).max() > 1e-13  # the pass really dropped something
+
+
 def _all_kernels_match_reference(lpi, la, lend, ll, b) -> None:  # noqa: ANN001
     for name in ("score", "backward"):
         got, want = (
