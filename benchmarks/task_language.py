@@ -62,11 +62,7 @@ def _recognizer(settings: dict[str, Any], xs: list, ys: list) -> TaskRecognizer:
     settings = dict(settings)
     transfer = settings.pop("transfer_units", None)
     rec = TaskRecognizer(**settings).fit(xs, ys)
-    if transfer:
-        for name, unit in transfer.items():
-            rec.units_[name] = unit.copy()
-        rec._build()
-    return rec
+    return rec.replace_units(transfer) if transfer else rec
 
 
 def choose_penalty(scores: dict[float, tuple[float, float]]) -> float:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any, Self
 
@@ -230,6 +230,45 @@ class TaskRecognizer:
         self.units_ = units
         self.classes_ = sorted(units)
         self.transcripts_ = transcripts
+        self._build()
+        return self
+
+    def replace_units(self, units: Mapping[str, UnitHMM]) -> Self:
+        """Swap trained units for others of the same names and rebuild the network.
+
+        For transfer tests (units trained on one task decode another) and for hand-made
+        units.  The units are copied; the grammar, silence and pause stay as fitted.
+
+        Parameters
+        ----------
+        units : mapping of str to UnitHMM
+            Replacements keyed by unit name; every name must be one of ``classes_``.
+
+        Returns
+        -------
+        self
+        """
+        self._check_fitted()
+        if not isinstance(units, Mapping):
+            raise TypeError(
+                f"`units` must be a mapping of unit name to UnitHMM; got {type(units).__name__}"
+            )
+        d = next(iter(self.units_.values())).emission.n_features
+        for name, unit in units.items():
+            if name not in self.units_:
+                raise ValueError(
+                    f"`units` names {name!r}, which this recognizer has no unit for; its units "
+                    f"are {self.classes_}"
+                )
+            if not isinstance(unit, UnitHMM):
+                raise TypeError(f"`units[{name!r}]` must be a UnitHMM; got {type(unit).__name__}")
+            if unit.emission.n_features != d:
+                raise ValueError(
+                    f"`units[{name!r}]` models {unit.emission.n_features} features but this "
+                    f"recognizer's units have {d}"
+                )
+        for name, unit in units.items():
+            self.units_[name] = unit.copy()
         self._build()
         return self
 

@@ -146,3 +146,33 @@ def test_decode_nbest(task_data):
     assert list(hyps[0].labels) == [s.label for s in rec.decode(X)]
     with pytest.raises(ValueError, match="`n_best` must be a positive integer"):
         rec.decode_nbest(X, 0)
+
+
+def test_replace_units(task_data):
+    """Swapped-in units decode exactly as a recognizer trained with them would."""
+    true_units, data = task_data
+    train, test = data[:10], data[10:]
+    rec = TaskRecognizer(n_states=3, random_state=0, n_iter=5)
+    rec.fit([x for x, _ in train], [lab for _, lab in train])
+    with pytest.raises(NotFittedError, match="call fit"):
+        TaskRecognizer().replace_units({})
+    with pytest.raises(TypeError, match="`units` must be a mapping"):
+        rec.replace_units([true_units["PLACE"]])
+    with pytest.raises(ValueError, match="no unit for"):
+        rec.replace_units({"NOPE": true_units["PLACE"]})
+    with pytest.raises(TypeError, match=r"`units\['PLACE'\]` must be a UnitHMM"):
+        rec.replace_units({"PLACE": "unit"})
+    narrow = UnitHMM.linear("PLACE", GaussianEmission(np.zeros((3, 2)), np.ones((3, 2))))
+    with pytest.raises(ValueError, match="models 2 features"):
+        rec.replace_units({"PLACE": narrow})
+    # the generating units: decoding with them equals the network built from them directly
+    swapped = rec.replace_units(dict(true_units))
+    assert swapped is rec
+    assert rec.units_["PLACE"] is not true_units["PLACE"]  # copied
+    from bayes_intent.network import CompiledNetwork, free_network
+
+    net = CompiledNetwork(free_network(rec.classes_), dict(true_units))
+    for x, lab in test:
+        got = rec.predict(x)
+        np.testing.assert_array_equal(got, net.viterbi(x).frame_labels)
+        assert np.mean(got == lab) > 0.9
