@@ -9,18 +9,23 @@ and non-gesture motion between them):
   the first state of any unit from the last state of any other), decoded by Viterbi.
 
 Protocol: leave-one-person-out over the simulated people (default 5 people, 8 sequences per
-scene each; ``--people 8 --sequences 6`` is the larger run reported too). ``--extra 1 8 6``
-also trains every fold on the development people (seed 1), who are never tested. The
-insertion penalty is chosen per fold by an inner leave-one-person-out over the fold's
-tested-set training people only; the features, the states per gesture and the mixtures were
-fixed on the development people (seed 1), never on the people tested here (seed 0).
+scene each; ``--people 8 --sequences 6`` is the larger run reported too, and ``--seed 2
+--people 8 --sequences 6`` the set held out until the configuration was frozen).
+``--extra 1 8 6`` also trains every fold on the development people (seed 1), who are never
+tested. The insertion penalty is chosen per fold by an inner leave-one-person-out over the
+fold's tested-set training people only; the features, the unit structure, the states per
+gesture and the mixtures were fixed on development people (seeds 1 and 3), never on tested
+people (seeds 0 and 2). ``--phases reach retract`` splits every gesture into a reach, the
+gesture proper and a retraction, the first and last shared by all gestures (tried on the
+development people, not adopted).
 
 A sequence counts as correct when its decoded gesture sequence (every gesture occurrence,
 in order) equals the performed one. The wrong strategy check parses the required order
 ``push tap grasp`` as a grammar and flags every decoded sequence the grammar rejects.
 
-Run ``python -m benchmarks.gestures`` (1-2 minutes on two cores, plus 2-3 minutes to simulate
-the data the first time; they are cached under ``benchmarks/results/cache``).
+Run ``python -m benchmarks.gestures`` (1-2 minutes on two cores for 5 people, 3-4 for 8,
+plus 2-3 minutes to simulate the data the first time; they are cached under
+``benchmarks/results/cache``).
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from bayes_intent.data import Recording
 from bayes_intent.features.skeleton import skeleton_features
 from bayes_intent.network import (
     CompiledNetwork,
+    as_network,
     free_network,
     gmm_garbage,
     hmm_garbage,
@@ -52,11 +58,19 @@ GESTURES = ("tap", "grasp", "push")
 OBJECTS = ("mug", "bottle", "box")
 REQUIRED = "push tap grasp"
 GARBAGE = "__garbage__"
+PHASES = ("reach", "retract")  # shared by every gesture
+# Nominal durations of a gesture's pieces as the simulation plans them
+# (``sim.human.gesture_plans.add_gesture``): reach, gesture proper, retraction; a grasp that
+# carries the object to the goal takes `_CARRY` longer.
+_PLAN = {"reach": 1.0, "tap": 0.22 + 0.25, "push": 0.8 + 0.12 + 0.3, "retract": 0.9}
+_PLAN["grasp"] = 0.35 + 0.5 + 0.3 + 0.5 + 0.3 + 0.3
+_CARRY = 0.9 - 0.3
 KINDS = ("gmm", "hmm", "merged")
 PENALTIES = (0.0, -15.0, -30.0, -60.0, -100.0)
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
 # the development people (seed 1), which ``--extra 1 8 6`` adds to every fold's training data
 EXTRA = (1, 8, 6)
+N_PHASE = 4  # states of the shared reach and retract units
 
 
 def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
@@ -76,10 +90,11 @@ def gesture_features(rec: Recording) -> np.ndarray:
     Columns: torso-centred, shoulder-scaled elbow/wrist/hand positions and velocities (18),
     the log distance from the hand to the nearest object, and that object's lift along the
     body's up axis and horizontal slide from where it started (both arcsinh-compressed at
-    1 cm), so a lift, a slide and a touch without motion look different; last, the hand's
-    position relative to the nearest object in the body frame (3, in shoulder widths,
-    tanh-compressed beyond about 0.3), so the approach and the contact look alike wherever
-    the person sits and whichever object is acted on.
+    1 cm), so a lift, a slide and a touch without motion look different; the hand's way
+    from rest toward the nearest object (`rest_path_features`, 3: progress, height, side);
+    last, the hand's position relative to the nearest object in the body frame (3, in
+    shoulder widths, tanh-compressed beyond about 0.3), so the approach and the contact
+    look alike wherever the person sits and whichever object is acted on.
 
     Parameters
     ----------
@@ -88,7 +103,7 @@ def gesture_features(rec: Recording) -> np.ndarray:
 
     Returns
     -------
-    ndarray of shape (n_frames, 24)
+    ndarray of shape (n_frames, 27)
     """
     arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
     hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
@@ -111,8 +126,62 @@ def gesture_features(rec: Recording) -> np.ndarray:
         1,
     )
     rel = (hand - pos[rows, near]) @ _body_axes(rec, up).T
-    rel = 0.3 * np.tanh(rel / (0.3 * _shoulder_width(rec)))
-    return np.concatenate([arm, extra, rel], 1)
+    width = _shoulder_width(rec)
+    rel = 0.3 * np.tanh(rel / (0.3 * width))
+    path = rest_path_features(hand, pos[rows, near], up, width)
+    return np.concatenate([arm, extra, path, rel], 1)
+
+
+def rest_path_features(
+    hand: np.ndarray, target: np.ndarray, up: np.ndarray, scale: float, n_rest: int = 10
+) -> np.ndarray:
+    """Where the hand is on its way from rest to an object.
+
+    The rest position is the mean of the first ``n_rest`` frames (every recording starts at
+    rest). Columns: the progress along the straight line from rest to the target (0 at rest,
+    1 at the target, clipped to [-1, 2]), the height gained since rest along ``up``, and the
+    horizontal distance from that line (both in units of ``scale``). Unlike positions
+    relative to the torso or to the object, these depend little on where the person sits
+    relative to the objects, so a tap and a push of an object close to the hand's rest
+    position differ by how the hand gets there (over the top or straight in) for everyone.
+
+    Parameters
+    ----------
+    hand : ndarray of shape (n_frames, 3)
+        Hand positions.
+    target : ndarray of shape (n_frames, 3)
+        The object of each frame (e.g. the nearest one).
+    up : ndarray of shape (3,)
+        Unit vertical axis.
+    scale : float
+        Length unit of the height and side columns (e.g. the shoulder width).
+    n_rest : int, default 10
+        Frames averaged for the rest position.
+
+    Returns
+    -------
+    ndarray of shape (n_frames, 3)
+    """
+    hand = np.asarray(hand, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if hand.ndim != 2 or hand.shape[1] != 3 or target.shape != hand.shape:
+        raise ValueError(
+            f"`hand` and `target` must both have shape (n_frames, 3); got {hand.shape} and "
+            f"{target.shape}"
+        )
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"`scale` must be a positive length; got {scale!r}")
+    start = hand[:n_rest].mean(0)
+    to_obj = target - start
+    off = hand - start
+    frac = np.einsum("ij,ij->i", off, to_obj) / np.maximum(
+        np.einsum("ij,ij->i", to_obj, to_obj), 1e-12
+    )
+    side = off - frac[:, None] * to_obj
+    side = side - (side @ up)[:, None] * up
+    return np.stack(
+        [np.clip(frac, -1.0, 2.0), (off @ up) / scale, np.linalg.norm(side, axis=1) / scale], 1
+    )
 
 
 def _shoulder_width(rec: Recording) -> float:
@@ -148,6 +217,50 @@ def action_labels(rec: Recording) -> np.ndarray:
     return lab.astype(str)
 
 
+def phase_labels(rec: Recording, split: Sequence[str] = PHASES) -> np.ndarray:
+    """Frame labels with every gesture split into ``reach``, the gesture proper, ``retract``.
+
+    The simulation plans each gesture as a reach toward the object, the gesture proper and a
+    retraction, with nominal durations in fixed proportion (`_PLAN`; every piece of one
+    gesture is scaled by the same speed and tempo, with a few per cent of jitter), so the
+    proportions split the action's time span (``meta["actions"]``) into its phases. The
+    reach and the retraction look alike for every gesture; shared units for them leave a
+    gesture's identity to what the hand does at the object. (The hand-object distance is
+    no use for this: the objects sit a few centimetres from the hand's rest position and the
+    tracker noise is about as large.)
+
+    Parameters
+    ----------
+    rec : Recording
+        A gesture-sequence recording with ``meta["actions"]``.
+    split : sequence of str, default `PHASES`
+        The phases to label (``reach``, ``retract`` or both); the others stay part of the
+        gesture proper.
+
+    Returns
+    -------
+    ndarray of str, shape (n_frames,)
+        ``reach``, ``retract``, ``name#k`` for the gesture proper of the k-th gesture, and
+        the recording's own labels elsewhere.
+    """
+    lab = action_labels(rec).astype(object)
+    k = 0
+    for a in rec.meta["actions"]:
+        if a["gesture"] not in GESTURES:
+            continue
+        idx = np.flatnonzero(lab == f"{a['gesture']}#{k}")
+        k += 1
+        proper = _PLAN[a["gesture"]] + (_CARRY if a.get("carried") else 0.0)
+        total = _PLAN["reach"] + proper + _PLAN["retract"]
+        n_reach = round(idx.size * _PLAN["reach"] / total)
+        n_retract = round(idx.size * _PLAN["retract"] / total)
+        if "reach" in split:
+            lab[idx[:n_reach]] = "reach"
+        if "retract" in split:
+            lab[idx[idx.size - n_retract :]] = "retract"
+    return lab.astype(str)
+
+
 def performed(rec: Recording) -> list[str]:
     """The gestures performed, in order."""
     return [a["gesture"] for a in rec.meta["actions"] if a["gesture"] in GESTURES]
@@ -160,22 +273,37 @@ def _pieces(Z: Sequence[np.ndarray], labels: Sequence[np.ndarray]) -> dict[str, 
         names, b = label_runs(lab)
         for n, a, c in zip(names, b[:-1], b[1:], strict=True):
             base = str(n).split("#")[0]
-            key = base if base in GESTURES or base == "rest" else "other"
+            key = base if base in GESTURES or base in ("rest", *PHASES) else "other"
             out.setdefault(key, []).append(x[a:c])
     return out
 
 
 def build(
-    kind: str, pieces: dict[str, list[np.ndarray]], n_states: int, n_mix: int, seed: int
+    kind: str,
+    pieces: dict[str, list[np.ndarray]],
+    n_states: int,
+    n_mix: int,
+    seed: int,
+    n_phase: int = N_PHASE,
 ) -> CompiledNetwork:
-    """Train the units of one model type and compile its decoding network."""
+    """Train the units of one model type and compile its decoding network.
+
+    With ``reach`` and ``retract`` pieces (`phase_labels`) those shared units, of
+    ``n_phase`` states, join the gestures in the loop.
+    """
     rng = np.random.default_rng(seed)
     units: dict[str, UnitHMM] = {
         g: train_unit(g, pieces[g], n_states, n_mix, random_state=rng) for g in GESTURES
     }
+    for n in PHASES:
+        if n in pieces:
+            units[n] = train_unit(n, pieces[n], n_phase, n_mix, random_state=rng)
+    phased = [n for n in PHASES if n in units]
     if kind == "merged":
         for n in ("rest", "other"):
             units[n] = train_unit(n, pieces[n], 3, n_mix, random_state=rng)
+        if phased:
+            return CompiledNetwork(as_network(gesture_loop(("rest", "other"), phased)), units)
         return CompiledNetwork(free_network(sorted(units)), units)
     junk = pieces["rest"] + pieces["other"]
     units[GARBAGE] = (
@@ -183,7 +311,33 @@ def build(
         if kind == "gmm"
         else hmm_garbage(junk, 3, random_state=rng)
     )
+    if phased:
+        return CompiledNetwork(as_network(gesture_loop((GARBAGE,), phased)), units)
     return CompiledNetwork(spotting_network(list(GESTURES), GARBAGE), units)
+
+
+def gesture_loop(fillers: Sequence[str], phases: Sequence[str] = PHASES) -> str:
+    """Grammar of a free loop over the gestures and fillers, any of them in any order.
+
+    Every gesture is the shared reach, the gesture proper and the shared retraction; the
+    loop does not constrain the order of the gestures, so a wrong strategy stays decodable.
+
+    Parameters
+    ----------
+    fillers : sequence of str
+        Non-gesture units of the loop (rest and other motion, or one garbage unit).
+    phases : sequence of str, default `PHASES`
+        The shared phases around every gesture proper (``reach`` before, ``retract`` after).
+
+    Returns
+    -------
+    str
+        The grammar, e.g. ``<(reach tap retract) | ... | rest | other>``.
+    """
+    pre = "reach " if "reach" in phases else ""
+    post = " retract" if "retract" in phases else ""
+    words = [f"({pre}{g}{post})" for g in GESTURES] + list(fillers)
+    return "<" + " | ".join(words) + ">"
 
 
 def decoded_gestures(net: CompiledNetwork, log_lik: np.ndarray, penalty: float) -> list[str]:
@@ -207,10 +361,12 @@ def _fold(
     n_mix: int,
     penalty: float,
     seed: int,
+    n_phase: int,
 ) -> list[list[str]]:
     mu, sd = _standardize([X[i] for i in tr])
     Z = [(X[i] - mu) / sd for i in range(len(X))]
-    net = build(kind, _pieces([Z[i] for i in tr], [labels[i] for i in tr]), n_states, n_mix, seed)
+    pieces = _pieces([Z[i] for i in tr], [labels[i] for i in tr])
+    net = build(kind, pieces, n_states, n_mix, seed, n_phase)
     return [decoded_gestures(net, net.log_likelihood(Z[i]), penalty) for i in te]
 
 
@@ -224,6 +380,7 @@ def tune_penalty(
     n_states: int,
     n_mix: int,
     seed: int,
+    n_phase: int,
 ) -> float:
     """Insertion penalty with the best inner leave-one-person-out order accuracy.
 
@@ -236,7 +393,7 @@ def tune_penalty(
         mu, sd = _standardize([X[i] for i in tr])
         Z = {i: (X[i] - mu) / sd for i in np.concatenate([tr, te])}
         pieces = _pieces([Z[i] for i in tr], [labels[i] for i in tr])
-        net = build(kind, pieces, n_states, n_mix, seed)
+        net = build(kind, pieces, n_states, n_mix, seed, n_phase)
         for i in te:
             ll = net.log_likelihood(Z[i])
             for k, pen in enumerate(PENALTIES):
@@ -253,6 +410,8 @@ def run(
     kinds: Sequence[str] = KINDS,
     cache_dir: Path | None = CACHE,
     extra: tuple[int, int, int] | None = None,
+    phases: Sequence[str] = (),
+    n_phase: int = N_PHASE,
 ) -> dict[str, Any]:
     """Leave-one-person-out continuous recognition with each model type.
 
@@ -269,6 +428,11 @@ def run(
     extra : (seed, n_people, n_sequences), optional
         Other simulated people added to every fold's training data (never tested); their
         seed must differ from ``seed`` so that they are different people.
+    phases : sequence of str, default ()
+        Phases among ``PHASES`` split off every gesture into units shared by all gestures
+        (`phase_labels`, `gesture_loop`); empty: whole-gesture units.
+    n_phase : int, default `N_PHASE`
+        States of the shared phase units.
 
     Returns
     -------
@@ -299,7 +463,7 @@ def run(
         # negative ids: training-only people, never held out
         person = np.concatenate([person, [-1 - r.meta["person_info"]["person_id"] for r in more]])
     X = [gesture_features(r) for r in recs]
-    labels = [action_labels(r) for r in recs]
+    labels = [phase_labels(r, phases) if phases else action_labels(r) for r in recs]
     truth = [performed(r) for r in recs]
     scene = np.array([r.meta["scene"] for r in recs[:n_tested]])
     grammar = parse(REQUIRED)
@@ -313,9 +477,9 @@ def run(
         chosen = []
         for p in np.unique(person[person >= 0]):
             tr, te = np.flatnonzero(person != p), np.flatnonzero(person == p)
-            pen = tune_penalty(kind, X, labels, truth, person, tr, n_states, n_mix, seed)
+            pen = tune_penalty(kind, X, labels, truth, person, tr, n_states, n_mix, seed, n_phase)
             chosen.append(pen)
-            found = _fold(kind, X, labels, tr, te, n_states, n_mix, pen, seed)
+            found = _fold(kind, X, labels, tr, te, n_states, n_mix, pen, seed, n_phase)
             for i, h in zip(te, found, strict=True):
                 hyp[i] = h
         ok = np.array([h == t for h, t in zip(hyp, truth[:n_tested], strict=True)])
@@ -395,6 +559,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--mix", type=int, default=1)
     ap.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS)
     ap.add_argument(
+        "--phases",
+        nargs="*",
+        default=[],
+        choices=PHASES,
+        help="split these phases off every gesture into shared units (tried, not adopted)",
+    )
+    ap.add_argument("--phase-states", type=int, default=N_PHASE)
+    ap.add_argument(
         "--extra",
         type=int,
         nargs=3,
@@ -408,7 +580,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     t0 = time.perf_counter()
     extra = None if args.extra is None else (args.extra[0], args.extra[1], args.extra[2])
     res = run(
-        args.people, args.sequences, args.seed, args.states, args.mix, args.kinds, extra=extra
+        args.people,
+        args.sequences,
+        args.seed,
+        args.states,
+        args.mix,
+        args.kinds,
+        extra=extra,
+        phases=tuple(args.phases),
+        n_phase=args.phase_states,
     )
     print(table(res))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
