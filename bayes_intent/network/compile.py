@@ -97,6 +97,11 @@ class CompiledNetwork:
 
     def __init__(self, network: WordNetwork, units: Mapping[str, UnitHMM]) -> None:
         network.validate()
+        if not isinstance(units, Mapping):
+            raise TypeError(
+                f"`units` must be a mapping of unit name to UnitHMM (e.g. "
+                f"{{u.name: u for u in units}}); got {type(units).__name__}"
+            )
         missing = [u for u in network.units if u not in units]
         if missing:
             raise ValueError(

@@ -197,6 +197,10 @@ def test_compile_errors(rng):
         compile_network("A B", units)
     with pytest.raises(TypeError, match="must be a UnitHMM"):
         compile_network("A", {"A": 3})
+    from bayes_intent.network import CompiledNetwork, linear_network
+
+    with pytest.raises(TypeError, match="`units` must be a mapping of unit name to UnitHMM"):
+        CompiledNetwork(linear_network(["A"]), list(units.values()))
     net = compile_network("A", units)
     with pytest.raises(ValueError, match="`insertion_penalty` must be a finite number"):
         net.arc_weights(insertion_penalty=np.nan)
