@@ -98,6 +98,9 @@ def sample_nuts(
     start = time.perf_counter()
     kwargs.setdefault("progressbar", False)
     kwargs.setdefault("compile_kwargs", {"mode": "NUMBA"})
+    # several chains run in processes: forking a process whose other threads hold locks
+    # (numba, BLAS) may deadlock
+    kwargs.setdefault("mp_ctx", "forkserver")
     with model:
         idata = pm.sample(
             draws=draws,

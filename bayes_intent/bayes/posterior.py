@@ -260,6 +260,9 @@ def _sample_pymc(
         # the same bounded jitter as for nutpie; PyMC's own jitter is U(-1, 1)
         start = _start_fn(model, initvals, _EM_JITTER)
         starts = [start(s) for s in np.random.SeedSequence(seed).spawn(chains)]
+    if cores > 1:
+        # forking a process whose other threads hold locks (numba, BLAS) may deadlock
+        kwargs.setdefault("mp_ctx", "forkserver")
     t0 = time.perf_counter()
     with model:
         idata = pm.sample(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
@@ -51,7 +52,8 @@ def test_process_pool_gives_the_same_models():
     seqs, labels = _data(rng, 6)
     est = GaussianHMM(3, topology="left-right", n_iter=10, random_state=0)
     a = HMMClassifier(est).fit(seqs, labels)
-    with ProcessPoolExecutor(2) as pool:
+    # not fork: forking a process that runs threads may deadlock the child
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("forkserver")) as pool:
         b = HMMClassifier(est, executor=pool).fit(seqs, labels)
     for ma, mb in zip(a.models_, b.models_, strict=True):
         np.testing.assert_array_equal(ma.means_, mb.means_)
