@@ -6,6 +6,7 @@ topologies as structural masks, blocked EM with bounded memory, save/load — li
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
 import os
@@ -290,7 +291,8 @@ class BaseHMM:
         The compiled kernels keep bounded per-thread buffers (``_kernels._scratch``; freed by
         ``_kernels.release_scratch``): a fresh multi-MiB emission matrix per call costs page
         faults comparable to a small kernel call. Only internal arrays live there, never
-        anything returned. The reference kernels have no pool (None: allocate).
+        anything returned: here the emission log-likelihoods (``"loglik"``) and EM's E-step
+        posteriors (``"posteriors"``). The reference kernels have no pool (None: allocate).
         """
         scratch = getattr(kern, "_scratch", None)
         return None if scratch is None else scratch(name, rows, self.emission_.n_states)
@@ -324,9 +326,13 @@ class BaseHMM:
         into: Any = getattr(kern, "posteriors_into", None) if reuse else None
         buf = None
         if into is not None:
-            # per fit, not pooled: one allocation serves every iteration
+            # The thread's pooled buffer (EM consumes each block's posteriors at once): a fresh
+            # (rows, n_states) array per iteration costs page faults comparable to a small
+            # E-step. Buffers too large for the pool, or kernels without one, allocate.
             rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
-            buf = np.empty((rows, self.n_states))
+            buf = self._work(kern, "posteriors", rows)
+            if buf is None:
+                buf = np.empty((rows, self.n_states))
         for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
@@ -556,7 +562,10 @@ class BaseHMM:
         return -2.0 * self.score(X, lengths) + 2.0 * self.n_parameters()
 
     # ------------------------------------------------------------------ fitting
-    def _initialize(self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator) -> None:
+    def _initialize(
+        self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None
+    ) -> None:
+        """Set the starting parameters (`rng` None: seeded here if anything is drawn)."""
         topo = self._resolve_topology()
         if self.init == "keep":
             if not self._is_fitted():
@@ -569,6 +578,8 @@ class BaseHMM:
                     f"`X` has {X.shape[1]} features but the model has {self.n_features_}"
                 )
             return
+        if rng is None:
+            rng = check_random_state(self.random_state)
         method = self.init
         if method == "auto":
             backward = np.any(np.tril(topo.trans_mask, k=-1))
@@ -587,8 +598,13 @@ class BaseHMM:
         self._set_chain(topo.initial_startprob(), transmat, topo)
 
     def _check_trainable(self, X: np.ndarray, bounds: np.ndarray) -> None:
+        lengths = np.diff(bounds)
+        # A shortest start-to-end path visits each state at most once, so sequences of at
+        # least n_states samples pass without the path search (run once per new topology).
+        if lengths.min() >= self.n_states:
+            return
         need = self._topology.min_length()
-        short = np.flatnonzero(np.diff(bounds) < need)
+        short = np.flatnonzero(lengths < need)
         if short.size:
             raise ValueError(
                 f"{short.size} training sequence(s) are shorter than the {need} samples the "
@@ -612,10 +628,29 @@ class BaseHMM:
         """
         self._check_settings()
         X, bounds = self._check_X(X, lengths, fitting=self.init != "keep")
-        rng = check_random_state(self.random_state)
+        # "keep" draws nothing: skip seeding a generator from fresh OS entropy
+        keep_unseeded = self.init == "keep" and self.random_state is None
+        rng = None if keep_unseeded else check_random_state(self.random_state)
         self._initialize(X, bounds, rng)
         self._check_trainable(X, bounds)
         self.monitor_ = ConvergenceMonitor(tol=float(self.tol), n_iter=int(self.n_iter))
+        # the kernels keep their work buffers of any size across the iterations
+        retain = getattr(self._kernels(), "retain_scratch", contextlib.nullcontext)
+        with retain():
+            notes = self._em_iterations(X, bounds)
+        for note in dict.fromkeys(notes):
+            warnings.warn(note, NumericalWarning, stacklevel=2)
+        if self.n_iter > 0 and not self.monitor_.converged and self.tol > 0:
+            warnings.warn(
+                f"{type(self).__name__} did not converge in {self.n_iter} iterations (last gain "
+                f"{self._last_gain():.3g} >= tol={self.tol}); raise `n_iter` or `tol`",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def _em_iterations(self, X: np.ndarray, bounds: np.ndarray) -> list[str]:
+        """Run up to ``n_iter`` EM iterations from the current parameters; return the notes."""
         topo = self._topology
         notes: list[str] = []
         for iteration in range(int(self.n_iter)):
@@ -648,16 +683,7 @@ class BaseHMM:
             notes.extend(self.emission_.m_step(stats))
             if converged:
                 break
-        for note in dict.fromkeys(notes):
-            warnings.warn(note, NumericalWarning, stacklevel=2)
-        if self.n_iter > 0 and not self.monitor_.converged and self.tol > 0:
-            warnings.warn(
-                f"{type(self).__name__} did not converge in {self.n_iter} iterations (last gain "
-                f"{self._last_gain():.3g} >= tol={self.tol}); raise `n_iter` or `tol`",
-                ConvergenceWarning,
-                stacklevel=2,
-            )
-        return self
+        return notes
 
     def _last_gain(self) -> float:
         h = self.monitor_.history

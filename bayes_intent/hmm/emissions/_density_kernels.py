@@ -1,13 +1,24 @@
 """Compiled log-densities of a bank of Gaussians and per-state mixture log-sum-exp.
 
-The kernels work on blocks of ``_B`` rows held transposed, ``xt[j, b] = X[t0 + b, j]``, so
-every inner loop runs over the 64 rows of a block: it has a fixed trip count and vectorizes
-whatever the number of components or features (a loop over 5 states or 3 features would
-not). Quadratic forms are evaluated directly, ``sum_j h_cj (x_j - mu_cj)^2`` (diagonal) or
-``|P_c (x - mu_c)|^2`` with ``P_c`` the inverse Cholesky factor of the covariance (full):
-every term is non-negative, so there is no cancellation and a far outlier gives a large
-negative value or ``-inf``, never NaN (a full quadratic form whose partial sums overflow
-to ``inf - inf`` is mapped to ``-inf`` when the row itself is finite).
+The full-covariance and mixture kernels work on blocks of ``_B`` rows held transposed,
+``xt[j, b] = X[t0 + b, j]``, so every inner loop runs over the 64 rows of a block: it has a
+fixed trip count and vectorizes whatever the number of components or features (a loop over
+5 states or 3 features would not). Quadratic forms are evaluated directly,
+``sum_j h_cj (x_j - mu_cj)^2`` (diagonal) or ``|P_c (x - mu_c)|^2`` with ``P_c`` the
+inverse Cholesky factor of the covariance (full): every term is non-negative, so there is
+no cancellation and a far outlier gives a large negative value or ``-inf``, never NaN (a
+full quadratic form whose partial sums overflow to ``inf - inf`` is mapped to ``-inf`` when
+the row itself is finite).
+
+Single diagonal Gaussians (`diag_bank`, the HMM emission hot path) are instead evaluated
+four rows at a time in explicit 8-wide vectors over the components (`_diag_rows`, emitted
+as LLVM IR): accumulators stay in registers and each row is stored contiguously, where
+the blocked form spends much of its time transposing the block back into ``out``.
+
+The diagonal M-step moments (`diag_moments`) also take four rows at a time, with the inner
+loop over the components (contiguous in both the weights and the accumulators), so each
+accumulator is loaded and stored once per four rows; partial sums over blocks of 256 rows
+keep the rounding at the level of a blocked matrix product.
 
 Mixtures are reduced per state with a log-sum-exp whose exponentials and logarithms are
 `_exp_nonpos` and `_log_pos`, polynomial versions accurate to about one rounding that the
@@ -32,12 +43,13 @@ from typing import Any
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic as _numba_intrinsic
 
 # Typed as Any: mypy reads the decorated function's signature with `typingctx` first.
 intrinsic: Any = _numba_intrinsic
 
-__all__ = ["diag_bank", "full_bank", "mixture_diag", "mixture_full"]
+__all__ = ["diag_bank", "diag_moments", "full_bank", "mixture_diag", "mixture_full"]
 
 _B = 64
 """Rows per block (the vector loop length)."""
@@ -151,17 +163,30 @@ def _load_block(X: np.ndarray, t0: int, nb: int, xt: np.ndarray) -> None:
 def _block_diag(
     xt: np.ndarray, mu: np.ndarray, hp: np.ndarray, const: np.ndarray, acc: np.ndarray
 ) -> None:
+    # Features two at a time: half the passes over acc, whose loads and stores (not the
+    # arithmetic) bound this loop. An odd last feature initializes acc.
     n_comp, d = mu.shape
+    d2 = d - d % 2
     for c in range(n_comp):
         cc = const[c]
-        for b in range(_B):
-            acc[c, b] = cc
-        for j in range(d):
-            m = mu[c, j]
-            h = hp[c, j]
+        if d2 < d:
+            m = mu[c, d2]
+            h = hp[c, d2]
             for b in range(_B):
-                z = xt[j, b] - m
-                acc[c, b] -= h * z * z
+                z = xt[d2, b] - m
+                acc[c, b] = cc - h * z * z
+        else:
+            for b in range(_B):
+                acc[c, b] = cc
+        for j in range(0, d2, 2):
+            m0 = mu[c, j]
+            h0 = hp[c, j]
+            m1 = mu[c, j + 1]
+            h1 = hp[c, j + 1]
+            for b in range(_B):
+                z0 = xt[j, b] - m0
+                z1 = xt[j + 1, b] - m1
+                acc[c, b] -= h0 * z0 * z0 + h1 * z1 * z1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -264,6 +289,151 @@ def _mixture_reduce(
 
 
 # ---------------------------------------------------------------------------------------
+# diagonal log-densities row by row in explicit vectors (for `diag_bank`)
+
+_W = 8
+"""Doubles per vector (one 512-bit register; narrower targets split it)."""
+
+_F64 = ir.DoubleType()
+_I32 = ir.IntType(32)
+_I64 = ir.IntType(64)
+_VD = ir.VectorType(_F64, _W)
+_VI = ir.VectorType(_I64, _W)
+_ROWS = 4
+"""Rows evaluated together (they share every parameter load)."""
+_GROUP = 4
+"""Component vectors per pass over the rows' features (16 accumulators in registers)."""
+
+
+def _vptr(builder: ir.IRBuilder, base: ir.Value, offset: ir.Value) -> ir.Value:
+    return builder.bitcast(builder.gep(base, [offset], inbounds=True), _VD.as_pointer())
+
+
+def _splat(builder: ir.IRBuilder, value: ir.Value, vty: ir.VectorType) -> ir.Value:
+    v = builder.insert_element(ir.Constant(vty, ir.Undefined), value, _I32(0))
+    zeros = ir.Constant(ir.VectorType(_I32, _W), [0] * _W)
+    return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined), zeros)
+
+
+def _emit_row_group(
+    builder: ir.IRBuilder,
+    rows: list[tuple[ir.Value, ir.Value]],
+    params: tuple[ir.Value, ir.Value, ir.Value],
+    sizes: tuple[ir.Value, ir.Value, ir.Value],
+    v0: ir.Value,
+    count: int,
+) -> None:
+    """Components ``[v0, v0 + 8 count)`` of some rows: ``const - sum_j h (x_j - mu)^2``.
+
+    `rows` holds ``(x_row, out_row)`` pointers; the rows share each parameter load. The
+    sum runs over the features in order with the same operations as the scalar formula,
+    so results do not depend on the vector width. Lanes at or past ``k`` are computed
+    from the zero padding and masked off at the store.
+    """
+    mp, hp, cp = params
+    d, kp, k = sizes
+    offs = [builder.add(v0, _I64(_W * i)) for i in range(count)]
+    accs = [[cgutils.alloca_once(builder, _VD) for _ in offs] for _ in rows]
+    for i, off in enumerate(offs):
+        c = builder.load(_vptr(builder, cp, off), align=8)
+        for acc in accs:
+            builder.store(c, acc[i])
+    with cgutils.for_range(builder, d) as loop:
+        xs = [
+            _splat(builder, builder.load(builder.gep(xrow, [loop.index], inbounds=True)), _VD)
+            for xrow, _ in rows
+        ]
+        at_row = builder.mul(loop.index, kp)
+        for i, off in enumerate(offs):
+            at = builder.add(at_row, off)
+            m = builder.load(_vptr(builder, mp, at), align=8)
+            h = builder.load(_vptr(builder, hp, at), align=8)
+            for x, acc in zip(xs, accs, strict=True):
+                z = builder.fsub(x, m)
+                q = builder.fmul(builder.fmul(h, z), z)
+                builder.store(builder.fsub(builder.load(acc[i]), q), acc[i])
+    store = cgutils.get_or_insert_function(
+        builder.module,
+        ir.FunctionType(
+            ir.VoidType(), [_VD, _VD.as_pointer(), _I32, ir.VectorType(ir.IntType(1), _W)]
+        ),
+        "llvm.masked.store.v8f64.p0",
+    )
+    lanes = ir.Constant(_VI, list(range(_W)))
+    for i, off in enumerate(offs):
+        mask = builder.icmp_signed("<", lanes, _splat(builder, builder.sub(k, off), _VI))
+        for (_, orow), acc in zip(rows, accs, strict=True):
+            builder.call(store, [builder.load(acc[i]), _vptr(builder, orow, off), _I32(8), mask])
+
+
+def _emit_rows(
+    builder: ir.IRBuilder,
+    rows: list[tuple[ir.Value, ir.Value]],
+    params: tuple[ir.Value, ir.Value, ir.Value],
+    sizes: tuple[ir.Value, ir.Value, ir.Value],
+) -> None:
+    """Every component of the given rows: groups of `_GROUP` vectors, then the 1-3 left."""
+    kp = sizes[1]
+    n_vec = builder.sdiv(kp, _I64(_W))
+    n_grp = builder.sdiv(n_vec, _I64(_GROUP))
+    rest = builder.sub(n_vec, builder.mul(n_grp, _I64(_GROUP)))
+    with cgutils.for_range(builder, n_grp) as grp:
+        v0 = builder.mul(grp.index, _I64(_GROUP * _W))
+        _emit_row_group(builder, rows, params, sizes, v0, _GROUP)
+    v0 = builder.mul(n_grp, _I64(_GROUP * _W))
+    for count in range(1, _GROUP):
+        with builder.if_then(builder.icmp_signed("==", rest, _I64(count))):
+            _emit_row_group(builder, rows, params, sizes, v0, count)
+
+
+@intrinsic
+def _diag_rows(typingctx, X, mu_t, hp_t, const_p, out):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, ARG001
+    """``out[t, c] = const_p[c] - sum_j hp_t[j, c] (X[t, j] - mu_t[j, c])^2`` for ``c < k``.
+
+    All arrays C-contiguous float64 (other layouts do not type); ``mu_t``, ``hp_t``
+    (n_features, kp) and ``const_p`` (kp,) are padded to ``kp``, a multiple of 8, and
+    ``out`` is (n_samples, k) with ``k <= kp``. Rows are evaluated `_ROWS` at a time in
+    registers and written with masked vector stores: no transposition, nothing written
+    outside ``out``.
+    """
+    arrays = (X, mu_t, hp_t, const_p, out)
+    if not all(
+        isinstance(a, types.Array) and a.dtype == types.float64 and a.layout == "C" for a in arrays
+    ):
+        return None
+    sig = types.void(*arrays)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202, ARG001
+        xa, ma, ha, ca, oa = (
+            context.make_array(ty)(context, builder, value=v)
+            for ty, v in zip(signature.args, args, strict=True)
+        )
+        n, d = cgutils.unpack_tuple(builder, xa.shape)
+        k = cgutils.unpack_tuple(builder, oa.shape)[1]
+        kp = cgutils.unpack_tuple(builder, ca.shape)[0]
+        params = (ma.data, ha.data, ca.data)
+
+        def row(t: ir.Value) -> tuple[ir.Value, ir.Value]:
+            return (
+                builder.gep(xa.data, [builder.mul(t, d)], inbounds=True),
+                builder.gep(oa.data, [builder.mul(t, k)], inbounds=True),
+            )
+
+        step = _I64(_ROWS)
+        n_full = builder.sdiv(n, step)
+        with cgutils.for_range(builder, n_full) as blocks:
+            t = builder.mul(blocks.index, step)
+            rows = [row(builder.add(t, _I64(i))) for i in range(_ROWS)]
+            _emit_rows(builder, rows, params, (d, kp, k))
+        # the last n % _ROWS rows one by one
+        with cgutils.for_range_slice(builder, builder.mul(n_full, step), n, _I64(1)) as (t, _):
+            _emit_rows(builder, [row(t)], params, (d, kp, k))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+# ---------------------------------------------------------------------------------------
 # public kernels
 
 
@@ -285,14 +455,18 @@ def diag_bank(
     out : ndarray of shape (n_samples, n_comp)
         Written with ``const_c - sum_j hp_cj (x_j - mu_cj)^2``.
     """
-    n, d = X.shape
-    xt = np.zeros((d, _B))
-    acc = np.empty((mu.shape[0], _B))
-    for t0 in range(0, n, _B):
-        nb = min(_B, n - t0)
-        _load_block(X, t0, nb, xt)
-        _block_diag(xt, mu, hp, const, acc)
-        _store_block(acc, t0, nb, out)
+    n_comp, d = mu.shape
+    kp = -(-n_comp // _W) * _W
+    # feature-major copies padded to whole vectors (padding lanes are computed, never stored)
+    mu_t = np.zeros((d, kp))
+    hp_t = np.zeros((d, kp))
+    const_p = np.zeros(kp)
+    for c in range(n_comp):
+        const_p[c] = const[c]
+        for j in range(d):
+            mu_t[j, c] = mu[c, j]
+            hp_t[j, c] = hp[c, j]
+    _diag_rows(X, mu_t, hp_t, const_p, out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -393,3 +567,72 @@ def mixture_full(
         _load_block(X, t0, nb, xt)
         _block_full(xt, mu, inv_chol, const, acc, diff, z, row_nan)
         _mixture_reduce(acc, n_mix, t0, nb, out, gamma, resp, want_resp, top, tot)
+
+
+_MOMENT_ROWS = 256
+"""Rows summed into a zeroed partial before it is added to the total (blocked summation)."""
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _moments_rows(
+    X: np.ndarray, resp: np.ndarray, shift: np.ndarray, t0: int, t1: int, part: np.ndarray
+) -> None:
+    # rows t0 .. t1 - 1 into part: four at a time, each accumulator touched once per four
+    d = X.shape[1]
+    nc = resp.shape[1]
+    t4 = t1 - (t1 - t0) % 4
+    for t in range(t0, t4, 4):
+        for j in range(d):
+            s = shift[j]
+            z0 = X[t, j] - s
+            z1 = X[t + 1, j] - s
+            z2 = X[t + 2, j] - s
+            z3 = X[t + 3, j] - s
+            q0 = z0 * z0
+            q1 = z1 * z1
+            q2 = z2 * z2
+            q3 = z3 * z3
+            for c in range(nc):
+                g0 = resp[t, c]
+                g1 = resp[t + 1, c]
+                g2 = resp[t + 2, c]
+                g3 = resp[t + 3, c]
+                part[j, c] += (g0 * q0 + g1 * q1) + (g2 * q2 + g3 * q3)
+                part[d + j, c] += (g0 * z0 + g1 * z1) + (g2 * z2 + g3 * z3)
+        for c in range(nc):
+            part[2 * d, c] += (resp[t, c] + resp[t + 1, c]) + (resp[t + 2, c] + resp[t + 3, c])
+    for t in range(t4, t1):
+        for j in range(d):
+            z = X[t, j] - shift[j]
+            q = z * z
+            for c in range(nc):
+                part[j, c] += resp[t, c] * q
+                part[d + j, c] += resp[t, c] * z
+        for c in range(nc):
+            part[2 * d, c] += resp[t, c]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def diag_moments(X: np.ndarray, resp: np.ndarray, shift: np.ndarray, acc: np.ndarray) -> None:
+    """Add the weighted moments of ``X - shift`` that a diagonal M-step needs to ``acc``.
+
+    Sums run over blocks of `_MOMENT_ROWS` rows and then over the blocks, so rounding
+    grows with the block count rather than the row count.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+    resp : ndarray of shape (n_samples, n_comp)
+        Weights of every row for every component.
+    shift : ndarray of shape (n_features,)
+        Reference point (see `_gaussian`).
+    acc : ndarray of shape (2 * n_features + 1, n_comp)
+        Accumulated in place: rows ``j < D`` get ``sum_t r_tc (x_tj - s_j)^2``, rows
+        ``D + j`` get ``sum_t r_tc (x_tj - s_j)`` and row ``2 D`` gets ``sum_t r_tc``.
+    """
+    n = X.shape[0]
+    part = np.empty(acc.shape)
+    for t0 in range(0, n, _MOMENT_ROWS):
+        part[:] = 0.0
+        _moments_rows(X, resp, shift, t0, min(t0 + _MOMENT_ROWS, n), part)
+        acc += part

@@ -379,6 +379,8 @@ def weighted_moments(
     """Packed moments ``resp.T @ [quadratic terms, x, 1]`` of ``x - shift`` (see `_design`).
 
     Additive over row blocks; `unpack_moments` turns the sum into `weighted_stats` form.
+    Diagonal moments come from the compiled `_density_kernels.diag_moments` (one pass over
+    the rows, no design matrix); full ones from matrix products with `_design` rows.
 
     Parameters
     ----------
@@ -393,12 +395,21 @@ def weighted_moments(
         ``n_quad`` is ``D`` (diag) or ``D (D + 1) / 2`` (upper triangle, row by row).
     """
     n, d = X.shape
-    full = covariance_type == "full"
-    n_quad = d * (d + 1) // 2 if full else d
+    if covariance_type == "diag":
+        # one compiled pass, no (n_samples, 2 D + 1) design matrix
+        acc_t = np.zeros((2 * d + 1, resp.shape[1]))
+        dk.diag_moments(
+            np.ascontiguousarray(X, dtype=np.float64),
+            np.ascontiguousarray(resp, dtype=np.float64),
+            np.ascontiguousarray(shift, dtype=np.float64),
+            acc_t,
+        )
+        return np.ascontiguousarray(acc_t.T)
+    n_quad = d * (d + 1) // 2
     # One product per block with the rows [quadratic terms, x, 1] of `_design`.
     acc = np.zeros((resp.shape[1], n_quad + d + 1))
     for rows in row_blocks(n, n_quad + d + 1, budget=1 << 18):
-        acc += resp[rows].T @ _design(X[rows] - shift, full)
+        acc += resp[rows].T @ _design(X[rows] - shift, True)
     return acc
 
 
