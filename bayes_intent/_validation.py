@@ -172,7 +172,9 @@ def check_sequences(
         raise ValueError(f"`{name}` must contain at least one sample; got shape {arr.shape}")
     if arr.shape[1] == 0:
         raise ValueError(f"`{name}` must have at least one feature; got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # a finite sum proves every entry finite (NaN and inf propagate) at a fraction of the
+    # cost of the elementwise test, which runs only if the sum is not finite
+    if not np.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         bad_rows = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
         raise ValueError(
             f"`{name}` contains NaN or infinite values in {bad_rows.size} rows (first at row "

@@ -68,10 +68,10 @@ third of their time in page faults of fresh buffers (measured at 20 states and 2
 samples: 10 of 38 ms, and 5 of 21 ms); the memory stays with the thread until
 :func:`release_scratch` (public as ``bayes_intent.hmm.release_buffers``).  Larger buffers
 (many states on long sequences) are allocated per call, except inside
-:func:`retain_scratch`.  At most six buffers are kept per thread: five for the kernels
+:func:`retain_scratch`.  At most seven buffers are kept per thread: five for the kernels
 (``"gamma"`` holds the posteriors when :func:`score` runs a sparse model through the
-posteriors pass) and the estimators' emission log-likelihoods (``"loglik"``);
-:func:`release_scratch` frees the calling thread's.
+posteriors pass) and two for the estimators (emission log-likelihoods ``"loglik"``, EM's
+posteriors ``"posteriors"``); :func:`release_scratch` frees the calling thread's.
 """
 
 _TLS = threading.local()

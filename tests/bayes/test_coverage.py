@@ -80,10 +80,12 @@ def test_binomial_floor():
 
 @pytest.fixture(scope="module")
 def small_study():
-    # two seeds per case keep this near 30 s: each fit compiles its own model
+    # two seeds per case keep this near 30 s: each fit compiles its own model. 400 draws per
+    # chain: with 200, the folded (tail) R-hat of a well-mixed parameter (bulk ESS 1,000)
+    # reached 1.06 from chain spreads of 0.14 and 0.17 alone
     return {
         name: [
-            run_case(CASES[name], seed, draws=200, tune=200, chains=2, cores=1)
+            run_case(CASES[name], seed, draws=400, tune=200, chains=2, cores=1)
             for seed in range(N_SEEDS)
         ]
         for name in CASES

@@ -30,6 +30,18 @@ def test_inf_in_X_when_fitting():
         GaussianHMM(2).fit(X)
 
 
+def test_huge_finite_values_are_not_mistaken_for_inf():
+    # their sum overflows to inf, which only triggers the elementwise test
+    from bayes_intent._validation import check_sequences
+
+    X = np.full((4, 1), 1e308)
+    assert not np.isfinite(X.sum())
+    np.testing.assert_array_equal(check_sequences(X)[0], X)
+    X[3] = -np.inf
+    with pytest.raises(ValueError, match="NaN or infinite values in 1 rows \\(first at row 3\\)"):
+        check_sequences(X)
+
+
 def test_wrong_n_features():
     with pytest.raises(ValueError, match="`X` has 3 features but the model was fitted with 1"):
         _model().score(np.zeros((5, 3)))
