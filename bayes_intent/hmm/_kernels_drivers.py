@@ -127,6 +127,12 @@ LANES_MIN = 3
 """Fewest sequences worth a lane-parallel pass; fewer run one at a time."""
 LANE_MAX_T = 16384
 """Longer sequences run one at a time in posteriors / Viterbi (bounds the lane buffers)."""
+LANES_MIN_GENERIC = 6
+"""Fewest sequences worth a posteriors lane pass with more than 8 states.
+
+A pass costs the same however many of its 8 lanes are used; with more than 8 states it is
+only 1.1-2x faster than 8 sequences one at a time, so fewer than 6 run one at a time.
+"""
 LANES_KP_MAX = 24
 """Posteriors of models with up to this many (padded) states run eight sequences per pass.
 
@@ -477,9 +483,10 @@ def _posteriors_all(  # noqa: ANN202
                 c_buf, m_seq, rt, work, score_only, e_row,
             )  # fmt: skip
             first += 1
+        lanes_min = LANES_MIN if kp == VW else LANES_MIN_GENERIC
         for g in range(first, nseq, VW):
             nl = min(VW, nseq - g)
-            if nl < LANES_MIN:
+            if nl < lanes_min:
                 for lane in range(nl):
                     q = order[g + lane]
                     log_prob[q] = _posteriors_one(

@@ -257,30 +257,39 @@ def _emit_lanes_forward(builder, head, bp, store=None):  # noqa: ANN001, ANN202
         cur = builder.and_(t, _I64(1))  # buffer holding u_{t-1} is 1 - cur
         prev = builder.sub(_I64(1), cur)
         builder.store(_cvec(-np.inf), mx)
+        # the shifted emissions go straight to their stored row when there is one
+        ebase = bp if store is None else store[1]
+
+        def erow(j):  # noqa: ANN001, ANN202
+            if store is None:
+                return row(two, j)
+            return builder.mul(builder.add(builder.mul(t, kp), j), _I64(VW))
+
         with cgutils.for_range(builder, k) as jl:
             j = jl.index
             x = _gather(builder, builder.add(rows, _splat_any(builder, builder.mul(j, _I64(8)),
                                                                _VI)), act)  # fmt: skip
-            _vstore(builder, x, bp, row(two, j))
+            _vstore(builder, x, ebase, erow(j))
             builder.store(_vmax(builder, x, builder.load(mx)), mx)
         m = builder.load(mx)
         dead = builder.fcmp_ordered("==", m, _cvec(-np.inf))
         shift = builder.select(dead, zero, m)
         with cgutils.for_range(builder, k) as jl:
-            off = row(two, jl.index)
-            _vstore(builder, _vexp(builder, builder.fsub(_vload(builder, bp, off), shift)),
-                    bp, off)  # fmt: skip
+            off = erow(jl.index)
+            _vstore(builder, _vexp(builder, builder.fsub(_vload(builder, ebase, off), shift)),
+                    ebase, off)  # fmt: skip
         if store is not None:
-            # padded rows too (zeros), so later passes may read whole kp-row blocks
-            with cgutils.for_range(builder, kp) as jl:
-                off_t = builder.mul(builder.add(builder.mul(t, kp), jl.index), _I64(VW))
-                _vstore(builder, _vload(builder, bp, row(two, jl.index)), store[1], off_t)
+            # padded rows zero too, so later passes may read whole kp-row blocks
+            with cgutils.for_range(builder, builder.sub(kp, k)) as jl:
+                _vstore(builder, zero, ebase, erow(builder.add(k, jl.index)))
         even = builder.icmp_signed("==", cur, _I64(0))
         norm = builder.and_(even, builder.icmp_signed(">=", t, two))
         g = builder.select(norm, builder.load(var["inv2"]), one)
         first = builder.icmp_signed("==", t, _I64(0))
         builder.store(zero, ssum)
-        with cgutils.for_range(builder, builder.sdiv(kp, _I64(_JB))) as jbl:
+        # columns in blocks of _JB up to k rounded up (the padding beyond stays zero)
+        with cgutils.for_range(builder, builder.sdiv(builder.add(k, _I64(_JB - 1)),
+                                                     _I64(_JB))) as jbl:  # fmt: skip
             jb = builder.mul(jbl.index, _I64(_JB))
             for q in range(_JB):
                 builder.store(zero, accs[q])
@@ -294,7 +303,7 @@ def _emit_lanes_forward(builder, head, bp, store=None):  # noqa: ANN001, ANN202
             for q in range(_JB):
                 jq = builder.add(jb, _I64(q))
                 p = builder.select(first, scal(pip, jq), builder.load(accs[q]))
-                e = _vload(builder, bp, row(two, jq))
+                e = _vload(builder, ebase, erow(jq))
                 v = builder.fmul(p, builder.fmul(e, g))
                 v = builder.select(builder.fcmp_ordered(">=", v, _cvec(TINY)), v, zero)
                 old = _vload(builder, bp, row(prev, jq))
