@@ -15,6 +15,14 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
+from bayes_intent.hmm._kernels_lane_ir import (
+    _gather,
+    _scatter,
+    _splat_any,
+    count_down,
+    finish_lane_forward,
+    lane_forward_args,
+)
 from bayes_intent.hmm._kernels_simd import (
     _I64,
     _VB,
@@ -25,20 +33,14 @@ from bayes_intent.hmm._kernels_simd import (
     _arr,
     _cvec,
     _fma,
-    _gather,
     _ptr,
-    _scatter,
     _shape_strides,
     _splat,
-    _splat_any,
     _vexp,
     _vload,
     _vmax,
     _vstore,
-    count_down,
-    finish_lane_forward,
     intrinsic,
-    lane_forward_args,
 )
 
 

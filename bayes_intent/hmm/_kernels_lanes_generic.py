@@ -15,6 +15,12 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
+from bayes_intent.hmm._kernels_lane_ir import (
+    _gather,
+    _splat_any,
+    finish_lane_forward,
+    lane_forward_args,
+)
 from bayes_intent.hmm._kernels_simd import (
     _F64,
     _I32,
@@ -28,18 +34,14 @@ from bayes_intent.hmm._kernels_simd import (
     _cvec,
     _fma,
     _fn,
-    _gather,
     _ptr,
     _shape_strides,
     _splat,
-    _splat_any,
     _vexp,
     _vload,
     _vmax,
     _vstore,
-    finish_lane_forward,
     intrinsic,
-    lane_forward_args,
 )
 
 TRANSFER_MAX_K = 4

@@ -15,6 +15,11 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
+from bayes_intent.hmm._kernels_lane_ir import (
+    _scatter,
+    _splat_any,
+    count_down,
+)
 from bayes_intent.hmm._kernels_simd import (
     _I64,
     _VB,
@@ -26,13 +31,10 @@ from bayes_intent.hmm._kernels_simd import (
     _cvec,
     _fma,
     _ptr,
-    _scatter,
     _shape_strides,
     _splat,
-    _splat_any,
     _vload,
     _vstore,
-    count_down,
     intrinsic,
 )
 

@@ -14,6 +14,11 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
+from bayes_intent.hmm._kernels_lane_ir import (
+    _bcast_lane,
+    _log,
+    _masked_store,
+)
 from bayes_intent.hmm._kernels_simd import (
     _F64,
     _I64,
@@ -22,13 +27,10 @@ from bayes_intent.hmm._kernels_simd import (
     TINY,
     VW,
     _arr,
-    _bcast_lane,
     _cvec,
     _fma,
     _hreduce,
-    _log,
     _masked_load,
-    _masked_store,
     _ptr,
     _shape_strides,
     _splat,
