@@ -329,6 +329,18 @@ def _ratios_certify(c_buf, n, rprod):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True, error_model="numpy")
+def _smooth(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work):  # noqa: ANN001, ANN202
+    """Backward pass of one sequence into `gamma` and `m_seq` (set, not added to).
+
+    Returns the product of the identity ratios, 0.0 if the check failed.
+    """
+    if end_p.shape[0] == VW:
+        m_seq[:, :] = 0.0
+        return smooth8(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq)
+    return smooth_seq(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
+
+
+@njit(cache=True, error_model="numpy")
 def _posteriors_one(  # noqa: ANN202
     pi_p,
     a_p,
@@ -366,7 +378,6 @@ def _posteriors_one(  # noqa: ANN202
     sequence the ratios do not certify goes to the bookkeeping forward pass alone.
     """
     k = ll.shape[1]
-    kp = pi_p.shape[0]
     n = f - s
     if sparse:
         fp_state = flush_subnormals()
@@ -375,13 +386,7 @@ def _posteriors_one(  # noqa: ANN202
         )
         rp = 0.0
         if ok:
-            if kp == VW:
-                m_seq[:, :] = 0.0
-                rp = smooth8(at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq)
-            else:
-                rp = smooth_seq(
-                    at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work
-                )
+            rp = _smooth(at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
         restore_fp(fp_state)
         if rp > 0.0 and _ratios_certify(c_buf, n, rp):
             m_full += m_seq
@@ -396,14 +401,7 @@ def _posteriors_one(  # noqa: ANN202
         pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
     if ok:
-        if kp == VW:
-            m_seq[:, :] = 0.0
-            ok = smooth8(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq) > 0.0
-        else:
-            ok = (
-                smooth_seq(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
-                > 0.0
-            )
+        ok = _smooth(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work) > 0.0
     if ok:
         m_tot += m_seq
         for j in range(k):
@@ -523,10 +521,7 @@ def _posteriors_all(  # noqa: ANN202
             if sparse:
                 for lane in range(nl):
                     if fail[lane] == 0.0:
-                        ok = abs(rprod[lane] - 1.0) <= RATIO_TOL
-                        for r in range(lens8[lane]):
-                            ok = ok and gc[r, lane] >= RATIO_CMIN
-                        if ok:
+                        if _ratios_certify(gc[:, lane], lens8[lane], rprod[lane]):
                             res[lane] += np.log(rprod[lane])
                         else:
                             fail[lane] = 1.0
