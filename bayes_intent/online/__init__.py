@@ -1,0 +1,8 @@
+"""Streaming inference: the same kernels as the batch estimators, fed chunk by chunk.
+
+Every object here keeps only the recursion state it needs (filtered posteriors, Viterbi
+survivors, a window ring buffer), so its cost per sample does not grow with the stream, and
+chunked updates give the batch results.
+"""
+
+__all__: list[str] = []

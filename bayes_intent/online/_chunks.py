@@ -1,0 +1,92 @@
+"""Checks for the chunks fed to streaming objects: one mechanism for every `update(X)`.
+
+A streaming object must lose nothing on bad input: the whole chunk is checked before any
+state changes, and a row with NaN or inf either raises (naming its index in the stream) or is
+skipped and counted, as the caller chose with ``on_invalid``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ON_INVALID", "check_on_invalid", "check_chunk"]
+
+ON_INVALID = ("raise", "skip")
+
+
+def check_on_invalid(on_invalid: Any) -> str:
+    """Return ``on_invalid`` if it is ``"raise"`` or ``"skip"``, else raise ValueError."""
+    if not isinstance(on_invalid, str) or on_invalid not in ON_INVALID:
+        raise ValueError(
+            f"`on_invalid` must be one of {list(ON_INVALID)}; got {on_invalid!r}. Use 'skip' "
+            "to ignore (and count) samples with NaN or inf"
+        )
+    return on_invalid
+
+
+def check_chunk(
+    X: Any, n_features: int, *, n_seen: int, on_invalid: str = "raise", name: str = "X"
+) -> tuple[np.ndarray, int]:
+    """Validate the next chunk of a stream; nothing is changed by a chunk that fails.
+
+    Parameters
+    ----------
+    X : array-like of shape (n, n_features), or (n_features,) for one sample
+        The next samples of the stream; a chunk of zero rows is allowed.
+    n_features : int
+        Feature count the model was fitted with.
+    n_seen : int
+        Samples the stream has taken so far, so that messages name the sample's index in
+        the whole stream, not in the chunk.
+    on_invalid : {"raise", "skip"}
+        What to do with a sample holding NaN or inf.
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    rows : ndarray of shape (m, n_features), float64, C-contiguous
+        The samples to process (``m < n`` when invalid ones were skipped).
+    n_skipped : int
+        Samples dropped because they held NaN or inf.
+
+    Examples
+    --------
+    >>> rows, skipped = check_chunk([[0.0, 1.0], [np.nan, 2.0]], 2, n_seen=10, on_invalid="skip")
+    >>> rows.shape, skipped
+    ((1, 2), 1)
+    """
+    try:
+        arr = np.asarray(X)
+    except Exception as exc:  # ragged nested lists and the like
+        raise TypeError(f"`{name}` must be a numeric array; could not convert it: {exc}") from exc
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(
+            f"`{name}` must hold real numbers; got an array of dtype {arr.dtype}. Convert it "
+            "with np.asarray(..., dtype=float)"
+        )
+    if arr.ndim == 1:
+        if arr.shape[0] != n_features:
+            raise ValueError(
+                f"`{name}` as one sample must have {n_features} features; got shape {arr.shape}"
+            )
+        arr = arr.reshape(1, n_features)
+    if arr.ndim != 2 or arr.shape[1] != n_features:
+        raise ValueError(
+            f"`{name}` must have shape (n, {n_features}) (the model's feature count); got "
+            f"shape {arr.shape}"
+        )
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    finite = np.isfinite(arr).all(axis=1)
+    if finite.all():
+        return arr, 0
+    bad = np.flatnonzero(~finite)
+    if on_invalid == "raise":
+        raise ValueError(
+            f"`{name}` holds NaN or inf in {bad.size} sample(s), first at stream index "
+            f"{n_seen + int(bad[0])} (row {int(bad[0])} of this chunk); nothing was updated. "
+            "Clean the samples, or pass on_invalid='skip' to ignore and count them"
+        )
+    return np.ascontiguousarray(arr[finite]), int(bad.size)
