@@ -225,3 +225,155 @@ def check_stochastic(
             "keepdims=True)"
         )
     return arr
+
+
+def _as_real(value: Any, name: str, requirement: str) -> float:
+    """``value`` as a float if it is a real number (NumPy scalars included, bools not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be {requirement}; got {type(value).__name__} {value!r}")
+    return float(value)
+
+
+def check_finite_float(value: Any, name: str) -> float:
+    """Return ``value`` as a float, raising unless it is a finite real number.
+
+    Parameters
+    ----------
+    value : object
+        The value to check; Python and NumPy integers and floats are accepted.
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> check_finite_float(np.float32(0.5), "margin")
+    0.5
+    """
+    number = _as_real(value, name, "a finite number")
+    if not np.isfinite(number):
+        raise ValueError(f"`{name}` must be a finite number; got {value!r}")
+    return number
+
+
+def check_positive_float(value: Any, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float, raising unless it is finite and ``> 0`` (``>= 0``).
+
+    Parameters
+    ----------
+    value : object
+        The value to check; Python and NumPy integers and floats are accepted.
+    name : str
+        Argument name used in the error message.
+    allow_zero : bool, default False
+        Accept zero as well.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> check_positive_float(1e-3, "var_floor")
+    0.001
+    >>> check_positive_float(0, "tol", allow_zero=True)
+    0.0
+    """
+    requirement = "a finite number >= 0" if allow_zero else "a finite number > 0"
+    number = _as_real(value, name, requirement)
+    if not np.isfinite(number) or number < 0 or (number == 0 and not allow_zero):
+        raise ValueError(f"`{name}` must be {requirement}; got {value!r}")
+    return number
+
+
+def check_probability(
+    value: Any, name: str, *, open_low: bool = False, open_high: bool = False
+) -> float:
+    """Return ``value`` as a float, raising unless it lies in the unit interval.
+
+    Parameters
+    ----------
+    value : object
+        The value to check; Python and NumPy numbers are accepted.
+    name : str
+        Argument name used in the error message.
+    open_low, open_high : bool, default False
+        Exclude 0 (``open_low``) or 1 (``open_high``) from the accepted interval.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> check_probability(0.6, "self_loop", open_low=True, open_high=True)
+    0.6
+    """
+    interval = f"{'(' if open_low else '['}0, 1{')' if open_high else ']'}"
+    number = _as_real(value, name, f"a probability in {interval}")
+    if not (
+        (number > 0 if open_low else number >= 0) and (number < 1 if open_high else number <= 1)
+    ):
+        raise ValueError(f"`{name}` must be a probability in {interval}; got {value!r}")
+    return number
+
+
+# Data magnitudes the Gaussian algorithms handle in float64. They square the data (variances,
+# squared distances, sums of squares over up to ~1e8 samples): |x| <= 1e150 keeps those below
+# the largest double (1.8e308), and a spread of at least 1e-150 keeps variances (~1e-300, floored
+# at var_floor times that) above the smallest normal double (2.2e-308), where precision ends.
+SCALE_LIMITS = (1e-150, 1e150)
+
+
+def check_scale(
+    X: np.ndarray, name: str = "X", *, limits: tuple[float, float] = SCALE_LIMITS
+) -> None:
+    """Raise if the data's magnitude is outside the range its squares can be computed in.
+
+    The magnitude is the largest absolute value; the spread of a feature is its largest
+    absolute deviation from the feature mean (features that do not vary are exempt).
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features)
+        Finite data (already checked by `check_sequences` or similar).
+    name : str
+        Argument name used in the error message.
+    limits : (float, float)
+        Smallest accepted spread and largest accepted magnitude.
+
+    Raises
+    ------
+    ValueError
+        Naming the magnitude or the spread found and the rescaling to apply.
+
+    Examples
+    --------
+    >>> check_scale(np.array([[1.0], [2.0]]))
+    >>> check_scale(np.array([[1e200], [2e200]]))
+    Traceback (most recent call last):
+    ...
+    ValueError: `X` has magnitude 2e+200 (largest |value|), beyond the 1e+150 ...
+    """
+    low, high = limits
+    magnitude = float(np.max(np.abs(X))) if X.size else 0.0
+    if magnitude > high:
+        raise ValueError(
+            f"`{name}` has magnitude {magnitude:.3g} (largest |value|), beyond the {high:.0e} "
+            "up to which its squares and variances fit in float64; rescale it, e.g. divide "
+            f"by 1e{int(np.floor(np.log10(magnitude)))} or standardize each feature with "
+            "(X - X.mean(0)) / X.std(0)"
+        )
+    spread = np.max(np.abs(X - X.mean(axis=0)), axis=0) if X.size else np.zeros(0)
+    tiny = np.flatnonzero((spread > 0) & (spread < low))
+    if tiny.size:
+        j = int(tiny[np.argmin(spread[tiny])])
+        raise ValueError(
+            f"`{name}` feature {j} varies by only {float(spread[j]):.3g} (largest deviation "
+            f"from its mean), below the {low:.0e} down to which its variances stay accurate in "
+            f"float64; rescale it, e.g. multiply by 1e{-int(np.floor(np.log10(spread[j])))} or "
+            "standardize each feature with (X - X.mean(0)) / X.std(0)"
+        )
