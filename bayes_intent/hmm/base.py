@@ -19,8 +19,10 @@ import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._validation import (
+    check_positive_float,
     check_positive_int,
     check_random_state,
+    check_scale,
     check_sequences,
     check_stochastic,
 )
@@ -109,7 +111,9 @@ class BaseHMM:
     n_iter : int
         Maximum number of EM iterations.
     tol : float
-        Stop when an iteration gains less than ``tol`` in total log-likelihood.
+        Stop when an iteration gains less than ``tol`` (``>= 0``) in total log-likelihood.
+        ``tol=0`` runs until the log-likelihood stops increasing or ``n_iter`` is reached,
+        without a `ConvergenceWarning`.
     init : {"auto", "kmeans", "uniform", "keep"}
         How `fit` starts: k-means clustering of all samples ("kmeans", the "auto" choice for
         models with backward transitions), uniform segmentation of each sequence into the states
@@ -138,6 +142,8 @@ class BaseHMM:
     # the states anyway, and 1e-3 gave the same fitted likelihoods as running to a fixed
     # point on the Gaussian benchmark cases at half the passes
     _kmeans_tol = 1e-3
+    # Gaussian emissions square the data: `fit` checks its scale (`check_scale`) first
+    _gaussian_data = False
 
     def __init__(
         self,
@@ -225,18 +231,16 @@ class BaseHMM:
         return importlib.import_module(_KERNEL_MODULES[self.implementation])
 
     def _check_settings(self) -> None:
+        """Check every constructor argument, before `fit` does any work."""
         check_positive_int(self.n_states, "n_states")
         check_positive_int(self.n_iter, "n_iter", minimum=0)
         check_positive_int(self.block_rows, "block_rows")
         if self.init not in _INIT_METHODS:
             raise ValueError(f"`init` must be one of {list(_INIT_METHODS)}; got {self.init!r}")
-        if not isinstance(self.tol, int | float) or not np.isfinite(self.tol):
-            raise ValueError(f"`tol` must be a finite number; got {self.tol!r}")
-        if not isinstance(self.var_floor, int | float) or not self.var_floor > 0:
-            raise ValueError(
-                f"`var_floor` must be a positive number (relative to the data variance); got "
-                f"{self.var_floor!r}. Use e.g. 1e-9 for almost no flooring"
-            )
+        # a negative tolerance would declare convergence after a decrease and hide the
+        # ConvergenceWarning; 0 is the documented "run to n_iter" setting
+        check_positive_float(self.tol, "tol", allow_zero=True)
+        check_positive_float(self.var_floor, "var_floor")
         self._kernels()
 
     def _resolve_topology(self) -> Topology:
@@ -270,6 +274,30 @@ class BaseHMM:
         self.transmat_ = np.ascontiguousarray(transmat, dtype=np.float64)
 
     # ------------------------------------------------------------------ inference over blocks
+    def _zero_probability_message(self, X: np.ndarray, bounds: np.ndarray, bad: np.ndarray) -> str:
+        """Say why sequences ``bad`` have zero probability: the data's range, or the topology.
+
+        Emission log-likelihoods that are -inf for every state (or NaN) at some sample mean
+        that float64 could not evaluate the densities there, typically data far outside the
+        scale the emissions were fitted on; only when they are finite is the topology to blame.
+        """
+        first = int(bad[0])
+        r0, r1 = int(bounds[first]), int(bounds[first + 1])
+        with np.errstate(all="ignore"):
+            log_lik = np.asarray(self.emission_.log_likelihood(X[r0:r1]))
+        broken = np.isnan(log_lik).any(axis=1) | ~np.isfinite(log_lik).any(axis=1)
+        if not broken.any():
+            return self._too_short_message(bounds, bad)
+        row = r0 + int(np.flatnonzero(broken)[0])
+        magnitude = float(np.max(np.abs(X[r0:r1])))
+        return (
+            f"{bad.size} sequence(s) have zero probability under the model (indices "
+            f"{bad[:10].tolist()}{'...' if bad.size > 10 else ''}): at row {row} the emission "
+            f"log-likelihood of every state is -inf or NaN in float64, because the data (magnitude "
+            f"{magnitude:.3g}, largest |value|) lie too far from every state on their scale. "
+            "Rescale the data to the scale the model was fitted on (or standardize features)"
+        )
+
     def _too_short_message(self, bounds: np.ndarray, bad: np.ndarray) -> str:
         lengths = np.diff(bounds)
         need = self._topology.min_length()
@@ -403,7 +431,7 @@ class BaseHMM:
                 log_probs[s0 : s0 + log_prob.size] = log_prob
         bad = np.flatnonzero(~np.isfinite(log_probs))
         if bad.size:
-            raise ValueError(self._too_short_message(bounds, bad))
+            raise ValueError(self._zero_probability_message(X, bounds, bad))
         return log_probs, gamma
 
     def score_samples(self, X: Any, lengths: Any = None) -> tuple[float, np.ndarray]:
@@ -464,7 +492,7 @@ class BaseHMM:
             path = np.concatenate([p[1] for p in parts])
         bad = np.flatnonzero(~np.isfinite(log_probs))
         if bad.size:
-            raise ValueError(self._too_short_message(bounds, bad))
+            raise ValueError(self._zero_probability_message(X, bounds, bad))
         return float(log_probs.sum()), path
 
     def predict(self, X: Any, lengths: Any = None) -> np.ndarray:
@@ -500,7 +528,7 @@ class BaseHMM:
         paths = kern.sample_paths(log_start, log_trans, log_end, log_lik, bounds, uniforms)
         if np.any(paths < 0):
             bad = np.unique(np.searchsorted(bounds, np.flatnonzero(paths[0] < 0), side="right") - 1)
-            raise ValueError(self._too_short_message(bounds, bad))
+            raise ValueError(self._zero_probability_message(X, bounds, bad))
         return paths
 
     def sample(
@@ -628,6 +656,8 @@ class BaseHMM:
         """
         self._check_settings()
         X, bounds = self._check_X(X, lengths, fitting=self.init != "keep")
+        if self._gaussian_data:
+            check_scale(X, "X")
         # "keep" draws nothing: skip seeding a generator from fresh OS entropy
         keep_unseeded = self.init == "keep" and self.random_state is None
         rng = None if keep_unseeded else check_random_state(self.random_state)
@@ -664,7 +694,8 @@ class BaseHMM:
                 if not np.all(np.isfinite(log_prob)):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
                     raise ValueError(
-                        f"at EM iteration {iteration}: " + self._too_short_message(bounds, bad)
+                        f"at EM iteration {iteration}: "
+                        + self._zero_probability_message(X, bounds, bad)
                     )
                 total += float(log_prob.sum())
                 trans_counts += tc

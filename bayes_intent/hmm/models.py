@@ -66,6 +66,8 @@ class GaussianHMM(BaseHMM):
     True
     """
 
+    _gaussian_data = True
+
     def __init__(
         self,
         n_states: int = 1,
@@ -94,6 +96,10 @@ class GaussianHMM(BaseHMM):
             verbose=verbose,
         )
         self.covariance_type = covariance_type
+
+    def _check_settings(self) -> None:
+        super()._check_settings()
+        _check_covariance_type(self.covariance_type)
 
     def _make_emission(self, n_features: int) -> Emission:
         cov_type = _check_covariance_type(self.covariance_type)
@@ -188,6 +194,7 @@ class GMMHMM(BaseHMM):
     # k-means to a fixed point: mixture EM is sensitive to where each state's rows start
     # (a looser tolerance changed which local optimum 20 iterations reached)
     _kmeans_tol = 0.0
+    _gaussian_data = True
 
     def __init__(
         self,
@@ -219,6 +226,11 @@ class GMMHMM(BaseHMM):
         )
         self.n_mix = n_mix
         self.covariance_type = covariance_type
+
+    def _check_settings(self) -> None:
+        super()._check_settings()
+        check_positive_int(self.n_mix, "n_mix")
+        _check_covariance_type(self.covariance_type)
 
     def _make_emission(self, n_features: int) -> Emission:
         cov_type = _check_covariance_type(self.covariance_type)
@@ -512,6 +524,11 @@ class HMM(BaseHMM):
             verbose=verbose,
         )
         self.emission = emission
+
+    @property
+    def _gaussian_data(self) -> bool:  # type: ignore[override]
+        # Gaussian and mixture emissions square the data; symbols and frozen scores do not
+        return getattr(self.emission, "kind", "") in ("gaussian", "gmm", "tied")
 
     def _make_emission(self, n_features: int) -> Emission:
         if not isinstance(self.emission, Emission):

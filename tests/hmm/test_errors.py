@@ -222,3 +222,80 @@ def test_bad_algorithm():
 def test_bad_n_samples():
     with pytest.raises(ValueError, match="`n_samples` must be an integer >= 1; got 0"):
         _model().sample(0)
+
+
+# ---------------------------------------------------------------- numeric settings, checked first
+def _two_clusters(scale=1.0):
+    rng = np.random.default_rng(0)
+    return np.concatenate([rng.normal(0, 1, (40, 1)), rng.normal(5, 1, (40, 1))]) * scale
+
+
+def test_negative_tol_is_refused():
+    # it used to be accepted and to silence the ConvergenceWarning
+    with pytest.raises(ValueError, match="`tol` must be a finite number >= 0; got -1"):
+        GaussianHMM(2, tol=-1).fit(_two_clusters())
+
+
+def test_zero_tol_runs_to_n_iter_without_a_warning(recwarn):
+    model = GaussianHMM(2, tol=0, n_iter=3, random_state=0).fit(_two_clusters())
+    assert model.monitor_.iter <= 3
+    assert not [w for w in recwarn if w.category.__name__ == "ConvergenceWarning"]
+
+
+def test_non_positive_var_floor():
+    with pytest.raises(ValueError, match="`var_floor` must be a finite number > 0; got 0"):
+        GaussianHMM(2, var_floor=0).fit(_two_clusters())
+
+
+def test_negative_n_iter():
+    with pytest.raises(ValueError, match="`n_iter` must be an integer >= 0; got -1"):
+        GaussianHMM(2, n_iter=-1).fit(_two_clusters())
+
+
+def test_gmm_n_mix_is_checked_before_any_work(monkeypatch):
+    from bayes_intent.hmm import GMMHMM, base
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("initialization ran before the settings were checked")
+
+    monkeypatch.setattr(base, "kmeans_assignments", no_work)
+    with pytest.raises(ValueError, match="`n_mix` must be an integer >= 1; got -3"):
+        GMMHMM(2, n_mix=-3).fit(_two_clusters())
+
+
+def test_numpy_scalars_are_accepted_as_settings():
+    from bayes_intent.hmm import GMMHMM
+
+    kwargs = dict(n_iter=np.int64(5), tol=np.float32(1e-3), var_floor=np.float32(1e-3))
+    ref = GaussianHMM(2, n_iter=5, tol=1e-3, var_floor=1e-3, random_state=0).fit(_two_clusters())
+    ours = GaussianHMM(np.int64(2), random_state=0, **kwargs).fit(_two_clusters())
+    np.testing.assert_allclose(ours.means_, ref.means_, rtol=1e-6)
+    GMMHMM(np.int64(2), n_mix=np.int64(2), random_state=0, **kwargs).fit(_two_clusters())
+
+
+# ---------------------------------------------------------------- the data's scale
+def test_fit_on_overflowing_data_names_the_scale():
+    with pytest.raises(ValueError, match=r"`X` has magnitude .*e\+160 .*rescale it"):
+        GaussianHMM(2).fit(_two_clusters(1e160))
+
+
+def test_fit_on_underflowing_data_names_the_scale():
+    with pytest.raises(ValueError, match=r"`X` feature 0 varies by only .*e-155 .*rescale it"):
+        GaussianHMM(2).fit(_two_clusters(1e-155))
+
+
+def test_decoding_data_far_off_the_model_scale_says_so():
+    model = _model()
+    with pytest.raises(
+        ValueError, match=r"emission log-likelihood of every state is -inf .*magnitude 3e\+160"
+    ):
+        model.decode(np.array([[0.0], [3e160]]))
+
+
+def test_em_zero_probability_from_the_scale_is_not_blamed_on_the_topology():
+    # data within the checked range, but so far from states this narrow that every density
+    # underflows: the message must name the scale, not the topology
+    model = GaussianHMM.from_params(START, TRANS, [[0.0], [3.0]], [[1e-200], [1e-200]])
+    with pytest.raises(ValueError, match=r"at EM iteration 0: .*every state is -inf") as info:
+        model.fit(_two_clusters(1e100))
+    assert "topology" not in str(info.value)
