@@ -377,3 +377,45 @@ def check_scale(
             f"float64; rescale it, e.g. multiply by 1e{-int(np.floor(np.log10(spread[j])))} or "
             "standardize each feature with (X - X.mean(0)) / X.std(0)"
         )
+
+
+def check_positive_array(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """Broadcast ``value`` to ``shape``, raising unless every entry is finite and ``> 0``.
+
+    Parameters
+    ----------
+    value : array-like
+        A scalar or an array broadcastable to ``shape`` (scales, concentrations ...).
+    name : str
+        Argument name used in the error message.
+    shape : tuple of int
+        Shape of the result.
+
+    Returns
+    -------
+    ndarray of float64 of shape ``shape``
+
+    Examples
+    --------
+    >>> check_positive_array(2.0, "sigma", (3,))
+    array([2., 2., 2.])
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"`{name}` must be positive numbers; got {value!r}") from exc
+    try:
+        arr = np.broadcast_to(arr, shape)
+    except ValueError:
+        raise ValueError(
+            f"`{name}` must be a scalar or an array broadcastable to shape {shape}; got shape "
+            f"{arr.shape}"
+        ) from None
+    bad = ~(np.isfinite(arr) & (arr > 0))
+    if np.any(bad):
+        raise ValueError(
+            f"`{name}` must be finite and > 0 everywhere; got {np.asarray(value).tolist()!r} "
+            f"({int(bad.sum())} bad entries). A zero or negative scale gives a log-density of "
+            "-inf everywhere"
+        )
+    return np.array(arr)

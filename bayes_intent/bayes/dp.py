@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import check_positive_int
+from bayes_intent._validation import check_positive_int, check_scale
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes._dp_kernels import KNOWN, NIG, NIW, gibbs_sweep, split_merge
 from bayes_intent.exceptions import ConvergenceWarning
@@ -403,6 +403,10 @@ def dp_mixture(
     Parameters
     ----------
     X : array-like of shape (n_samples, n_features)
+        Finite data whose magnitude and spread lie within
+        ``bayes_intent._validation.SCALE_LIMITS`` (1e-150 to 1e150; see `check_scale`).
+        The default priors follow the data's scale, so within that range the posterior is
+        the same at any scale, rescaled.
     alpha : float, GammaPrior or (shape, rate)
         Fixed concentration, or a Gamma prior on it (sampled, reported as ``alpha``).
     truncation : int
@@ -457,6 +461,9 @@ def dp_mixture(
         raise ValueError(f"`X` must have at least one row and one column; got shape {X.shape}")
     if not np.all(np.isfinite(X)):
         raise ValueError("`X` contains NaN or infinite values; remove or impute them first")
+    # the conjugate updates square the data: beyond this range they overflow or lose all
+    # precision and the posterior came back as NaN
+    check_scale(X, "X")
     alpha_spec = _check_alpha(alpha)
     n_slots = check_positive_int(truncation, "truncation", minimum=2)
     draws = check_positive_int(draws, "draws")

@@ -22,7 +22,13 @@ import numpy as np
 import pymc as pm
 import pytensor.tensor as pt
 
-from bayes_intent._validation import check_positive_int, check_sequences
+from bayes_intent._validation import (
+    check_positive_array,
+    check_positive_float,
+    check_positive_int,
+    check_scale,
+    check_sequences,
+)
 from bayes_intent.bayes.hmm_op import hmm_loglik, scan_loglik
 from bayes_intent.hmm.topology import Topology, resolve
 
@@ -111,6 +117,49 @@ def _resolve_priors(priors: Any, X: np.ndarray) -> dict[str, Any]:
     return {**defaults, **priors}
 
 
+def _check_prior_scales(pri: dict[str, Any], d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Means' (location, scale) and the sigma scale as (D,) vectors, checked; also ``lkj_eta``.
+
+    A scale of zero or below would give a model whose log-density is -inf everywhere.
+    """
+    pair = pri["means"]
+    if not isinstance(pair, tuple | list) or len(pair) != 2:
+        raise ValueError(
+            "`priors['means']` must be a (mean, std) pair of a Normal prior, each a scalar or "
+            f"a vector of {d} (n_features) values; got {pair!r}"
+        )
+    mu0 = np.asarray(pair[0], dtype=float)
+    try:
+        mu0 = np.broadcast_to(mu0, (d,))
+    except ValueError:
+        raise ValueError(
+            f"`priors['means'][0]` must be a scalar or a vector of {d} (n_features) means; got "
+            f"shape {mu0.shape}"
+        ) from None
+    if not np.all(np.isfinite(mu0)):
+        raise ValueError(f"`priors['means'][0]` must be finite; got {mu0.tolist()!r}")
+    sd0 = check_positive_array(pair[1], "priors['means'][1]", (d,))
+    sig = check_positive_array(pri["sigma"], "priors['sigma']", (d,))
+    check_positive_float(pri["lkj_eta"], "priors['lkj_eta']")
+    return mu0, sd0, sig
+
+
+def _check_emittable(bounds: np.ndarray, topo: Topology) -> None:
+    """Raise if a sequence is shorter than the topology's shortest start-to-end path."""
+    lengths = np.diff(bounds)
+    need = topo.min_length()
+    short = np.flatnonzero(lengths < need)
+    if short.size:
+        first = int(short[0])
+        raise ValueError(
+            f"`sequences[{first}]` has {int(lengths[first])} samples but the {topo.name} "
+            f"topology with {topo.n_states} states needs at least {need} to reach an end state "
+            f"({short.size} sequence(s) are too short: indices {short[:10].tolist()}); their "
+            "likelihood would be zero for every parameter value. Drop them, use fewer states or "
+            "a topology that can end earlier"
+        )
+
+
 def _dirichlet_rows(
     name: str, mask: np.ndarray, conc: Any, k: int
 ) -> tuple[pt.TensorVariable, pt.TensorVariable]:
@@ -195,6 +244,9 @@ def build_bayesian_hmm(
     Parameters
     ----------
     sequences : array-like of shape (n_samples, n_features) or list of such arrays
+        Finite data within the range of `bayes_intent._validation.check_scale` (magnitude up
+        to 1e150, spread at least 1e-150); every sequence at least as long as the topology's
+        shortest start-to-end path.
     n_states : int
     lengths : array-like of int, optional
         Sequence lengths when ``sequences`` is one concatenated array.
@@ -223,10 +275,27 @@ def build_bayesian_hmm(
         Free variables ``startprob_allowed`` / ``transmat_row{i}`` (Dirichlet over allowed entries),
         ``means`` or ``means_ordered`` / ``means_rest``, ``sigma`` or ``chol_cov{k}``,
         ``weights``; deterministics ``startprob``, ``transmat``, ``means``, ``covars``.
+
+    Raises
+    ------
+    ValueError
+        For data out of the float64-safe scale, sequences too short for the topology, prior
+        scales or concentrations that are not positive and finite, and unknown options.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from bayes_intent.bayes.hmm_model import build_bayesian_hmm
+    >>> X = np.random.default_rng(0).normal(size=(30, 1))
+    >>> model = build_bayesian_hmm(X, 2, priors="default")
+    >>> "hmm_loglik" in model.named_vars
+    True
     """
     X, bounds = check_sequences(sequences, lengths, name="sequences")
+    check_scale(X, "sequences")
     k = check_positive_int(n_states, "n_states")
     topo = resolve(topology, k)
+    _check_emittable(bounds, topo)
     if emission not in ("gaussian", "gmm"):
         raise ValueError(f"`emission` must be 'gaussian' or 'gmm'; got {emission!r}")
     if covariance_type not in ("diag", "full"):
@@ -243,15 +312,18 @@ def build_bayesian_hmm(
     pinned = topo.is_left_to_right and int(topo.start_mask.sum()) == 1
     ordered = None
     if not pinned and order_feature is not None:
-        if not isinstance(order_feature, int) or not 0 <= order_feature < d:
+        if (
+            isinstance(order_feature, bool)
+            or not isinstance(order_feature, int | np.integer)
+            or not 0 <= order_feature < d
+        ):
             raise ValueError(
                 f"`order_feature` must be a feature index in [0, {d}) or None; got "
                 f"{order_feature!r}"
             )
-        ordered = order_feature
+        ordered = int(order_feature)
     pri = _resolve_priors(priors, X)
-    mu0, sd0 = (np.broadcast_to(np.asarray(v, float), (d,)) for v in pri["means"])
-    sig = np.broadcast_to(np.asarray(pri["sigma"], float), (d,))
+    mu0, sd0, sig = _check_prior_scales(pri, d)
     coords: dict[str, Any] = {
         "state": np.arange(k),
         "feature": np.arange(d),
@@ -344,9 +416,7 @@ def build_bayesian_hmm(
 
 
 def _mixture_weights(conc: Any, k: int, m: int) -> tuple[pt.TensorVariable, pt.TensorVariable]:
-    conc = np.broadcast_to(np.asarray(conc, dtype=float), (k, m))
-    if np.any(conc <= 0):
-        raise ValueError("`priors['weights']` concentrations must be positive")
+    conc = check_positive_array(conc, "priors['weights']", (k, m))
     if m == 1:
         w = pt.ones((k, 1))
         pm.Deterministic("weights", w, dims=("state", "mixture"))

@@ -253,8 +253,58 @@ def test_default_prior_warning_and_prior_errors():
     }
     with pytest.raises(ValueError, match=r"`priors\['transmat'\]` concentrations must be positive"):
         build_bayesian_hmm(X, 3, priors=full)
-    with pytest.raises(ValueError, match=r"`priors\['weights'\]` concentrations must be positive"):
+    with pytest.raises(ValueError, match=r"`priors\['weights'\]` must be finite and > 0"):
         build_bayesian_hmm(X, 3, emission="gmm", priors={**full, "transmat": 1.0, "weights": 0.0})
+
+
+_FULL_PRIORS = {
+    "startprob": 1.0,
+    "transmat": 1.0,
+    "means": (0.0, 1.0),
+    "sigma": 1.0,
+    "lkj_eta": 2.0,
+    "weights": 1.0,
+}
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        # each of these used to build a model whose log-density is -inf everywhere
+        ({"means": (0.0, -1.0)}, r"`priors\['means'\]\[1\]` must be finite and > 0"),
+        ({"sigma": 0.0}, r"`priors\['sigma'\]` must be finite and > 0"),
+        ({"sigma": [1.0, -2.0]}, r"`priors\['sigma'\]` must be finite and > 0"),
+        (
+            {"sigma": [1.0, 1.0, 1.0]},
+            r"`priors\['sigma'\]` must be .*broadcastable to shape \(2,\)",
+        ),
+        ({"lkj_eta": 0.0}, r"`priors\['lkj_eta'\]` must be a finite number > 0; got 0"),
+        ({"means": 1.0}, r"`priors\['means'\]` must be a \(mean, std\) pair"),
+        ({"means": (np.nan, 1.0)}, r"`priors\['means'\]\[0\]` must be finite"),
+    ],
+)
+def test_prior_scales_are_checked(override, match):
+    X = _truth().sample(20, random_state=0)[0]
+    with pytest.raises(ValueError, match=match):
+        build_bayesian_hmm(X, 3, priors={**_FULL_PRIORS, **override})
+
+
+def test_sequence_too_short_for_a_linear_topology():
+    X = _truth().sample(20, random_state=0)[0]
+    with pytest.raises(
+        ValueError,
+        match=r"`sequences\[1\]` has 2 samples but the linear topology with 3 states needs "
+        r"at least 3 ",
+    ):
+        build_bayesian_hmm(X, 3, lengths=[18, 2], topology="linear", priors="default")
+
+
+def test_numpy_integers_are_accepted():
+    X = _truth().sample(20, random_state=0)[0]
+    model = build_bayesian_hmm(
+        X, np.int64(3), topology="ergodic", order_feature=np.int64(0), priors="default"
+    )
+    assert model_info(model).ordered_feature == 0
 
 
 @pytest.mark.parametrize(
