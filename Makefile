@@ -35,7 +35,7 @@ $(STAMP): pyproject.toml
 	@touch "$(STAMP)"
 
 demo: $(STAMP)
-	"$(VPY)" -m bayes_intent demo --out results/demo
+	"$(VPY)" -m bayes_intent demo --out results/demo --overwrite
 
 lint: $(STAMP)
 	"$(VENV)/bin/ruff" check bayes_intent sim tests benchmarks
