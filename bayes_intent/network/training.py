@@ -19,6 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import (
+    check_positive_float,
+    check_positive_int,
+    check_probability,
+    check_random_state,
+)
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GMMHMM, _kernels
 from bayes_intent.hmm.topology import linear
@@ -72,6 +78,12 @@ def train_unit(
     -------
     UnitHMM
     """
+    n_states = check_positive_int(n_states, "n_states")
+    n_mix = check_positive_int(n_mix, "n_mix")
+    n_viterbi = check_positive_int(n_viterbi, "n_viterbi", minimum=0)
+    n_iter = check_positive_int(n_iter, "n_iter", minimum=0)
+    var_floor = check_positive_float(var_floor, "var_floor")
+    rng = check_random_state(random_state)
     need = _min_length(n_states, skip)
     segs = [np.asarray(s, dtype=np.float64) for s in segments]
     segs = [s for s in segs if s.ndim == 2 and s.shape[0] >= need]
@@ -82,7 +94,6 @@ def train_unit(
         )
     X = np.concatenate(segs)
     lengths = np.array([s.shape[0] for s in segs])
-    rng = np.random.default_rng(random_state)
     model = GMMHMM(
         n_states,
         1,
@@ -162,8 +173,10 @@ def embedded_reestimate(
         raise ValueError(
             f"`sequences` has {len(sequences)} recordings but `transcripts` has {len(transcripts)}"
         )
+    n_iter = check_positive_int(n_iter, "n_iter", minimum=0)
+    min_exit = check_probability(min_exit, "min_exit", open_low=True, open_high=True)
     history: list[float] = []
-    for _ in range(int(n_iter)):
+    for _ in range(n_iter):
         acc = {
             u: {
                 "em": unit.emission.new_stats(),

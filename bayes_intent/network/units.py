@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_positive_int, check_probability
 from bayes_intent.hmm.emissions import Emission
 
 __all__ = ["UnitHMM", "check_n_features", "linear_unit_params"]
@@ -46,11 +47,15 @@ def linear_unit_params(
     transmat : ndarray of shape (n_states, n_states)
     exitprob : ndarray of shape (n_states,)
     """
-    if isinstance(n_states, bool) or not isinstance(n_states, int | np.integer) or n_states < 1:
-        raise ValueError(f"`n_states` must be a positive integer; got {n_states!r}")
-    if not 0.0 < self_loop < 1.0:
-        raise ValueError(f"`self_loop` must be in (0, 1); got {self_loop!r}")
-    k = int(n_states)
+    k = check_positive_int(n_states, "n_states")
+    self_loop = check_probability(self_loop, "self_loop", open_low=True, open_high=True)
+    if skip:
+        skip_prob = check_probability(skip_prob, "skip_prob", open_low=True, open_high=True)
+        if skip_prob >= 1.0 - self_loop:
+            raise ValueError(
+                f"`skip_prob` must be below 1 - self_loop = {1.0 - self_loop:g} so that moving "
+                f"to the next state keeps a positive probability; got {skip_prob!r}"
+            )
     ext = np.zeros((k, k + 2))  # columns 0..k-1 states, k = exit, k+1 = beyond exit
     for i in range(k):
         ext[i, i] = self_loop

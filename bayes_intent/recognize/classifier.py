@@ -12,7 +12,7 @@ from scipy.special import logsumexp
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import _LOADERS, register
-from bayes_intent._validation import check_sequences
+from bayes_intent._validation import check_finite_float, check_sequences
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.hmm.base import BaseHMM
 
@@ -112,15 +112,16 @@ class HMMClassifier:
         -------
         self
         """
+        # everything is checked before the first class model is fitted
         if self.rejection not in (None, "threshold"):
             raise ValueError(f"`rejection` must be None or 'threshold'; got {self.rejection!r}")
-        if not isinstance(self.margin, int | float) or not np.isfinite(self.margin):
-            raise ValueError(f"`margin` must be a finite number; got {self.margin!r}")
+        check_finite_float(self.margin, "margin")
         if not isinstance(self.estimator, BaseHMM):
             raise TypeError(
                 f"`estimator` must be a bayes_intent HMM (e.g. GaussianHMM); got "
                 f"{type(self.estimator).__name__}"
             )
+        self.estimator._check_settings()
         seqs = self._check_list(sequences)
         labels_arr = np.asarray(labels)
         if labels_arr.ndim != 1 or labels_arr.shape[0] != len(seqs):
@@ -129,6 +130,7 @@ class HMMClassifier:
                 f"{labels_arr.shape}"
             )
         classes, counts = np.unique(labels_arr, return_counts=True)
+        log_prior = self._log_prior(counts)
         groups = [[s for s, lab in zip(seqs, labels_arr, strict=True) if lab == c] for c in classes]
         templates = [_clone(self.estimator) for _ in classes]
         if self.executor is None:
@@ -140,7 +142,7 @@ class HMMClassifier:
             models = [f.result() for f in futures]
         self.classes_ = classes
         self.models_ = models
-        self.log_prior_ = self._log_prior(counts)
+        self.log_prior_ = log_prior
         self._build_threshold()
         return self
 

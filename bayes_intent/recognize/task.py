@@ -11,6 +11,12 @@ import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import register
+from bayes_intent._validation import (
+    check_finite_float,
+    check_positive_float,
+    check_positive_int,
+    check_random_state,
+)
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.grammar import Grammar
@@ -52,15 +58,17 @@ class TaskRecognizer:
     insertion_penalty : float, default 0
         Log score added at each unit entry while decoding.
     grammar_scale : float, default 1
+        Weight (``>= 0``) of the grammar's log probabilities while decoding.
     beam : float, optional
         Beam width (log units) for decoding; no pruning if None.
     skip : bool, default False
         Allow skipping a state inside units.
     n_iter : int, default 10
-        Baum-Welch iterations of isolated unit training.
+        Baum-Welch iterations of isolated unit training (``>= 0``).
     n_embedded : int, default 2
-        Embedded re-estimation iterations on whole recordings.
+        Embedded re-estimation iterations on whole recordings (``>= 0``).
     var_floor : float, default 1e-3
+        Relative variance floor (``> 0``).
     quiescence_threshold : float, optional
         If given, frames whose motion (the ``quiescence_channels`` columns of the features)
         has an L2 norm below it, for at least ``quiescence_min_duration`` frames, are relabelled
@@ -74,6 +82,9 @@ class TaskRecognizer:
         every non-silence unit of the decoding network; its frames are reported as
         ``silence_label``. Forced alignment (`align`) follows the transcript without pauses.
     random_state : None, int, SeedSequence or Generator
+
+    Every argument is checked when `fit` starts, before any training; Python and NumPy
+    numbers are accepted alike.
 
     Attributes
     ----------
@@ -128,6 +139,36 @@ class TaskRecognizer:
         self.random_state = random_state
 
     # ------------------------------------------------------------------ training
+    def _check_settings(self) -> np.random.Generator:
+        """Check every constructor argument before any work; return the seeded generator."""
+        check_positive_int(self.n_states, "n_states")
+        check_positive_int(self.n_mix, "n_mix")
+        check_positive_int(self.silence_states, "silence_states")
+        check_positive_int(self.n_iter, "n_iter", minimum=0)
+        check_positive_int(self.n_embedded, "n_embedded", minimum=0)
+        check_positive_int(self.quiescence_min_duration, "quiescence_min_duration")
+        check_finite_float(self.insertion_penalty, "insertion_penalty")
+        check_positive_float(self.grammar_scale, "grammar_scale", allow_zero=True)
+        check_positive_float(self.var_floor, "var_floor")
+        if self.beam is not None:
+            check_positive_float(self.beam, "beam")
+        if self.quiescence_threshold is not None:
+            check_positive_float(self.quiescence_threshold, "quiescence_threshold")
+        if self.quiescence_channels is not None:
+            channels = self.quiescence_channels
+            if isinstance(channels, str) or not isinstance(channels, Sequence | np.ndarray):
+                raise TypeError(
+                    "`quiescence_channels` must be None or a sequence of feature column "
+                    f"indices; got {channels!r}"
+                )
+            for i, c in enumerate(channels):
+                check_positive_int(c, f"quiescence_channels[{i}]", minimum=0)
+        if not isinstance(self.silence_label, str):
+            raise TypeError(
+                f"`silence_label` must be a str (a frame label); got {self.silence_label!r}"
+            )
+        return check_random_state(self.random_state)
+
     @staticmethod
     def _check_sequences(sequences: Any) -> list[np.ndarray]:
         if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
@@ -165,7 +206,16 @@ class TaskRecognizer:
         -------
         self
         """
+        rng = self._check_settings()
         seqs = self._check_sequences(sequences)
+        if self.quiescence_channels is not None:
+            d = seqs[0].shape[1]
+            bad = [int(c) for c in self.quiescence_channels if int(c) >= d]
+            if bad:
+                raise ValueError(
+                    f"`quiescence_channels` must be feature columns below {d} (n_features); "
+                    f"got {bad}"
+                )
         if len(frame_labels) != len(seqs):
             raise ValueError(
                 f"`frame_labels` must give one label array per sequence ({len(seqs)}); got "
@@ -188,7 +238,6 @@ class TaskRecognizer:
                 label=self.silence_label,
                 min_duration=self.quiescence_min_duration,
             )
-        rng = np.random.default_rng(self.random_state)
         segments: dict[str, list[np.ndarray]] = {}
         transcripts = []
         for i, (X, lab) in enumerate(zip(seqs, frame_labels, strict=True)):

@@ -74,3 +74,41 @@ def test_embedded_reestimation_improves_likelihood_and_decoding(rng):
     assert acc > 0.9
     with pytest.raises(ValueError, match="`sequences` has 8 recordings but `transcripts` has 1"):
         embedded_reestimate(start, seqs, transcripts[:1])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n_mix": -3}, r"`n_mix` must be an integer >= 1; got -3"),  # used to train silently
+        ({"n_states": 0}, r"`n_states` must be an integer >= 1; got 0"),
+        ({"n_viterbi": -1}, r"`n_viterbi` must be an integer >= 0; got -1"),
+        ({"n_iter": -1}, r"`n_iter` must be an integer >= 0; got -1"),
+        ({"var_floor": -1.0}, r"`var_floor` must be a finite number > 0; got -1.0"),
+    ],
+)
+def test_train_unit_checks_its_settings(kwargs, match):
+    segs = [np.random.default_rng(0).normal(size=(12, 2))]
+    with pytest.raises(ValueError, match=match):
+        train_unit("A", segs, **{"n_states": 3, **kwargs})
+
+
+def test_embedded_reestimate_checks_its_settings(rng):
+    units = true_units(rng)
+    seqs, _, transcripts = make_data(units, rng, n_rec=1)
+    with pytest.raises(ValueError, match=r"`n_iter` must be an integer >= 0; got -1"):
+        embedded_reestimate(units, seqs, transcripts, n_iter=-1)
+    with pytest.raises(ValueError, match=r"`min_exit` must be a probability in \(0, 1\); got 0"):
+        embedded_reestimate(units, seqs, transcripts, min_exit=0)
+
+
+def test_linear_unit_params_checks_probabilities():
+    from bayes_intent.network.units import linear_unit_params
+
+    start, trans, exit_ = linear_unit_params(np.int64(3), self_loop=np.float32(0.5))
+    np.testing.assert_allclose(trans.sum(1) + exit_, 1.0)
+    with pytest.raises(ValueError, match=r"`self_loop` must be a probability in \(0, 1\); got 1"):
+        linear_unit_params(3, self_loop=1)
+    with pytest.raises(ValueError, match=r"`skip_prob` must be below 1 - self_loop = 0.4"):
+        linear_unit_params(3, skip=True, self_loop=0.6, skip_prob=0.5)
+    with pytest.raises(ValueError, match=r"`n_states` must be an integer >= 1; got 0"):
+        linear_unit_params(0)

@@ -156,3 +156,34 @@ def test_rejection_argument_errors():
         HMMClassifier(GaussianHMM(2), rejection="garbage").fit(seqs, labels)
     with pytest.raises(ValueError, match="`margin` must be a finite number"):
         HMMClassifier(GaussianHMM(2), rejection="threshold", margin=float("nan")).fit(seqs, labels)
+
+
+def _no_fitting(monkeypatch):
+    from bayes_intent.recognize import classifier
+
+    def fail(*args, **kwargs):
+        raise AssertionError("a class model was fitted before the arguments were checked")
+
+    monkeypatch.setattr(classifier, "_fit_one", fail)
+
+
+def test_class_prior_is_checked_before_any_class_model_is_fitted(monkeypatch):
+    seqs, labels = _data(np.random.default_rng(3), 2)
+    _no_fitting(monkeypatch)
+    with pytest.raises(ValueError, match="`class_prior` must be 3 non-negative probabilities"):
+        HMMClassifier(GaussianHMM(2), class_prior=[0.5, 0.5]).fit(seqs, labels)
+
+
+def test_estimator_settings_are_checked_before_any_class_model_is_fitted(monkeypatch):
+    seqs, labels = _data(np.random.default_rng(3), 2)
+    _no_fitting(monkeypatch)
+    with pytest.raises(ValueError, match="`tol` must be a finite number >= 0; got -1"):
+        HMMClassifier(GaussianHMM(2, tol=-1)).fit(seqs, labels)
+
+
+def test_numpy_margin_is_accepted():
+    seqs, labels = _data(np.random.default_rng(3), 2)
+    clf = HMMClassifier(GaussianHMM(2, n_iter=2, random_state=0), margin=np.float32(0.5))
+    with pytest.warns(bayes_intent.exceptions.ConvergenceWarning):
+        clf.fit(seqs, labels)
+    assert clf.predict(seqs).shape == (6,)

@@ -176,3 +176,63 @@ def test_replace_units(task_data):
         got = rec.predict(x)
         np.testing.assert_array_equal(got, net.viterbi(x).frame_labels)
         assert np.mean(got == lab) > 0.9
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "match"),
+    [
+        ({"n_mix": -3}, ValueError, r"`n_mix` must be an integer >= 1; got -3"),
+        ({"n_embedded": -1}, ValueError, r"`n_embedded` must be an integer >= 0; got -1"),
+        ({"n_iter": -1}, ValueError, r"`n_iter` must be an integer >= 0; got -1"),
+        ({"n_states": 0}, ValueError, r"`n_states` must be an integer >= 1; got 0"),
+        ({"silence_states": 0}, ValueError, r"`silence_states` must be an integer >= 1; got 0"),
+        ({"var_floor": 0.0}, ValueError, r"`var_floor` must be a finite number > 0; got 0.0"),
+        ({"beam": -1.0}, ValueError, r"`beam` must be a finite number > 0; got -1.0"),
+        ({"grammar_scale": -1}, ValueError, r"`grammar_scale` must be a finite number >= 0"),
+        ({"insertion_penalty": np.nan}, ValueError, r"`insertion_penalty` must be a finite"),
+        ({"quiescence_threshold": 0}, ValueError, r"`quiescence_threshold` must be a finite"),
+        (
+            {"quiescence_min_duration": 0},
+            ValueError,
+            r"`quiescence_min_duration` must be an integer >= 1; got 0",
+        ),
+        (
+            {"quiescence_channels": [0, 5]},
+            ValueError,
+            r"`quiescence_channels` must be feature columns below 3 \(n_features\); got \[5\]",
+        ),
+        ({"quiescence_channels": "0"}, TypeError, r"`quiescence_channels` must be None or a"),
+        ({"quiescence_channels": [-1]}, ValueError, r"`quiescence_channels\[0\]` must be an"),
+        ({"silence_label": 3}, TypeError, r"`silence_label` must be a str"),
+        ({"random_state": -2}, ValueError, r"`random_state` must be a non-negative integer"),
+    ],
+)
+def test_settings_are_checked_before_any_training(task_data, monkeypatch, kwargs, exc, match):
+    from bayes_intent.recognize import task
+
+    def fail(*args, **kwargs):
+        raise AssertionError("a unit was trained before the settings were checked")
+
+    monkeypatch.setattr(task, "train_unit", fail)
+    _, data = task_data
+    with pytest.raises(exc, match=match):
+        TaskRecognizer(**{"n_states": 3, **kwargs}).fit([data[0][0]], [data[0][1]])
+
+
+def test_numpy_scalar_settings_train_like_python_numbers(task_data):
+    _, data = task_data
+    xs, labs = [x for x, _ in data[:4]], [lab for _, lab in data[:4]]
+    ref = TaskRecognizer(n_states=3, n_iter=2, n_embedded=1, random_state=0).fit(xs, labs)
+    ours = TaskRecognizer(
+        n_states=np.int64(3),
+        n_mix=np.int64(1),
+        n_iter=np.int64(2),
+        n_embedded=np.int64(1),
+        var_floor=np.float32(1e-3),
+        grammar_scale=np.float32(1.0),
+        random_state=0,
+    ).fit(xs, labs)
+    for name in ref.classes_:
+        np.testing.assert_allclose(
+            ours.units_[name].emission.means, ref.units_[name].emission.means, rtol=1e-5
+        )
