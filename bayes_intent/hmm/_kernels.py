@@ -39,6 +39,7 @@ from bayes_intent.hmm._kernels_drivers import (
     _sample_all,
     _score_all,
     _viterbi_all,
+    _viterbi_chunk,
     model,
 )
 from bayes_intent.hmm._kernels_scaled import DENSE_MIN
@@ -46,7 +47,10 @@ from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+STREAM_NAMES = ("viterbi_chunk",)
+"""Kernels that carry the recursion from one chunk of a stream to the next."""
+
+__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
 _model = model  # kept for tests and probes
 
@@ -375,6 +379,57 @@ def viterbi(
         t_lane,
     )  # fmt: skip
     return log_prob, path
+
+
+def viterbi_chunk(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_lik: np.ndarray,
+    scores: np.ndarray,
+    offset: float,
+    start: bool,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Viterbi over the next rows of one stream, carrying the scores from chunk to chunk.
+
+    Running a sequence through this chunk by chunk gives exactly the scores and back
+    pointers of :func:`viterbi` on the whole sequence: the same steps
+    (``_kernels_scaled.viterbi_steps``) and the same first-maximum predecessor search.
+
+    Parameters
+    ----------
+    log_startprob : ndarray of shape (K,)
+    log_transmat : ndarray of shape (K, K)
+    log_lik : ndarray of shape (n, K)
+        Emission log-likelihoods of the chunk's rows (``n >= 1``).
+    scores : ndarray of shape (K,)
+        Scores after the previous row, relative to `offset` (ignored if `start`).
+    offset : float
+        The carried offset (ignored if `start`).
+    start : bool
+        The chunk starts the stream (its first row uses `log_startprob`).
+
+    Returns
+    -------
+    scores : ndarray of shape (K,)
+        Scores after the chunk's last row: ``max_z log p(x_{1:t}, z_{1:t-1}, z_t = k)``
+        minus the returned offset; all -inf once every state is impossible.
+    offset : float
+    back : ndarray of shape (n, K), int64
+        Best predecessor (first maximal) of each state at each row; -1 for the stream's
+        first row and for rows after the stream became impossible.
+    """
+    k = log_lik.shape[1]
+    kp = padded_width(k)
+    n = log_lik.shape[0]
+    d_buf = aligned_empty((n + 1, kp))
+    d_buf[0, :] = -np.inf
+    if not start:
+        d_buf[0, :k] = scores
+    back = np.empty((n, k), dtype=np.int64)
+    _, offset = _viterbi_chunk(
+        log_startprob, log_transmat, log_lik, d_buf, float(offset), bool(start), back
+    )
+    return np.ascontiguousarray(d_buf[n, :k]), float(offset), back
 
 
 def sample_paths(

@@ -49,8 +49,16 @@ from bayes_intent.hmm._kernels_scaled import (
     sample_seq,
     smooth_seq,
     viterbi_seq,
+    viterbi_steps,
 )
-from bayes_intent.hmm._kernels_simd import VW, aligned_full, flush_subnormals, restore_fp
+from bayes_intent.hmm._kernels_simd import (
+    VW,
+    add_row_shift,
+    aligned_full,
+    argmax_sum,
+    flush_subnormals,
+    restore_fp,
+)
 from bayes_intent.hmm._kernels_simd_small import smooth8
 
 DROP_MIN_K = 40
@@ -640,3 +648,49 @@ def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_
             for r in range(f - s - 1, 0, -1):
                 z = back3[r, z, lane]
                 path[s + r - 1] = z
+
+
+@njit(cache=True, error_model="numpy")
+def _viterbi_chunk(lpi, la, ll, d_buf, off, start, back):  # noqa: ANN001, ANN202
+    """Viterbi steps over the rows of `ll` from carried scores; see ``_kernels.viterbi_chunk``.
+
+    `d_buf` (n + 1, kp): row 0 holds the carried scores relative to `off` (unused if
+    `start`), rows 1..n receive the chunk's.  `back` (n, k) receives the best predecessor of
+    every state at every row (-1 for the stream's first row and after the stream died),
+    found by the same first-maximum search as the batch trace-back.  Returns
+    ``(mx, off)`` of the last row (``mx = -inf``: every state impossible).
+    """
+    k = lpi.shape[0]
+    kp = d_buf.shape[1]
+    n = ll.shape[0]
+    la_p = aligned_full(k, kp, -np.inf)
+    la_p[:, :k] = la
+    la_tp = aligned_full(k, kp, -np.inf)
+    la_tp[:, :k] = la.T
+    tmp = aligned_full(1, kp, 0.0)[0]
+    first = 0
+    if start:
+        lpi_p = aligned_full(1, kp, -np.inf)[0]
+        lpi_p[:k] = lpi
+        mx = add_row_shift(lpi_p, 0, ll, 0, k, 0.0, d_buf, kp, kp)
+        off = 0.0
+        back[0, :] = -1
+        first = 1
+    else:
+        mx = -np.inf
+        for j in range(k):
+            mx = max(mx, d_buf[0, j])
+    mx, off = viterbi_steps(la_p, ll, first, n, d_buf, first + 1, mx, off, tmp)
+    for r in range(first, n):
+        dead = True
+        for j in range(k):
+            if d_buf[r, j] > -np.inf:
+                dead = False
+                break
+        if dead:
+            back[r:, :] = -1
+            d_buf[r + 1 :, :] = -np.inf
+            return -np.inf, off
+        for j in range(k):
+            back[r, j] = argmax_sum(d_buf, r * kp, la_tp, j * kp, kp)
+    return mx, off

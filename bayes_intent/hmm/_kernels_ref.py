@@ -11,7 +11,9 @@ from scipy.special import logsumexp
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+STREAM_NAMES = ("viterbi_chunk",)
+
+__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
 
 def _segments(bounds: np.ndarray) -> list[tuple[int, int]]:
@@ -123,6 +125,15 @@ def posteriors(
     return np.array(log_prob), gamma, trans, start
 
 
+def _viterbi_step(
+    delta: np.ndarray, log_transmat: np.ndarray, ll_t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One max-plus step: best predecessors (first maximal) and the new scores."""
+    cand = delta[:, None] + log_transmat
+    back = np.argmax(cand, axis=0)
+    return back, cand[back, np.arange(ll_t.shape[0])] + ll_t
+
+
 def viterbi(
     log_startprob: np.ndarray,
     log_transmat: np.ndarray,
@@ -139,9 +150,7 @@ def viterbi(
         back = np.zeros(ll.shape, dtype=np.int64)
         delta[0] = log_startprob + ll[0]
         for t in range(1, f - s):
-            cand = delta[t - 1][:, None] + log_transmat
-            back[t] = np.argmax(cand, axis=0)
-            delta[t] = cand[back[t], np.arange(ll.shape[1])] + ll[t]
+            back[t], delta[t] = _viterbi_step(delta[t - 1], log_transmat, ll[t])
         final = delta[-1] + log_endprob
         z = int(np.argmax(final))
         best = final[z]
@@ -154,6 +163,28 @@ def viterbi(
             z = int(back[t, z])
             path[s + t - 1] = z
     return np.array(log_prob), path
+
+
+def viterbi_chunk(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_lik: np.ndarray,
+    scores: np.ndarray,
+    offset: float,
+    start: bool,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """:func:`viterbi` over the next rows of a stream (see ``_kernels.viterbi_chunk``).
+
+    The scores here are absolute, so the offset is passed through unchanged.
+    """
+    n, k = log_lik.shape
+    back = np.full((n, k), -1, dtype=np.int64)
+    delta = log_startprob + log_lik[0] if start else np.array(scores, dtype=np.float64)
+    for t in range(1 if start else 0, n):
+        if not np.any(delta > -np.inf):
+            break  # the stream is impossible: its later rows keep -1
+        back[t], delta = _viterbi_step(delta, log_transmat, log_lik[t])
+    return delta, float(offset), back
 
 
 def sample_paths(

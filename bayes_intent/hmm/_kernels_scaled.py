@@ -494,6 +494,40 @@ def sample_seq(
 
 
 @njit(cache=True, error_model="numpy")
+def viterbi_steps(
+    la_p: np.ndarray,
+    ll: np.ndarray,
+    t0: int,
+    f: int,
+    d_buf: np.ndarray,
+    r: int,
+    mx: float,
+    off: float,
+    tmp: np.ndarray,
+) -> tuple[float, float]:
+    """The max-plus Viterbi steps of rows ``[t0, f)`` of `ll`, from the scores in `d_buf`.
+
+    Row ``r - 1`` of `d_buf` (``(rows, kp)``, -inf padded) holds the scores before row
+    `t0` relative to the offset `off`, and `mx` is their maximum; rows ``r, r + 1, ...``
+    receive the new relative scores.  Returns the last row's maximum and the offset
+    (``mx = -inf`` as soon as every state is impossible; later rows are then not written).
+    :func:`viterbi_seq` runs a whole sequence through it, and a stream runs its chunks
+    through it one after the other (``_kernels.viterbi_chunk``), so both do the same
+    arithmetic in the same order.
+    """
+    k = ll.shape[1]
+    kp = d_buf.shape[1]
+    for t in range(t0, f):
+        if mx == _NINF:
+            return _NINF, off
+        maxplus(d_buf, (r - 1) * kp, la_p, 0, kp, kp, tmp, 0, k)
+        off += mx
+        mx = add_row_shift(tmp, 0, ll, t, k, mx, d_buf, r * kp, kp)
+        r += 1
+    return mx, off
+
+
+@njit(cache=True, error_model="numpy")
 def viterbi_seq(
     lpi_p: np.ndarray,
     la_p: np.ndarray,
@@ -542,15 +576,10 @@ def viterbi_seq(
             path[s + r - 1] = z
         return off + best
     mx = add_row_shift(lpi_p, 0, ll, s, k, 0.0, d_buf, 0, kp)
-    off = 0.0
-    for t in range(s + 1, f):
-        if mx == _NINF:
-            path[s:f] = -1
-            return _NINF
-        r = t - s
-        maxplus(d_buf, (r - 1) * kp, la_p, 0, kp, kp, tmp, 0, k)
-        off += mx
-        mx = add_row_shift(tmp, 0, ll, t, k, mx, d_buf, r * kp, kp)
+    mx, off = viterbi_steps(la_p, ll, s + 1, f, d_buf, 1, mx, 0.0, tmp)
+    if mx == _NINF:
+        path[s:f] = -1
+        return _NINF
     best = _NINF
     z = -1
     for j in range(k):
