@@ -5,4 +5,6 @@ survivors, a window ring buffer), so its cost per sample does not grow with the 
 chunked updates give the batch results.
 """
 
+from bayes_intent.online.decoder import OnlineDecoder as OnlineDecoder
+
 __all__: list[str] = []

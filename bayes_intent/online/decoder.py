@@ -1,0 +1,674 @@
+"""Online Viterbi decoding: commit each decision as soon as every surviving path agrees on it.
+
+The decoder runs the batch Viterbi kernels chunk by chunk (``viterbi_chunk`` of the HMM
+kernels, ``network_viterbi_chunk`` of the task networks), keeps the best predecessors of the
+frames not yet decided, and after every chunk traces back from every surviving state: where
+all those paths meet, everything up to there is final (partial trace-back). Without a
+latency bound the concatenated output therefore equals the batch decode exactly. With
+``max_delay=D`` a frame still undecided ``D`` samples after it arrived takes the state of the
+current best path, and every survivor not passing through that state is dropped, so later
+decisions always continue what was committed.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numpy as np
+
+from bayes_intent.network._decode import (
+    network_finish,
+    network_predecessors,
+    network_trace,
+    network_viterbi_chunk,
+)
+from bayes_intent.network.compile import CompiledNetwork, Segment
+from bayes_intent.online._chunks import check_chunk, check_on_invalid
+from bayes_intent.online._traceback import ancestors, meeting_point, path_back
+
+__all__ = ["OnlineDecoder"]
+
+_I64 = np.int64
+
+
+def _as_network(obj: Any) -> tuple[CompiledNetwork, dict[str, Any]] | None:
+    """The compiled network of a recognizer and how its decode reports segments."""
+    from bayes_intent.exceptions import NotFittedError
+    from bayes_intent.network.garbage import GARBAGE
+    from bayes_intent.network.spotting import GestureSpotter
+    from bayes_intent.recognize.task import PAUSE, TaskRecognizer
+
+    if isinstance(obj, CompiledNetwork):
+        return obj, {"penalty": 0.0, "scale": 1.0, "beam": None, "labels": {}, "merge": None}
+    if isinstance(obj, TaskRecognizer):
+        obj._check_fitted()
+        opts = {
+            "penalty": obj.insertion_penalty,
+            "scale": obj.grammar_scale,
+            "beam": obj.beam,
+            "labels": {PAUSE: obj.silence_label},
+            "merge": None,
+        }
+        return obj.network_, opts
+    if isinstance(obj, GestureSpotter):
+        if not hasattr(obj, "network_"):
+            raise NotFittedError("this GestureSpotter is not fitted; call fit first")
+        opts = {
+            "penalty": obj.insertion_penalty,
+            "scale": 1.0,
+            "beam": obj.beam,
+            "labels": {GARBAGE: obj.garbage_label},
+            "merge": obj.garbage_label,
+        }
+        return obj.network_, opts
+    return None
+
+
+class OnlineDecoder:
+    """Online Viterbi with partial trace-back and an optional latency bound.
+
+    Parameters
+    ----------
+    model : fitted HMM estimator, TaskRecognizer, GestureSpotter or CompiledNetwork
+        What to decode with; its parameters are read when the decoder is created.
+    max_delay : int, optional
+        Largest commit delay in samples. A sample still undecided ``max_delay`` samples
+        after it arrived takes the state of the current best path, and survivors that do
+        not pass through it are dropped (``0`` commits every sample on arrival). None:
+        decisions wait until all survivors agree, and the output equals the batch decode.
+    on_invalid : {"raise", "skip"}, default "raise"
+        What to do with samples holding NaN or inf (skipped samples are counted in
+        ``n_skipped_`` and take no frame index).
+
+    Attributes
+    ----------
+    n_seen_ : int
+        Samples decoded so far (frame indices of the output count these).
+    n_skipped_ : int
+        Samples dropped because they held NaN or inf.
+    n_committed_ : int
+        Samples whose state is final.
+    delays_ : ndarray of int64, shape (n,)
+        Commit delay of each sample committed by the latest `update` or `flush` (samples
+        ``n_committed_ - n .. n_committed_ - 1``): how many samples arrived after it
+        before its decision, in samples (divide by the sampling rate for seconds).
+    states_ : ndarray of int64, shape (n,)
+        Their states (emitting network nodes for networks).
+    log_prob_ : float or None
+        Score of the whole decoded path, set by `flush`.
+
+    Notes
+    -----
+    Output of `update` and `flush`:
+
+    * HMM estimators: the newly committed entries of the state path, an int64 array
+      (concatenated they are ``model.decode(X)[1]``);
+    * networks: a list of :class:`~bayes_intent.network.compile.Segment`, the segments whose
+      last frame and the start of the next one are committed (a segment's score includes
+      the arcs into its next segment's first frame only through that frame, as in batch
+      decoding); concatenated they are ``model.decode(X)`` exactly.
+
+    Memory holds the undecided frames only: with ``max_delay`` at most ``max_delay + 1``
+    of them. Without ``max_delay``, ``flush`` raises ValueError, changing nothing, if the
+    stream cannot end where it is (no surviving path may end there); batch decoding then
+    reports an impossible sequence, or, for a network decoded with a beam, decodes again
+    without it. With ``max_delay`` the committed decisions may have ruled out every path
+    that ends properly (a left-right unit not yet in its last state): the path then ends
+    at the best surviving state, without the end probabilities or exit arcs, and
+    ``log_prob_`` is its score.
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm import GaussianHMM
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.concatenate([rng.normal(m, 0.3, (20, 1)) for m in (0.0, 3.0, 0.0)])
+    >>> model = GaussianHMM(n_states=2, random_state=0).fit(X)
+    >>> dec = OnlineDecoder(model)
+    >>> parts = [dec.update(X[i : i + 7]) for i in range(0, len(X), 7)] + [dec.flush()]
+    >>> bool(np.array_equal(np.concatenate(parts), model.decode(X)[1]))
+    True
+    """
+
+    def __init__(self, model: Any, max_delay: int | None = None, on_invalid: str = "raise"):
+        if max_delay is not None and (
+            isinstance(max_delay, bool)
+            or not isinstance(max_delay, int | np.integer)
+            or max_delay < 0
+        ):
+            raise ValueError(
+                f"`max_delay` must be None or an integer >= 0 (samples); got {max_delay!r}"
+            )
+        self.model = model
+        self.max_delay = None if max_delay is None else int(max_delay)
+        self.on_invalid = check_on_invalid(on_invalid)
+        self._engine: _HMMEngine | _NetworkEngine = _engine_for(model)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> Self:
+        """Forget the stream: the next `update` starts a new one.
+
+        Returns
+        -------
+        self
+        """
+        self._state: dict[str, Any] = {
+            "n_seen": 0,
+            "n_skipped": 0,
+            "n_committed": 0,
+            "ended": False,
+            **self._engine.initial(),
+        }
+        self.delays_ = np.zeros(0, dtype=_I64)
+        self.states_ = np.zeros(0, dtype=_I64)
+        self.log_prob_: float | None = None
+        return self
+
+    @property
+    def n_seen_(self) -> int:
+        """Samples decoded so far."""
+        return int(self._state["n_seen"])
+
+    @property
+    def n_skipped_(self) -> int:
+        """Samples dropped because they held NaN or inf."""
+        return int(self._state["n_skipped"])
+
+    @property
+    def n_committed_(self) -> int:
+        """Samples whose state is final."""
+        return int(self._state["n_committed"])
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The decoder's state as plain arrays (for `from_state`; save them with np.savez).
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        out = {k: np.array(v, copy=True) for k, v in self._state.items()}
+        out["max_delay"] = np.array(-1 if self.max_delay is None else self.max_delay)
+        out["on_invalid"] = np.array(self.on_invalid)
+        out["kind"] = np.array(self._engine.kind)
+        return out
+
+    @classmethod
+    def from_state(cls, model: Any, state: dict[str, Any]) -> OnlineDecoder:
+        """A decoder that continues the stream `state` was saved from, with `model`.
+
+        Parameters
+        ----------
+        model : the model the state was saved with
+        state : dict of str to ndarray
+            From :meth:`state_dict`.
+
+        Returns
+        -------
+        OnlineDecoder
+            Continuing it gives what the saved decoder would have given.
+        """
+        if not isinstance(state, dict):
+            raise TypeError(
+                f"`state` must be the dict returned by state_dict(); got {type(state).__name__}"
+            )
+        missing = [k for k in ("max_delay", "on_invalid", "kind") if k not in state]
+        if missing:
+            raise ValueError(
+                f"`state` lacks the entries {missing}; pass the dict returned by state_dict()"
+            )
+        md = int(state["max_delay"])
+        dec = cls(model, None if md < 0 else md, str(state["on_invalid"]))
+        if str(state["kind"]) != dec._engine.kind:
+            raise ValueError(
+                f"`state` was saved from a decoder of a {state['kind']}, and `model` needs a "
+                f"{dec._engine.kind} decoder"
+            )
+        new = dec._engine.load(state)
+        for k in ("n_seen", "n_skipped", "n_committed", "ended"):
+            if k not in state:
+                raise ValueError(f"`state` lacks the entry {k!r}; pass a state_dict() result")
+            new[k] = bool(state[k]) if k == "ended" else int(state[k])
+        dec._state = new
+        return dec
+
+    # ------------------------------------------------------------------ streaming
+    def update(self, X: Any) -> Any:
+        """Decode the next samples; returns what became final.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, n_features), or (n_features,) for one sample
+
+        Returns
+        -------
+        ndarray of int64 (HMM estimators) or list of Segment (networks)
+            The newly committed states or segments (see Notes of the class).
+        """
+        st = self._state
+        if st["ended"]:
+            raise ValueError(
+                "the stream has ended (flush was called); call reset() to start a new one"
+            )
+        rows, skipped = check_chunk(
+            X,
+            self._engine.n_features,
+            n_seen=st["n_seen"] + st["n_skipped"],
+            on_invalid=self.on_invalid,
+        )
+        new = dict(st)
+        new["n_skipped"] = st["n_skipped"] + skipped
+        if rows.shape[0] == 0:
+            self._state = new
+            self.delays_ = np.zeros(0, dtype=_I64)
+            self.states_ = np.zeros(0, dtype=_I64)
+            return self._engine.empty()
+        log_lik = self._engine.log_likelihood(rows)
+        out: list[Any] = []
+        delays: list[np.ndarray] = []
+        states: list[np.ndarray] = []
+        done = 0
+        while done < rows.shape[0]:
+            n = rows.shape[0] - done
+            if self.max_delay is not None:
+                # stop where the oldest undecided sample reaches its deadline
+                n = min(n, new["n_committed"] + self.max_delay - new["n_seen"] + 1)
+            piece = np.ascontiguousarray(log_lik[done : done + n])
+            self._engine.advance(new, piece)
+            new["n_seen"] += n
+            done += n
+            if not np.any(self._engine.alive(new)):
+                raise ValueError(
+                    f"`X` makes the stream impossible: no path of the model explains the "
+                    f"samples up to stream index {new['n_seen'] + new['n_skipped'] - 1}; "
+                    "nothing was updated. Check the samples, or reset() to start over"
+                )
+            self._commit(new, out, delays, states)
+        self._state = new
+        self.delays_ = np.concatenate(delays) if delays else np.zeros(0, dtype=_I64)
+        self.states_ = np.concatenate(states) if states else np.zeros(0, dtype=_I64)
+        return self._engine.collect(out)
+
+    def flush(self) -> Any:
+        """End the stream and return everything not yet returned.
+
+        Returns
+        -------
+        ndarray of int64 or list of Segment
+            As `update`; with ``max_delay=None`` all outputs concatenated equal the batch
+            decode of the whole stream.
+        """
+        st = self._state
+        if st["ended"]:
+            raise ValueError(
+                "the stream has ended (flush was called); call reset() to start a new one"
+            )
+        new = dict(st)
+        out: list[Any] = []
+        delays: list[np.ndarray] = []
+        states: list[np.ndarray] = []
+        if new["n_seen"] > 0:
+            log_prob, first, path = self._engine.finish(new, self.max_delay is not None)
+            a = new["n_committed"]
+            self._engine.commit(new, first, path, out, final=True)
+            n = new["n_seen"]
+            delays.append(n - 1 - np.arange(a, n, dtype=_I64))
+            states.append(path[a - first :])
+            new["n_committed"] = n
+        else:
+            log_prob = -np.inf
+        new["ended"] = True
+        self._state = new
+        self.log_prob_ = float(log_prob)
+        self.delays_ = np.concatenate(delays) if delays else np.zeros(0, dtype=_I64)
+        self.states_ = np.concatenate(states) if states else np.zeros(0, dtype=_I64)
+        return self._engine.collect(out)
+
+    def _commit(
+        self,
+        st: dict[str, Any],
+        out: list[Any],
+        delays: list[np.ndarray],
+        states: list[np.ndarray],
+    ) -> None:
+        """Commit what all survivors agree on, and what the latency bound forces."""
+        eng = self._engine
+        pred = st["pred"]
+        p0 = max(st["n_committed"] - 1, 0)  # frame of the table's row 0
+        r, node = meeting_point(pred, eng.alive(st))
+        last = st["n_seen"] - 1
+        decided = p0 + r if r >= 0 else -1
+        if (
+            self.max_delay is not None
+            and max(decided, st["n_committed"] - 1) < last - self.max_delay
+        ):
+            # the oldest undecided sample is due: follow the current best path there and
+            # keep only the survivors that pass through its state
+            due = last - self.max_delay - p0
+            anc = ancestors(pred, due)
+            keep = anc == anc[eng.best(st)]
+            eng.restrict(st, keep)
+            r, node = meeting_point(pred, eng.alive(st))
+        a = st["n_committed"]
+        if r < 0 or p0 + r < a:
+            return
+        path = path_back(pred, r, node, a - p0)
+        eng.commit(st, a, path, out, final=False)
+        f = p0 + r
+        delays.append(last - np.arange(a, f + 1, dtype=_I64))
+        states.append(path)
+        st["n_committed"] = f + 1
+        eng.drop(st, f - p0)
+
+
+def _load(initial: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
+    """Copy the engine's arrays out of `state`, checking them against a fresh state."""
+    new: dict[str, Any] = {}
+    for key, ref in initial.items():
+        if key not in state:
+            raise ValueError(f"`state` lacks the entry {key!r}; pass a state_dict() result")
+        ref = np.asarray(ref)
+        arr = np.array(state[key], dtype=ref.dtype, copy=True)
+        if (
+            arr.ndim != ref.ndim
+            or (ref.ndim == 1 and arr.shape != ref.shape)
+            or (arr.shape[1:] != ref.shape[1:])
+        ):
+            raise ValueError(
+                f"`state[{key!r}]` has shape {arr.shape}, and this model needs "
+                f"{'(n, ' + str(ref.shape[1]) + ')' if ref.ndim == 2 else ref.shape}; was the "
+                "state saved with another model?"
+            )
+        new[key] = float(arr) if key == "offset" else arr
+    return new
+
+
+def _engine_for(model: Any) -> _HMMEngine | _NetworkEngine:
+    from bayes_intent.hmm.base import BaseHMM
+
+    if isinstance(model, BaseHMM):
+        model._check_fitted()
+        return _HMMEngine(model)
+    found = _as_network(model)
+    if found is None:
+        raise TypeError(
+            "`model` must be a fitted HMM estimator (e.g. GaussianHMM), TaskRecognizer, "
+            f"GestureSpotter or CompiledNetwork; got {type(model).__name__}"
+        )
+    return _NetworkEngine(*found)
+
+
+class _HMMEngine:
+    """Carries the scores of an HMM estimator's Viterbi from chunk to chunk."""
+
+    kind = "hmm"
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.kern = model._kernels()
+        self.log_start, self.log_trans, self.log_end = model._log_params()
+        self.n_states = int(self.log_start.shape[0])
+        self.n_features = int(model.n_features_)
+
+    def initial(self) -> dict[str, Any]:
+        k = self.n_states
+        return {
+            "scores": np.full(k, -np.inf),
+            "offset": 0.0,
+            "pred": np.zeros((0, k), dtype=_I64),
+        }
+
+    def load(self, state: dict[str, Any]) -> dict[str, Any]:
+        return _load(self.initial(), state)
+
+    def empty(self) -> np.ndarray:
+        return np.zeros(0, dtype=_I64)
+
+    def collect(self, out: list[Any]) -> np.ndarray:
+        return np.concatenate(out) if out else self.empty()
+
+    def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
+        # the estimator's own emission path, as in its batch decode (copied: it may be a
+        # reused work buffer)
+        return np.array(self.model._log_lik(self.kern, rows), dtype=np.float64, copy=True)
+
+    def advance(self, st: dict[str, Any], log_lik: np.ndarray) -> None:
+        scores, offset, back = self.kern.viterbi_chunk(
+            self.log_start, self.log_trans, log_lik, st["scores"], st["offset"], st["n_seen"] == 0
+        )
+        st["scores"], st["offset"] = scores, offset
+        st["pred"] = np.concatenate([st["pred"], back])
+
+    def alive(self, st: dict[str, Any]) -> np.ndarray:
+        return st["scores"] > -np.inf
+
+    def best(self, st: dict[str, Any]) -> int:
+        return int(np.argmax(st["scores"]))
+
+    def restrict(self, st: dict[str, Any], keep: np.ndarray) -> None:
+        st["scores"] = np.where(keep, st["scores"], -np.inf)
+
+    def drop(self, st: dict[str, Any], rows: int) -> None:
+        st["pred"] = st["pred"][rows:].copy()
+
+    def finish(self, st: dict[str, Any], open_end: bool) -> tuple[float, int, np.ndarray]:
+        final = st["scores"] + self.log_end
+        z = int(np.argmax(final))  # first maximal, as the batch kernels choose
+        if final[z] == -np.inf:
+            if not open_end:
+                raise ValueError(
+                    "the stream cannot end here: no surviving state may end the sequence "
+                    "under the model's topology; nothing was changed. Feed more samples, or "
+                    "reset()"
+                )
+            final = st["scores"]
+            z = int(np.argmax(final))
+        p0 = max(st["n_committed"] - 1, 0)
+        path = path_back(st["pred"], st["pred"].shape[0] - 1, z, 0)
+        return st["offset"] + float(final[z]), p0, path
+
+    def commit(
+        self, st: dict[str, Any], first: int, path: np.ndarray, out: list[Any], final: bool
+    ) -> None:
+        out.append(path[st["n_committed"] - first :].copy())
+
+
+class _NetworkEngine:
+    """Carries the tokens of a task network's token passing from chunk to chunk."""
+
+    kind = "network"
+
+    def __init__(self, net: CompiledNetwork, opts: dict[str, Any]) -> None:
+        self.net = net
+        beam = opts["beam"]
+        if beam is None:
+            self.beam = np.inf
+        elif isinstance(beam, int | float | np.number) and beam > 0:
+            self.beam = float(beam)
+        else:
+            raise ValueError(f"`beam` must be a positive number or None; got {beam!r}")
+        self.w = net.arc_weights(opts["penalty"], opts["scale"])
+        self.relabel: dict[str, Any] = opts["labels"]
+        self.merge = opts["merge"]
+        self.n_features = int(net.units[0].emission.n_features)
+        self.names = [u.name for u in net.units]
+
+    def initial(self) -> dict[str, Any]:
+        net = self.net
+        null_in = np.full(net.n_null, -np.inf)
+        null_in[net.start - net.n_emit] = 0.0
+        return {
+            "cur": np.full(net.n_emit, -np.inf),
+            "null_in": null_in,
+            "back": np.full((1, net.n_nodes), -1, dtype=np.int32),
+            "loglik": np.zeros((0, int(net.col_offsets[-1]))),
+            "pred": np.zeros((0, net.n_emit), dtype=_I64),
+            # running path score and emission sums over the final frames, the open segment
+            # (start, unit, sums at its start) and the last committed frame, whose score is
+            # final once another frame is committed after it
+            "sums": np.zeros(2),
+            "open": np.array([-1, -1], dtype=_I64),
+            "open_sums": np.zeros(2),
+            "last": np.zeros(2),
+            "held": np.zeros(4),
+            "held_unit": np.array(-1, dtype=_I64),
+        }
+
+    def load(self, state: dict[str, Any]) -> dict[str, Any]:
+        return _load(self.initial(), state)
+
+    def empty(self) -> list[Segment]:
+        return []
+
+    def collect(self, out: list[Any]) -> list[Segment]:
+        return list(out)
+
+    def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
+        return self.net.log_likelihood(rows)
+
+    def advance(self, st: dict[str, Any], log_lik: np.ndarray) -> None:
+        net = self.net
+        n = log_lik.shape[0]
+        back = np.concatenate([st["back"], np.full((n, net.n_nodes), -1, dtype=np.int32)])
+        view = back[back.shape[0] - n - 1 :]
+        cur, _ = network_viterbi_chunk(
+            log_lik, net.state_col, net.n_emit, net.ptr, net.arc_dst, self.w, self.beam,
+            st["cur"], st["null_in"], view, st["n_seen"] > 0,
+        )  # fmt: skip
+        t0 = st["n_seen"]  # view[0] is the sequence's back-pointer row t0
+        pred = np.empty((n, net.n_emit), dtype=_I64)
+        network_predecessors(view, t0, net.arc_src, net.n_emit, t0, t0 + n, pred)
+        st["cur"] = cur
+        st["null_in"] = np.full(net.n_null, -np.inf)
+        st["back"] = back
+        st["loglik"] = np.concatenate([st["loglik"], log_lik])
+        st["pred"] = np.concatenate([st["pred"], pred])
+
+    def alive(self, st: dict[str, Any]) -> np.ndarray:
+        return st["cur"] > -np.inf
+
+    def best(self, st: dict[str, Any]) -> int:
+        return int(np.argmax(st["cur"]))
+
+    def restrict(self, st: dict[str, Any], keep: np.ndarray) -> None:
+        st["cur"] = np.where(keep, st["cur"], -np.inf)
+
+    def drop(self, st: dict[str, Any], rows: int) -> None:
+        st["pred"] = st["pred"][rows:].copy()
+        st["loglik"] = st["loglik"][rows:].copy()
+        st["back"] = st["back"][rows:].copy()
+
+    def finish(self, st: dict[str, Any], open_end: bool) -> tuple[float, int, np.ndarray]:
+        net = self.net
+        last_row = st["back"][-1].copy()
+        log_prob = network_finish(
+            st["cur"], st["null_in"], last_row, net.n_emit, net.n_nodes, net.ptr, net.arc_dst,
+            self.w, net.end,
+        )  # fmt: skip
+        self.exit_node = net.end
+        if log_prob == -np.inf:
+            if not open_end:
+                how = " within the beam" if np.isfinite(self.beam) else ""
+                raise ValueError(
+                    f"the stream cannot end here: no surviving path reaches the network's end"
+                    f"{how}; nothing was changed. Feed more samples, or reset()"
+                )
+            self.exit_node = self.best(st)
+            log_prob = st["cur"][self.exit_node]
+        else:
+            back = st["back"].copy()
+            back[-1] = last_row
+            st["back"] = back
+        p0 = max(st["n_committed"] - 1, 0)
+        return float(log_prob), p0, self._trace(st, self.exit_node, st["n_seen"] - 1, p0)[0]
+
+    def _trace(
+        self, st: dict[str, Any], node: int, t: int, t_stop: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        net = self.net
+        p0 = max(st["n_committed"] - 1, 0)
+        n = t - t_stop + 1
+        path = np.full(n, -1, dtype=_I64)
+        entered = np.zeros(n, dtype=np.bool_)
+        score = np.zeros(n)
+        network_trace(
+            st["back"], p0, st["loglik"], p0, net.state_col, net.n_emit, net.arc_src, self.w,
+            node, t, t_stop, path, entered, score,
+        )  # fmt: skip
+        return path, entered, score
+
+    def commit(
+        self, st: dict[str, Any], first: int, path: np.ndarray, out: list[Any], final: bool
+    ) -> None:
+        net = self.net
+        a = st["n_committed"]
+        t_end = first + path.shape[0] - 1
+        p0 = max(a - 1, 0)
+        if final:
+            # the last frame's score takes the exit arcs first, as in the batch trace-back;
+            # the trace from the end re-derives the last committed frame's score too
+            _, entered, score = self._trace(st, self.exit_node, t_end, p0)
+            lo = p0
+        else:
+            _, entered, score = self._trace(st, int(path[-1]), t_end, a)
+            lo = a
+        sums = st["sums"].copy()
+        open_ = st["open"].copy()
+        open_sums = st["open_sums"].copy()
+        last = st["last"].copy()
+        held = st["held"].copy()
+        held_unit = int(st["held_unit"])
+        if final and a > 0:
+            last[0] = score[a - 1 - lo]
+        for t in range(a, t_end + 1):
+            i = t - lo
+            node = int(path[t - first])
+            if t > 0:
+                sums += last
+            if entered[i] and t > 0:
+                held, held_unit = self._close(open_, open_sums, sums, t, held, held_unit, out)
+            if entered[i]:
+                open_[:] = (t, net.state_unit[node])
+                open_sums = sums.copy()
+            ll = st["loglik"][t - p0, net.state_col[node]]
+            last = np.array([score[i], ll])
+        if final:
+            sums += last
+            held, held_unit = self._close(open_, open_sums, sums, t_end + 1, held, held_unit, out)
+            if held_unit >= 0:
+                out.append(self._segment(held_unit, held))
+                held_unit = -1
+        st["sums"], st["open"], st["open_sums"], st["last"] = sums, open_, open_sums, last
+        st["held"], st["held_unit"] = held, np.array(held_unit, dtype=_I64)
+
+    def _segment(self, unit: int, vals: np.ndarray) -> Segment:
+        name = self.names[unit]
+        label = self.relabel.get(name, name)
+        return Segment(label, int(vals[0]), int(vals[1]), float(vals[2]), float(vals[3]))
+
+    def _close(
+        self,
+        open_: np.ndarray,
+        open_sums: np.ndarray,
+        sums: np.ndarray,
+        end: int,
+        held: np.ndarray,
+        held_unit: int,
+        out: list[Any],
+    ) -> tuple[np.ndarray, int]:
+        """Report the open segment, ending at `end`; fillers wait to be merged with the next."""
+        unit = int(open_[1])
+        # the same subtractions of running sums as the batch result
+        vals = np.array([open_[0], end, sums[0] - open_sums[0], sums[1] - open_sums[1]])
+        seg = self._segment(unit, vals)
+        if self.merge is None:
+            out.append(seg)
+            return held, -1
+        if held_unit >= 0:
+            if seg.label == self.merge:
+                merged = np.array([held[0], end, held[2] + vals[2], held[3] + vals[3]])
+                return merged, held_unit
+            out.append(self._segment(held_unit, held))
+        if seg.label == self.merge:
+            return vals, unit
+        out.append(seg)
+        return np.zeros(4), -1
