@@ -16,6 +16,8 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent.hmm.emissions import GaussianEmission
+from bayes_intent.hmm.emissions._gaussian import bank_arrays, log_density_bank
 from bayes_intent.network._decode import (
     network_finish,
     network_predecessors,
@@ -491,6 +493,31 @@ class _NetworkEngine:
         self.merge = opts["merge"]
         self.n_features = int(net.units[0].emission.n_features)
         self.names = [u.name for u in net.units]
+        # The Gaussian units' densities in one stacked bank per covariance type: one kernel
+        # call per chunk instead of one per unit, whose fixed cost dominates small chunks.
+        # Every column is computed by the same per-component arithmetic as the unit's own
+        # `log_likelihood`, so the values are those of the batch decode.
+        self.n_cols = int(net.col_offsets[-1])
+        stacks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {}
+        self.others: list[tuple[int, Any]] = []
+        for a, unit in zip(net.col_offsets[:-1], net.units, strict=True):
+            em = unit.emission
+            if type(em) is GaussianEmission:
+                bank = bank_arrays(em.means, em.covars, em.covariance_type)
+                stacks.setdefault(em.covariance_type, []).append(
+                    (np.arange(a, a + unit.n_states), bank)
+                )
+            else:
+                self.others.append((int(a), unit))
+        self.banks = {
+            ct: (
+                np.concatenate([c for c, _ in parts]),
+                tuple(
+                    np.ascontiguousarray(np.concatenate([b[i] for _, b in parts])) for i in range(3)
+                ),
+            )
+            for ct, parts in stacks.items()
+        }
 
     def initial(self) -> dict[str, Any]:
         net = self.net
@@ -523,7 +550,12 @@ class _NetworkEngine:
         return list(out)
 
     def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
-        return self.net.log_likelihood(rows)
+        out = np.empty((rows.shape[0], self.n_cols))
+        for ct, (cols, bank) in self.banks.items():
+            out[:, cols] = log_density_bank(rows, bank, ct)
+        for a, unit in self.others:
+            out[:, a : a + unit.n_states] = unit.emission.log_likelihood(rows)
+        return out
 
     def advance(self, st: dict[str, Any], log_lik: np.ndarray) -> None:
         net = self.net
@@ -611,64 +643,62 @@ class _NetworkEngine:
         else:
             _, entered, score = self._trace(st, int(path[-1]), t_end, a)
             lo = a
-        sums = st["sums"].copy()
-        open_ = st["open"].copy()
-        open_sums = st["open_sums"].copy()
-        last = st["last"].copy()
-        held = st["held"].copy()
+        # plain floats: the same additions, in the same order, as the batch cumulative sums
+        csum, lsum = st["sums"].tolist()
+        o_start, o_unit = st["open"].tolist()
+        o_csum, o_lsum = st["open_sums"].tolist()
+        l_score, l_ll = st["last"].tolist()
+        held: list[float] = st["held"].tolist()
         held_unit = int(st["held_unit"])
         if final and a > 0:
-            last[0] = score[a - 1 - lo]
-        for t in range(a, t_end + 1):
-            i = t - lo
-            node = int(path[t - first])
+            l_score = float(score[a - 1 - lo])
+        ent = entered[a - lo :].tolist()
+        sc = score[a - lo :].tolist()
+        lls = st["loglik"][np.arange(a, t_end + 1) - p0, net.state_col[path[a - first :]]].tolist()
+        units = net.state_unit[path[a - first :]].tolist()
+        for i, t in enumerate(range(a, t_end + 1)):
             if t > 0:
-                sums += last
-            if entered[i] and t > 0:
-                held, held_unit = self._close(open_, open_sums, sums, t, held, held_unit, out)
-            if entered[i]:
-                open_[:] = (t, net.state_unit[node])
-                open_sums = sums.copy()
-            ll = st["loglik"][t - p0, net.state_col[node]]
-            last = np.array([score[i], ll])
+                csum += l_score
+                lsum += l_ll
+                if ent[i]:
+                    seg = [o_start, t, csum - o_csum, lsum - o_lsum]
+                    held, held_unit = self._close(o_unit, seg, held, held_unit, out)
+            if ent[i]:
+                o_start, o_unit, o_csum, o_lsum = t, units[i], csum, lsum
+            l_score, l_ll = sc[i], lls[i]
         if final:
-            sums += last
-            held, held_unit = self._close(open_, open_sums, sums, t_end + 1, held, held_unit, out)
+            csum += l_score
+            lsum += l_ll
+            seg = [o_start, t_end + 1, csum - o_csum, lsum - o_lsum]
+            held, held_unit = self._close(o_unit, seg, held, held_unit, out)
             if held_unit >= 0:
                 out.append(self._segment(held_unit, held))
                 held_unit = -1
-        st["sums"], st["open"], st["open_sums"], st["last"] = sums, open_, open_sums, last
-        st["held"], st["held_unit"] = held, np.array(held_unit, dtype=_I64)
+        st["sums"] = np.array([csum, lsum])
+        st["open"] = np.array([o_start, o_unit], dtype=_I64)
+        st["open_sums"] = np.array([o_csum, o_lsum])
+        st["last"] = np.array([l_score, l_ll])
+        st["held"] = np.array(held, dtype=np.float64)
+        st["held_unit"] = np.array(held_unit, dtype=_I64)
 
-    def _segment(self, unit: int, vals: np.ndarray) -> Segment:
+    def _segment(self, unit: int, vals: list[float]) -> Segment:
         name = self.names[unit]
         label = self.relabel.get(name, name)
         return Segment(label, int(vals[0]), int(vals[1]), float(vals[2]), float(vals[3]))
 
     def _close(
-        self,
-        open_: np.ndarray,
-        open_sums: np.ndarray,
-        sums: np.ndarray,
-        end: int,
-        held: np.ndarray,
-        held_unit: int,
-        out: list[Any],
-    ) -> tuple[np.ndarray, int]:
-        """Report the open segment, ending at `end`; fillers wait to be merged with the next."""
-        unit = int(open_[1])
-        # the same subtractions of running sums as the batch result
-        vals = np.array([open_[0], end, sums[0] - open_sums[0], sums[1] - open_sums[1]])
+        self, unit: int, vals: list[float], held: list[float], held_unit: int, out: list[Any]
+    ) -> tuple[list[float], int]:
+        """Report a finished segment; fillers wait to be merged with a following filler."""
         seg = self._segment(unit, vals)
         if self.merge is None:
             out.append(seg)
             return held, -1
         if held_unit >= 0:
             if seg.label == self.merge:
-                merged = np.array([held[0], end, held[2] + vals[2], held[3] + vals[3]])
-                return merged, held_unit
+                return [held[0], vals[1], held[2] + vals[2], held[3] + vals[3]], held_unit
             out.append(self._segment(held_unit, held))
         if seg.label == self.merge:
             return vals, unit
         out.append(seg)
-        return np.zeros(4), -1
+        return [0.0, 0.0, 0.0, 0.0], -1
