@@ -498,7 +498,7 @@ class _NetworkEngine:
         # Every column is computed by the same per-component arithmetic as the unit's own
         # `log_likelihood`, so the values are those of the batch decode.
         self.n_cols = int(net.col_offsets[-1])
-        stacks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {}
+        stacks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]]] = {}
         self.others: list[tuple[int, Any]] = []
         for a, unit in zip(net.col_offsets[:-1], net.units, strict=True):
             em = unit.emission
@@ -509,15 +509,12 @@ class _NetworkEngine:
                 )
             else:
                 self.others.append((int(a), unit))
-        self.banks = {
-            ct: (
-                np.concatenate([c for c, _ in parts]),
-                tuple(
-                    np.ascontiguousarray(np.concatenate([b[i] for _, b in parts])) for i in range(3)
-                ),
+        self.banks: dict[str, tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        for ct, parts in stacks.items():
+            mu, shape, const = (
+                np.ascontiguousarray(np.concatenate([b[i] for _, b in parts])) for i in range(3)
             )
-            for ct, parts in stacks.items()
-        }
+            self.banks[ct] = (np.concatenate([c for c, _ in parts]), (mu, shape, const))
 
     def initial(self) -> dict[str, Any]:
         net = self.net

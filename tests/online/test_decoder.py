@@ -516,3 +516,14 @@ def test_from_state_checks_its_input(small_model, task):
     del state["offset"]
     with pytest.raises(ValueError, match="lacks the entry 'offset'"):
         OnlineDecoder.from_state(model, state)
+
+
+def test_reference_backend_estimator_chunked_equals_its_batch():
+    rng = np.random.default_rng(SEED + 9)
+    X = switching_data(rng, n_runs=8)
+    model = GaussianHMM(n_states=3, n_iter=2, implementation="reference", random_state=0).fit(X)
+    log_prob, path = model.decode(X)
+    dec = OnlineDecoder(model)
+    outs, _, _ = chunked(dec, X, rng)
+    np.testing.assert_array_equal(np.concatenate(outs), path)
+    assert dec.log_prob_ == log_prob
