@@ -527,3 +527,16 @@ def test_reference_backend_estimator_chunked_equals_its_batch():
     outs, _, _ = chunked(dec, X, rng)
     np.testing.assert_array_equal(np.concatenate(outs), path)
     assert dec.log_prob_ == log_prob
+
+
+def test_max_delay_bounds_the_undecided_frames_kept(spotter):
+    sp, streams = spotter
+    X = streams[0]
+    dec = OnlineDecoder(sp, max_delay=4)
+    for i in range(0, len(X), 3):
+        dec.update(X[i : i + 3])
+        state = dec.state_dict()
+        # the last committed frame and at most max_delay undecided ones
+        assert state["pred"].shape[0] <= 4 + 1
+        assert state["back"].shape[0] <= 4 + 2 and state["loglik"].shape[0] <= 4 + 1
+        assert dec.n_seen_ - dec.n_committed_ <= 4
