@@ -5,6 +5,8 @@
   the delay of a sample is the number of samples that arrived before its state was final.
 * Commit delay on simulated gesture sequences: a GestureSpotter trained on some people
   decodes a held-out person's sequences the same way.
+* The same with ``max_delay`` 0, 5 and 20 samples: the mean delay, and the share of frames
+  whose committed unit equals the batch decode's.
 * Speed: a synthetic 100 Hz stream through a 20-unit free network of 7-state units, fed in
   chunks of 1, 10 and 100 samples; the real-time factor is stream seconds per second of
   decoding (emission log-likelihoods included).
@@ -31,26 +33,42 @@ from bayes_intent.recognize.task import TaskRecognizer
 GARBAGE = "__garbage__"
 
 
-def stream_delays(model: Any, streams: list[np.ndarray], want: list[list[Any]]) -> np.ndarray:
-    """Delays of every sample, fed one at a time; the segments must equal the batch ones."""
-    delays = []
-    for X, ref in zip(streams, want, strict=True):
-        dec = OnlineDecoder(model)
+def stream_delays(
+    model: Any, streams: list[np.ndarray], max_delay: int | None = None
+) -> tuple[np.ndarray, float]:
+    """Delays of every sample, fed one at a time, and the share of frames labelled as in batch.
+
+    Without `max_delay` the segments must equal the batch decode exactly.
+    """
+    delays, same = [], []
+    for X in streams:
+        batch = model.network_.viterbi(X, model.insertion_penalty, _scale(model), model.beam)
+        dec = OnlineDecoder(model, max_delay=max_delay)
         segs: list[Any] = []
+        nodes = []
         for x in X:
             segs += dec.update(x)
             delays.append(dec.delays_)
+            nodes.append(dec.states_)
         segs += dec.flush()
         delays.append(dec.delays_)
-        if segs != ref:
+        nodes.append(dec.states_)
+        labels = model.network_.state_label[np.concatenate(nodes)]
+        same.append(labels == batch.frame_labels)
+        if max_delay is None and segs != model.decode(X):
             raise AssertionError("online segments differ from the batch decode")
-    return np.concatenate(delays)
+    return np.concatenate(delays), float(np.concatenate(same).mean())
 
 
-def summary(delays: np.ndarray, rate: float) -> dict[str, float]:
-    """Mean and 95th percentile of the delays, in samples and seconds."""
+def _scale(model: Any) -> float:
+    return float(getattr(model, "grammar_scale", 1.0))
+
+
+def summary(model: Any, streams: list[np.ndarray], rate: float) -> dict[str, Any]:
+    """Mean and 95th percentile of the delays (samples and seconds), and bounded variants."""
+    delays, _ = stream_delays(model, streams)
     mean, p95 = float(delays.mean()), float(np.percentile(delays, 95))
-    return {
+    out: dict[str, Any] = {
         "n_samples": float(delays.size),
         "rate_hz": rate,
         "mean_samples": mean,
@@ -58,7 +76,15 @@ def summary(delays: np.ndarray, rate: float) -> dict[str, float]:
         "max_samples": float(delays.max()),
         "mean_s": mean / rate,
         "p95_s": p95 / rate,
+        "bounded": {},
     }
+    for d in BOUNDS:
+        bd, agree = stream_delays(model, streams, d)
+        out["bounded"][d] = {"mean_samples": float(bd.mean()), "agreement": agree}
+    return out
+
+
+BOUNDS = (0, 5, 20)
 
 
 def peg_in_hole_delays(
@@ -76,8 +102,7 @@ def peg_in_hole_delays(
     test = np.flatnonzero(user == n_users - 1)
     rec = TaskRecognizer(n_states=n_states, random_state=seed)
     rec.fit([X[i] for i in train], [y[i] for i in train])
-    streams = [X[i] for i in test]
-    return summary(stream_delays(rec, streams, [rec.decode(x) for x in streams]), rate)
+    return summary(rec, [X[i] for i in test], rate)
 
 
 def gesture_delays(
@@ -108,8 +133,7 @@ def gesture_delays(
     test = np.flatnonzero(person == held)
     sp = GestureSpotter(n_states=5, garbage="gmm", random_state=seed)
     sp.fit([X[i] for i in train], [y[i] for i in train])
-    streams = [X[i] for i in test]
-    return summary(stream_delays(sp, streams, [sp.decode(x) for x in streams]), rate)
+    return summary(sp, [X[i] for i in test], rate)
 
 
 def speed(
@@ -171,6 +195,13 @@ def report(res: dict[str, Any]) -> None:
             f"{r['mean_samples']:.1f} samples ({r['mean_s']:.3f} s) | "
             f"{r['p95_samples']:.0f} samples ({r['p95_s']:.3f} s) | {r['max_samples']:.0f} |"
         )
+    print()
+    print("| data | max_delay | mean delay (samples) | frames labelled as in batch |")
+    print("|---|---|---|---|")
+    for key in ("peg_in_hole", "gestures"):
+        r = res.get(key)
+        for d, b in ({} if r is None else r["bounded"]).items():
+            print(f"| {key} | {d} | {b['mean_samples']:.1f} | {100 * b['agreement']:.1f} % |")
     s = res.get("speed")
     if s is not None:
         print()
