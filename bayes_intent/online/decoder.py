@@ -16,8 +16,12 @@ from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent.hmm.emissions import GaussianEmission
-from bayes_intent.hmm.emissions._gaussian import bank_arrays, log_density_bank
+from bayes_intent.hmm.emissions import GaussianEmission, GaussianMixtureEmission
+from bayes_intent.hmm.emissions._gaussian import (
+    bank_arrays,
+    log_density_bank,
+    mixture_log_likelihood,
+)
 from bayes_intent.network._decode import (
     network_finish,
     network_predecessors,
@@ -493,28 +497,31 @@ class _NetworkEngine:
         self.merge = opts["merge"]
         self.n_features = int(net.units[0].emission.n_features)
         self.names = [u.name for u in net.units]
-        # The Gaussian units' densities in one stacked bank per covariance type: one kernel
-        # call per chunk instead of one per unit, whose fixed cost dominates small chunks.
-        # Every column is computed by the same per-component arithmetic as the unit's own
-        # `log_likelihood`, so the values are those of the batch decode.
+        # The Gaussian and Gaussian-mixture units' densities in one stacked bank per kind,
+        # covariance type and component count: one kernel call per chunk instead of one per
+        # unit, whose fixed cost dominates small chunks. Every column is computed by the same
+        # per-state arithmetic as the unit's own `log_likelihood` (the mixture kernel works
+        # state by state on a state-major bank), so the values are those of the batch decode.
         self.n_cols = int(net.col_offsets[-1])
-        stacks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]]] = {}
+        stacks: dict[tuple[str, str, int], list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {}
         self.others: list[tuple[int, Any]] = []
         for a, unit in zip(net.col_offsets[:-1], net.units, strict=True):
             em = unit.emission
+            cols = np.arange(a, a + unit.n_states)
             if type(em) is GaussianEmission:
                 bank = bank_arrays(em.means, em.covars, em.covariance_type)
-                stacks.setdefault(em.covariance_type, []).append(
-                    (np.arange(a, a + unit.n_states), bank)
-                )
+                stacks.setdefault(("gauss", em.covariance_type, 1), []).append((cols, tuple(bank)))
+            elif type(em) is GaussianMixtureEmission:
+                key = ("mix", em.covariance_type, int(em.n_mix))
+                stacks.setdefault(key, []).append((cols, tuple(np.copy(b) for b in em._bank())))
             else:
                 self.others.append((int(a), unit))
-        self.banks: dict[str, tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
-        for ct, parts in stacks.items():
-            mu, shape, const = (
+        self.banks: list[tuple[tuple[str, str, int], np.ndarray, Any]] = []
+        for key, parts in stacks.items():
+            stacked = tuple(
                 np.ascontiguousarray(np.concatenate([b[i] for _, b in parts])) for i in range(3)
             )
-            self.banks[ct] = (np.concatenate([c for c, _ in parts]), (mu, shape, const))
+            self.banks.append((key, np.concatenate([c for c, _ in parts]), stacked))
 
     def initial(self) -> dict[str, Any]:
         net = self.net
@@ -548,8 +555,11 @@ class _NetworkEngine:
 
     def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
         out = np.empty((rows.shape[0], self.n_cols))
-        for ct, (cols, bank) in self.banks.items():
-            out[:, cols] = log_density_bank(rows, bank, ct)
+        for (kind, ct, n_mix), cols, bank in self.banks:
+            if kind == "gauss":
+                out[:, cols] = log_density_bank(rows, bank, ct)
+            else:
+                out[:, cols] = mixture_log_likelihood(rows, bank, ct, n_mix)
         for a, unit in self.others:
             out[:, a : a + unit.n_states] = unit.emission.log_likelihood(rows)
         return out
