@@ -109,10 +109,11 @@ class OnlineDecoder:
 
     * HMM estimators: the newly committed entries of the state path, an int64 array
       (concatenated they are ``model.decode(X)[1]``);
-    * networks: a list of :class:`~bayes_intent.network.compile.Segment`, the segments whose
-      last frame and the start of the next one are committed (a segment's score includes
-      the arcs into its next segment's first frame only through that frame, as in batch
-      decoding); concatenated they are ``model.decode(X)`` exactly.
+    * networks: a list of :class:`~bayes_intent.network.compile.Segment` with the labels
+      and scores of the object's own ``decode``: a segment is returned once its last frame
+      and the first frame of the next segment are committed (the last one by `flush`); a
+      GestureSpotter's filler segment waits for the next segment too, because consecutive
+      fillers are merged. Concatenated they are ``model.decode(X)`` exactly.
 
     Memory holds the undecided frames only: with ``max_delay`` at most ``max_delay + 1``
     of them. Without ``max_delay``, ``flush`` raises ValueError, changing nothing, if the
