@@ -95,6 +95,7 @@ def test_network_chunks_equal_the_one_shot_token_passing():
     net = compile_network(free_network(list("ABC")), units)
     ll = net.log_likelihood(X)
     dec = OnlineDecoder(net)
+    actives = []
     for beam in (np.inf, 4.0):
         dec._engine.beam = beam
         w = dec._engine.w
@@ -102,10 +103,12 @@ def test_network_chunks_equal_the_one_shot_token_passing():
             ll, net.state_col, net.n_emit, net.ptr, net.arc_src, net.arc_dst, w,
             net.start, net.end, beam,
         )  # fmt: skip
+        actives.append(batch[4])
         dec.reset()
         path = chunked(dec, X, np.random.default_rng(int(beam == 4.0)))[2]
         np.testing.assert_array_equal(path, batch[1])
         assert dec.log_prob_ == batch[0]
+    assert np.any(actives[1] < actives[0])  # the beam does prune
 
 
 # ---------------------------------------------------------------------- estimators
