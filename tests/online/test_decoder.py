@@ -543,3 +543,13 @@ def test_max_delay_bounds_the_undecided_frames_kept(spotter):
         assert state["pred"].shape[0] <= 4 + 1
         assert state["back"].shape[0] <= 4 + 2 and state["loglik"].shape[0] <= 4 + 1
         assert dec.n_seen_ - dec.n_committed_ <= 4
+
+
+def test_recognizer_beam_is_checked(task):
+    rec, _ = task
+    rec.beam = -1.0
+    try:
+        with pytest.raises(ValueError, match="`beam` must be a positive number or None"):
+            OnlineDecoder(rec)
+    finally:
+        rec.beam = None
