@@ -21,6 +21,7 @@ _PROVIDERS = (
     "bayes_intent.recognize.task",
     "bayes_intent.network.spotting",
     "bayes_intent.data",
+    "bayes_intent.affordance.network",
 )
 
 

@@ -1,0 +1,23 @@
+"""The affordance layer: a discrete Bayesian network from actions and object features to effects.
+
+A recognized gesture enters as virtual evidence (a likelihood vector) on the ``Action`` node;
+exact inference then anticipates the effect on the object, with the CPTs' posterior
+uncertainty when asked. `AffordanceNetwork` holds the network, its Dirichlet CPT posteriors and
+the queries; `learn_structure` finds a structure from data by greedy hill climbing.
+"""
+
+from bayes_intent.affordance.network import (
+    DEFAULT_STATES,
+    DEFAULT_STRUCTURE,
+    ActionChoice,
+    AffordanceNetwork,
+    CompiledQuery,
+)
+
+__all__ = [
+    "DEFAULT_STATES",
+    "DEFAULT_STRUCTURE",
+    "ActionChoice",
+    "AffordanceNetwork",
+    "CompiledQuery",
+]
