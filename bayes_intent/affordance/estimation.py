@@ -109,7 +109,8 @@ def expected_counts(
             for i, ps in enumerate(parents):
                 fam = (i, *ps)
                 fam_hidden = [v for v in fam if v in hpos]
-                if not fam_hidden:
+                if not fam_hidden:  # the whole family is observed in this row
+                    counts[i][tuple(int(obs[epos[v]]) for v in fam)] += w
                     continue
                 axes = tuple(a for v, a in hpos.items() if v not in fam_hidden)
                 marg = post.sum(axis=axes) if axes else post
