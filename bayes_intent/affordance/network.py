@@ -311,7 +311,7 @@ class AffordanceNetwork:
                 if not np.all(np.isfinite(a)) or np.any(a <= 0):
                     raise ValueError(
                         f"`prior[{name!r}]` must hold positive finite concentrations; got "
-                        f"minimum {a.min()!r}"
+                        f"minimum {float(a.min())!r}"
                     )
                 out.append(a)
             else:
@@ -445,7 +445,7 @@ class AffordanceNetwork:
             if np.any(np.abs(sums - 1.0) > 1e-8):
                 raise ValueError(
                     f"every column of `cpts[{v!r}]` must sum to 1 over the states of {v!r} "
-                    f"(axis 0); got sums between {sums.min()!r} and {sums.max()!r}"
+                    f"(axis 0); got sums between {float(sums.min())!r} and {float(sums.max())!r}"
                 )
             tables.append(t)
         net._tables = tables
@@ -561,7 +561,16 @@ class AffordanceNetwork:
         return out
 
     def _check_likelihood(self, name: str, i: int, vec: Any) -> np.ndarray:
-        arr = np.asarray(vec, dtype=np.float64) if not isinstance(vec, np.ndarray) else vec
+        if isinstance(vec, np.ndarray):
+            arr = vec
+        else:
+            try:
+                arr = np.asarray(vec)
+            except ValueError as exc:  # ragged nested lists
+                raise TypeError(
+                    f"`virtual_evidence[{name!r}]` must be a 1-D numeric array; could not convert "
+                    f"it: {exc}"
+                ) from exc
         r = self._card[i]
         if arr.shape != (r,):
             raise ValueError(
