@@ -13,6 +13,7 @@ from bayes_intent.affordance.network import (
     AffordanceNetwork,
     CompiledQuery,
 )
+from bayes_intent.affordance.structure import LearnedStructure, learn_structure, structure_score
 
 __all__ = [
     "DEFAULT_STATES",
@@ -20,4 +21,7 @@ __all__ = [
     "ActionChoice",
     "AffordanceNetwork",
     "CompiledQuery",
+    "LearnedStructure",
+    "learn_structure",
+    "structure_score",
 ]
