@@ -28,6 +28,7 @@ from bayes_intent.affordance._data import (
     encode,
     infer_states,
 )
+from bayes_intent.affordance.compiled import CompiledQuery
 from bayes_intent.affordance.estimation import em_fit
 from bayes_intent.affordance.graph import check_edges, parents_of, topological_order
 from bayes_intent.affordance.inference import EliminationPlan, compile_plan, run_plan
@@ -288,6 +289,7 @@ class AffordanceNetwork:
         self._card = [len(ls) for ls in labels]
         self.states_ = {v: list(ls) for v, ls in zip(self._names, labels, strict=True)}
         self._plans = {}
+        self._templates: dict[tuple[int, ...], xr.DataArray] = {}
 
     def _shape(self, i: int) -> tuple[int, ...]:
         return tuple(self._card[v] for v in (i, *self._par[i]))
@@ -711,7 +713,14 @@ class AffordanceNetwork:
         z = float(joint.sum())
         if not z > 0:
             raise self._impossible(ev, vv)
-        return xr.DataArray(joint / z, dims=dims, coords=coords, attrs={"evidence_likelihood": z})
+        # building coordinates is most of the cost of a small answer: copy a template instead
+        template = self._templates.get(q)
+        if template is None:
+            template = xr.DataArray(np.zeros(joint.shape), dims=dims, coords=coords)
+            self._templates[q] = template
+        out = template.copy(deep=False, data=joint / z)
+        out.attrs = {"evidence_likelihood": z}
+        return out
 
     def _draws(
         self,
@@ -777,7 +786,7 @@ class AffordanceNetwork:
                 f"{[self._names[i] for i in sorted(both)]} cannot have hard evidence and be "
                 "queried or have virtual evidence too; give each variable one role"
             )
-        return CompiledQuery(self, q, ev, vv, compile_plan(self._par, self._card, q, ev, vv))
+        return CompiledQuery(self, q, ev, vv)
 
     def best_action(
         self,
@@ -977,82 +986,3 @@ class AffordanceNetwork:
 
 
 register(KIND, SCHEMA_VERSION)(AffordanceNetwork)
-
-
-class CompiledQuery:
-    """One query signature of a network, compiled for repeated calls (`compile_query`).
-
-    Calling it runs the cached elimination plan on the network's posterior-mean tables as
-    they were when it was compiled; no labelled output is built, so it is the cheap way to
-    re-query every frame.
-
-    Parameters
-    ----------
-    network : AffordanceNetwork
-    query, evidence, virtual : tuple of int
-        Variable indices of the signature.
-    plan : EliminationPlan
-    """
-
-    def __init__(
-        self,
-        network: AffordanceNetwork,
-        query: tuple[int, ...],
-        evidence: tuple[int, ...],
-        virtual: tuple[int, ...],
-        plan: EliminationPlan,
-    ) -> None:
-        self._net = network
-        self._tables = network._tables
-        self._plan = plan
-        self.variables = tuple(network._names[i] for i in query)
-        self.evidence = tuple(network._names[i] for i in evidence)
-        self.virtual_evidence = tuple(network._names[i] for i in virtual)
-
-    def __call__(
-        self,
-        evidence: Mapping[str, Any] | None = None,
-        virtual_evidence: Mapping[str, Any] | None = None,
-    ) -> np.ndarray:
-        """Posterior of the query variables for these evidence values.
-
-        Parameters
-        ----------
-        evidence : mapping of str to label
-            A state for each compiled evidence variable.
-        virtual_evidence : mapping of str to array-like
-            A likelihood vector for each compiled virtual-evidence variable.
-
-        Returns
-        -------
-        ndarray
-            The normalized posterior, axes in the order of ``variables``.
-        """
-        net = self._net
-        plan = self._plan
-        ev = evidence or {}
-        vv = virtual_evidence or {}
-        if len(ev) != len(plan.evidence) or len(vv) != len(plan.virtual):
-            raise ValueError(
-                f"this compiled query needs evidence on exactly {list(self.evidence)} and "
-                f"virtual evidence on exactly {list(self.virtual_evidence)}; got "
-                f"{list(ev)} and {list(vv)}"
-            )
-        try:
-            codes = [net._lookup[i][ev[net._names[i]]] for i in plan.evidence]
-            lik = [net._check_likelihood(net._names[i], i, vv[net._names[i]]) for i in plan.virtual]
-        except (KeyError, TypeError):
-            given = net._parse_evidence(ev, plan.query)  # names the bad name or state
-            net._parse_virtual(vv, given)
-            raise ValueError(
-                f"this compiled query needs evidence on exactly {list(self.evidence)} and "
-                f"virtual evidence on exactly {list(self.virtual_evidence)}; got "
-                f"{list(ev)} and {list(vv)}"
-            ) from None
-        joint = run_plan(plan, self._tables, codes, lik)
-        z = joint.sum()
-        if not z > 0:
-            raise net._impossible(
-                {i: net._lookup[i][ev[net._names[i]]] for i in plan.evidence}, plan.virtual
-            )
-        return joint / z

@@ -111,3 +111,37 @@ def test_queries_reuse_one_plan_per_signature(rng):
     for k in range(len(net.states_[b])):
         net.query(a, evidence={b: net.states_[b][k]})
     assert len(net._plans) == 1
+
+
+@pytest.mark.parametrize(
+    "roles", ["one_virtual", "virtual_on_query", "two_virtual", "no_virtual", "joint"]
+)
+def test_compiled_query_signatures_match_enumeration(rng, roles):
+    net = random_network(rng, n_vars=6)
+    a, b, c, d = net.variables[:4]
+    query, ev_vars, vv_vars = {
+        "one_virtual": ([a], [b], [c]),
+        "virtual_on_query": ([a], [b], [a]),
+        "two_virtual": ([a], [], [c, d]),
+        "no_virtual": ([a], [b, c], []),
+        "joint": ([a, d], [b], [c]),
+    }[roles]
+    ask = net.compile_query(query, evidence=ev_vars, virtual_evidence=vv_vars)
+    for _ in range(3):  # repeated hard evidence reuses the reduced table
+        ev = {v: net.states_[v][int(rng.integers(len(net.states_[v])))] for v in ev_vars}
+        vv = {v: rng.uniform(0.05, 1.0, len(net.states_[v])) for v in vv_vars}
+        np.testing.assert_allclose(ask(ev, vv), brute_force(net, query, ev, vv), rtol=0, atol=1e-12)
+
+
+def test_compiled_query_refuses_impossible_evidence():
+    from bayes_intent.affordance import AffordanceNetwork
+
+    net = AffordanceNetwork.from_cpts(
+        [("A", "B")], {"A": [0.5, 0.5], "B": [[1.0, 0.0], [0.0, 1.0]]}
+    )
+    ask = net.compile_query("A", evidence=["B"], virtual_evidence=["A"])
+    with pytest.raises(
+        ValueError,
+        match=r"the evidence \{'B': 1\} with virtual evidence on \['A'\] has probability zero",
+    ):
+        ask({"B": 1}, {"A": [1.0, 0.0]})
