@@ -2,7 +2,8 @@
 
 Subpackages: `bayes_intent.hmm` (inference core and estimators), `bayes_intent.recognize`
 (sequence classifiers and recognizers), `bayes_intent.data` (recordings and data sets),
-`bayes_intent.features` (feature transforms).
+`bayes_intent.features` (feature transforms), `bayes_intent.affordance` (the affordance
+Bayesian network from actions and object features to effects).
 """
 
 from bayes_intent._registry import load

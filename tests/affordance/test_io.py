@@ -80,3 +80,11 @@ def test_damaged_metadata_is_refused(tmp_path, rng):
     path.write_text(json.dumps(header))
     with pytest.raises(BundleError, match="the saved AffordanceNetwork is damaged"):
         bayes_intent.load(path)
+
+
+def test_the_library_does_not_import_pgmpy():
+    import subprocess
+    import sys
+
+    code = "import sys, bayes_intent.affordance; n = bayes_intent.affordance.AffordanceNetwork(); sys.exit('pgmpy' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
