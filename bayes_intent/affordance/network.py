@@ -10,15 +10,13 @@ a new likelihood vector on the Action node at the cost of a few small einsums.
 from __future__ import annotations
 
 import numbers
-import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple, Self
 
 import numpy as np
 import pandas as pd
 import xarray as xr
 
-from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import register
 from bayes_intent._validation import check_positive_int, check_random_state
 from bayes_intent.affordance._data import (
@@ -28,11 +26,14 @@ from bayes_intent.affordance._data import (
     encode,
     infer_states,
 )
+from bayes_intent.affordance._evidence import EvidenceChecks, names_message
 from bayes_intent.affordance.compiled import CompiledQuery
 from bayes_intent.affordance.estimation import em_fit
+from bayes_intent.affordance.files import KIND, SCHEMA_VERSION, NetworkFiles
 from bayes_intent.affordance.graph import check_edges, parents_of, topological_order
 from bayes_intent.affordance.inference import EliminationPlan, compile_plan, run_plan
-from bayes_intent.affordance.priors import dirichlet_draw, prior_concentration
+from bayes_intent.affordance.predictive import answer_draws
+from bayes_intent.affordance.priors import prior_concentration
 from bayes_intent.exceptions import NotFittedError
 
 __all__ = [
@@ -43,8 +44,6 @@ __all__ = [
     "CompiledQuery",
 ]
 
-KIND = "AffordanceNetwork"
-SCHEMA_VERSION = 1
 
 #: States of the published network's variables. Action: the gestures of `sim.human`; Shape,
 #: Size, Colour: object features (the scene's mug, bottle, box and obstacle are white, green,
@@ -83,11 +82,7 @@ class ActionChoice(NamedTuple):
     probabilities: xr.DataArray
 
 
-def _names_message(known: Sequence[str]) -> str:
-    return f"the known variables are {list(known)}"
-
-
-class AffordanceNetwork:
+class AffordanceNetwork(EvidenceChecks, NetworkFiles):
     """A discrete Bayesian network with Dirichlet posteriors on its CPT columns.
 
     Parameters
@@ -211,7 +206,7 @@ class AffordanceNetwork:
             unknown = [k for k in prior if k not in self._index]
             if unknown:
                 raise ValueError(
-                    f"`prior` names unknown variables {unknown}; {_names_message(names)}"
+                    f"`prior` names unknown variables {unknown}; {names_message(names)}"
                 )
         else:
             raise TypeError(
@@ -267,14 +262,6 @@ class AffordanceNetwork:
         tuple of str
         """
         return tuple(self._names[p] for p in self._par[self._var(node, "node")])
-
-    def _var(self, name: Any, arg: str) -> int:
-        try:
-            return self._index[name]
-        except (KeyError, TypeError):
-            raise ValueError(
-                f"`{arg}` names the unknown variable {name!r}; {_names_message(self._names)}"
-            ) from None
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "_tables"):
@@ -350,7 +337,7 @@ class AffordanceNetwork:
         if unknown:
             raise ValueError(
                 f"`data` has columns {unknown} that are not variables of the network; "
-                f"{_names_message(self._names)}. Drop them or add them to the structure"
+                f"{names_message(self._names)}. Drop them or add them to the structure"
             )
         absent = [v for v in self._names if v not in cols]
         if absent:
@@ -415,7 +402,7 @@ class AffordanceNetwork:
         unknown = [k for k in cpts if k not in net._index]
         if unknown:
             raise ValueError(
-                f"`cpts` names unknown variables {unknown}; {_names_message(net._names)}"
+                f"`cpts` names unknown variables {unknown}; {names_message(net._names)}"
             )
         absent = [v for v in net._names if v not in cpts]
         if absent:
@@ -520,96 +507,6 @@ class AffordanceNetwork:
             )
 
     # ------------------------------------------------------------------ queries
-    def _parse_evidence(self, evidence: Any, query: Sequence[int]) -> dict[int, int]:
-        if evidence is None:
-            return {}
-        if not isinstance(evidence, Mapping):
-            raise TypeError(
-                f"`evidence` must be a mapping of variable name to state; got {evidence!r}"
-            )
-        out = {}
-        for name, value in evidence.items():
-            i = self._var(name, "evidence")
-            if i in query:
-                raise ValueError(
-                    f"`evidence` observes {name!r}, which is also a query variable; drop it from "
-                    "one of them"
-                )
-            try:
-                out[i] = self._lookup[i][value]
-            except (KeyError, TypeError):
-                raise ValueError(
-                    f"`evidence[{name!r}]` is the unknown state {value!r}; the states of {name!r} "
-                    f"are {self._labels[i]}"
-                ) from None
-        return out
-
-    def _parse_virtual(self, virtual: Any, evidence: Mapping[int, int]) -> dict[int, np.ndarray]:
-        if virtual is None:
-            return {}
-        if not isinstance(virtual, Mapping):
-            raise TypeError(
-                "`virtual_evidence` must be a mapping of variable name to likelihood vector; "
-                f"got {virtual!r}"
-            )
-        out = {}
-        for name, vec in virtual.items():
-            i = self._var(name, "virtual_evidence")
-            if i in evidence:
-                raise ValueError(
-                    f"{name!r} has both hard evidence and virtual evidence; give one of them"
-                )
-            out[i] = self._check_likelihood(name, i, vec)
-        return out
-
-    def _check_likelihood(self, name: str, i: int, vec: Any) -> np.ndarray:
-        if isinstance(vec, np.ndarray):
-            arr = vec
-        else:
-            try:
-                arr = np.asarray(vec)
-            except ValueError as exc:  # ragged nested lists
-                raise TypeError(
-                    f"`virtual_evidence[{name!r}]` must be a 1-D numeric array; could not convert "
-                    f"it: {exc}"
-                ) from exc
-        r = self._card[i]
-        if arr.shape != (r,):
-            raise ValueError(
-                f"`virtual_evidence[{name!r}]` must be a likelihood vector of shape ({r},), one "
-                f"entry per state {self._labels[i]}; got shape {arr.shape}"
-            )
-        if arr.dtype != np.float64:
-            if arr.dtype.kind not in "biuf":
-                raise TypeError(
-                    f"`virtual_evidence[{name!r}]` must be numeric; got dtype {arr.dtype}"
-                )
-            arr = arr.astype(np.float64)
-        lo = arr.min()
-        if not lo >= 0 or not np.isfinite(arr.max()):
-            raise ValueError(
-                f"`virtual_evidence[{name!r}]` must hold finite non-negative likelihoods; got "
-                f"{arr.tolist()}"
-            )
-        if not arr.max() > 0:
-            raise ValueError(
-                f"`virtual_evidence[{name!r}]` is all zeros, which rules out every state of "
-                f"{name!r}; give at least one positive likelihood"
-            )
-        return arr
-
-    def _parse_query(self, variables: Any) -> tuple[int, ...]:
-        names = [variables] if isinstance(variables, str) else variables
-        if not isinstance(names, Sequence) or len(names) == 0:
-            raise ValueError(
-                "`variables` must be a variable name or a non-empty list of names; got "
-                f"{variables!r}"
-            )
-        q = tuple(self._var(v, "variables") for v in names)
-        if len(set(q)) != len(q):
-            raise ValueError(f"`variables` lists a variable twice; got {list(names)}")
-        return q
-
     def _plan(self, q: tuple[int, ...], ev: tuple[int, ...], vv: tuple[int, ...]) -> Any:
         key = (q, ev, vv)
         plan = self._plans.get(key)
@@ -617,14 +514,6 @@ class AffordanceNetwork:
             plan = compile_plan(self._par, self._card, q, ev, vv)
             self._plans[key] = plan
         return plan
-
-    def _impossible(self, evidence: Mapping[int, int], virtual: Iterable[int]) -> ValueError:
-        shown = {self._names[i]: self._labels[i][k] for i, k in evidence.items()}
-        extra = f" with virtual evidence on {[self._names[i] for i in virtual]}" if virtual else ""
-        return ValueError(
-            f"the evidence {shown}{extra} has probability zero under this network, so the "
-            "posterior is undefined; check the evidence (or the CPTs' zero entries)"
-        )
 
     def query(
         self,
@@ -703,7 +592,10 @@ class AffordanceNetwork:
             n = check_positive_int(n_draws, "n_draws")
             self._check_posterior("query(n_draws=...)")
             rng = check_random_state(random_state)
-            values, zs = self._draws(plan, ev_codes, lik, n, rng)
+            assert self._alpha is not None
+            values, zs = answer_draws(
+                plan, self._tables, self._alpha, self._card, ev_codes, lik, n, rng
+            )
             if np.any(zs == 0):
                 raise self._impossible(ev, vv)
             coords["draw"] = np.arange(n)
@@ -721,27 +613,6 @@ class AffordanceNetwork:
         out = template.copy(deep=False, data=joint / z)
         out.attrs = {"evidence_likelihood": z}
         return out
-
-    def _draws(
-        self,
-        plan: EliminationPlan,
-        ev_codes: list[int],
-        lik: list[np.ndarray],
-        n: int,
-        rng: np.random.Generator,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        assert self._alpha is not None
-        used = sorted({node for node, _ in plan.factors})
-        tables: list[Any] = list(self._tables)
-        out = np.empty((n, *(self._card[i] for i in plan.query)))
-        zs = np.empty(n)
-        for s in range(n):
-            for i in used:
-                tables[i] = dirichlet_draw(self._alpha[i], rng)
-            joint = run_plan(plan, tables, ev_codes, lik)
-            zs[s] = joint.sum()
-            out[s] = joint / zs[s] if zs[s] > 0 else 0.0
-        return out, zs
 
     def compile_query(
         self,
@@ -888,101 +759,6 @@ class AffordanceNetwork:
                 for i, name in enumerate(self._names)
             }
         )
-
-    # ------------------------------------------------------------------ files
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save as versioned JSON + .npz; load with `bayes_intent.load`.
-
-        Parameters
-        ----------
-        path : str or path-like
-            Bundle stem (``.json`` / ``.npz`` are added).
-
-        Returns
-        -------
-        Path
-            The JSON header's path.
-        """
-        self._check_fitted()
-        arrays: dict[str, np.ndarray] = {}
-        for i in range(len(self._names)):
-            arrays[f"cpt.{i}"] = self._tables[i]
-            if self._alpha is not None:
-                arrays[f"alpha.{i}"] = self._alpha[i]
-        prior: Any = self.prior
-        if isinstance(prior, Mapping):
-            for name, value in prior.items():
-                arrays[f"prior.{self._index[name]}"] = np.asarray(value, dtype=np.float64)
-            prior = sorted(self._index[k] for k in prior)
-        meta = {
-            "edges": [list(e) for e in self._edges],
-            "variables": list(self._names),
-            "states": [list(ls) for ls in self._labels],
-            "declared": sorted(self._declared),
-            "default_structure": self.structure is None,
-            "prior": prior,
-            "equivalent_sample_size": float(self.equivalent_sample_size),
-            "tol": float(self.tol),
-            "max_iter": int(self.max_iter),
-            "posterior": self._alpha is not None,
-            "fit": {
-                k: getattr(self, k)
-                for k in ("n_iter_", "converged_", "log_likelihood_", "n_missing_")
-                if hasattr(self, k)
-            },
-        }
-        return write_bundle(path, kind=KIND, version=SCHEMA_VERSION, meta=meta, arrays=arrays)
-
-    @classmethod
-    def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
-        meta = header["meta"]
-        try:
-            names = meta["variables"]
-            labels = dict(zip(names, meta["states"], strict=True))
-            prior = meta["prior"]
-            if isinstance(prior, list):
-                prior = {names[i]: arrays[f"prior.{i}"] for i in prior}
-            declared = {v: labels[v] for v in meta["declared"]}
-            net = cls(
-                None if meta["default_structure"] else [tuple(e) for e in meta["edges"]],
-                declared,
-                prior,
-                meta["equivalent_sample_size"],
-                tol=meta["tol"],
-                max_iter=meta["max_iter"],
-            )
-            if list(net._names) != names:
-                raise ValueError(f"variables {names} do not match the edges {meta['edges']}")
-            net._set_states([labels[v] for v in names])
-            net._tables = [arrays[f"cpt.{i}"] for i in range(len(names))]
-            net._alpha = (
-                [arrays[f"alpha.{i}"] for i in range(len(names))] if meta["posterior"] else None
-            )
-            for i, t in enumerate(net._tables):
-                if t.shape != net._shape(i):
-                    raise ValueError(f"table {names[i]!r} has shape {t.shape}")
-            for k, v in meta["fit"].items():
-                setattr(net, k, v)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise BundleError(f"the saved AffordanceNetwork is damaged: {exc}") from exc
-        return net
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> Self:
-        """Load a network written by `save`.
-
-        Parameters
-        ----------
-        path : str or path-like
-
-        Returns
-        -------
-        AffordanceNetwork
-        """
-        from bayes_intent._io import read_bundle
-
-        header, arrays = read_bundle(path, kinds=(KIND,), max_version=SCHEMA_VERSION)
-        return cls._from_bundle(header, arrays)
 
 
 register(KIND, SCHEMA_VERSION)(AffordanceNetwork)
