@@ -546,7 +546,8 @@ class AffordanceNetwork(EvidenceChecks, NetworkFiles):
             the same numbers as ``predictive=False``, which is defined as inference with the
             posterior-mean tables (`cpt`). ``True`` also checks there is a posterior (it is
             refused for `from_cpts` networks). For several new cases at once (not offered
-            here) the two would differ.
+            here) the two would differ. After a fit with missing entries the posterior is the
+            Dirichlet summary `fit` keeps (prior + expected counts), not the exact mixture.
         n_draws : int, optional
             Instead, return this many draws of the answer, each computed with tables drawn
             from the CPTs' Dirichlet posteriors (an extra leading dim ``draw``), for

@@ -145,3 +145,16 @@ def test_compiled_query_refuses_impossible_evidence():
         match=r"the evidence \{'B': 1\} with virtual evidence on \['A'\] has probability zero",
     ):
         ask({"B": 1}, {"A": [1.0, 0.0]})
+
+
+def test_virtual_evidence_on_a_query_variable_reweights_its_axis(rng):
+    net = random_network(rng, n_vars=5)
+    a, b, c = net.variables[:3]
+    lik = rng.uniform(0.1, 1.0, len(net.states_[a]))
+    ev = {c: net.states_[c][0]}
+    ours = net.query([a, b], evidence=ev, virtual_evidence={a: lik})
+    np.testing.assert_allclose(
+        ours.values, brute_force(net, [a, b], ev, {a: lik}), rtol=0, atol=1e-12
+    )
+    plain = net.query([a, b], evidence=ev).values * lik[:, None]
+    np.testing.assert_allclose(ours.values, plain / plain.sum(), rtol=0, atol=1e-12)
