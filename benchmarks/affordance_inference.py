@@ -6,7 +6,10 @@ frame: ``p(Effect | Shape, Size, Colour, virtual evidence on Action)``, with a n
 vector (and new object features) each call, through
 
 * ``AffordanceNetwork.query`` (validated input, labelled xarray output),
-* ``AffordanceNetwork.compile_query`` (the same plan, called directly; NumPy output), and
+* ``AffordanceNetwork.compile_query`` (the network reduced once per object's features, then
+  one matrix-vector product per call; NumPy output),
+* its ``frames`` method, a whole recording's (T, 3) likelihoods in one call (rate in frames
+  per second; T = 1000, one object's features), and
 * pgmpy's ``VariableElimination.query`` with ``virtual_evidence`` on a model holding the same
   CPTs (pgmpy is only a peer here; it must be installed, e.g. with the ``test`` extra).
 
@@ -148,6 +151,21 @@ def main(argv: list[str] | None = None) -> None:
         for ev, lik in qs[:n]:
             ask(ev, {"Action": lik})
 
+    frame_ev, _ = qs[0]
+    frame_lik = np.stack([lik for _, lik in qs[:1000]])
+    worst_frames = float(
+        np.max(
+            np.abs(
+                ask.frames(frame_ev, {"Action": frame_lik})[:5]
+                - np.stack([ask(frame_ev, {"Action": x}) for x in frame_lik[:5]])
+            )
+        )
+    )
+
+    def run_frames(n: int) -> None:
+        for _ in range(max(1, n // len(frame_lik))):
+            ask.frames(frame_ev, {"Action": frame_lik})
+
     def run_pgmpy(n: int) -> None:
         for ev, lik in qs[:n]:
             peer(ev, lik)
@@ -155,10 +173,18 @@ def main(argv: list[str] | None = None) -> None:
     rates = {
         "bayes_intent `query` (labelled xarray)": _rate(run_query, args.calls),
         "bayes_intent `compile_query` (NumPy)": _rate(run_compiled, args.calls),
+        "bayes_intent `compile_query(...).frames`, T = 1000": _rate(
+            run_frames, 100 * len(frame_lik)
+        ),
         "pgmpy `VariableElimination.query`": _rate(run_pgmpy, args.pgmpy_calls),
     }
     base = rates["pgmpy `VariableElimination.query`"]
-    diffs = ["reference", f"{worst_compiled:.1e}", f"{worst_peer:.1e}"]
+    diffs = [
+        "reference",
+        f"{worst_compiled:.1e}",
+        f"{worst_frames:.1e} (vs compiled)",
+        f"{worst_peer:.1e}",
+    ]
     print(f"CPU: {_cpu()}; {os.cpu_count()} logical cores; load average {os.getloadavg()[0]:.1f}")
     print()
     print("| path | marginal queries / s | × pgmpy | max abs difference from `query` |")

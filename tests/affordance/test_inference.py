@@ -158,3 +158,95 @@ def test_virtual_evidence_on_a_query_variable_reweights_its_axis(rng):
     )
     plain = net.query([a, b], evidence=ev).values * lik[:, None]
     np.testing.assert_allclose(ours.values, plain / plain.sum(), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("roles", ["one_virtual", "virtual_on_query", "two_virtual_joint"])
+def test_frames_equal_one_call_per_frame(rng, roles):
+    net = random_network(rng, n_vars=6)
+    a, b, c, d = net.variables[:4]
+    query, ev_vars, vv_vars = {
+        "one_virtual": ([a], [b], [c]),
+        "virtual_on_query": ([a], [b], [a]),
+        "two_virtual_joint": ([a, b], [], [c, d]),
+    }[roles]
+    ask = net.compile_query(query, evidence=ev_vars, virtual_evidence=vv_vars)
+    ev = {v: net.states_[v][-1] for v in ev_vars}
+    liks = {v: rng.uniform(0.0, 1.0, (7, len(net.states_[v]))) + 0.01 for v in vv_vars}
+    out = ask.frames(ev, liks)
+    assert out.shape == (7, *(len(net.states_[q]) for q in query))
+    for t in range(7):
+        row = {v: x[t] for v, x in liks.items()}
+        np.testing.assert_allclose(out[t], ask(ev, row), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(out[t], brute_force(net, query, ev, row), rtol=0, atol=1e-12)
+
+
+def _frames_net():
+    from bayes_intent.affordance import AffordanceNetwork
+
+    net = AffordanceNetwork.from_cpts(
+        [("A", "B"), ("C", "B")],
+        {
+            "A": [0.5, 0.5],
+            "C": [0.5, 0.5],
+            "B": np.array([[1.0, 0.0, 0.5, 0.5], [0.0, 1.0, 0.5, 0.5]]).reshape(2, 2, 2),
+        },
+    )
+    return net, net.compile_query("B", virtual_evidence=["A", "C"])
+
+
+@pytest.mark.parametrize(
+    ("liks", "exc", "match"),
+    [
+        (
+            {"A": [[1.0, 1.0]], "C": [["x", "y"]]},
+            TypeError,
+            r"`virtual_evidence\['C'\]` must be numeric",
+        ),
+        (
+            {"A": [1.0, 1.0], "C": [[1.0, 1.0]]},
+            ValueError,
+            r"`virtual_evidence\['A'\]` must have shape \(n_frames, 2\) with n_frames >= 1; got shape \(2,\)",
+        ),
+        (
+            {"A": [[1.0, 1.0], [1.0, -1.0]], "C": [[1.0, 1.0]] * 2},
+            ValueError,
+            r"`virtual_evidence\['A'\]` must hold finite non-negative likelihoods; frame 1 is \[1.0, -1.0\]",
+        ),
+        (
+            {"A": [[1.0, 1.0], [0.0, 0.0]], "C": [[1.0, 1.0]] * 2},
+            ValueError,
+            r"`virtual_evidence\['A'\]` is all zeros at frame 1 \(1 frames in all\)",
+        ),
+        (
+            {"A": [[1.0, 1.0]] * 3, "C": [[1.0, 1.0]] * 2},
+            ValueError,
+            r"every `virtual_evidence` array must have the same number of frames; got \{'A': 3, 'C': 2\}",
+        ),
+        (
+            {"A": [[1.0, 1.0]]},
+            ValueError,
+            r"needs evidence on exactly \[\] and virtual evidence on exactly \['A', 'C'\]",
+        ),
+    ],
+)
+def test_frames_messages(liks, exc, match):
+    _, ask = _frames_net()
+    with pytest.raises(exc, match=match):
+        ask.frames(virtual_evidence=liks)
+
+
+def test_frames_refuse_an_impossible_frame_and_queries_without_likelihoods():
+    from bayes_intent.affordance import AffordanceNetwork
+
+    net = AffordanceNetwork.from_cpts(
+        [("A", "B")], {"A": [0.5, 0.5], "B": [[1.0, 0.0], [0.0, 1.0]]}
+    )
+    ask = net.compile_query("A", evidence=["B"], virtual_evidence=["A"])
+    np.testing.assert_allclose(ask.frames({"B": 0}, {"A": [[1.0, 1.0]]}), [[1.0, 0.0]])
+    # B = 0 forces A = 0, which the second frame's likelihood rules out
+    with pytest.raises(
+        ValueError, match=r"at frame 1 \(and 0 others\) the evidence has probability zero"
+    ):
+        ask.frames({"B": 0}, {"A": [[1.0, 1.0], [0.0, 1.0]]})
+    with pytest.raises(ValueError, match="`frames` needs virtual-evidence variables"):
+        net.compile_query("A").frames()
