@@ -36,13 +36,18 @@ def _counts(df, node, parents, states):
 
 
 def test_cpt_is_the_bdeu_posterior_mean_and_matches_pgmpy():
-    from pgmpy.estimators import BayesianEstimator
+    pytest.importorskip("pgmpy")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        from pgmpy.estimators import BayesianEstimator
     from pgmpy.models import DiscreteBayesianNetwork
 
     df = _truth().sample(300, random_state=1)
     net = AffordanceNetwork(EDGES, states=STATES, equivalent_sample_size=4.0).fit(df)
     model = DiscreteBayesianNetwork(EDGES)
-    est = BayesianEstimator(model, df, state_names=STATES)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        est = BayesianEstimator(model, df, state_names=STATES)
     for v in net.variables:
         parents = net.parents(v)
         counts = _counts(df, v, parents, STATES)
