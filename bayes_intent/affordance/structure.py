@@ -13,6 +13,8 @@ every run: score-equivalent orientations of a new edge go from the earlier colum
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -105,8 +107,8 @@ def _check_score_args(score: Any, equivalent_sample_size: Any) -> float:
     ess = equivalent_sample_size
     if (
         isinstance(ess, bool)
-        or not isinstance(ess, int | float)
-        or not np.isfinite(ess)
+        or not isinstance(ess, numbers.Real)
+        or not math.isfinite(float(ess))
         or ess <= 0
     ):
         raise ValueError(f"`equivalent_sample_size` must be a positive finite number; got {ess!r}")
