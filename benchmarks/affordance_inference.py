@@ -11,7 +11,9 @@ vector (and new object features) each call, through
 * its ``frames`` method, a whole recording's (T, 3) likelihoods in one call (rate in frames
   per second; T = 1000, one object's features), and
 * pgmpy's ``VariableElimination.query`` with ``virtual_evidence`` on a model holding the same
-  CPTs (pgmpy is only a peer here; it must be installed, e.g. with the ``test`` extra).
+  CPTs (pgmpy is only a peer here; it must be installed, e.g. with the ``test`` extra), and,
+  for reference, pgmpy with hard evidence on Action (no virtual evidence, so pgmpy does not
+  rebuild its model per call): its fastest path, for a simpler question.
 
 Before timing, every path's answers are checked against the others. Rates are the median of
 three timed runs of a fixed number of calls after an untimed warm-up, on one thread.
@@ -61,7 +63,7 @@ def _questions(n: int, seed: int) -> list[tuple[dict[str, str], np.ndarray]]:
     return out
 
 
-def _pgmpy(net: AffordanceNetwork) -> Callable[[dict[str, str], np.ndarray], np.ndarray]:
+def _pgmpy(net: AffordanceNetwork) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray]]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
         from pgmpy.factors.discrete import DiscreteFactor, TabularCPD
@@ -94,7 +96,11 @@ def _pgmpy(net: AffordanceNetwork) -> Callable[[dict[str, str], np.ndarray], np.
         f = engine.query(["Effect"], evidence=ev, virtual_evidence=[ve], show_progress=False)
         return np.asarray(f.values)
 
-    return ask
+    def ask_hard(ev: dict[str, str]) -> np.ndarray:
+        f = engine.query(["Effect"], evidence=ev, show_progress=False)
+        return np.asarray(f.values)
+
+    return ask, ask_hard
 
 
 def _rate(fn: Callable[[int], None], calls: int, repeats: int = 3) -> float:
@@ -136,12 +142,18 @@ def main(argv: list[str] | None = None) -> None:
     net = _network(args.seed)
     qs = _questions(max(args.calls, args.pgmpy_calls), args.seed + 1)
     ask = net.compile_query("Effect", evidence=list(FEATURES), virtual_evidence=["Action"])
-    peer = _pgmpy(net)
+    peer, peer_hard = _pgmpy(net)
+    actions = list(net.states_["Action"])
+    hard = [({**ev, "Action": actions[k % 3]}) for k, (ev, _) in enumerate(qs)]
     worst_peer = worst_compiled = 0.0
     for ev, lik in qs[: args.pgmpy_calls]:
         ours = net.query("Effect", evidence=ev, virtual_evidence={"Action": lik}).values
         worst_compiled = max(worst_compiled, float(np.max(np.abs(ask(ev, {"Action": lik}) - ours))))
         worst_peer = max(worst_peer, float(np.max(np.abs(peer(ev, lik) - ours))))
+    worst_hard = max(
+        float(np.max(np.abs(peer_hard(ev) - net.query("Effect", evidence=ev).values)))
+        for ev in hard[: args.pgmpy_calls]
+    )
 
     def run_query(n: int) -> None:
         for ev, lik in qs[:n]:
@@ -170,6 +182,10 @@ def main(argv: list[str] | None = None) -> None:
         for ev, lik in qs[:n]:
             peer(ev, lik)
 
+    def run_pgmpy_hard(n: int) -> None:
+        for ev in hard[:n]:
+            peer_hard(ev)
+
     rates = {
         "bayes_intent `query` (labelled xarray)": _rate(run_query, args.calls),
         "bayes_intent `compile_query` (NumPy)": _rate(run_compiled, args.calls),
@@ -177,6 +193,9 @@ def main(argv: list[str] | None = None) -> None:
             run_frames, 100 * len(frame_lik)
         ),
         "pgmpy `VariableElimination.query`": _rate(run_pgmpy, args.pgmpy_calls),
+        "pgmpy, hard evidence on Action instead (its fastest path)": _rate(
+            run_pgmpy_hard, args.pgmpy_calls
+        ),
     }
     base = rates["pgmpy `VariableElimination.query`"]
     diffs = [
@@ -184,6 +203,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{worst_compiled:.1e}",
         f"{worst_frames:.1e} (vs compiled)",
         f"{worst_peer:.1e}",
+        f"{worst_hard:.1e} (same hard evidence)",
     ]
     print(f"CPU: {_cpu()}; {os.cpu_count()} logical cores; load average {os.getloadavg()[0]:.1f}")
     print()

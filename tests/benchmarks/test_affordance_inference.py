@@ -15,6 +15,6 @@ def test_benchmark_prints_a_table_of_agreeing_paths(capsys):
         for line in out.splitlines()
         if line.startswith("| bayes_intent") or line.startswith("| pgmpy")
     ]
-    assert len(rows) == 4
+    assert len(rows) == 5
     for row in rows[1:]:
         assert float(row.rstrip(" |").rsplit("|", 1)[1].split()[0]) < 1e-12  # max abs difference
