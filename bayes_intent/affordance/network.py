@@ -366,7 +366,7 @@ class AffordanceNetwork(EvidenceChecks, NetworkFiles):
     @classmethod
     def from_cpts(
         cls,
-        structure: Sequence[tuple[str, str]],
+        structure: Sequence[tuple[str, str]] | None,
         cpts: Mapping[str, Any],
         states: Mapping[str, Sequence[Any]] | None = None,
     ) -> Self:
@@ -374,7 +374,7 @@ class AffordanceNetwork(EvidenceChecks, NetworkFiles):
 
         Parameters
         ----------
-        structure : sequence of (str, str)
+        structure : sequence of (str, str) or None
             ``(parent, child)`` edges; ``None`` for the published structure.
         cpts : mapping of str to array-like
             The table of every variable, shape ``(r, *parent_cards)`` (see `parents`), each
