@@ -1,57 +1,417 @@
 """Versioned JSON + .npz bundles: the one file format for models and recordings.
 
-A bundle named ``stem`` is two files side by side: ``stem.json`` (a header with the format
-name, the object kind, its schema version, JSON metadata, the list of arrays with their shapes
-and dtypes, and a SHA-256 of the array file) and ``stem.npz`` (the arrays, written and read
-without pickle). Loading checks every one of these, so a damaged, truncated, foreign or
-newer-version file fails with a clear error instead of producing a half-loaded object.
+Layout
+------
+A bundle named ``stem`` is a JSON header ``stem.json`` plus one array file beside it. The
+header holds the format name and version, the object kind, its schema version, JSON
+metadata, the list of arrays with their shapes and dtypes, the name of the array file
+(``"npz"``), the SHA-256 of the array file (``"sha256"``) and, since format version 2, the
+SHA-256 of a canonical serialization of every other header field (``"header_sha256"``).
+
+* Format version 2 (written now) names the array file ``stem.<32 hex digits>.npz``: every
+  save writes a new array file under a fresh random name.
+* Format version 1 (still read) always used ``stem.npz`` and had no header checksum.
+
+Guarantee
+---------
+Saving writes the array file under its fresh name through a temporary file (flushed and
+fsynced, then renamed into place), then replaces the header the same way. Replacing the
+header is the single commit point, so at every instant the header names a complete array
+file whose checksum it carries: a reader sees either the whole old bundle or the whole new
+one, never a mix, also while other processes save the same name. Temporary files have
+unique names, so concurrent writers never collide. After the commit the array file the old
+header named is removed; array files and temporaries left by a writer that crashed are
+removed by a later save of the same name once they are older than a minute (younger ones
+may belong to a save still in progress).
+
+Loading checks every header field's type, the header checksum, the kind, the versions, the
+array checksum and the array listing, so a damaged, truncated, edited, foreign or
+newer-version file fails with a `BundleError` naming the file and what is wrong instead of
+producing a half-loaded or wrong object.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import math
+import numbers
 import os
+import re
+import secrets
+import time
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 FORMAT_NAME = "bayes_intent-bundle"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
-__all__ = ["BundleError", "bundle_paths", "read_bundle", "write_bundle"]
+__all__ = [
+    "BundleError",
+    "atomic_write",
+    "bundle_files",
+    "bundle_paths",
+    "is_plain_name",
+    "json_digest",
+    "parse_json",
+    "read_bundle",
+    "read_header",
+    "to_json",
+    "write_bundle",
+]
+
+# Array files and temporaries of a crashed save are swept once older than this (seconds); a
+# younger one may belong to a concurrent save between writing its arrays and its header.
+_ORPHAN_AGE = 60.0
+# A reader retries when the header changed under it (a concurrent save removed the array
+# file it named); this bounds the retries.
+_READ_ATTEMPTS = 8
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+_TOKEN_HEX = 32
+_FIELDS = {
+    1: ("format_version", "kind", "version", "meta", "arrays", "sha256"),
+    2: ("format_version", "kind", "version", "meta", "arrays", "npz", "sha256", "header_sha256"),
+}
 
 
 class BundleError(ValueError):
-    """A file is not a readable bayes_intent bundle (damaged, foreign or too new)."""
+    """A file is not a readable bayes_intent bundle (damaged, foreign, edited or too new)."""
 
 
+# ---------------------------------------------------------------------------------- names
 def bundle_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
     """Return the ``(json_path, npz_path)`` pair for a bundle path with or without suffix.
 
     Parameters
     ----------
     path : str or path-like
-        ``"model"``, ``"model.json"`` or ``"model.npz"``: all name the same bundle.
+        ``"model"``, ``"model.json"`` or ``"model.npz"``: all name the same bundle (so does
+        the array file name ``"model.<token>.npz"`` of a format-2 bundle).
 
     Returns
     -------
-    json_path, npz_path : Path
+    json_path : Path
+        The header, ``stem.json``.
+    npz_path : Path
+        ``stem.npz``, the array file of a format-1 bundle. Format-2 bundles name their
+        array file in the header; `bundle_files` returns it.
+
+    Examples
+    --------
+    >>> bundle_paths("out/model.npz")[0].as_posix()
+    'out/model.json'
     """
     p = Path(path)
-    if p.suffix in (".json", ".npz"):
+    m = re.fullmatch(rf"(.+)\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz", p.name)
+    if m:
+        p = p.with_name(m.group(1))
+    elif p.suffix in (".json", ".npz"):
         p = p.with_suffix("")
     return p.with_name(p.name + ".json"), p.with_name(p.name + ".npz")
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
+def bundle_files(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """Return the header and the array file that header currently names.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Bundle stem or either of its files.
+
+    Returns
+    -------
+    json_path, npz_path : Path
+        Both in the same folder.
+
+    Examples
+    --------
+    >>> bundle_files("model")  # doctest: +SKIP
+    (PosixPath('model.json'), PosixPath('model.5f0c...e1.npz'))
+    """
+    json_path, _ = bundle_paths(path)
+    header = read_header(json_path)
+    return json_path, _array_path(header, json_path)
+
+
+def _stem(json_path: Path) -> str:
+    return json_path.name[: -len(".json")]
+
+
+def is_plain_name(name: str) -> bool:
+    """True for a file name without folder parts, so a header cannot point elsewhere."""
+    return (
+        bool(name)
+        and name not in (".", "..")
+        and "/" not in name
+        and "\\" not in name
+        and "\0" not in name
+        and ":" not in name
+        and Path(name).name == name
+    )
+
+
+def _is_ours(stem: str, name: str) -> bool:
+    """True for array-file names a save of ``stem`` writes (format 1 or 2)."""
+    return (
+        name == f"{stem}.npz"
+        or re.fullmatch(rf"{re.escape(stem)}\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz", name) is not None
+    )
+
+
+def _array_path(header: dict[str, Any], json_path: Path) -> Path:
+    if header["format_version"] == 1:
+        return bundle_paths(json_path)[1]
+    return json_path.parent / header["npz"]
+
+
+# ---------------------------------------------------------------------------------- JSON
+def to_json(value: Any, name: str = "meta") -> Any:
+    """Convert metadata to plain JSON values, naming the first entry that cannot be.
+
+    NumPy scalars become Python ``bool`` / ``int`` / ``float`` / ``str`` and tuples become
+    lists, so what is written is exactly what a reload gives back.
+
+    Parameters
+    ----------
+    value : object
+        ``None``, bool, str, int, float (finite), NumPy scalars of those, and lists, tuples
+        and dicts with string keys of those.
+    name : str
+        How the value is named in messages, e.g. ``"meta"``.
+
+    Returns
+    -------
+    object
+        The same data as plain JSON values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> to_json({"n": np.int64(3), "shape": (2, np.float32(0.5)), "ok": np.bool_(True)})
+    {'n': 3, 'shape': [2, 0.5], 'ok': True}
+    """
+    if value is None or type(value) in (bool, str, int):
+        return value
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, str):
+        return str(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        f = float(value)
+        if not math.isfinite(f):
+            raise ValueError(
+                f"`{name}` must be a finite number to be saved as JSON; got {value!r}. "
+                "Replace it with None or a finite value"
+            )
+        return f
+    if isinstance(value, Mapping):
+        out: dict[str, Any] = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise TypeError(
+                    f"`{name}` must have string keys to be saved as JSON; got the key {key!r} "
+                    f"of type {type(key).__name__}. Convert the keys with str()"
+                )
+            out[str(key)] = to_json(item, f"{name}[{key!r}]")
+        return out
+    if isinstance(value, list | tuple):
+        return [to_json(item, f"{name}[{i}]") for i, item in enumerate(value)]
+    text = repr(value)
+    raise TypeError(
+        f"`{name}` must be JSON-serializable (None, bool, str, int, float, or a list, tuple or "
+        f"dict of those); got {type(value).__name__} {text[:80]}. Save arrays as bundle "
+        "arrays and convert other objects to plain values first"
+    )
+
+
+def json_digest(doc: Mapping[str, Any], exclude: str) -> str:
+    """SHA-256 of a canonical serialization of ``doc`` without its field ``exclude``.
+
+    Parameters
+    ----------
+    doc : dict
+        Plain JSON data (as `to_json` returns or `json.loads` gives).
+    exclude : str
+        The field that will hold the digest.
+
+    Returns
+    -------
+    str
+        64 lowercase hex digits.
+
+    Examples
+    --------
+    >>> json_digest({"a": 1, "sum": "x"}, "sum") == json_digest({"a": 1}, "sum")
+    True
+    """
+    body = {k: v for k, v in doc.items() if k != exclude}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def _strict_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _reject_constant(token: str) -> Any:
+    raise ValueError(f"non-finite number {token}")
+
+
+def parse_json(raw: bytes, path: Path) -> Any:
+    """Decode strict JSON (no NaN/Infinity, no repeated keys) or raise `BundleError`.
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content.
+    path : Path
+        The file, named in the error.
+
+    Returns
+    -------
+    object
+        The decoded JSON value.
+    """
+    try:
+        return json.loads(
+            raw.decode("utf-8"),
+            object_pairs_hook=_strict_object,
+            parse_constant=_reject_constant,
+        )
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise BundleError(
+            f"{str(path)!r} is not valid JSON ({exc}); the file is damaged or not a "
+            "bayes_intent file"
+        ) from exc
+
+
+# ---------------------------------------------------------------------------------- writing
+def _fsync_dir(folder: Path) -> None:
+    """Make renames in ``folder`` durable where the OS can open folders (not Windows)."""
+    flags = getattr(os, "O_DIRECTORY", None)
+    if flags is None:
+        return
+    fd = os.open(folder, os.O_RDONLY | flags)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _unlink_quietly(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+def atomic_write(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Replace ``path`` by ``data`` atomically: unique temporary file, fsync, rename.
+
+    Readers see the old content or the new, never a part. The temporary file
+    ``.<name>.<random>.tmp`` lives in the same folder and is removed on any error.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Target file; its folder must exist.
+    data : bytes
+        The whole new content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> atomic_write("notes.txt", b"hello")  # doctest: +SKIP
+    """
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    fd = os.open(tmp, flags, 0o666)
+    try:
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+    except BaseException:
+        _unlink_quietly(tmp)
+        raise
+    return target
+
+
+def _check_arrays(arrays: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    if not isinstance(arrays, Mapping):
+        raise TypeError(f"`arrays` must be a dict of name to array; got {type(arrays).__name__}")
+    clean: dict[str, np.ndarray] = {}
+    for name, value in arrays.items():
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"`arrays` must have non-empty string names; got the name {name!r}")
+        arr = np.asarray(value)
+        if arr.dtype.hasobject:
+            raise TypeError(
+                f"array `{name}` has dtype object, which cannot be saved without pickle; "
+                "convert it to a numeric or string dtype first"
+            )
+        clean[name] = arr
+    return clean
+
+
+def _named_array(json_path: Path) -> str | None:
+    """The array-file name the current header at ``json_path`` names, if it is ours."""
+    try:
+        header = json.loads(json_path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        return None
+    name = header.get("npz") if header.get("format_version") != 1 else f"{_stem(json_path)}.npz"
+    if isinstance(name, str) and is_plain_name(name) and _is_ours(_stem(json_path), name):
+        return name
+    return None
+
+
+def _sweep(json_path: Path, previous: str | None) -> None:
+    """Remove the superseded array file and old leftovers of crashed saves of this stem."""
+    folder, stem = json_path.parent, _stem(json_path)
+    current = _named_array(json_path)
+    if previous is not None and previous != current:
+        _unlink_quietly(folder / previous)
+    leftovers = re.compile(
+        rf"{re.escape(stem)}\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz"
+        rf"|\.{re.escape(stem)}(\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz|\.json)\.[0-9a-f]{{16}}\.tmp"
+    )
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return
+    for entry in entries:
+        if entry.name == current or not leftovers.fullmatch(entry.name):
+            continue
+        try:
+            if now - entry.stat(follow_symlinks=False).st_mtime > _ORPHAN_AGE:
+                _unlink_quietly(Path(entry.path))
+        except OSError:
+            pass
 
 
 def write_bundle(
@@ -59,10 +419,13 @@ def write_bundle(
     *,
     kind: str,
     version: int,
-    meta: dict[str, Any],
-    arrays: dict[str, np.ndarray],
+    meta: Mapping[str, Any],
+    arrays: Mapping[str, Any],
 ) -> Path:
-    """Write a bundle atomically (temporary files, then rename).
+    """Write a bundle so that readers see the whole old one or the whole new one.
+
+    Everything is checked before any file is written; on any error no file is left behind
+    and a previous bundle of the same name stays loadable.
 
     Parameters
     ----------
@@ -71,9 +434,9 @@ def write_bundle(
     kind : str
         What the bundle holds, e.g. ``"GaussianHMM"`` or ``"Recording"``.
     version : int
-        Schema version of ``kind``; readers refuse versions newer than they know.
+        Schema version of ``kind`` (>= 1); readers refuse versions newer than they know.
     meta : dict
-        JSON-serializable metadata (constructor arguments, names, units, ...).
+        Metadata for the header; NumPy scalars and tuples are converted (see `to_json`).
     arrays : dict of str to ndarray
         Numeric or fixed-width string arrays; object arrays are refused (they need pickle).
 
@@ -81,77 +444,204 @@ def write_bundle(
     -------
     Path
         The path of the JSON header.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> write_bundle("m", kind="Demo", version=1, meta={"n": np.int64(2)},
+    ...              arrays={"x": np.zeros(2)})  # doctest: +SKIP
+    PosixPath('m.json')
     """
-    json_path, npz_path = bundle_paths(path)
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    clean: dict[str, np.ndarray] = {}
-    for name, value in arrays.items():
-        arr = np.asarray(value)
-        if arr.dtype.hasobject:
-            raise TypeError(
-                f"array `{name}` has dtype object, which cannot be saved without pickle; "
-                "convert it to a numeric or string dtype first"
-            )
-        clean[name] = arr
-    tmp_npz = npz_path.with_name(npz_path.name + ".tmp")
-    with open(tmp_npz, "wb") as fh:
-        np.savez(fh, **clean)  # type: ignore[arg-type]
-    header = {
+    json_path, _ = bundle_paths(path)
+    if not isinstance(kind, str) or not kind:
+        raise TypeError(f"`kind` must be a non-empty string; got {kind!r}")
+    if isinstance(version, bool) or not isinstance(version, numbers.Integral):
+        raise TypeError(f"`version` must be an integer >= 1; got {version!r}")
+    if version < 1:
+        raise ValueError(f"`version` must be an integer >= 1; got {version!r}")
+    if not isinstance(meta, Mapping):
+        raise TypeError(f"`meta` must be a dict; got {type(meta).__name__}")
+    clean_meta = to_json(meta, "meta")
+    clean = _check_arrays(arrays)
+    buffer = io.BytesIO()
+    np.savez(buffer, **clean)  # type: ignore[arg-type]
+    payload = buffer.getvalue()
+    npz_name = f"{_stem(json_path)}.{secrets.token_hex(_TOKEN_HEX // 2)}.npz"
+    header: dict[str, Any] = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
         "kind": kind,
         "version": int(version),
-        "meta": meta,
+        "meta": clean_meta,
         "arrays": {k: {"shape": list(v.shape), "dtype": v.dtype.str} for k, v in clean.items()},
-        "npz": npz_path.name,
-        "sha256": _sha256(tmp_npz),
+        "npz": npz_name,
+        "sha256": hashlib.sha256(payload).hexdigest(),
     }
-    text = json.dumps(header, indent=2, sort_keys=True, allow_nan=False)
-    tmp_json = json_path.with_name(json_path.name + ".tmp")
-    tmp_json.write_text(text + "\n", encoding="utf-8")
-    os.replace(tmp_npz, npz_path)
-    os.replace(tmp_json, json_path)
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    text = json.dumps(header, indent=2, sort_keys=True) + "\n"
+
+    folder = json_path.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    previous = _named_array(json_path)
+    npz_path = folder / npz_name
+    committed = False
+    try:
+        atomic_write(npz_path, payload)
+        _fsync_dir(folder)  # the array file is durable before a header can name it
+        atomic_write(json_path, text.encode("utf-8"))
+        committed = True
+        _fsync_dir(folder)
+    except BaseException:
+        if not committed:
+            _unlink_quietly(npz_path)
+        raise
+    _sweep(json_path, previous)
     return json_path
 
 
-def read_header(path: str | os.PathLike[str]) -> dict[str, Any]:
+# ---------------------------------------------------------------------------------- reading
+def _field_error(path: Path, field: str, requirement: str, value: Any) -> BundleError:
+    text = repr(value)
+    return BundleError(
+        f"{str(path)!r}: header field {field!r} must be {requirement}; got "
+        f"{text[:80]}. The file is damaged or was edited; save the object again"
+    )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_fields(header: dict[str, Any], path: Path) -> None:
+    """Type-check every header field (the format name and version are checked already)."""
+    fv = header["format_version"]
+    if not isinstance(header["kind"], str) or not header["kind"]:
+        raise _field_error(path, "kind", "a non-empty string", header["kind"])
+    if not _is_int(header["version"]) or header["version"] < 1:
+        raise _field_error(path, "version", "an integer >= 1", header["version"])
+    if not isinstance(header["meta"], dict):
+        raise _field_error(path, "meta", "a JSON object", header["meta"])
+    arrays = header["arrays"]
+    if not isinstance(arrays, dict):
+        raise _field_error(path, "arrays", "a JSON object of array specs", arrays)
+    for name, spec in arrays.items():
+        field = f"arrays[{name!r}]"
+        if not isinstance(spec, dict) or set(spec) != {"shape", "dtype"}:
+            raise _field_error(path, field, "an object with exactly 'shape' and 'dtype'", spec)
+        shape = spec["shape"]
+        if not isinstance(shape, list) or not all(_is_int(n) and n >= 0 for n in shape):
+            raise _field_error(path, f"{field}['shape']", "a list of integers >= 0", shape)
+        dtype = spec["dtype"]
+        try:
+            ok = isinstance(dtype, str) and not np.dtype(dtype).hasobject
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise _field_error(path, f"{field}['dtype']", "a NumPy dtype string", dtype)
+    if fv >= 2 or "npz" in header:
+        npz = header["npz"]
+        if not isinstance(npz, str) or not is_plain_name(npz) or not npz.endswith(".npz"):
+            raise _field_error(
+                path, "npz", "the name of a .npz file in the header's own folder", npz
+            )
+    for field in ("sha256", "header_sha256") if fv >= 2 else ("sha256",):
+        if not isinstance(header[field], str) or not _HEX64.fullmatch(header[field]):
+            raise _field_error(path, field, "64 lowercase hex digits", header[field])
+
+
+def _check_kind(
+    header: dict[str, Any], path: Path, kinds: tuple[str, ...] | None, max_version: int | None
+) -> None:
+    if kinds is not None and header["kind"] not in kinds:
+        raise BundleError(
+            f"{str(path)!r} holds a {header['kind']!r}, expected one of {list(kinds)}"
+        )
+    if max_version is not None and header["version"] > max_version:
+        raise BundleError(
+            f"{str(path)!r} holds {header['kind']} version {header['version']}, newer than "
+            f"this bayes_intent reads ({max_version}); upgrade bayes_intent"
+        )
+
+
+def _parse_header(
+    raw: bytes,
+    path: Path,
+    kinds: tuple[str, ...] | None = None,
+    max_version: int | None = None,
+) -> dict[str, Any]:
+    header = parse_json(raw, path)
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        raise BundleError(
+            f"{str(path)!r} is not a bayes_intent file (its 'format' field is "
+            f"{header.get('format') if isinstance(header, dict) else None!r}, expected "
+            f"{FORMAT_NAME!r})"
+        )
+    if "format_version" not in header:
+        raise BundleError(f"{str(path)!r} lacks the header field 'format_version'; it is damaged")
+    fv = header["format_version"]
+    if not isinstance(fv, int) or isinstance(fv, bool) or fv < 1:
+        raise _field_error(path, "format_version", "an integer >= 1", fv)
+    if fv > FORMAT_VERSION:
+        raise BundleError(
+            f"{str(path)!r} uses bundle format version {fv}, newer than this bayes_intent "
+            f"reads ({FORMAT_VERSION}); upgrade bayes_intent"
+        )
+    for key in _FIELDS[fv]:
+        if key not in header:
+            raise BundleError(f"{str(path)!r} lacks the header field {key!r}; it is damaged")
+    _check_fields(header, path)
+    if fv >= 2 and json_digest(header, "header_sha256") != header["header_sha256"]:
+        raise BundleError(
+            f"{str(path)!r}: the header does not match its checksum (field 'header_sha256'); "
+            "a field was edited or the file is damaged. Save the object again"
+        )
+    _check_kind(header, path, kinds, max_version)
+    return header
+
+
+def _read_bytes(json_path: Path) -> bytes:
+    try:
+        return json_path.read_bytes()
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError) as exc:
+        raise FileNotFoundError(f"no bundle header at {str(json_path)!r}") from exc
+
+
+def _changed(json_path: Path, raw: bytes) -> bool:
+    try:
+        return json_path.read_bytes() != raw
+    except OSError:
+        return True
+
+
+def read_header(
+    path: str | os.PathLike[str],
+    *,
+    kinds: tuple[str, ...] | None = None,
+    max_version: int | None = None,
+) -> dict[str, Any]:
     """Read and check a bundle's JSON header without loading its arrays.
 
     Parameters
     ----------
     path : str or path-like
-        Bundle stem or either of its two files.
+        Bundle stem or either of its files.
+    kinds : tuple of str, optional
+        Accepted values of the header's ``kind``; anything else raises `BundleError`.
+    max_version : int, optional
+        Newest schema version the caller understands.
 
     Returns
     -------
     dict
-        The header (``kind``, ``version``, ``meta``, ``arrays``, ...).
+        The header (``kind``, ``version``, ``meta``, ``arrays``, ...), every field checked.
+
+    Examples
+    --------
+    >>> read_header("model")["kind"]  # doctest: +SKIP
+    'GaussianHMM'
     """
     json_path, _ = bundle_paths(path)
-    if not json_path.is_file():
-        raise FileNotFoundError(f"no bundle header at {str(json_path)!r}")
-    try:
-        header = json.loads(json_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BundleError(
-            f"{str(json_path)!r} is not valid JSON ({exc}); the file is damaged or not a "
-            "bayes_intent file"
-        ) from exc
-    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-        raise BundleError(
-            f"{str(json_path)!r} is not a bayes_intent file (its 'format' field is "
-            f"{header.get('format') if isinstance(header, dict) else None!r}, expected "
-            f"{FORMAT_NAME!r})"
-        )
-    for key in ("format_version", "kind", "version", "meta", "arrays", "sha256"):
-        if key not in header:
-            raise BundleError(f"{str(json_path)!r} lacks the header field {key!r}; it is damaged")
-    if int(header["format_version"]) > FORMAT_VERSION:
-        raise BundleError(
-            f"{str(json_path)!r} uses bundle format version {header['format_version']}, newer "
-            f"than this bayes_intent reads ({FORMAT_VERSION}); upgrade bayes_intent"
-        )
-    return header
+    return _parse_header(_read_bytes(json_path), json_path, kinds, max_version)
 
 
 def read_bundle(
@@ -160,12 +650,15 @@ def read_bundle(
     kinds: tuple[str, ...] | None = None,
     max_version: int | None = None,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read a bundle, checking format, kind, version, checksum and array listing.
+    """Read a bundle, checking header fields, checksums, kind, version and array listing.
+
+    A concurrent save of the same name is tolerated: the reader returns the bundle as it
+    was before or after that save.
 
     Parameters
     ----------
     path : str or path-like
-        Bundle stem or either of its two files.
+        Bundle stem or either of its files.
     kinds : tuple of str, optional
         Accepted values of the header's ``kind``; anything else raises `BundleError`.
     max_version : int, optional
@@ -177,29 +670,42 @@ def read_bundle(
         The checked JSON header.
     arrays : dict of str to ndarray
         The arrays, loaded without pickle.
+
+    Examples
+    --------
+    >>> header, arrays = read_bundle("model")  # doctest: +SKIP
     """
-    header = read_header(path)
-    json_path, npz_path = bundle_paths(path)
-    if kinds is not None and header["kind"] not in kinds:
+    json_path, _ = bundle_paths(path)
+    for _ in range(_READ_ATTEMPTS):
+        raw = _read_bytes(json_path)
+        header = _parse_header(raw, json_path, kinds, max_version)
+        npz_path = _array_path(header, json_path)
+        try:
+            # One read: the bytes checked are the bytes parsed, whatever happens to the file.
+            payload = npz_path.read_bytes()
+        except FileNotFoundError:
+            if _changed(json_path, raw):
+                continue
+            raise BundleError(
+                f"the array file {str(npz_path)!r} of this bundle is missing"
+            ) from None
+        if hashlib.sha256(payload).hexdigest() != header["sha256"]:
+            if _changed(json_path, raw):
+                continue
+            raise BundleError(
+                f"the array file {str(npz_path)!r} does not match its header's checksum; it is "
+                "damaged or belongs to another bundle"
+            )
+        break
+    else:
         raise BundleError(
-            f"{str(json_path)!r} holds a {header['kind']!r}, expected one of {list(kinds)}"
-        )
-    if max_version is not None and int(header["version"]) > max_version:
-        raise BundleError(
-            f"{str(json_path)!r} holds {header['kind']} version {header['version']}, newer than "
-            f"this bayes_intent reads ({max_version}); upgrade bayes_intent"
-        )
-    if not npz_path.is_file():
-        raise BundleError(f"the array file {str(npz_path)!r} of this bundle is missing")
-    if _sha256(npz_path) != header["sha256"]:
-        raise BundleError(
-            f"the array file {str(npz_path)!r} does not match its header's checksum; it is "
-            "damaged or belongs to another bundle"
+            f"{str(json_path)!r} changed {_READ_ATTEMPTS} times while it was being read; "
+            "another process keeps saving it. Load it again when that is done"
         )
     try:
-        with np.load(npz_path, allow_pickle=False) as npz:
+        with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
-    except (ValueError, OSError, zipfile.BadZipFile) as exc:
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
         raise BundleError(f"cannot read the array file {str(npz_path)!r}: {exc}") from exc
     listed = header["arrays"]
     if set(listed) != set(arrays):

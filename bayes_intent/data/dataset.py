@@ -1,4 +1,9 @@
-"""Data-set folders: one bundle per recording plus a JSON manifest that lists them."""
+"""Data-set folders: one bundle per recording plus a JSON manifest that lists them.
+
+The manifest (version 2) carries a SHA-256 of a canonical serialization of its other fields,
+so an edited or damaged manifest is refused rather than loading recordings in the wrong
+order or with wrong metadata; version-1 manifests (no checksum) are still read.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +13,21 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from bayes_intent._io import BundleError
+from bayes_intent._io import (
+    BundleError,
+    atomic_write,
+    is_plain_name,
+    json_digest,
+    parse_json,
+    to_json,
+)
 from bayes_intent.data.recording import Recording
 
 __all__ = ["MANIFEST", "load_dataset", "save_dataset"]
 
 MANIFEST = "manifest.json"
 FORMAT_NAME = "bayes_intent-dataset"
-VERSION = 1
+VERSION = 2
 
 
 def save_dataset(
@@ -53,6 +65,10 @@ def save_dataset(
         meta = {}
     if not isinstance(meta, Mapping):
         raise TypeError(f"`meta` must be a dict; got {type(meta).__name__}")
+    try:
+        clean_meta = to_json(meta, "meta")
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"`meta` must be JSON-serializable; {exc}") from exc
     root = Path(folder)
     manifest = root / MANIFEST
     if manifest.exists() and not overwrite:
@@ -71,20 +87,15 @@ def save_dataset(
                 **{k: r.meta[k] for k in ("scenario", "user", "trial") if k in r.meta},
             }
         )
-    doc = {
+    doc: dict[str, Any] = {
         "format": FORMAT_NAME,
         "version": VERSION,
         "n_recordings": len(recs),
-        "meta": dict(meta),
-        "recordings": entries,
+        "meta": clean_meta,
+        "recordings": to_json(entries, "recordings"),
     }
-    try:
-        text = json.dumps(doc, indent=2, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"`meta` must be JSON-serializable; {exc}") from exc
-    tmp = manifest.with_name(MANIFEST + ".tmp")
-    tmp.write_text(text + "\n", encoding="utf-8")
-    os.replace(tmp, manifest)
+    doc["sha256"] = json_digest(doc, "sha256")
+    atomic_write(manifest, (json.dumps(doc, indent=2) + "\n").encode("utf-8"))
     return manifest
 
 
@@ -110,23 +121,42 @@ def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
             f"`folder` {str(root)!r} has no {MANIFEST}; it is not a data set written by "
             "save_dataset"
         )
-    try:
-        doc = json.loads(manifest.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BundleError(f"{str(manifest)!r} is not valid JSON ({exc}); it is damaged") from exc
+    doc = parse_json(manifest.read_bytes(), manifest)
     if not isinstance(doc, dict) or doc.get("format") != FORMAT_NAME:
         raise BundleError(f"{str(manifest)!r} is not a bayes_intent data-set manifest")
-    if not isinstance(doc.get("version"), int) or not isinstance(doc.get("recordings"), list):
+    version = doc.get("version")
+    if (
+        not isinstance(version, int)
+        or isinstance(version, bool)
+        or version < 1
+        or not isinstance(doc.get("recordings"), list)
+    ):
         raise BundleError(f"{str(manifest)!r} lacks a valid 'version' or 'recordings'; damaged")
-    if doc["version"] > VERSION:
+    if version > VERSION:
         raise BundleError(
-            f"{str(manifest)!r} has data-set version {doc['version']}, newer than this "
+            f"{str(manifest)!r} has data-set version {version}, newer than this "
             f"bayes_intent reads ({VERSION}); upgrade bayes_intent"
         )
-    if doc.get("n_recordings", len(doc["recordings"])) != len(doc["recordings"]):
+    if version >= 2 and doc.get("sha256") != json_digest(doc, "sha256"):
+        raise BundleError(
+            f"{str(manifest)!r} does not match its checksum (field 'sha256'); it was edited "
+            "or is damaged. Save the data set again"
+        )
+    if not isinstance(doc.get("meta", {}), dict):
+        raise BundleError(f"{str(manifest)!r} has a 'meta' that is not a JSON object; damaged")
+    n = doc.get("n_recordings", len(doc["recordings"]))
+    if isinstance(n, bool) or not isinstance(n, int) or n != len(doc["recordings"]):
         raise BundleError(f"{str(manifest)!r} lists fewer recordings than it declares; damaged")
     for e in doc["recordings"]:
-        if not isinstance(e, dict) or not isinstance(e.get("file"), str) or "/" in e["file"]:
+        if (
+            not isinstance(e, dict)
+            or not isinstance(e.get("file"), str)
+            or not is_plain_name(e["file"])
+            or not (
+                "n_samples" not in e
+                or (isinstance(e["n_samples"], int) and not isinstance(e["n_samples"], bool))
+            )
+        ):
             raise BundleError(f"{str(manifest)!r} has an invalid recording entry {e!r}")
     return doc
 

@@ -261,22 +261,47 @@ class Recording:
         -------
         Path
             The JSON header's path.
+
+        Raises
+        ------
+        ValueError, TypeError
+            The recording was edited in place into something `load` would refuse (a NaN in
+            ``data``, a ``time`` no longer increasing, mismatched lengths ...); nothing is
+            written.
         """
+        # Re-run the constructor's checks: attributes may have been edited in place since,
+        # and a file that `load` refuses must never be written.
+        try:
+            rec = Recording(
+                self.time,
+                self.data,
+                self.channels,
+                self.units,
+                self.rate,
+                labels=self.labels,
+                operator_labels=self.operator_labels,
+                meta=self.meta,
+            )
+        except (TypeError, ValueError) as exc:
+            raise (TypeError if isinstance(exc, TypeError) else ValueError)(
+                f"this Recording cannot be saved, it no longer passes the checks `load` "
+                f"applies: {exc}. Fix the attribute named or rebuild the Recording"
+            ) from exc
         return write_bundle(
             path,
             kind=KIND,
             version=VERSION,
             meta={
-                "channels": list(self.channels),
-                "units": list(self.units),
-                "rate": self.rate,
-                "meta": self.meta,
+                "channels": list(rec.channels),
+                "units": list(rec.units),
+                "rate": rec.rate,
+                "meta": rec.meta,
             },
             arrays={
-                "time": self.time,
-                "data": self.data,
-                "labels": self.labels,
-                "operator_labels": self.operator_labels,
+                "time": rec.time,
+                "data": rec.data,
+                "labels": rec.labels,
+                "operator_labels": rec.operator_labels,
             },
         )
 

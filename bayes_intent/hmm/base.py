@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import inspect
+import numbers
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -742,8 +743,11 @@ class BaseHMM:
         params["topology"] = params["topology"] if isinstance(params["topology"], str) else None
         if "emission" in params:  # the generic HMM: its emission is saved as arrays below
             params["emission"] = None
+        seed = params["random_state"]
+        # Integer seeds, NumPy ones included, are kept; a Generator or SeedSequence has no JSON
+        # form (its state is not the seed it was made from) and is saved as None.
         params["random_state"] = (
-            params["random_state"] if isinstance(params["random_state"], int | None) else None
+            int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
         )
         meta = {
             "params": params,

@@ -2,9 +2,16 @@
 
 from bayes_intent.reports.posterior import (
     SECTIONS,
+    PosteriorFileError,
     PosteriorReport,
     load_posterior,
     posterior_report,
 )
 
-__all__ = ["SECTIONS", "PosteriorReport", "load_posterior", "posterior_report"]
+__all__ = [
+    "SECTIONS",
+    "PosteriorFileError",
+    "PosteriorReport",
+    "load_posterior",
+    "posterior_report",
+]

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from bayes_intent._io import BundleError
+from bayes_intent._io import BundleError, bundle_files
 from bayes_intent.data import Recording, load_dataset, read_manifest, save_dataset, segments
 
 
@@ -113,7 +113,7 @@ def test_equality_detects_differences():
 def test_load_refuses_damage(tmp_path):
     r = make()
     r.save(tmp_path / "rec")
-    npz = tmp_path / "rec.npz"
+    npz = bundle_files(tmp_path / "rec")[1]
     raw = bytearray(npz.read_bytes())
     raw[-5] ^= 0xFF
     npz.write_bytes(bytes(raw))
@@ -141,7 +141,7 @@ def test_dataset_round_trip(tmp_path):
     recs = [make(seed=i, meta={"scenario": "s", "user": i // 2, "trial": i % 2}) for i in range(4)]
     m = save_dataset(recs, tmp_path / "ds", meta={"seed": 3})
     doc = read_manifest(tmp_path / "ds")
-    assert m.name == "manifest.json" and doc["version"] == 1 and doc["meta"] == {"seed": 3}
+    assert m.name == "manifest.json" and doc["version"] == 2 and doc["meta"] == {"seed": 3}
     assert [e["user"] for e in doc["recordings"]] == [0, 0, 1, 1]
     back = load_dataset(tmp_path / "ds")
     assert back == recs
@@ -165,7 +165,7 @@ def test_dataset_errors(tmp_path):
         load_dataset(tmp_path / "empty")
     recs = [make(seed=i) for i in range(2)]
     save_dataset(recs, tmp_path / "ds")
-    (tmp_path / "ds" / "rec_00001.npz").unlink()
+    bundle_files(tmp_path / "ds" / "rec_00001")[1].unlink()
     with pytest.raises(BundleError, match="missing"):
         load_dataset(tmp_path / "ds")
     (tmp_path / "ds" / "rec_00001.json").unlink()

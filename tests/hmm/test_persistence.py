@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bayes_intent
-from bayes_intent._io import BundleError
+from bayes_intent._io import BundleError, bundle_files, json_digest
 from bayes_intent.hmm import GMMHMM, CategoricalHMM, GaussianHMM
 
 
@@ -41,6 +41,12 @@ def test_round_trip_is_exact(tmp_path, model):
     np.testing.assert_array_equal(loaded.topology_.trans_mask, model.topology_.trans_mask)
 
 
+def _write_signed(path, header):
+    """Write an edited header with a valid checksum, as a (future) writer would."""
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    path.write_text(json.dumps(header))
+
+
 def _saved(tmp_path):
     model = GaussianHMM.from_params([1.0], [[1.0]], [[0.0]], [[1.0]])
     return model.save(tmp_path / "m")
@@ -48,7 +54,7 @@ def _saved(tmp_path):
 
 def test_damaged_array_file(tmp_path):
     path = _saved(tmp_path)
-    npz = path.with_suffix(".npz")
+    npz = bundle_files(path)[1]
     npz.write_bytes(npz.read_bytes()[:-10] + b"0123456789")
     with pytest.raises(BundleError, match="does not match its header's checksum"):
         bayes_intent.load(path)
@@ -70,7 +76,7 @@ def test_foreign_json(tmp_path):
 
 def test_missing_array_file(tmp_path):
     path = _saved(tmp_path)
-    path.with_suffix(".npz").unlink()
+    bundle_files(path)[1].unlink()
     with pytest.raises(BundleError, match="is missing"):
         bayes_intent.load(path)
 
@@ -79,7 +85,7 @@ def test_newer_schema_version(tmp_path):
     path = _saved(tmp_path)
     header = json.loads(path.read_text())
     header["version"] = 99
-    path.write_text(json.dumps(header))
+    _write_signed(path, header)
     with pytest.raises(BundleError, match="version 99, newer than this bayes_intent reads"):
         from bayes_intent._io import read_bundle
 
@@ -90,7 +96,7 @@ def test_unknown_kind(tmp_path):
     path = _saved(tmp_path)
     header = json.loads(path.read_text())
     header["kind"] = "Teleporter"
-    path.write_text(json.dumps(header))
+    _write_signed(path, header)
     with pytest.raises(
         BundleError, match="holds a 'Teleporter', which this version of bayes_intent cannot load"
     ):
@@ -119,7 +125,7 @@ def test_inconsistent_parameters_in_file(tmp_path):
 
 def test_pickle_is_never_used(tmp_path):
     path = _saved(tmp_path)
-    with np.load(path.with_suffix(".npz"), allow_pickle=False) as npz:
+    with np.load(bundle_files(path)[1], allow_pickle=False) as npz:
         assert all(npz[name].dtype != object for name in npz.files)
 
 
@@ -145,7 +151,7 @@ def test_registered_newer_version_is_refused_by_load(tmp_path):
     path = _saved(tmp_path)
     header = json.loads(path.read_text())
     header["version"] = 2
-    path.write_text(json.dumps(header))
+    _write_signed(path, header)
     with pytest.raises(
         BundleError, match="GaussianHMM version 2, newer than this bayes_intent reads \\(1\\)"
     ):
