@@ -20,9 +20,11 @@ header is the single commit point, so at every instant the header names a comple
 file whose checksum it carries: a reader sees either the whole old bundle or the whole new
 one, never a mix, also while other processes save the same name. Temporary files have
 unique names, so concurrent writers never collide. After the commit the array file the old
-header named is removed; array files and temporaries left by a writer that crashed are
-removed by a later save of the same name once they are older than a minute (younger ones
-may belong to a save still in progress).
+header named is removed; where the OS has ``flock`` the short commit step (read the old
+header, replace it, remove its array file) holds an advisory lock on the folder, so racing
+saves cannot leave superseded array files behind. Array files and temporaries left by a
+writer that crashed are removed by a later save of the same name once they are older than
+a minute (younger ones may belong to a save still in progress). Readers take no lock.
 
 Loading checks every header field's type, the header checksum, the kind, the versions, the
 array checksum and the array listing, so a damaged, truncated, edited, foreign or
@@ -32,6 +34,7 @@ producing a half-loaded or wrong object.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
@@ -42,7 +45,7 @@ import re
 import secrets
 import time
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -310,6 +313,27 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+@contextlib.contextmanager
+def _commit_lock(folder: Path) -> Iterator[None]:
+    """Serialize the commit step of saves into one folder (advisory; POSIX only).
+
+    Readers never take it. Without it two saves racing between reading the old header and
+    replacing it would each remove the same superseded array file and leave the other's
+    behind; with it every superseded file is removed by the save that replaced it.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no flock; leftovers are swept by age instead
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def _unlink_quietly(path: Path) -> None:
     try:
         path.unlink()
@@ -482,20 +506,23 @@ def write_bundle(
 
     folder = json_path.parent
     folder.mkdir(parents=True, exist_ok=True)
-    previous = _named_array(json_path)
     npz_path = folder / npz_name
     committed = False
     try:
         atomic_write(npz_path, payload)
         _fsync_dir(folder)  # the array file is durable before a header can name it
-        atomic_write(json_path, text.encode("utf-8"))
-        committed = True
-        _fsync_dir(folder)
+        with _commit_lock(folder):
+            previous = _named_array(json_path)
+            atomic_write(json_path, text.encode("utf-8"))  # the commit point
+            committed = True
+            try:
+                _fsync_dir(folder)
+            finally:  # the superseded array file goes even if the folder sync failed
+                _sweep(json_path, previous)
     except BaseException:
         if not committed:
             _unlink_quietly(npz_path)
         raise
-    _sweep(json_path, previous)
     return json_path
 
 

@@ -139,6 +139,9 @@ class BaseHMM:
     # the states anyway, and 1e-3 gave the same fitted likelihoods as running to a fixed
     # point on the Gaussian benchmark cases at half the passes
     _kmeans_tol = 1e-3
+    # The emission family (`Emission.kind`) this class builds; loading refuses another one,
+    # so a file cannot turn, say, a GaussianHMM into a GMMHMM. None: any family (`HMM`).
+    _emission_kind: str | None = None
 
     def __init__(
         self,
@@ -791,6 +794,11 @@ class BaseHMM:
                 k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith("emission.")
             }
             emission = emission_from_arrays(meta["emission"], emission_arrays)
+            if cls._emission_kind is not None and emission.kind != cls._emission_kind:
+                raise ValueError(
+                    f"a {cls.__name__} has a {cls._emission_kind!r} emission; the file holds "
+                    f"a {emission.kind!r} one"
+                )
             emission.validate()
             if "emission" in params:
                 params["emission"] = emission.copy()

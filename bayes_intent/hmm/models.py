@@ -66,6 +66,8 @@ class GaussianHMM(BaseHMM):
     True
     """
 
+    _emission_kind = "gaussian"
+
     def __init__(
         self,
         n_states: int = 1,
@@ -188,6 +190,7 @@ class GMMHMM(BaseHMM):
     # k-means to a fixed point: mixture EM is sensitive to where each state's rows start
     # (a looser tolerance changed which local optimum 20 iterations reached)
     _kmeans_tol = 0.0
+    _emission_kind = "gmm"
 
     def __init__(
         self,
@@ -360,6 +363,8 @@ class CategoricalHMM(BaseHMM):
     ``X`` has shape (n_samples, 1) of integer symbols (a 1-D array is not accepted, as in the
     other estimators).
     """
+
+    _emission_kind = "categorical"
 
     def __init__(
         self,
