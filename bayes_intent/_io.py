@@ -428,8 +428,11 @@ def _sweep(json_path: Path, previous: str | None) -> None:
         entries = list(os.scandir(folder))
     except OSError:
         return
+    prefixes = (f"{stem}.", f".{stem}.")  # cheap test first: data-set folders hold many files
     for entry in entries:
-        if entry.name == current or not leftovers.fullmatch(entry.name):
+        if not entry.name.startswith(prefixes) or entry.name == current:
+            continue
+        if not leftovers.fullmatch(entry.name):
             continue
         try:
             if now - entry.stat(follow_symlinks=False).st_mtime > _ORPHAN_AGE:

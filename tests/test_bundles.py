@@ -439,3 +439,52 @@ def test_a_recording_edited_into_an_invalid_one_is_not_saved(tmp_path, edit, mes
         rec.save(tmp_path / "other")
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
     assert Recording.load(tmp_path / "rec") == good
+
+
+def test_write_bundle_checks_the_arrays_mapping(tmp_path):
+    with pytest.raises(TypeError, match="`arrays` must be a dict of name to array; got list"):
+        write_bundle(tmp_path / "x", kind="X", version=1, meta={}, arrays=[])  # type: ignore[arg-type]
+    with pytest.raises(
+        TypeError, match="`arrays` must have non-empty string names; got the name 3"
+    ):
+        write_bundle(tmp_path / "x", kind="X", version=1, meta={}, arrays={3: np.zeros(1)})  # type: ignore[dict-item]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_header_that_keeps_changing_is_given_up_on(tmp_path, monkeypatch):
+    path = _model(1.0).save(tmp_path / "m")
+    bundle_files(path)[1].unlink()
+    monkeypatch.setattr(_io, "_changed", lambda json_path, raw: True)
+    with pytest.raises(BundleError, match=f"{path}.*changed 8 times while it was being read"):
+        read_bundle(path)
+
+
+def _forge(path, payload: bytes, arrays: dict):
+    """Replace a bundle's array file by ``payload`` with a header that vouches for it."""
+    header = json.loads(path.read_text())
+    npz = path.parent / header["npz"]
+    npz.write_bytes(payload)
+    header["sha256"] = _io.hashlib.sha256(payload).hexdigest()
+    header["arrays"] = arrays
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    path.write_text(json.dumps(header))
+    return npz
+
+
+def test_array_files_that_match_their_checksum_are_still_checked(tmp_path):
+    import io
+
+    path = _model(1.0).save(tmp_path / "m")
+    npz = _forge(path, b"not a zip file", {})
+    with pytest.raises(BundleError, match=f"cannot read the array file '{npz}'"):
+        read_bundle(path)
+    buf = io.BytesIO()
+    np.savez(buf, a=np.zeros(2))
+    _forge(path, buf.getvalue(), {"b": {"shape": [2], "dtype": "<f8"}})
+    with pytest.raises(BundleError, match=r"holds arrays \['a'\], its header lists \['b'\]"):
+        read_bundle(path)
+    _forge(path, buf.getvalue(), {"a": {"shape": [3], "dtype": "<f8"}})
+    with pytest.raises(
+        BundleError, match=r"array 'a' .* has shape \(2,\) and dtype <f8, its header says \(3,\)"
+    ):
+        read_bundle(path)

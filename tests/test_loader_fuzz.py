@@ -23,7 +23,13 @@ from bayes_intent.hmm import GMMHMM, CategoricalHMM, GaussianHMM
 from bayes_intent.network.spotting import GestureSpotter
 from bayes_intent.recognize.classifier import HMMClassifier
 from bayes_intent.recognize.task import TaskRecognizer
-from bayes_intent.reports import PosteriorFileError, load_posterior
+from bayes_intent.reports import (
+    PosteriorFileError,
+    load_posterior,
+    posterior_digest,
+    save_posterior,
+)
+from bayes_intent.reports.files import DIGEST_ATTR
 
 SEED = 20261218
 _ODD_VALUES = [None, -1, 0, 1.5, "abc", "", [], {}, True, "../x.npz", 10**20, [1, 2], {"a": 1}]
@@ -109,19 +115,16 @@ def _recording(seed):
     )
 
 
-def _posterior(path: Path) -> Path:
+def _posterior_tree() -> xr.DataTree:
     rng = np.random.default_rng(SEED)
+    mu = rng.normal(size=(2, 20))
+    mu[1, 7] = 1234.5678  # a value the tests can find in the file's bytes
     post = xr.Dataset(
-        {
-            "mu": (("chain", "draw"), rng.normal(size=(2, 20))),
-            "p": (("chain", "draw", "state"), rng.random((2, 20, 3))),
-        }
+        {"mu": (("chain", "draw"), mu), "p": (("chain", "draw", "state"), rng.random((2, 20, 3)))},
+        coords={"state": ["rest", "reach", "grasp"]},
     )
     stats = xr.Dataset({"diverging": (("chain", "draw"), np.zeros((2, 20), dtype=bool))})
-    xr.DataTree.from_dict({"posterior": post, "sample_stats": stats}).to_netcdf(
-        path, engine="h5netcdf"
-    )
-    return path
+    return xr.DataTree.from_dict({"posterior": post, "sample_stats": stats})
 
 
 # ------------------------------------------------------------------ damage
@@ -264,7 +267,7 @@ def test_damaged_datasets_are_refused(tmp_path):
 
 
 def _same_structure(a: xr.DataTree, b: xr.DataTree) -> bool:
-    """Same groups, variables, dimensions, shapes and dtypes (values are not checksummed)."""
+    """Same groups, variables, dimensions, shapes and dtypes."""
 
     def shape(t):
         return {
@@ -279,22 +282,52 @@ def _same_structure(a: xr.DataTree, b: xr.DataTree) -> bool:
 # h5netcdf's File.__del__ trips over a file it failed to open (AttributeError '_writable');
 # that is reported as unraisable during garbage collection, after our error was raised.
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_damaged_posterior_files_fail_with_the_file_named(tmp_path):
+def test_damaged_posterior_files_are_refused(tmp_path):
     folder = tmp_path / "saved"
     folder.mkdir()
-    path = _posterior(folder / "post.nc")
-    original = load_posterior(path)
-    loaded_values = []
+    tree = _posterior_tree()
+    path = save_posterior(tree, folder / "post.nc")
+    assert tree.attrs == {}  # the caller's tree is not changed
+    back = load_posterior(path)
+    assert back.attrs.pop(DIGEST_ATTR) == posterior_digest(tree)
+    assert back.identical(tree)
+    counts = _fuzz(
+        folder,
+        lambda: load_posterior(path),
+        xr.DataTree.identical,
+        PosteriorFileError,
+        80,
+        SEED + 2,
+    )
+    assert counts["refused"] >= 40, counts
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_damaged_plain_netcdf_posteriors_fail_clearly_or_keep_their_structure(tmp_path):
+    folder = tmp_path / "saved"
+    folder.mkdir()
+    path = folder / "post.nc"
+    _posterior_tree().to_netcdf(path, engine="h5netcdf")  # no checksum of the values
 
     def same(obj, orig):
-        if obj.identical(orig):
-            return True
-        loaded_values.append(1)  # a flip inside raw numbers: netCDF carries no checksum
-        return _same_structure(obj, orig)
+        return obj.identical(orig) or _same_structure(obj, orig)
 
-    counts = _fuzz(folder, lambda: load_posterior(path), same, PosteriorFileError, 80, SEED + 2)
+    counts = _fuzz(folder, lambda: load_posterior(path), same, PosteriorFileError, 40, SEED + 3)
     assert counts["refused"] >= 20, counts
-    assert original.identical(load_posterior(path))
+
+
+def test_a_changed_value_in_a_saved_posterior_is_caught_by_its_checksum(tmp_path):
+    path = save_posterior(_posterior_tree(), tmp_path / "post.nc")
+    raw = path.read_bytes()
+    marker = np.float64(1234.5678).tobytes()
+    assert raw.count(marker) == 1
+    path.write_bytes(raw.replace(marker, np.float64(1234.0).tobytes()))
+    with pytest.raises(PosteriorFileError, match=f"{path}.*does not match its checksum"):
+        load_posterior(path)
+    plain = tmp_path / "plain.nc"  # the same damage in a plain file goes unnoticed
+    _posterior_tree().to_netcdf(plain, engine="h5netcdf")
+    plain.write_bytes(plain.read_bytes().replace(marker, np.float64(1234.0).tobytes()))
+    assert float(load_posterior(plain)["posterior"]["mu"][1, 7]) == 1234.0
 
 
 def test_a_posterior_file_without_a_posterior_group_is_refused(tmp_path):
@@ -307,3 +340,5 @@ def test_a_posterior_file_without_a_posterior_group_is_refused(tmp_path):
     path.write_bytes(b"not a netCDF file")
     with pytest.raises(PosteriorFileError, match=f"{path}.*is not a readable netCDF posterior"):
         load_posterior(path)
+    with pytest.raises(TypeError, match="`idata` must be an xarray.DataTree; got dict"):
+        save_posterior({}, tmp_path / "x.nc")

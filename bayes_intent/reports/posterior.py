@@ -35,14 +35,9 @@ from bayes_intent.bayes.predictive import (
 )
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.reports import _figures
+from bayes_intent.reports.files import load_posterior
 
-__all__ = [
-    "PosteriorFileError",
-    "PosteriorReport",
-    "posterior_report",
-    "load_posterior",
-    "SECTIONS",
-]
+__all__ = ["PosteriorReport", "posterior_report", "load_posterior", "SECTIONS"]
 
 SECTIONS = (
     "verdict",
@@ -83,54 +78,6 @@ class PosteriorReport:
     figures: dict[str, Path] = field(default_factory=dict)
     diagnostics: dict[str, Any] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
-
-
-class PosteriorFileError(ValueError):
-    """A posterior file cannot be read: damaged, truncated, not netCDF, or without a posterior."""
-
-
-def load_posterior(path: str | Path) -> xr.DataTree:
-    """Read ArviZ data from a netCDF file (``idata.to_netcdf(path)`` writes one).
-
-    Parameters
-    ----------
-    path : str or Path
-        A netCDF-4 (HDF5) file holding at least a ``posterior`` group.
-
-    Returns
-    -------
-    xarray.DataTree
-        Fully loaded; the file is closed.
-
-    Raises
-    ------
-    PosteriorFileError
-        The file is damaged, truncated, not netCDF, or has no ``posterior`` group; the
-        message names the file.
-
-    Examples
-    --------
-    >>> idata = load_posterior("post.nc")  # doctest: +SKIP
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"`idata` file {str(p)!r} does not exist; pass a netCDF file or DataTree")
-    try:
-        tree = _arviz.load(p)
-    # h5py, h5netcdf and xarray raise many unrelated types on a damaged file (OSError,
-    # KeyError, TypeError, RuntimeError, ...); all of them mean the same thing here.
-    except Exception as exc:
-        raise PosteriorFileError(
-            f"`idata` file {str(p)!r} is not a readable netCDF posterior "
-            f"({type(exc).__name__}: {str(exc)[:200]}); it is damaged, truncated or not a "
-            "netCDF-4 file. Write it again with idata.to_netcdf(path)"
-        ) from exc
-    if "posterior" not in tree.children:
-        raise PosteriorFileError(
-            f"`idata` file {str(p)!r} has no 'posterior' group (it has "
-            f"{sorted(tree.children)}); pass the file written from sample_posterior's result"
-        )
-    return tree
 
 
 def _is_hmm(idata: xr.DataTree) -> bool:

@@ -212,3 +212,31 @@ def test_dataset_errors(tmp_path):
     )
     with pytest.raises(BundleError, match="the manifest says 5"):
         load_dataset(tmp_path / "ds")
+
+
+def test_dataset_manifest_edits_fail_its_checksum(tmp_path):
+    save_dataset([make(seed=i, meta={"user": i}) for i in range(2)], tmp_path / "ds")
+    man = tmp_path / "ds" / "manifest.json"
+    doc = json.loads(man.read_text())
+    doc["recordings"] = doc["recordings"][::-1]  # would load the recordings swapped
+    man.write_text(json.dumps(doc))
+    with pytest.raises(BundleError, match="manifest.json' does not match its checksum"):
+        load_dataset(tmp_path / "ds")
+    man.write_text(
+        json.dumps({"format": "bayes_intent-dataset", "version": 1, "meta": [], "recordings": []})
+    )
+    with pytest.raises(BundleError, match="has a 'meta' that is not a JSON object"):
+        load_dataset(tmp_path / "ds")
+
+
+def test_dataset_entries_cannot_point_outside_the_folder(tmp_path):
+    save_dataset([make()], tmp_path / "ds")
+    man = tmp_path / "ds" / "manifest.json"
+    for name in ("..", "../rec_00000", "..\\rec", ""):
+        man.write_text(
+            json.dumps(
+                {"format": "bayes_intent-dataset", "version": 1, "recordings": [{"file": name}]}
+            )
+        )
+        with pytest.raises(BundleError, match="invalid recording entry"):
+            load_dataset(tmp_path / "ds")
