@@ -250,7 +250,7 @@ class Recording:
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the recording as a bundle (``path.json`` + ``path.npz``).
+        """Write the recording as a bundle (``path.json`` + the array file it names).
 
         Parameters
         ----------

@@ -770,7 +770,8 @@ class BaseHMM:
         Parameters
         ----------
         path : str or path-like
-            File stem; ``path.json`` and ``path.npz`` are written.
+            File stem; ``path.json`` and the array file it names (``path.<id>.npz``) are
+            written (see `bayes_intent._io` for the layout).
 
         Returns
         -------
