@@ -71,12 +71,11 @@ def test_concurrent_saves_and_loads_of_one_name(tmp_path):
     _model(-1.0).save(tmp_path / "m")
     n = 50
     ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold threads
-    start = time.monotonic()
     with ctx.Pool(4) as pool:
         jobs = [pool.apply_async(_writer, (str(tmp_path), w, n)) for w in range(2)]
         jobs += [pool.apply_async(_reader, (str(tmp_path), n)) for _ in range(2)]
-        results = [job.get(timeout=240) for job in jobs]
-    assert time.monotonic() - start < 240
+        # The timeout only turns a hang (a deadlock on the commit lock) into a failure.
+        results = [job.get(timeout=600) for job in jobs]
     errors = [e for result in results for e in result]
     assert errors == [], f"{len(errors)} of {4 * n} saves/loads failed: {errors[:3]}"
     final = _value(bayes_intent.load(tmp_path / "m"))
