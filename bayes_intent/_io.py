@@ -24,7 +24,10 @@ header named is removed; where the OS has ``flock`` the short commit step (read 
 header, replace it, remove its array file) holds an advisory lock on the folder, so racing
 saves cannot leave superseded array files behind. Array files and temporaries left by a
 writer that crashed are removed by a later save of the same name once they are older than
-a minute (younger ones may belong to a save still in progress). Readers take no lock.
+a minute (younger ones may belong to a save still in progress). Readers take no lock: one
+that finds the array file gone (a save replaced the header and removed it meanwhile) reads
+the new header again. The crash-safe replacement lives in `bayes_intent._atomic`, the JSON
+rules (metadata conversion, strict parsing, canonical digests) in `bayes_intent._json`.
 
 Loading checks every header field's type, the header checksum, the kind, the versions, the
 array checksum and the array listing, so a damaged, truncated, edited, foreign or
@@ -34,37 +37,35 @@ producing a half-loaded or wrong object.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import json
-import math
 import numbers
 import os
 import re
 import secrets
 import time
 import zipfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from bayes_intent import _atomic
+from bayes_intent._json import json_digest, parse_json, to_json
+from bayes_intent.exceptions import BundleError
 
 FORMAT_NAME = "bayes_intent-bundle"
 FORMAT_VERSION = 2
 
 __all__ = [
     "BundleError",
-    "atomic_write",
     "bundle_files",
     "bundle_paths",
     "is_plain_name",
-    "json_digest",
-    "parse_json",
     "read_bundle",
     "read_header",
-    "to_json",
     "write_bundle",
 ]
 
@@ -80,10 +81,6 @@ _FIELDS = {
     1: ("format_version", "kind", "version", "meta", "arrays", "sha256"),
     2: ("format_version", "kind", "version", "meta", "arrays", "npz", "sha256", "header_sha256"),
 }
-
-
-class BundleError(ValueError):
-    """A file is not a readable bayes_intent bundle (damaged, foreign, edited or too new)."""
 
 
 # ---------------------------------------------------------------------------------- names
@@ -172,216 +169,7 @@ def _array_path(header: dict[str, Any], json_path: Path) -> Path:
     return json_path.parent / header["npz"]
 
 
-# ---------------------------------------------------------------------------------- JSON
-def to_json(value: Any, name: str = "meta") -> Any:
-    """Convert metadata to plain JSON values, naming the first entry that cannot be.
-
-    NumPy scalars become Python ``bool`` / ``int`` / ``float`` / ``str`` and tuples become
-    lists, so what is written is exactly what a reload gives back.
-
-    Parameters
-    ----------
-    value : object
-        ``None``, bool, str, int, float (finite), NumPy scalars of those, and lists, tuples
-        and dicts with string keys of those.
-    name : str
-        How the value is named in messages, e.g. ``"meta"``.
-
-    Returns
-    -------
-    object
-        The same data as plain JSON values.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> to_json({"n": np.int64(3), "shape": (2, np.float32(0.5)), "ok": np.bool_(True)})
-    {'n': 3, 'shape': [2, 0.5], 'ok': True}
-    """
-    if value is None or type(value) in (bool, str, int):
-        return value
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, str):
-        return str(value)
-    if isinstance(value, numbers.Integral):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        f = float(value)
-        if not math.isfinite(f):
-            raise ValueError(
-                f"`{name}` must be a finite number to be saved as JSON; got {value!r}. "
-                "Replace it with None or a finite value"
-            )
-        return f
-    if isinstance(value, Mapping):
-        out: dict[str, Any] = {}
-        for key, item in value.items():
-            if not isinstance(key, str):
-                raise TypeError(
-                    f"`{name}` must have string keys to be saved as JSON; got the key {key!r} "
-                    f"of type {type(key).__name__}. Convert the keys with str()"
-                )
-            out[str(key)] = to_json(item, f"{name}[{key!r}]")
-        return out
-    if isinstance(value, list | tuple):
-        return [to_json(item, f"{name}[{i}]") for i, item in enumerate(value)]
-    text = repr(value)
-    raise TypeError(
-        f"`{name}` must be JSON-serializable (None, bool, str, int, float, or a list, tuple or "
-        f"dict of those); got {type(value).__name__} {text[:80]}. Save arrays as bundle "
-        "arrays and convert other objects to plain values first"
-    )
-
-
-def json_digest(doc: Mapping[str, Any], exclude: str) -> str:
-    """SHA-256 of a canonical serialization of ``doc`` without its field ``exclude``.
-
-    Parameters
-    ----------
-    doc : dict
-        Plain JSON data (as `to_json` returns or `json.loads` gives).
-    exclude : str
-        The field that will hold the digest.
-
-    Returns
-    -------
-    str
-        64 lowercase hex digits.
-
-    Examples
-    --------
-    >>> json_digest({"a": 1, "sum": "x"}, "sum") == json_digest({"a": 1}, "sum")
-    True
-    """
-    body = {k: v for k, v in doc.items() if k != exclude}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
-    return hashlib.sha256(text.encode("ascii")).hexdigest()
-
-
-def _strict_object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"duplicate key {key!r}")
-        out[key] = value
-    return out
-
-
-def _reject_constant(token: str) -> Any:
-    raise ValueError(f"non-finite number {token}")
-
-
-def parse_json(raw: bytes, path: Path) -> Any:
-    """Decode strict JSON (no NaN/Infinity, no repeated keys) or raise `BundleError`.
-
-    Parameters
-    ----------
-    raw : bytes
-        The file's content.
-    path : Path
-        The file, named in the error.
-
-    Returns
-    -------
-    object
-        The decoded JSON value.
-    """
-    try:
-        return json.loads(
-            raw.decode("utf-8"),
-            object_pairs_hook=_strict_object,
-            parse_constant=_reject_constant,
-        )
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise BundleError(
-            f"{str(path)!r} is not valid JSON ({exc}); the file is damaged or not a "
-            "bayes_intent file"
-        ) from exc
-
-
 # ---------------------------------------------------------------------------------- writing
-def _fsync_dir(folder: Path) -> None:
-    """Make renames in ``folder`` durable where the OS can open folders (not Windows)."""
-    flags = getattr(os, "O_DIRECTORY", None)
-    if flags is None:
-        return
-    fd = os.open(folder, os.O_RDONLY | flags)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-@contextlib.contextmanager
-def _commit_lock(folder: Path) -> Iterator[None]:
-    """Serialize the commit step of saves into one folder (advisory; POSIX only).
-
-    Readers never take it. Without it two saves racing between reading the old header and
-    replacing it would each remove the same superseded array file and leave the other's
-    behind; with it every superseded file is removed by the save that replaced it.
-    """
-    try:
-        import fcntl
-    except ImportError:  # Windows: no flock; leftovers are swept by age instead
-        yield
-        return
-    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
-    finally:
-        os.close(fd)  # releases the lock
-
-
-def _unlink_quietly(path: Path) -> None:
-    try:
-        path.unlink()
-    except OSError:
-        pass
-
-
-def atomic_write(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Replace ``path`` by ``data`` atomically: unique temporary file, fsync, rename.
-
-    Readers see the old content or the new, never a part. The temporary file
-    ``.<name>.<random>.tmp`` lives in the same folder and is removed on any error.
-
-    Parameters
-    ----------
-    path : str or path-like
-        Target file; its folder must exist.
-    data : bytes
-        The whole new content.
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Examples
-    --------
-    >>> atomic_write("notes.txt", b"hello")  # doctest: +SKIP
-    """
-    target = Path(path)
-    tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    fd = os.open(tmp, flags, 0o666)
-    try:
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view) :]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-    except BaseException:
-        _unlink_quietly(tmp)
-        raise
-    return target
-
-
 def _check_arrays(arrays: Mapping[str, Any]) -> dict[str, np.ndarray]:
     if not isinstance(arrays, Mapping):
         raise TypeError(f"`arrays` must be a dict of name to array; got {type(arrays).__name__}")
@@ -418,7 +206,7 @@ def _sweep(json_path: Path, previous: str | None) -> None:
     folder, stem = json_path.parent, _stem(json_path)
     current = _named_array(json_path)
     if previous is not None and previous != current:
-        _unlink_quietly(folder / previous)
+        _atomic.unlink_quietly(folder / previous)
     leftovers = re.compile(
         rf"{re.escape(stem)}\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz"
         rf"|\.{re.escape(stem)}(\.[0-9a-f]{{{_TOKEN_HEX}}}\.npz|\.json)\.[0-9a-f]{{16}}\.tmp"
@@ -436,7 +224,7 @@ def _sweep(json_path: Path, previous: str | None) -> None:
             continue
         try:
             if now - entry.stat(follow_symlinks=False).st_mtime > _ORPHAN_AGE:
-                _unlink_quietly(Path(entry.path))
+                _atomic.unlink_quietly(Path(entry.path))
         except OSError:
             pass
 
@@ -512,19 +300,19 @@ def write_bundle(
     npz_path = folder / npz_name
     committed = False
     try:
-        atomic_write(npz_path, payload)
-        _fsync_dir(folder)  # the array file is durable before a header can name it
-        with _commit_lock(folder):
+        _atomic.atomic_write(npz_path, payload)
+        _atomic.fsync_dir(folder)  # the array file is durable before a header can name it
+        with _atomic.commit_lock(folder):
             previous = _named_array(json_path)
-            atomic_write(json_path, text.encode("utf-8"))  # the commit point
+            _atomic.atomic_write(json_path, text.encode("utf-8"))  # the commit point
             committed = True
             try:
-                _fsync_dir(folder)
+                _atomic.fsync_dir(folder)
             finally:  # the superseded array file goes even if the folder sync failed
                 _sweep(json_path, previous)
     except BaseException:
         if not committed:
-            _unlink_quietly(npz_path)
+            _atomic.unlink_quietly(npz_path)
         raise
     return json_path
 

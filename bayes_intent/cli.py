@@ -35,7 +35,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--out", required=True, help="data-set folder to write")
     rep = sub.add_parser("report", help="HTML diagnostic report of a saved posterior (netCDF)")
-    rep.add_argument("idata", help="posterior saved with idata.to_netcdf(...)")
+    rep.add_argument(
+        "idata", help="posterior saved with reports.save_posterior (or idata.to_netcdf)"
+    )
     rep.add_argument("--out", required=True, help="HTML file to write (figures beside it)")
     rep.add_argument("--sequence", type=int, default=0, help="sequence to show segmented")
     rep.add_argument("--rhat-max", type=float, default=1.01)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConvergenceWarning", "NumericalWarning", "NotFittedError"]
+__all__ = ["BundleError", "ConvergenceWarning", "NumericalWarning", "NotFittedError"]
 
 
 class ConvergenceWarning(UserWarning):
@@ -15,3 +15,7 @@ class NumericalWarning(UserWarning):
 
 class NotFittedError(ValueError, AttributeError):
     """A model was used before `fit` or `from_params` gave it parameters."""
+
+
+class BundleError(ValueError):
+    """A file is not a readable bayes_intent file (damaged, foreign, edited or too new)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -12,17 +13,16 @@ import numpy as np
 import pytest
 
 import bayes_intent
-from bayes_intent import _io
+from bayes_intent import _atomic, _io
 from bayes_intent._io import (
     BundleError,
     bundle_files,
     bundle_paths,
-    json_digest,
     read_bundle,
     read_header,
-    to_json,
     write_bundle,
 )
+from bayes_intent._json import json_digest, to_json
 from bayes_intent.data import Recording
 from bayes_intent.hmm import GaussianHMM
 
@@ -149,7 +149,7 @@ def test_a_crash_at_any_step_keeps_a_whole_model(tmp_path, monkeypatch, hard):
         _model(1.0).save(folder / "m")
         with monkeypatch.context() as m:
             if hard:  # a killed process cleans nothing up
-                m.setattr(_io, "_unlink_quietly", lambda path: None)
+                m.setattr(_atomic, "unlink_quietly", lambda path: None)
             _inject(m, k, [])
             with pytest.raises(_Crash):
                 _model(2.0).save(folder / "m")
@@ -220,7 +220,7 @@ def _write_format_1(stem, model):
         "meta": meta,
         "arrays": {k: {"shape": list(v.shape), "dtype": v.dtype.str} for k, v in arrays.items()},
         "npz": stem.name + ".npz",
-        "sha256": _io.hashlib.sha256(stem.with_name(stem.name + ".npz").read_bytes()).hexdigest(),
+        "sha256": hashlib.sha256(stem.with_name(stem.name + ".npz").read_bytes()).hexdigest(),
     }
     stem.with_name(stem.name + ".json").write_text(json.dumps(header, indent=2, sort_keys=True))
 
@@ -463,7 +463,7 @@ def _forge(path, payload: bytes, arrays: dict):
     header = json.loads(path.read_text())
     npz = path.parent / header["npz"]
     npz.write_bytes(payload)
-    header["sha256"] = _io.hashlib.sha256(payload).hexdigest()
+    header["sha256"] = hashlib.sha256(payload).hexdigest()
     header["arrays"] = arrays
     header["header_sha256"] = json_digest(header, "header_sha256")
     path.write_text(json.dumps(header))

@@ -13,14 +13,9 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from bayes_intent._io import (
-    BundleError,
-    atomic_write,
-    is_plain_name,
-    json_digest,
-    parse_json,
-    to_json,
-)
+from bayes_intent._atomic import atomic_write
+from bayes_intent._io import BundleError, is_plain_name
+from bayes_intent._json import json_digest, parse_json, to_json
 from bayes_intent.data.recording import Recording
 
 __all__ = ["MANIFEST", "load_dataset", "save_dataset"]

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import bayes_intent
-from bayes_intent._io import BundleError, bundle_files, json_digest
+from bayes_intent._io import BundleError, bundle_files
+from bayes_intent._json import json_digest
 from bayes_intent.hmm import GMMHMM, CategoricalHMM, GaussianHMM
 
 
