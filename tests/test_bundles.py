@@ -143,7 +143,8 @@ def _steps_of_a_save(tmp_path, monkeypatch):
 @pytest.mark.parametrize("hard", [False, True], ids=["error", "hard-crash"])
 def test_a_crash_at_any_step_keeps_a_whole_model(tmp_path, monkeypatch, hard):
     n_steps, commit = _steps_of_a_save(tmp_path / "dry", monkeypatch)
-    assert n_steps >= 8  # open, write, fsync, replace for each file, plus folder fsyncs
+    # open, write, fsync, replace for each file (13 on Linux: also folder fsyncs and the lock)
+    assert n_steps >= 8 and commit < n_steps - 1  # crashes after the commit are tried too
     for k in range(n_steps):
         folder = tmp_path / f"k{k}"
         _model(1.0).save(folder / "m")
@@ -159,6 +160,7 @@ def test_a_crash_at_any_step_keeps_a_whole_model(tmp_path, monkeypatch, hard):
         if not hard:
             assert _files(folder) == sorted(["m.json", named]), f"crash at step {k}"
         # A later save neither trips on what is left nor keeps it once it is old.
+        assert _value(bayes_intent.load(_model(2.5).save(folder / "m"))) == 2.5
         with monkeypatch.context() as m:
             m.setattr(_io, "_ORPHAN_AGE", -1.0)
             path = _model(3.0).save(folder / "m")
