@@ -139,9 +139,6 @@ class BaseHMM:
     # the states anyway, and 1e-3 gave the same fitted likelihoods as running to a fixed
     # point on the Gaussian benchmark cases at half the passes
     _kmeans_tol = 1e-3
-    # The emission family (`Emission.kind`) this class builds; loading refuses another one,
-    # so a file cannot turn, say, a GaussianHMM into a GMMHMM. None: any family (`HMM`).
-    _emission_kind: str | None = None
 
     def __init__(
         self,
@@ -738,6 +735,10 @@ class BaseHMM:
         self._set_chain(startprob, transmat, topo)
 
     # ------------------------------------------------------------------ files
+    # The emission family (`Emission.kind`) this class builds; loading refuses another one,
+    # so a file cannot turn, say, a GaussianHMM into a GMMHMM. None: any family (`HMM`).
+    _emission_kind: str | None = None
+
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The JSON metadata and arrays that `save` writes (also used by containers)."""
         self._check_fitted()

@@ -66,8 +66,6 @@ class GaussianHMM(BaseHMM):
     True
     """
 
-    _emission_kind = "gaussian"
-
     def __init__(
         self,
         n_states: int = 1,
@@ -102,6 +100,8 @@ class GaussianHMM(BaseHMM):
         K, D = self.n_states, n_features
         covars = np.ones((K, D)) if cov_type == "diag" else np.tile(np.eye(D), (K, 1, 1))
         return GaussianEmission(np.zeros((K, D)), covars, cov_type, var_floor=self.var_floor)
+
+    _emission_kind = "gaussian"  # what `_from_bundle` accepts
 
     @classmethod
     def from_params(
@@ -190,7 +190,6 @@ class GMMHMM(BaseHMM):
     # k-means to a fixed point: mixture EM is sensitive to where each state's rows start
     # (a looser tolerance changed which local optimum 20 iterations reached)
     _kmeans_tol = 0.0
-    _emission_kind = "gmm"
 
     def __init__(
         self,
@@ -234,6 +233,8 @@ class GMMHMM(BaseHMM):
             cov_type,
             var_floor=self.var_floor,
         )
+
+    _emission_kind = "gmm"  # what `_from_bundle` accepts
 
     @classmethod
     def from_params(
