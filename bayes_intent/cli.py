@@ -147,7 +147,9 @@ def _parser() -> tuple[_Parser, dict[str, _Parser]]:
     sim.add_argument("--out", required=True, help="data-set folder to write")
     sim.add_argument("--overwrite", action="store_true", help=overwrite)
     rep = sub.add_parser("report", help="HTML diagnostic report of a saved posterior (netCDF)")
-    rep.add_argument("idata", help="posterior saved with idata.to_netcdf(...)")
+    rep.add_argument(
+        "idata", help="posterior saved with reports.save_posterior (or idata.to_netcdf)"
+    )
     rep.add_argument("--out", required=True, help="HTML file to write (figures beside it)")
     rep.add_argument("--sequence", type=int, default=0, help="sequence to show segmented")
     rep.add_argument("--rhat-max", type=float, default=1.01)

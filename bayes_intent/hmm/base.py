@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import inspect
+import numbers
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -765,6 +766,10 @@ class BaseHMM:
         self._set_chain(startprob, transmat, topo)
 
     # ------------------------------------------------------------------ files
+    # The emission family (`Emission.kind`) this class builds; loading refuses another one,
+    # so a file cannot turn, say, a GaussianHMM into a GMMHMM. None: any family (`HMM`).
+    _emission_kind: str | None = None
+
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The JSON metadata and arrays that `save` writes (also used by containers)."""
         self._check_fitted()
@@ -773,8 +778,11 @@ class BaseHMM:
         params["topology"] = params["topology"] if isinstance(params["topology"], str) else None
         if "emission" in params:  # the generic HMM: its emission is saved as arrays below
             params["emission"] = None
+        seed = params["random_state"]
+        # Integer seeds, NumPy ones included, are kept; a Generator or SeedSequence has no JSON
+        # form (its state is not the seed it was made from) and is saved as None.
         params["random_state"] = (
-            params["random_state"] if isinstance(params["random_state"], int | None) else None
+            int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
         )
         meta = {
             "params": params,
@@ -794,7 +802,8 @@ class BaseHMM:
         Parameters
         ----------
         path : str or path-like
-            File stem; ``path.json`` and ``path.npz`` are written.
+            File stem; ``path.json`` and the array file it names (``path.<id>.npz``) are
+            written (see `bayes_intent._io` for the layout).
 
         Returns
         -------
@@ -818,6 +827,11 @@ class BaseHMM:
                 k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith("emission.")
             }
             emission = emission_from_arrays(meta["emission"], emission_arrays)
+            if cls._emission_kind is not None and emission.kind != cls._emission_kind:
+                raise ValueError(
+                    f"a {cls.__name__} has a {cls._emission_kind!r} emission; the file holds "
+                    f"a {emission.kind!r} one"
+                )
             emission.validate()
             if "emission" in params:
                 params["emission"] = emission.copy()

@@ -107,6 +107,8 @@ class GaussianHMM(BaseHMM):
         covars = np.ones((K, D)) if cov_type == "diag" else np.tile(np.eye(D), (K, 1, 1))
         return GaussianEmission(np.zeros((K, D)), covars, cov_type, var_floor=self.var_floor)
 
+    _emission_kind = "gaussian"  # what `_from_bundle` accepts
+
     @classmethod
     def from_params(
         cls,
@@ -244,6 +246,8 @@ class GMMHMM(BaseHMM):
             var_floor=self.var_floor,
         )
 
+    _emission_kind = "gmm"  # what `_from_bundle` accepts
+
     @classmethod
     def from_params(
         cls,
@@ -372,6 +376,8 @@ class CategoricalHMM(BaseHMM):
     ``X`` has shape (n_samples, 1) of integer symbols (a 1-D array is not accepted, as in the
     other estimators).
     """
+
+    _emission_kind = "categorical"
 
     def __init__(
         self,

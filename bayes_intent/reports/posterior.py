@@ -35,6 +35,7 @@ from bayes_intent.bayes.predictive import (
 )
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.reports import _figures
+from bayes_intent.reports.files import load_posterior
 
 __all__ = ["PosteriorReport", "posterior_report", "load_posterior", "SECTIONS"]
 
@@ -77,14 +78,6 @@ class PosteriorReport:
     figures: dict[str, Path] = field(default_factory=dict)
     diagnostics: dict[str, Any] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
-
-
-def load_posterior(path: str | Path) -> xr.DataTree:
-    """Read ArviZ data from a netCDF file (``idata.to_netcdf(path)`` writes one)."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"`idata` file {str(p)!r} does not exist; pass a netCDF file or DataTree")
-    return _arviz.load(p)
 
 
 def _is_hmm(idata: xr.DataTree) -> bool:
