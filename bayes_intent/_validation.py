@@ -98,6 +98,64 @@ def _as_2d_float(X: Any, name: str) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
+def _is_list_of_sequences(X: Any) -> bool:
+    """Whether a Python sequence `X` holds several sequences rather than the rows of one.
+
+    Its first item decides: 2-D or more (an array of rows) makes `X` a list of sequences;
+    a row of numbers (or a number) makes `X` itself one array, as scikit-learn and hmmlearn
+    read ``X.tolist()``.
+    """
+    if not isinstance(X, Sequence) or isinstance(X, str) or len(X) == 0:
+        return False
+    first = X[0]
+    if isinstance(first, np.ndarray):
+        return first.ndim >= 2
+    try:
+        return np.ndim(first) >= 2
+    except ValueError:  # a ragged item: report it as that sequence's problem
+        return True
+
+
+def _check_lengths(lengths: Any, n_rows: int, name: str) -> np.ndarray:
+    """`lengths` as int64, each in ``[1, n_rows]`` and summing exactly to `n_rows`."""
+    raw = np.asarray(lengths)
+    if (
+        raw.ndim != 1
+        or raw.dtype.kind not in "iu"
+        and not (raw.dtype.kind == "f" and np.all(np.isfinite(raw)) and np.all(np.mod(raw, 1) == 0))
+    ):
+        raise TypeError(f"`lengths` must be a 1-D sequence of integers; got {raw!r}")
+    if raw.size == 0:
+        raise ValueError("`lengths` must name at least one sequence; got an empty list")
+    # compared in their own dtype before any cast, so huge values cannot wrap around
+    if np.any(raw <= 0):
+        bad = np.flatnonzero(raw <= 0)
+        raise ValueError(
+            f"`lengths` must be positive; entries {bad[:10].tolist()} are "
+            f"{raw[bad][:10].tolist()}. Drop empty sequences before calling"
+        )
+    if np.any(raw > n_rows):
+        bad = np.flatnonzero(raw > n_rows)
+        raise ValueError(
+            f"`lengths` must each be at most the number of rows of `{name}` ({n_rows}); "
+            f"entries {bad[:10].tolist()} are {raw[bad][:10].tolist()}"
+        )
+    lens = raw.astype(np.int64)
+    if lens.size > n_rows:
+        raise ValueError(
+            f"`lengths` must sum to the number of rows of `{name}` ({n_rows}); got "
+            f"{lens.size} positive lengths, more than the rows"
+        )
+    # at most n_rows terms of at most n_rows each, so the int64 sum is below n_rows**2, which
+    # fits in int64 up to 3e9 rows; beyond that Python ints cannot overflow
+    total = int(lens.sum()) if n_rows < 3_000_000_000 else sum(int(v) for v in lens)
+    if total != n_rows:
+        raise ValueError(
+            f"`lengths` must sum to the number of rows of `{name}` ({n_rows}); they sum to {total}"
+        )
+    return lens
+
+
 def check_sequences(
     X: Any,
     lengths: Any = None,
@@ -110,10 +168,16 @@ def check_sequences(
     Parameters
     ----------
     X : array-like of shape (n_samples, n_features) or list of such arrays
-        Observations; several sequences are concatenated along the first axis.
+        Observations; several sequences are concatenated along the first axis. A list
+        (or tuple) is read by its first item: if that is 2-D (an array or a list of rows),
+        `X` is a list of sequences, each 2-D with at least one row; if it is a row of
+        numbers, `X` is one sequence given row by row (``X.tolist()``), as scikit-learn
+        and hmmlearn read it. So a list of 1-D arrays of equal length is one sequence
+        with that many features; reshape each to (-1, 1) for several univariate ones.
     lengths : array-like of int, optional
-        Length of each sequence in ``X``; must sum to ``n_samples``. ``None`` means one
-        sequence (or, when ``X`` is a list, the lengths of its items).
+        Length of each sequence in ``X``: each positive, summing to ``n_samples``.
+        ``None`` means one sequence (or, for a list of sequences, the lengths of its
+        items; then `lengths` must be None).
     n_features : int, optional
         Expected number of features (for an already fitted model).
     name : str
@@ -123,15 +187,31 @@ def check_sequences(
     -------
     X : ndarray of shape (n_samples, n_features), float64, C-contiguous
     bounds : ndarray of shape (n_sequences + 1,), int64
-        Cumulative sequence offsets.
+        Cumulative sequence offsets: ``bounds[0] = 0``, strictly increasing,
+        ``bounds[-1] = n_samples``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X, bounds = check_sequences([np.zeros((3, 2)), np.ones((2, 2))])
+    >>> X.shape, bounds.tolist()
+    ((5, 2), [0, 3, 5])
+    >>> check_sequences([[0.0, 1.0], [2.0, 3.0]])[1].tolist()  # rows of one sequence
+    [0, 2]
     """
-    if isinstance(X, Sequence) and not isinstance(X, np.ndarray | str) and len(X) > 0:
+    if _is_list_of_sequences(X):
         if lengths is not None:
             raise ValueError(
                 f"`lengths` must be None when `{name}` is a list of sequences (their lengths "
                 "are taken from the list); got both"
             )
         parts = [_as_2d_float(x, f"{name}[{i}]") for i, x in enumerate(X)]
+        for i, p in enumerate(parts):
+            if p.shape[0] == 0:
+                raise ValueError(
+                    f"`{name}[{i}]` must contain at least one sample; got shape {p.shape}. "
+                    "Drop empty sequences before calling"
+                )
         widths = {p.shape[1] for p in parts}
         if len(widths) > 1:
             raise ValueError(
@@ -142,34 +222,13 @@ def check_sequences(
         arr = np.concatenate(parts, axis=0)
     else:
         arr = _as_2d_float(X, name)
-        if lengths is None:
-            lens = np.array([arr.shape[0]], dtype=np.int64)
-        else:
-            raw = np.asarray(lengths)
-            if (
-                raw.ndim != 1
-                or raw.dtype.kind not in "iu"
-                and not (raw.dtype.kind == "f" and np.all(np.mod(raw, 1) == 0))
-            ):
-                raise TypeError(
-                    f"`lengths` must be a 1-D sequence of integers; got {np.asarray(lengths)!r}"
-                )
-            lens = raw.astype(np.int64)
-            if lens.size == 0:
-                raise ValueError("`lengths` must name at least one sequence; got an empty list")
-            if np.any(lens <= 0):
-                bad = np.flatnonzero(lens <= 0)
-                raise ValueError(
-                    f"`lengths` must be positive; entries {bad.tolist()} are "
-                    f"{lens[bad].tolist()}. Drop empty sequences before calling"
-                )
-            if int(lens.sum()) != arr.shape[0]:
-                raise ValueError(
-                    f"`lengths` must sum to the number of rows of `{name}` ({arr.shape[0]}); "
-                    f"they sum to {int(lens.sum())}"
-                )
-    if arr.shape[0] == 0:
-        raise ValueError(f"`{name}` must contain at least one sample; got shape {arr.shape}")
+        if arr.shape[0] == 0:
+            raise ValueError(f"`{name}` must contain at least one sample; got shape {arr.shape}")
+        lens = (
+            np.array([arr.shape[0]], dtype=np.int64)
+            if lengths is None
+            else _check_lengths(lengths, arr.shape[0], name)
+        )
     if arr.shape[1] == 0:
         raise ValueError(f"`{name}` must have at least one feature; got shape {arr.shape}")
     # a finite sum proves every entry finite (NaN and inf propagate) at a fraction of the

@@ -34,6 +34,7 @@ from pytensor.graph.basic import Apply
 from pytensor.graph.op import Op
 
 from bayes_intent.hmm import _kernels
+from bayes_intent.hmm._kernels import bounds_fault
 from bayes_intent.hmm._kernels_log import posteriors_log_seq
 
 __all__ = ["HMMLogLikOp", "hmm_loglik", "scan_loglik"]
@@ -95,6 +96,14 @@ class HMMLogLikOp(Op):
         lpi, la, ll = (np.ascontiguousarray(x, dtype=np.float64) for x in inputs[:3])
         lend = np.asarray(self.log_endprob, dtype=np.float64)
         bounds = np.asarray(self.bounds if self.bounds is not None else inputs[3], np.int64)
+        if self.bounds is not None and self.bounds[-1] != ll.shape[0]:
+            # the usual way here: pm.set_data with data of another length than the model's
+            raise ValueError(
+                f"`log_lik` must have the {self.bounds[-1]} rows this HMMLogLikOp was built "
+                f"for; got {ll.shape[0]}. Build the model again for new data, or pass `bounds` "
+                "as a symbolic input (hmm_loglik with a pm.Data bounds)"
+            )
+        # `_kernels.posteriors` checks the offsets and shapes before any compiled code runs
         log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
         output_storage[0][0] = np.asarray(log_prob.sum())
         output_storage[1][0] = start
@@ -173,6 +182,18 @@ def _register_numba() -> None:
         @njit
         def run(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
             k = lpi.shape[0]
+            # the same check as the object-mode kernels (`_kernels.check_inputs`): the log-space
+            # recursion indexes rows and states unchecked, and new data can shrink `ll`
+            if la.shape[0] != k or la.shape[1] != k or ll.shape[1] != k or lend.shape[0] != k:
+                raise ValueError(
+                    "HMMLogLikOp: `log_startprob` (K,), `log_transmat` (K, K), `log_lik` "
+                    "(N, K) and `log_endprob` (K,) must agree on the number of states K"
+                )
+            if bounds_fault(bounds, ll.shape[0]) >= 0:
+                raise ValueError(
+                    "HMMLogLikOp: `bounds` must start at 0, increase strictly and end at the "
+                    "number of rows of `log_lik`; rebuild them (or the model) for the new data"
+                )
             lpi_c = np.ascontiguousarray(lpi)
             la_c = np.ascontiguousarray(la)
             la_t = np.ascontiguousarray(la.T)

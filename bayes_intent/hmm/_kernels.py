@@ -3,7 +3,9 @@
 All functions share the signature head ``(log_startprob (K,), log_transmat (K, K),
 log_endprob (K,), log_lik (N, K), bounds (n_seq + 1,))``; sequence ``n`` is the row range
 ``bounds[n]:bounds[n + 1]`` of `log_lik`.  Inputs are float64 and C-contiguous
-(``bounds`` int64) and are not validated.  -inf marks structural zeros.  An impossible
+(``bounds`` int64); other float arrays are converted.  Their shapes and the sequence
+offsets are checked once per call (:func:`check_inputs`), so no caller can make the compiled
+code read or write out of bounds.  -inf marks structural zeros.  An impossible
 sequence (probability exactly 0) gets log probability -inf, zero posterior rows, no
 count contribution, and path / sampled states -1.
 
@@ -27,6 +29,7 @@ import threading
 from collections.abc import Iterator
 
 import numpy as np
+from numba import njit
 
 from bayes_intent.hmm._kernels_drivers import (
     DROP_MIN_K,
@@ -46,7 +49,7 @@ from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+__all__ = ["KERNEL_NAMES", "bounds_fault", "check_inputs", *KERNEL_NAMES]
 
 _model = model  # kept for tests and probes
 
@@ -141,6 +144,144 @@ def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
 
 
 # ---------------------------------------------------------------------------------------
+# the one check at the boundary of the compiled code
+
+
+@njit(cache=True)
+def bounds_fault(bounds, n_rows):  # noqa: ANN001, ANN201
+    """First index at which `bounds` fails to be sequence offsets of `n_rows` rows; -1 if none.
+
+    Valid offsets have at least two entries, start at 0, increase strictly (every sequence
+    has a row) and end at `n_rows`; the compiled kernels index rows with them unchecked.
+    Also called inside compiled code (the PyMC Op's numba mode), hence a plain loop.
+
+    Parameters
+    ----------
+    bounds : ndarray of shape (n_seq + 1,), int64
+    n_rows : int
+
+    Returns
+    -------
+    int
+        0 for too few entries or a nonzero start, ``i`` where ``bounds[i] <= bounds[i - 1]``,
+        ``len(bounds) - 1`` for a wrong end, -1 when the offsets are valid.
+    """
+    n = bounds.shape[0]
+    if n < 2 or bounds[0] != 0:
+        return 0
+    for i in range(1, n):
+        if bounds[i] <= bounds[i - 1]:
+            return i
+    if bounds[n - 1] != n_rows:
+        return n - 1
+    return -1
+
+
+def _float_array(value: object, name: str) -> np.ndarray:
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.flags.c_contiguous:
+        return value
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` must be a real float64 array; got dtype {arr.dtype}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def check_inputs(
+    log_startprob: object,
+    log_transmat: object,
+    log_endprob: object,
+    log_lik: object,
+    bounds: object,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel arguments as C-contiguous arrays, after checking shapes and offsets.
+
+    Every public kernel calls this first (a few microseconds): the compiled code indexes the
+    rows of `log_lik` with `bounds` and the states with K without checks of its own, so
+    memory safety must not depend on the caller. Floats are converted to C-contiguous
+    float64 (no copy when they already are); `bounds` must already hold integers.
+
+    Parameters
+    ----------
+    log_startprob, log_transmat, log_endprob, log_lik, bounds
+        As in :func:`score`.
+
+    Returns
+    -------
+    log_startprob, log_transmat, log_endprob, log_lik, bounds
+        Float64 arrays and int64 `bounds`, all C-contiguous.
+
+    Raises
+    ------
+    ValueError
+        If a shape disagrees with K (the columns of `log_lik`) or `bounds` are not
+        offsets ``0 < ... < N`` of the N rows of `log_lik`.
+    TypeError
+        If an argument is not numeric or `bounds` not integer.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lpi, la, lend = np.log([0.5, 0.5]), np.log([[0.9, 0.1], [0.2, 0.8]]), np.zeros(2)
+    >>> check_inputs(lpi, la, lend, np.zeros((5, 2)), np.array([0, 5, 9]))
+    Traceback (most recent call last):
+    ...
+    ValueError: `bounds` must end at the number of rows of `log_lik` (5); got [0, 5, 9]...
+    """
+    ll = _float_array(log_lik, "log_lik")
+    if ll.ndim != 2 or ll.shape[1] == 0:
+        raise ValueError(
+            f"`log_lik` must be 2-D of shape (n_rows, n_states) with n_states >= 1; got shape "
+            f"{ll.shape}"
+        )
+    k = ll.shape[1]
+    lpi = _float_array(log_startprob, "log_startprob")
+    la = _float_array(log_transmat, "log_transmat")
+    lend = _float_array(log_endprob, "log_endprob")
+    for name, arr, shape in (
+        ("log_startprob", lpi, (k,)),
+        ("log_transmat", la, (k, k)),
+        ("log_endprob", lend, (k,)),
+    ):
+        if arr.shape != shape:
+            raise ValueError(
+                f"`{name}` must have shape {shape} to match the {k} columns (states) of "
+                f"`log_lik`; got shape {arr.shape}"
+            )
+    b = bounds if isinstance(bounds, np.ndarray) else np.asarray(bounds)
+    if b.dtype.kind not in "iu":
+        raise TypeError(f"`bounds` must be a 1-D array of integer offsets; got dtype {b.dtype}")
+    if b.ndim != 1:
+        raise ValueError(f"`bounds` must be 1-D; got shape {b.shape}")
+    if b.dtype != np.int64 or not b.flags.c_contiguous:
+        if b.dtype.kind == "u" and b.size and int(b.max()) > np.iinfo(np.int64).max:
+            raise ValueError(f"`bounds` must fit in int64; got maximum {int(b.max())}")
+        b = np.ascontiguousarray(b, dtype=np.int64)
+    fault = int(bounds_fault(b, ll.shape[0]))
+    if fault >= 0:
+        raise ValueError(_bounds_message(b, ll.shape[0], fault))
+    return lpi, la, lend, ll, b
+
+
+def _bounds_message(b: np.ndarray, n_rows: int, fault: int) -> str:
+    shown = f"{b[:8].tolist()}{'...' if b.size > 8 else ''}"
+    if b.size < 2:
+        what = "name at least one sequence (two offsets or more)"
+    elif b[0] != 0:
+        what = "start at 0"
+    elif fault < b.size - 1 or b[-1] <= b[-2]:
+        what = (
+            f"increase strictly (every sequence has a row); offset {fault} is {int(b[fault])} "
+            f"after {int(b[fault - 1])}"
+        )
+    else:
+        what = f"end at the number of rows of `log_lik` ({n_rows})"
+    return (
+        f"`bounds` must {what}; got {shown} for {n_rows} rows. Build them from positive "
+        "lengths: np.concatenate([[0], np.cumsum(lengths)])"
+    )
+
+
+# ---------------------------------------------------------------------------------------
 # public API
 
 
@@ -168,6 +309,9 @@ def score(
     -------
     log_prob : ndarray of shape (n_seq,)
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
     out = np.zeros(bounds.shape[0] - 1)
     k = log_lik.shape[1]
     if (
@@ -220,6 +364,9 @@ def forward(
         ``P(z_t | x_{1:t})`` within each sequence (the end vector is not applied); a row
         whose prefix is impossible is 0.
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
     out = np.zeros(bounds.shape[0] - 1)
     filtered = np.zeros(log_lik.shape)
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
@@ -246,6 +393,9 @@ def backward(
     log_beta : ndarray of shape (N, K)
         The last row of each sequence equals `log_endprob`.
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
     log_beta = np.zeros(log_lik.shape)
     _backward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, log_beta)
     return log_beta
@@ -275,9 +425,11 @@ def posteriors(
     start_counts : ndarray of shape (K,)
         Sum of the first posterior row of every sequence.
     """
-    return posteriors_into(
-        log_startprob, log_transmat, log_endprob, log_lik, bounds, np.zeros(log_lik.shape)
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
+    gamma = np.zeros(log_lik.shape)
+    return _posteriors_run(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False)
 
 
 def posteriors_into(
@@ -306,6 +458,19 @@ def posteriors_into(
     log_prob, gamma, trans_counts, start_counts
         As in :func:`posteriors` (`gamma` is the array passed in).
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
+    if not (
+        isinstance(gamma, np.ndarray)
+        and gamma.dtype == np.float64
+        and gamma.flags.c_contiguous
+        and gamma.shape == log_lik.shape
+    ):
+        raise ValueError(
+            f"`gamma` must be a C-contiguous float64 array of shape {log_lik.shape} (that of "
+            f"`log_lik`); got {type(gamma).__name__} of shape {getattr(gamma, 'shape', None)}"
+        )
     return _posteriors_run(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False)
 
 
@@ -360,6 +525,9 @@ def viterbi(
     path : ndarray of shape (N,), int64
         The maximizing states (first maximal state on ties); -1 for impossible sequences.
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
     log_prob = np.zeros(bounds.shape[0] - 1)
     path = np.zeros(log_lik.shape[0], dtype=np.int64)
     k = log_lik.shape[1]
@@ -400,6 +568,15 @@ def sample_paths(
     paths : ndarray of shape (n_draws, N), int64
         Sampled states; -1 for impossible sequences.
     """
+    log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
+        log_startprob, log_transmat, log_endprob, log_lik, bounds
+    )
+    uniforms = _float_array(uniforms, "uniforms")
+    if uniforms.ndim != 2 or uniforms.shape[1] != log_lik.shape[0]:
+        raise ValueError(
+            f"`uniforms` must have shape (n_draws, {log_lik.shape[0]}) to match the rows of "
+            f"`log_lik`; got shape {uniforms.shape}"
+        )
     paths = np.zeros(uniforms.shape, dtype=np.int64)
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _sample_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, uniforms, paths, al_buf)
