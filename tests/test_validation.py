@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bayes_intent._validation import check_random_state
+from bayes_intent._validation import check_random_state, check_real, check_sequences
 
 
 def test_random_state_forms_are_reproducible():
@@ -22,3 +22,92 @@ def test_negative_seed():
 def test_bool_seed_is_refused():
     with pytest.raises(TypeError, match="`random_state` must be None, an int"):
         check_random_state(True)
+
+
+# --- check_sequences: list input, lengths ---------------------------------------------------
+
+
+def test_empty_sequence_in_a_list_is_refused():
+    X = np.linspace(0, 3, 50)[:, None]
+    with pytest.raises(ValueError, match=r"`X\[1\]` must contain at least one sample; got shape"):
+        check_sequences([X, np.empty((0, 1))])
+
+
+def test_list_of_rows_is_one_sequence():
+    X = np.arange(12.0).reshape(6, 2)
+    got, bounds = check_sequences(X.tolist())
+    np.testing.assert_array_equal(got, X)
+    assert bounds.tolist() == [0, 6]
+    # a list of lists of rows is a list of sequences
+    got, bounds = check_sequences([X[:2].tolist(), X[2:].tolist()])
+    np.testing.assert_array_equal(got, X)
+    assert bounds.tolist() == [0, 2, 6]
+    # rows with lengths, as for an array
+    assert check_sequences(X.tolist(), [4, 2])[1].tolist() == [0, 4, 6]
+
+
+def test_list_of_rows_with_ragged_rows_is_refused():
+    with pytest.raises(TypeError, match="`X` must be a numeric array; could not convert it"):
+        check_sequences([[0.0, 1.0], [2.0]])
+
+
+def test_lengths_whose_int64_sum_wraps_around_are_refused():
+    X = np.zeros((50, 1))
+    huge = np.iinfo(np.int64).max
+    lengths = np.array([huge, huge, 52], dtype=np.int64)
+    assert int(lengths.sum()) == 50  # the wrap the check must not be fooled by
+    with pytest.raises(ValueError, match=r"`lengths` must each be at most the number of rows"):
+        check_sequences(X, lengths)
+
+
+def test_more_lengths_than_rows_are_refused():
+    with pytest.raises(ValueError, match="positive lengths, more than the rows"):
+        check_sequences(np.zeros((5, 1)), [1] * 6)
+
+
+def test_non_finite_float_lengths_are_refused():
+    with pytest.raises(TypeError, match="`lengths` must be a 1-D sequence of integers"):
+        check_sequences(np.zeros((5, 1)), [np.inf])
+
+
+# --- check_real -------------------------------------------------------------------------------
+
+
+def test_check_real_accepts_numpy_scalars():
+    assert check_real(np.float32(0.25), "tol") == 0.25
+    assert check_real(np.int64(3), "tol", minimum=0) == 3.0
+    assert isinstance(check_real(np.float16(1.0), "tol"), float)
+
+
+@pytest.mark.parametrize("bad", ["x", True, np.inf, np.nan, 1j, np.ones(2), 10**400])
+def test_check_real_refuses_non_finite_or_non_real(bad):
+    with pytest.raises(ValueError, match="`tol` must be a finite number; got"):
+        check_real(bad, "tol")
+
+
+def test_check_real_minimum_and_positive_messages():
+    with pytest.raises(ValueError, match="`tol` must be a finite number >= 0; got -1"):
+        check_real(-1, "tol", minimum=0)
+    with pytest.raises(
+        ValueError, match=r"`var_floor` must be a positive finite number; got 0\.0\. Use"
+    ):
+        check_real(0.0, "var_floor", positive=True, remedy="Use 1e-9")
+
+
+# --- every random_state goes through check_random_state with its name -----------------------
+
+
+def test_task_recognizer_random_state_message_names_the_argument():
+    from bayes_intent.recognize.task import TaskRecognizer
+
+    X = np.random.default_rng(0).normal(size=(20, 2))
+    labels = np.array(["a"] * 10 + ["b"] * 10)
+    with pytest.raises(TypeError, match="`random_state` must be None, an int"):
+        TaskRecognizer(n_states=2, random_state="x").fit([X], [labels])
+
+
+def test_kfold_random_state_message_names_the_argument():
+    from bayes_intent.evaluation.protocols import kfold_splits
+
+    with pytest.raises(TypeError, match="`random_state` must be None, an int"):
+        kfold_splits(4, 2, shuffle=True, random_state="x")

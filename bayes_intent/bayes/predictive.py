@@ -24,7 +24,7 @@ import numpy as np
 import xarray as xr
 from scipy.special import logsumexp
 
-from bayes_intent._validation import check_positive_int, check_sequences
+from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
 from bayes_intent.bayes import _arviz
 from bayes_intent.hmm import _kernels
 
@@ -386,7 +386,7 @@ def segmentation_draws(
     n_seq = md.bounds.size - 1
     if not isinstance(sequence, int | np.integer) or not 0 <= sequence < n_seq:
         raise ValueError(f"`sequence` must be an index in [0, {n_seq}); got {sequence!r}")
-    rng = np.random.default_rng(random_state)
+    rng = check_random_state(random_state)
     s0, s1 = int(md.bounds[sequence]), int(md.bounds[sequence + 1])
     X = md.X[s0:s1]
     bounds = np.array([0, s1 - s0], dtype=np.int64)
@@ -470,7 +470,7 @@ def posterior_predictive(
     states : ndarray of shape (n_draws, n_samples), int64
     """
     md = model_data(idata)
-    rng = np.random.default_rng(random_state)
+    rng = check_random_state(random_state)
     params, idx = draw_parameters(idata, check_positive_int(n_draws, "n_draws"))
     n, d = md.X.shape
     k = params["startprob"].shape[1]

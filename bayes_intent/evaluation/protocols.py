@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_random_state
 from bayes_intent.evaluation.metrics import sample_accuracy
 
 __all__ = ["CVResult", "cross_validate", "kfold_splits", "leave_one_group_out"]
@@ -70,7 +71,7 @@ def kfold_splits(
         )
     idx = np.arange(n_sequences)
     if shuffle:
-        idx = np.random.default_rng(random_state).permutation(n_sequences)
+        idx = check_random_state(random_state).permutation(n_sequences)
     folds = np.array_split(idx, n_splits)
     return [
         (np.sort(np.concatenate(folds[:i] + folds[i + 1 :])), np.sort(f))

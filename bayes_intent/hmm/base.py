@@ -21,6 +21,7 @@ from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._validation import (
     check_positive_int,
     check_random_state,
+    check_real,
     check_sequences,
     check_stochastic,
 )
@@ -230,13 +231,13 @@ class BaseHMM:
         check_positive_int(self.block_rows, "block_rows")
         if self.init not in _INIT_METHODS:
             raise ValueError(f"`init` must be one of {list(_INIT_METHODS)}; got {self.init!r}")
-        if not isinstance(self.tol, int | float) or not np.isfinite(self.tol):
-            raise ValueError(f"`tol` must be a finite number; got {self.tol!r}")
-        if not isinstance(self.var_floor, int | float) or not self.var_floor > 0:
-            raise ValueError(
-                f"`var_floor` must be a positive number (relative to the data variance); got "
-                f"{self.var_floor!r}. Use e.g. 1e-9 for almost no flooring"
-            )
+        check_real(self.tol, "tol")
+        check_real(
+            self.var_floor,
+            "var_floor",
+            positive=True,
+            remedy="It is relative to the data variance; use e.g. 1e-9 for almost no flooring",
+        )
         self._kernels()
 
     def _resolve_topology(self) -> Topology:

@@ -338,6 +338,13 @@ class GMMHMM(BaseHMM):
         return cast(GaussianMixtureEmission, self.emission_)
 
 
+MAX_INFERRED_SYMBOLS = 1 << 16
+"""Largest alphabet `CategoricalHMM.fit` infers from the data (symbols 0..65535).
+
+Larger alphabets are allowed when ``n_symbols`` is given explicitly.
+"""
+
+
 @register("CategoricalHMM")
 class CategoricalHMM(BaseHMM):
     """HMM over discrete symbols ``0 .. n_symbols - 1``.
@@ -347,7 +354,8 @@ class CategoricalHMM(BaseHMM):
     n_states : int
         Number of hidden states.
     n_symbols : int, optional
-        Alphabet size (hmmlearn calls it ``n_features``); by default ``max(X) + 1`` at fit.
+        Alphabet size (hmmlearn calls it ``n_features``); by default ``max(X) + 1`` at fit,
+        which must then be at most ``MAX_INFERRED_SYMBOLS`` (65536).
     topology, n_iter, tol, init, block_rows, implementation, random_state, verbose
         See `BaseHMM`.
 
@@ -422,7 +430,19 @@ class CategoricalHMM(BaseHMM):
     def fit(self, X: Any, lengths: Any = None) -> Self:
         """Estimate parameters by Baum–Welch; see `BaseHMM.fit`."""
         X, bounds = self._check_X(X, lengths, fitting=True)
-        self._fit_n_symbols = self._n_symbols() or int(X.max()) + 1
+        n_symbols = self._n_symbols()
+        if n_symbols is None:
+            # every symbol up to the largest gets a probability in every state: a stray huge
+            # code would allocate n_states * max(X) floats for symbols never seen
+            if X.max() >= MAX_INFERRED_SYMBOLS:
+                raise ValueError(
+                    f"`X` must hold symbols below {MAX_INFERRED_SYMBOLS} when `n_symbols` is "
+                    f"not given (the alphabet is inferred as 0..max(X)); got symbol "
+                    f"{int(X.max())}. Pass `n_symbols` explicitly, or renumber the symbols "
+                    "with np.unique(X, return_inverse=True)"
+                )
+            n_symbols = int(X.max()) + 1
+        self._fit_n_symbols = n_symbols
         return super().fit(X, np.diff(bounds))
 
     @classmethod

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_real, check_sequences
 from bayes_intent.network._decode import network_viterbi
 from bayes_intent.network.graph import WordNetwork, as_network
 from bayes_intent.network.units import UnitHMM
@@ -212,7 +213,7 @@ class CompiledNetwork:
         -------
         ndarray of shape (n_frames, n_columns)
         """
-        X = np.ascontiguousarray(X, dtype=np.float64)
+        X = check_sequences(X)[0]
         return np.ascontiguousarray(
             np.concatenate([u.emission.log_likelihood(X) for u in self.units], axis=1)
         )
@@ -235,8 +236,7 @@ class CompiledNetwork:
             ("insertion_penalty", insertion_penalty),
             ("grammar_scale", grammar_scale),
         ):
-            if not (isinstance(value, int | float | np.number) and np.isfinite(value)):
-                raise ValueError(f"`{name}` must be a finite number; got {value!r}")
+            check_real(value, name)
         if grammar_scale < 0:
             raise ValueError(f"`grammar_scale` must be >= 0; got {grammar_scale!r}")
         lm = np.where(self.arc_lm == -np.inf, -np.inf, self.arc_lm * grammar_scale)
@@ -259,8 +259,16 @@ class CompiledNetwork:
         else:
             raise ValueError(f"`beam` must be a positive number or None; got {beam!r}")
         w = self.arc_weights(insertion_penalty, grammar_scale)
+        ll = np.ascontiguousarray(log_lik, dtype=np.float64)
+        n_cols = int(self.col_offsets[-1])
+        # the compiled decoder reads column state_col[s] of every frame unchecked
+        if ll.ndim != 2 or ll.shape[0] == 0 or ll.shape[1] != n_cols:
+            raise ValueError(
+                f"`log_lik` must have shape (n_frames, {n_cols}) with n_frames >= 1 "
+                f"(see `log_likelihood`); got shape {ll.shape}"
+            )
         log_prob, path, entered, frame_score, n_active = network_viterbi(
-            np.ascontiguousarray(log_lik, dtype=np.float64),
+            ll,
             self.state_col,
             self.n_emit,
             self.ptr,

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_random_state, check_sequences
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GMMHMM
 from bayes_intent.hmm.emissions import Emission
@@ -32,15 +33,7 @@ GARBAGE = "__garbage__"
 def _segments(segments: Any, name: str = "segments") -> list[np.ndarray]:
     if isinstance(segments, np.ndarray) or not isinstance(segments, Sequence) or not segments:
         raise ValueError(f"`{name}` must be a non-empty list of (n_frames_i, n_features) arrays")
-    out = []
-    for i, s in enumerate(segments):
-        arr = np.asarray(s, dtype=np.float64)
-        if arr.ndim != 2 or arr.shape[0] == 0 or not np.all(np.isfinite(arr)):
-            raise ValueError(
-                f"`{name}[{i}]` must be a finite non-empty 2-D array; got shape {arr.shape}"
-            )
-        out.append(arr)
-    return out
+    return [check_sequences(s, name=f"{name}[{i}]")[0] for i, s in enumerate(segments)]
 
 
 def _check_counts(**counts: Any) -> None:
@@ -70,7 +63,7 @@ def _fit_garbage(
         topology="ergodic",
         n_iter=n_iter,
         var_floor=var_floor,
-        random_state=np.random.default_rng(random_state),
+        random_state=check_random_state(random_state),
     )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -214,7 +207,7 @@ class MergedHMM:
         """
         from bayes_intent.hmm import _kernels
 
-        X = np.ascontiguousarray(X, dtype=np.float64)
+        X = check_sequences(X)[0]
         ls, lt, le = self.log_params()
         ll = np.ascontiguousarray(self.emission.log_likelihood(X))
         lp, path = _kernels.viterbi(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))

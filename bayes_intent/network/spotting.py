@@ -18,6 +18,7 @@ import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import register
+from bayes_intent._validation import check_random_state
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.garbage import GARBAGE, _segments, gmm_garbage, hmm_garbage
@@ -179,7 +180,7 @@ class GestureSpotter:
         seqs = _segments(sequences, "sequences")
         if isinstance(frame_labels, np.ndarray | str) or len(frame_labels) != len(seqs):
             raise ValueError(f"`frame_labels` must give one label array per sequence ({len(seqs)})")
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         garbage_key = str(self.garbage_label)
         pieces: dict[str, list[np.ndarray]] = {}
         for i, (X, lab) in enumerate(zip(seqs, frame_labels, strict=True)):

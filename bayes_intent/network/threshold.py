@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_sequences
 from bayes_intent.hmm import _kernels
 from bayes_intent.hmm.emissions import Emission
 from bayes_intent.network.units import UnitHMM
@@ -81,8 +82,7 @@ class ThresholdModel:
         -------
         ndarray of shape (n_sequences,)
         """
-        X = np.concatenate([np.asarray(s, dtype=np.float64) for s in sequences])
-        bounds = np.concatenate([[0], np.cumsum([len(s) for s in sequences])]).astype(np.int64)
+        X, bounds = check_sequences(list(sequences), name="sequences")
         with np.errstate(divide="ignore"):
             ls, lt = np.log(self.startprob_), np.log(self.transmat_)
         le = np.zeros(self.n_states)

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._validation import check_random_state, check_sequences
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GMMHMM, _kernels
 from bayes_intent.hmm.topology import linear
@@ -82,7 +83,7 @@ def train_unit(
         )
     X = np.concatenate(segs)
     lengths = np.array([s.shape[0] for s in segs])
-    rng = np.random.default_rng(random_state)
+    rng = check_random_state(random_state)
     model = GMMHMM(
         n_states,
         1,
@@ -174,8 +175,8 @@ def embedded_reestimate(
             for u, unit in units.items()
         }
         total = 0.0
-        for X, transcript in zip(sequences, transcripts, strict=True):
-            X = np.ascontiguousarray(X, dtype=np.float64)
+        for i, (X, transcript) in enumerate(zip(sequences, transcripts, strict=True)):
+            X = check_sequences(X, name=f"sequences[{i}]")[0]
             net = CompiledNetwork(linear_network(list(transcript)), units)
             ls, lt, le = net.expand("sum")
             ll = np.ascontiguousarray(net.log_likelihood(X)[:, net.state_col])

@@ -12,7 +12,7 @@ from scipy.special import logsumexp
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import _LOADERS, register
-from bayes_intent._validation import check_sequences
+from bayes_intent._validation import check_real, check_sequences
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.hmm.base import BaseHMM
 
@@ -114,8 +114,7 @@ class HMMClassifier:
         """
         if self.rejection not in (None, "threshold"):
             raise ValueError(f"`rejection` must be None or 'threshold'; got {self.rejection!r}")
-        if not isinstance(self.margin, int | float) or not np.isfinite(self.margin):
-            raise ValueError(f"`margin` must be a finite number; got {self.margin!r}")
+        check_real(self.margin, "margin")
         if not isinstance(self.estimator, BaseHMM):
             raise TypeError(
                 f"`estimator` must be a bayes_intent HMM (e.g. GaussianHMM); got "

@@ -11,6 +11,7 @@ import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import register
+from bayes_intent._validation import check_random_state, check_sequences
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.grammar import Grammar
@@ -137,15 +138,7 @@ class TaskRecognizer:
             )
         if not sequences:
             raise ValueError("`sequences` must hold at least one recording; got an empty list")
-        out = []
-        for i, x in enumerate(sequences):
-            arr = np.asarray(x, dtype=np.float64)
-            if arr.ndim != 2 or arr.shape[0] == 0 or not np.all(np.isfinite(arr)):
-                raise ValueError(
-                    f"`sequences[{i}]` must be a finite non-empty 2-D array; got shape {arr.shape}"
-                )
-            out.append(np.ascontiguousarray(arr))
-        return out
+        return [check_sequences(x, name=f"sequences[{i}]")[0] for i, x in enumerate(sequences)]
 
     def _unit_states(self, label: str) -> int:
         return (
@@ -188,7 +181,7 @@ class TaskRecognizer:
                 label=self.silence_label,
                 min_duration=self.quiescence_min_duration,
             )
-        rng = np.random.default_rng(self.random_state)
+        rng = check_random_state(self.random_state)
         segments: dict[str, list[np.ndarray]] = {}
         transcripts = []
         for i, (X, lab) in enumerate(zip(seqs, frame_labels, strict=True)):

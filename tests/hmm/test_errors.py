@@ -222,3 +222,51 @@ def test_bad_algorithm():
 def test_bad_n_samples():
     with pytest.raises(ValueError, match="`n_samples` must be an integer >= 1; got 0"):
         _model().sample(0)
+
+
+# --- the list input goes through the same sequence check as (X, lengths) -------------------
+
+
+def _symmetric():
+    return GaussianHMM.from_params(
+        [0.5, 0.5], [[0.9, 0.1], [0.1, 0.9]], [[0.0], [3.0]], [[1.0], [1.0]]
+    )
+
+
+@pytest.mark.parametrize("method", ["score", "score_sequences", "predict_proba", "decode"])
+def test_empty_sequence_in_list_is_refused_by_every_method(method):
+    # it used to score 0 (or uninitialised memory), shift its neighbour's rows, or vanish
+    X = np.linspace(0, 3, 50)[:, None]
+    empty = np.empty((0, 1))
+    with pytest.raises(ValueError, match=r"`X\[1\]` must contain at least one sample"):
+        getattr(_symmetric(), method)([X, empty])
+    with pytest.raises(ValueError, match=r"`X\[0\]` must contain at least one sample"):
+        getattr(_symmetric(), method)([empty, X])
+
+
+def test_rows_as_nested_lists_give_the_array_results():
+    model = _symmetric()
+    X = np.linspace(0, 3, 50)[:, None]
+    assert model.score(X.tolist()) == model.score(X)
+    np.testing.assert_array_equal(model.predict(X.tolist(), [20, 30]), model.predict(X, [20, 30]))
+
+
+@pytest.mark.filterwarnings("ignore::bayes_intent.exceptions.ConvergenceWarning")
+def test_float32_tolerance_is_accepted():
+    X = np.linspace(0, 3, 40)[:, None]
+    model = GaussianHMM(
+        2, tol=np.float32(1e-3), var_floor=np.float32(1e-6), n_iter=3, random_state=0
+    )
+    assert np.isfinite(model.fit(X).score(X))
+
+
+def test_categorical_huge_symbol_without_n_symbols():
+    with pytest.raises(ValueError, match=r"must hold symbols below 65536 when `n_symbols` is not"):
+        CategoricalHMM(2, random_state=0).fit(np.array([[0], [10**9], [1]]))
+
+
+@pytest.mark.filterwarnings("ignore::bayes_intent.exceptions.ConvergenceWarning")
+def test_categorical_large_alphabet_when_given_explicitly():
+    X = np.array([[0], [70_000], [1], [0]])
+    model = CategoricalHMM(1, n_symbols=70_001, n_iter=1, random_state=0).fit(X)
+    assert model.emissionprob_.shape == (1, 70_001)

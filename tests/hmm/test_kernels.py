@@ -140,8 +140,9 @@ def test_empty_and_single_rows() -> None:
     for key in got:
         np.testing.assert_allclose(got[key], want[key], rtol=1e-12, atol=1e-12)
     assert (got["trans"] == 0).all()
-    empty = run_all(fast, lpi, la, lend, np.zeros((0, 4)), np.zeros(1, dtype=np.int64))
-    assert empty["score"].shape == (0,) and empty["gamma"].shape == (0, 4)
+    # no sequence at all is refused at the kernel boundary, as every bounds fault is
+    with pytest.raises(ValueError, match="`bounds` must name at least one sequence"):
+        run_all(fast, lpi, la, lend, np.zeros((0, 4)), np.zeros(1, dtype=np.int64))
 
 
 # ---------------------------------------------------------------------------------------

@@ -165,7 +165,7 @@ def test_garbage_errors():
         gmm_garbage([np.zeros((3, 1))], n_mix=0)
     with pytest.raises(ValueError, match="`n_states` must be a positive integer; got 0"):
         hmm_garbage([np.zeros((3, 1))], n_states=0)
-    with pytest.raises(ValueError, match=r"`segments\[0\]` must be a finite non-empty 2-D"):
+    with pytest.raises(ValueError, match=r"`segments\[0\]` must be 2-D of shape"):
         hmm_garbage([np.zeros(3)])
     with pytest.raises(ValueError, match="`gestures` must name at least one"):
         spotting_network([])
