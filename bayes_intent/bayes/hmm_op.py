@@ -171,6 +171,12 @@ def hmm_loglik(
     return HMMLogLikOp(tuple(b.tolist()), lend)(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
 
 
+_NUMBA_VERSION = 2
+"""Salt of pytensor's on-disk cache key for the numba implementation (the Op's class and
+props otherwise): raise it whenever `_register_numba` changes, or stale compiled code from an
+older version keeps being used (version 2 checks the offsets and shapes)."""
+
+
 def _register_numba() -> None:
     from numba import njit
     from pytensor.link.numba.dispatch.basic import register_funcify_default_op_cache_key
@@ -214,7 +220,7 @@ def _register_numba() -> None:
             def hmm_loglik_numba_data(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
                 return run(lpi, la, ll, bounds)
 
-            return hmm_loglik_numba_data
+            return hmm_loglik_numba_data, _NUMBA_VERSION
 
         fixed = np.asarray(op.bounds, dtype=np.int64)
 
@@ -222,7 +228,7 @@ def _register_numba() -> None:
         def hmm_loglik_numba(lpi, la, ll):  # noqa: ANN001, ANN202
             return run(lpi, la, ll, fixed)
 
-        return hmm_loglik_numba
+        return hmm_loglik_numba, _NUMBA_VERSION
 
 
 _register_numba()

@@ -314,3 +314,47 @@ def test_models_differing_only_in_data_share_a_structure():
 def _default():
     return {"startprob": 1.0, "transmat": 1.0, "means": (0.0, 3.0), "sigma": 1.0,
             "lkj_eta": 2.0, "weights": 1.0}  # fmt: skip
+
+
+# --- offsets are checked before any compiled code reads rows -------------------------------
+
+
+@pytest.mark.parametrize("mode", ["FAST_COMPILE", "NUMBA"])
+def test_offsets_past_the_rows_are_refused_in_every_mode(mode):
+    # they used to read past the end of log_lik (garbage, then a crash)
+    lpi, la, ll = _params(np.random.default_rng(8))
+    a, b, c = pt.dvector("lpi"), pt.dmatrix("la"), pt.dmatrix("ll")
+    fixed = pytensor.function([a, b, c], hmm_loglik(a, b, c, [0, 5, 1000], np.zeros(K)), mode=mode)
+    message = "HMMLogLikOp: `bounds` must" if mode == "NUMBA" else "must have the 1000 rows"
+    with pytest.raises(ValueError, match=message):
+        fixed(lpi, la, ll)
+    bounds = pt.lvector("bounds")
+    given = pytensor.function(
+        [a, b, c, bounds], hmm_loglik(a, b, c, bounds, np.zeros(K)), mode=mode
+    )
+    for bad in ([0, 5, 1000], [0, 9, 4, N], [3, N], [0]):
+        with pytest.raises(ValueError, match="`bounds` must"):
+            given(lpi, la, ll, np.array(bad))
+    assert np.isfinite(given(lpi, la, ll, BOUNDS))
+
+
+def test_numba_mode_refuses_states_that_disagree():
+    lpi, la, ll = _params(np.random.default_rng(9))
+    a, b, c = pt.dvector("lpi"), pt.dmatrix("la"), pt.dmatrix("ll")
+    fn = pytensor.function([a, b, c], hmm_loglik(a, b, c, BOUNDS, np.zeros(K)), mode="NUMBA")
+    with pytest.raises(ValueError, match="must agree on the number of states K"):
+        fn(lpi, la, ll[:, :2])
+
+
+def test_model_with_new_data_of_another_length_is_refused():
+    # pm.set_data with fewer rows (and the old offsets) used to corrupt the heap and abort
+    truth = _truth()
+    X = truth.sample(120, random_state=3)[0]
+    model = build_bayesian_hmm(X, 3, priors="default")
+    logp = model.compile_logp(mode="FAST_COMPILE")
+    point = model.initial_point()
+    assert np.isfinite(logp(point))
+    with model:
+        pm.set_data({"X": X[:40]})
+    with pytest.raises(ValueError, match=r"`bounds` must end at the number of rows .* \(40\)"):
+        logp(point)
