@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_real, check_sequences
+from bayes_intent._validation import check_real
 from bayes_intent.network._decode import network_viterbi
 from bayes_intent.network.graph import WordNetwork, as_network
 from bayes_intent.network.units import UnitHMM
@@ -213,7 +213,8 @@ class CompiledNetwork:
         -------
         ndarray of shape (n_frames, n_columns)
         """
-        X = check_sequences(X)[0]
+        # zero frames are allowed here (an empty n-best list); the emissions check the rest
+        X = np.ascontiguousarray(X, dtype=np.float64)
         return np.ascontiguousarray(
             np.concatenate([u.emission.log_likelihood(X) for u in self.units], axis=1)
         )
