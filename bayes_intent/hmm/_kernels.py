@@ -29,7 +29,7 @@ import threading
 from collections.abc import Iterator
 
 import numpy as np
-from numba import njit
+from numba import float64, int64, njit
 
 from bayes_intent.hmm._kernels_drivers import (
     DROP_MIN_K,
@@ -177,8 +177,29 @@ def bounds_fault(bounds, n_rows):  # noqa: ANN001, ANN201
     return -1
 
 
+@njit(int64(float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], int64[::1]), cache=True)
+def _valid_fast(lpi, la, lend, ll, bounds):  # noqa: ANN001, ANN202
+    """1 if C-contiguous float64 / int64 arguments have consistent shapes and offsets, else 0.
+
+    One compiled call (a quarter of the cost of the attribute checks in Python, which
+    matters for small kernel calls); arguments of any other type or layout are refused by
+    the signature itself (TypeError) and take the converting path of :func:`check_inputs`.
+    """
+    k = ll.shape[1]
+    if k == 0 or lpi.shape[0] != k or la.shape[0] != k or la.shape[1] != k:
+        return 0
+    if lend.shape[0] != k:
+        return 0
+    return 1 if bounds_fault(bounds, ll.shape[0]) < 0 else 0
+
+
+_F64 = np.dtype(np.float64)
+_I64 = np.dtype(np.int64)
+
+
 def _float_array(value: object, name: str) -> np.ndarray:
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.flags.c_contiguous:
+    # identity tests on the dtype singletons: this runs several times per kernel call
+    if type(value) is np.ndarray and value.dtype is _F64 and value.flags.c_contiguous:
         return value
     arr = np.asarray(value)
     if arr.dtype.kind not in "biuf":
@@ -227,6 +248,11 @@ def check_inputs(
     ...
     ValueError: `bounds` must end at the number of rows of `log_lik` (5); got [0, 5, 9]...
     """
+    try:
+        if _valid_fast(log_startprob, log_transmat, log_endprob, log_lik, bounds):
+            return log_startprob, log_transmat, log_endprob, log_lik, bounds  # type: ignore[return-value]
+    except TypeError:  # not all C-contiguous float64 (int64 bounds): convert, then check
+        pass
     ll = _float_array(log_lik, "log_lik")
     if ll.ndim != 2 or ll.shape[1] == 0:
         raise ValueError(
@@ -248,11 +274,11 @@ def check_inputs(
                 f"`log_lik`; got shape {arr.shape}"
             )
     b = bounds if isinstance(bounds, np.ndarray) else np.asarray(bounds)
-    if b.dtype.kind not in "iu":
+    if b.dtype is not _I64 and b.dtype.kind not in "iu":
         raise TypeError(f"`bounds` must be a 1-D array of integer offsets; got dtype {b.dtype}")
     if b.ndim != 1:
         raise ValueError(f"`bounds` must be 1-D; got shape {b.shape}")
-    if b.dtype != np.int64 or not b.flags.c_contiguous:
+    if b.dtype is not _I64 or not b.flags.c_contiguous:
         if b.dtype.kind == "u" and b.size and int(b.max()) > np.iinfo(np.int64).max:
             raise ValueError(f"`bounds` must fit in int64; got maximum {int(b.max())}")
         b = np.ascontiguousarray(b, dtype=np.int64)
