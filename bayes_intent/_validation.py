@@ -166,6 +166,20 @@ def _is_list_of_sequences(X: Any) -> bool:
         return True
 
 
+def _rows_as_2d_float(X: Any, name: str) -> np.ndarray:
+    """`_as_2d_float`, saying how a Python list was read when it cannot be converted."""
+    try:
+        return _as_2d_float(X, name)
+    except (TypeError, ValueError) as exc:
+        if not isinstance(X, Sequence) or isinstance(X, str) or len(X) == 0:
+            raise
+        raise type(exc)(
+            f"{str(exc).rstrip('.')}. A list whose first item is a row of numbers is read as "
+            "the rows of one sequence; to pass several sequences make each a 2-D array "
+            "(x.reshape(-1, 1) for one feature)"
+        ) from exc
+
+
 def _check_lengths(lengths: Any, n_rows: int, name: str) -> np.ndarray:
     """`lengths` as int64, each in ``[1, n_rows]`` and summing exactly to `n_rows`."""
     raw = np.asarray(lengths)
@@ -271,7 +285,7 @@ def check_sequences(
         lens = np.array([p.shape[0] for p in parts], dtype=np.int64)
         arr = np.concatenate(parts, axis=0)
     else:
-        arr = _as_2d_float(X, name)
+        arr = _rows_as_2d_float(X, name)
         if arr.shape[0] == 0:
             raise ValueError(f"`{name}` must contain at least one sample; got shape {arr.shape}")
         lens = (

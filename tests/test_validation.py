@@ -51,6 +51,14 @@ def test_list_of_rows_with_ragged_rows_is_refused():
         check_sequences([[0.0, 1.0], [2.0]])
 
 
+def test_list_of_1d_arrays_says_how_the_list_was_read():
+    # univariate sequences as 1-D arrays: the first item is a row, so X is one sequence
+    with pytest.raises(
+        TypeError, match=r"read as the rows of one sequence; .*\(x\.reshape\(-1, 1\)"
+    ):
+        check_sequences([np.arange(5.0), np.arange(3.0)])
+
+
 def test_lengths_whose_int64_sum_wraps_around_are_refused():
     X = np.zeros((50, 1))
     huge = np.iinfo(np.int64).max
