@@ -65,6 +65,15 @@ class HMMLogLikOp(Op):
 
     def __init__(self, bounds: tuple[int, ...] | None, log_endprob: tuple[float, ...]) -> None:
         self.bounds = None if bounds is None else tuple(int(b) for b in bounds)
+        if self.bounds is not None:
+            b = np.asarray(self.bounds, dtype=np.int64)
+            # the row count is unknown until evaluation (checked then): here only the shape
+            if b.size < 2 or bounds_fault(b, int(b[-1])) >= 0:
+                raise ValueError(
+                    "`bounds` must be sequence offsets (0, l0, l0 + l1, ..., N) of positive "
+                    f"lengths; got {self.bounds[:8]!r}{'...' if b.size > 8 else ''}. Build "
+                    "them with np.concatenate([[0], np.cumsum(lengths)])"
+                )
         self.log_endprob = tuple(float(v) for v in log_endprob)
 
     def make_node(self, log_startprob: Any, log_transmat: Any, log_lik: Any, *bounds: Any) -> Apply:  # type: ignore[override]

@@ -358,3 +358,10 @@ def test_model_with_new_data_of_another_length_is_refused():
         pm.set_data({"X": X[:40]})
     with pytest.raises(ValueError, match=r"`bounds` must end at the number of rows .* \(40\)"):
         logp(point)
+
+
+@pytest.mark.parametrize("bad", [(0,), (1, 5), (0, 5, 5, 9), (0, 7, 3)])
+def test_fixed_offsets_are_checked_when_the_graph_is_built(bad):
+    a, b, c = pt.dvector("lpi"), pt.dmatrix("la"), pt.dmatrix("ll")
+    with pytest.raises(ValueError, match=r"`bounds` must be sequence offsets \(0, l0"):
+        hmm_loglik(a, b, c, np.array(bad), np.zeros(K))
