@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from bayes_intent._validation import check_random_state
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.posterior import _free_names, convergence_report
 from bayes_intent.bayes.predictive import (
@@ -235,7 +236,7 @@ def posterior_report(
             f"`var_names` must name posterior variables; {missing or 'none'} not among "
             f"{sorted(map(str, post.data_vars))}"
         )
-    rng = np.random.default_rng(random_state)
+    rng = check_random_state(random_state)
     diag = convergence_report(
         idata, rhat_max=rhat_max, ess_min=ess_min, bfmi_min=bfmi_min, var_names=var_names
     )
