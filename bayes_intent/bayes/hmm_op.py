@@ -34,6 +34,7 @@ from pytensor.graph.basic import Apply
 from pytensor.graph.op import Op
 
 from bayes_intent.hmm import _kernels
+from bayes_intent.hmm._kernels import bounds_fault
 from bayes_intent.hmm._kernels_log import posteriors_log_seq
 
 __all__ = ["HMMLogLikOp", "hmm_loglik", "scan_loglik"]
@@ -64,6 +65,15 @@ class HMMLogLikOp(Op):
 
     def __init__(self, bounds: tuple[int, ...] | None, log_endprob: tuple[float, ...]) -> None:
         self.bounds = None if bounds is None else tuple(int(b) for b in bounds)
+        if self.bounds is not None:
+            b = np.asarray(self.bounds, dtype=np.int64)
+            # the row count is unknown until evaluation (checked then): here only the shape
+            if b.size < 2 or bounds_fault(b, int(b[-1])) >= 0:
+                raise ValueError(
+                    "`bounds` must be sequence offsets (0, l0, l0 + l1, ..., N) of positive "
+                    f"lengths; got {self.bounds[:8]!r}{'...' if b.size > 8 else ''}. Build "
+                    "them with np.concatenate([[0], np.cumsum(lengths)])"
+                )
         self.log_endprob = tuple(float(v) for v in log_endprob)
 
     def make_node(self, log_startprob: Any, log_transmat: Any, log_lik: Any, *bounds: Any) -> Apply:  # type: ignore[override]
@@ -95,6 +105,14 @@ class HMMLogLikOp(Op):
         lpi, la, ll = (np.ascontiguousarray(x, dtype=np.float64) for x in inputs[:3])
         lend = np.asarray(self.log_endprob, dtype=np.float64)
         bounds = np.asarray(self.bounds if self.bounds is not None else inputs[3], np.int64)
+        if self.bounds is not None and self.bounds[-1] != ll.shape[0]:
+            # the usual way here: pm.set_data with data of another length than the model's
+            raise ValueError(
+                f"`log_lik` must have the {self.bounds[-1]} rows this HMMLogLikOp was built "
+                f"for; got {ll.shape[0]}. Build the model again for new data, or pass `bounds` "
+                "as a symbolic input (hmm_loglik with a pm.Data bounds)"
+            )
+        # `_kernels.posteriors` checks the offsets and shapes before any compiled code runs
         log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
         output_storage[0][0] = np.asarray(log_prob.sum())
         output_storage[1][0] = start
@@ -162,6 +180,12 @@ def hmm_loglik(
     return HMMLogLikOp(tuple(b.tolist()), lend)(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
 
 
+_NUMBA_VERSION = 2
+"""Salt of pytensor's on-disk cache key for the numba implementation (the Op's class and
+props otherwise): raise it whenever `_register_numba` changes, or stale compiled code from an
+older version keeps being used (version 2 checks the offsets and shapes)."""
+
+
 def _register_numba() -> None:
     from numba import njit
     from pytensor.link.numba.dispatch.basic import register_funcify_default_op_cache_key
@@ -173,6 +197,18 @@ def _register_numba() -> None:
         @njit
         def run(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
             k = lpi.shape[0]
+            # the same check as the object-mode kernels (`_kernels.check_inputs`): the log-space
+            # recursion indexes rows and states unchecked, and new data can shrink `ll`
+            if la.shape[0] != k or la.shape[1] != k or ll.shape[1] != k or lend.shape[0] != k:
+                raise ValueError(
+                    "HMMLogLikOp: `log_startprob` (K,), `log_transmat` (K, K), `log_lik` "
+                    "(N, K) and `log_endprob` (K,) must agree on the number of states K"
+                )
+            if bounds_fault(bounds, ll.shape[0]) >= 0:
+                raise ValueError(
+                    "HMMLogLikOp: `bounds` must start at 0, increase strictly and end at the "
+                    "number of rows of `log_lik`; rebuild them (or the model) for the new data"
+                )
             lpi_c = np.ascontiguousarray(lpi)
             la_c = np.ascontiguousarray(la)
             la_t = np.ascontiguousarray(la.T)
@@ -193,7 +229,7 @@ def _register_numba() -> None:
             def hmm_loglik_numba_data(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
                 return run(lpi, la, ll, bounds)
 
-            return hmm_loglik_numba_data
+            return hmm_loglik_numba_data, _NUMBA_VERSION
 
         fixed = np.asarray(op.bounds, dtype=np.int64)
 
@@ -201,7 +237,7 @@ def _register_numba() -> None:
         def hmm_loglik_numba(lpi, la, ll):  # noqa: ANN001, ANN202
             return run(lpi, la, ll, fixed)
 
-        return hmm_loglik_numba
+        return hmm_loglik_numba, _NUMBA_VERSION
 
 
 _register_numba()

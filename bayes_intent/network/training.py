@@ -24,6 +24,7 @@ from bayes_intent._validation import (
     check_positive_int,
     check_probability,
     check_random_state,
+    check_sequences,
 )
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GMMHMM, _kernels
@@ -187,8 +188,8 @@ def embedded_reestimate(
             for u, unit in units.items()
         }
         total = 0.0
-        for X, transcript in zip(sequences, transcripts, strict=True):
-            X = np.ascontiguousarray(X, dtype=np.float64)
+        for i, (X, transcript) in enumerate(zip(sequences, transcripts, strict=True)):
+            X = check_sequences(X, name=f"sequences[{i}]")[0]
             net = CompiledNetwork(linear_network(list(transcript)), units)
             ls, lt, le = net.expand("sum")
             ll = np.ascontiguousarray(net.log_likelihood(X)[:, net.state_col])

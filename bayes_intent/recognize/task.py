@@ -16,6 +16,7 @@ from bayes_intent._validation import (
     check_positive_float,
     check_positive_int,
     check_random_state,
+    check_sequences,
 )
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.compile import CompiledNetwork, Segment
@@ -178,15 +179,7 @@ class TaskRecognizer:
             )
         if not sequences:
             raise ValueError("`sequences` must hold at least one recording; got an empty list")
-        out = []
-        for i, x in enumerate(sequences):
-            arr = np.asarray(x, dtype=np.float64)
-            if arr.ndim != 2 or arr.shape[0] == 0 or not np.all(np.isfinite(arr)):
-                raise ValueError(
-                    f"`sequences[{i}]` must be a finite non-empty 2-D array; got shape {arr.shape}"
-                )
-            out.append(np.ascontiguousarray(arr))
-        return out
+        return [check_sequences(x, name=f"sequences[{i}]")[0] for i, x in enumerate(sequences)]
 
     def _unit_states(self, label: str) -> int:
         return (
