@@ -17,6 +17,7 @@ _VERSIONS: dict[str, int] = {}
 # Importing these registers their loaders; done on first `load` so the package imports light.
 _PROVIDERS = (
     "bayes_intent.hmm.models",
+    "bayes_intent.mixture",
     "bayes_intent.recognize.classifier",
     "bayes_intent.recognize.task",
     "bayes_intent.network.spotting",
