@@ -64,13 +64,18 @@ class GaussianMixture:
         How "auto" chooses the count: Figueiredo and Jain's minimum message length, or
         the smallest BIC over EM fits of every count from ``min_components`` to
         ``max_components``.
-    reg_covar : float, default=1e-6
+    reg_covar : float, default=1e-3
         Covariance floor, relative: after every update each covariance gets
         ``reg_covar * var(X[:, j])`` added to its diagonal entry ``j`` (``reg_covar`` for a
         constant feature). This keeps components that collapse onto a few points, or that
         are constant in some feature (the position increments of an arm at rest are exactly
-        zero), non-singular whatever the units of the features. scikit-learn adds an
-        absolute ``reg_covar`` instead; on data of unit variance the two are the same.
+        zero), non-singular whatever the units of the features. It matters for MML: the
+        message length charges little for a component of small weight, so with a much
+        smaller floor (1e-6) tight components on three or four points pay for themselves
+        (two separated blobs of 300 points gave three components for 3 of 4 seeds; 1e-3,
+        the relative variance floor of the HMM emissions too, gave two for all). scikit-learn
+        adds an absolute ``reg_covar`` (default 1e-6) instead; on data of unit variance the
+        two are the same.
     tol : float, default=1e-5
         EM stops when the mean log-likelihood per sample changes by less than ``tol``; MML
         moves to the next count when a sweep shortens the message length by less than
@@ -123,7 +128,7 @@ class GaussianMixture:
         min_components: int = 1,
         covariance_type: str = "full",
         method: str = "mml",
-        reg_covar: float = 1e-6,
+        reg_covar: float = 1e-3,
         tol: float = 1e-5,
         max_iter: int = 300,
         n_init: int = 1,

@@ -55,11 +55,13 @@ def fj_sample(seed, n=1000):
     return X
 
 
-@pytest.mark.parametrize(("k", "d"), [(3, 2), (4, 4), (8, 6)])
-def test_mml_recovers_the_count_of_separated_mixtures_for_every_seed(k, d):
+@pytest.mark.parametrize(("k", "d", "k_max"), [(3, 2, 20), (4, 4, 20), (8, 6, 30)])
+def test_mml_recovers_the_count_of_separated_mixtures_for_every_seed(k, d, k_max):
+    # k_max well above the truth, as the paper advises (with 20 for eight components, one
+    # seed of eight merged two clusters)
     for seed in range(5):
         X, truth = separated(k, d, seed)
-        gm = GaussianMixture(max_components=20, random_state=seed).fit(X)
+        gm = GaussianMixture(max_components=k_max, random_state=seed).fit(X)
         assert gm.n_components_ == k, f"seed {seed}: found {gm.n_components_}"
         # each found component is one true component (up to relabelling)
         pred = gm.predict(X)
@@ -117,27 +119,36 @@ def test_min_components_stops_the_descent():
 def test_overlapping_components_of_the_paper():
     """Figueiredo and Jain's example: two components share a mean (different covariances).
 
-    MML separates them: with three restarts the four components are found for at least
-    four of six samples of 1,000 points (seeds 0-5 give 4, 4, 6, 4, 4, 8), and the
-    recovered shared-mean pair has the two covariances of the truth. On the other samples
-    it keeps extra components, never fewer: the paper's descent is greedy (it removes the
-    least probable component, which can be a true one while the broad component is
-    split) and the default relative floor lets tight components on a few points pay for
-    themselves.
+    MML separates them, as in the paper: four components for each of six samples of
+    1,000 points, and the shared-mean pair has the two covariances of the truth.
     """
-    found = []
     for seed in range(6):
         X = fj_sample(seed)
-        gm = GaussianMixture(max_components=20, n_init=3, random_state=seed).fit(X)
-        found.append(gm.n_components_)
-        if gm.n_components_ == 4:
-            near = np.flatnonzero(np.linalg.norm(gm.means_ - [-4.0, -4.0], axis=1) < 0.7)
-            assert near.size == 2  # both components at the shared mean survive
-            # determinants 0.75 and 32 in the truth; ~300 samples each, overlapping
-            dets = np.sort(np.linalg.det(gm.covariances_[near]))
-            assert 0.4 < dets[0] < 1.5 and 20.0 < dets[1] < 45.0, dets
-    assert found.count(4) >= 4, found
-    assert min(found) == 4, found
+        gm = GaussianMixture(max_components=20, random_state=seed).fit(X)
+        assert gm.n_components_ == 4, f"seed {seed}: {gm.n_components_}"
+        near = np.flatnonzero(np.linalg.norm(gm.means_ - [-4.0, -4.0], axis=1) < 0.7)
+        assert near.size == 2  # both components at the shared mean survive
+        # determinants 0.75 and 32 in the truth; ~300 samples each, overlapping
+        dets = np.sort(np.linalg.det(gm.covariances_[near]))
+        assert 0.4 < dets[0] < 1.5 and 20.0 < dets[1] < 45.0, dets
+        np.testing.assert_allclose(np.sort(gm.weights_), np.sort(FJ_WEIGHTS), atol=0.05)
+
+
+@pytest.mark.filterwarnings("ignore::bayes_intent.exceptions.ConvergenceWarning")
+def test_a_tiny_floor_lets_components_on_a_few_points_survive():
+    """The documented reason for the 1e-3 default: with 1e-6, MML keeps a third component."""
+    rng = np.random.default_rng(0)
+    X = np.r_[rng.normal(-5, 1, (300, 2)), rng.normal(5, 1, (300, 2))]
+    tiny = [
+        GaussianMixture(max_components=10, reg_covar=1e-6, random_state=s).fit(X).n_components_
+        for s in range(4)
+    ]
+    default = [GaussianMixture(max_components=10, random_state=s).fit(X) for s in range(4)]
+    assert [gm.n_components_ for gm in default] == [2, 2, 2, 2]
+    assert max(tiny) > 2
+    # the extra component is tiny: a handful of points' worth of weight
+    gm = GaussianMixture(max_components=10, reg_covar=1e-6, random_state=int(np.argmax(tiny)))
+    assert gm.fit(X).weights_.min() < 0.02
 
 
 def test_compiled_sweep_equals_the_numpy_sweep():
@@ -174,6 +185,7 @@ def test_fixed_count_em_agrees_with_sklearn_from_the_same_start(ct):
     ours = GaussianMixture(
         k,
         covariance_type=ct,
+        reg_covar=1e-6,
         max_iter=25,
         tol=1e-300,
         weights_init=weights0,
@@ -225,7 +237,7 @@ def test_covariance_floor_keeps_constant_features_finite():
     gm = GaussianMixture(max_components=10, random_state=0).fit(X)
     assert gm.n_components_ == 2
     rest = int(np.argmin(np.abs(gm.means_[:, 1])))
-    floor = 1e-6 * X[:, 0].var()
+    floor = 1e-3 * X[:, 0].var()
     assert gm.covariances_[rest, 0, 0] == pytest.approx(floor, rel=1e-9)
     assert np.all(np.isfinite(gm.score_samples(X)))
 
