@@ -20,6 +20,7 @@ _PROVIDERS = (
     "bayes_intent.mixture",
     "bayes_intent.recognize.classifier",
     "bayes_intent.recognize.task",
+    "bayes_intent.recognize.activity",
     "bayes_intent.network.spotting",
     "bayes_intent.data",
 )

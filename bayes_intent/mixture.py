@@ -464,19 +464,8 @@ class GaussianMixture:
         return X, labels
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save the fitted mixture as versioned JSON + .npz; load with `bayes_intent.load`.
-
-        Parameters
-        ----------
-        path : str or path-like
-            File stem; ``path.json`` and ``path.npz`` are written.
-
-        Returns
-        -------
-        Path
-            The JSON header's path.
-        """
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The JSON metadata and arrays that `save` writes (also used by containers)."""
         self._check_fitted()
         params = self.get_params()
         for name in ("weights_init", "means_init", "covariances_init"):
@@ -495,6 +484,22 @@ class GaussianMixture:
             "means": self.means_,
             "covariances": self.covariances_,
         }
+        return meta, arrays
+
+    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
+        """Save the fitted mixture as versioned JSON + .npz; load with `bayes_intent.load`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            File stem; ``path.json`` and ``path.npz`` are written.
+
+        Returns
+        -------
+        Path
+            The JSON header's path.
+        """
+        meta, arrays = self._bundle_parts()
         return write_bundle(
             path, kind="GaussianMixture", version=SCHEMA_VERSION, meta=meta, arrays=arrays
         )

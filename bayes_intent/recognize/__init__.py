@@ -1,6 +1,7 @@
-"""Recognizers built on the HMM core: sequence classifiers and the task-language recognizer."""
+"""Recognizers on the HMM core: sequence classifiers, task language and activity recognizers."""
 
+from bayes_intent.recognize.activity import ActivityRecognizer
 from bayes_intent.recognize.classifier import HMMClassifier
 from bayes_intent.recognize.task import TaskRecognizer
 
-__all__ = ["HMMClassifier", "TaskRecognizer"]
+__all__ = ["ActivityRecognizer", "HMMClassifier", "TaskRecognizer"]

@@ -1,0 +1,457 @@
+"""Gesteme-free activity recognition from position and force increments.
+
+The recognizer of the cooperative-arm activity study: one Gaussian mixture is fitted (its
+number of components chosen by minimum message length) to the increments of the 6-D
+tool-tip position and force of every activity; each activity then gets an HMM whose states
+ARE those mixture components, frozen, and whose start and transition probabilities alone
+are learned on that activity's segments (Baum-Welch with fixed emissions). Recognition is
+causal: every ``hop`` increments the last ``window`` increments are scored under every
+activity model and the best one labels the frames until the next decision.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any, Self
+
+import numpy as np
+
+from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._registry import _LOADERS, register
+from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
+from bayes_intent.data.recording import Recording
+from bayes_intent.exceptions import NotFittedError
+from bayes_intent.features.core import position_force
+from bayes_intent.hmm.base import BaseHMM
+from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
+from bayes_intent.hmm.models import HMM
+from bayes_intent.mixture import GaussianMixture
+from bayes_intent.recognize.classifier import HMMClassifier, _json_label
+
+__all__ = ["ActivityRecognizer"]
+
+SCHEMA_VERSION = 1
+
+
+def _segments(labels: np.ndarray) -> list[tuple[Any, int, int]]:
+    """``(label, start, stop)`` of every run of equal labels."""
+    cuts = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    starts = np.r_[0, cuts]
+    stops = np.r_[cuts, labels.size]
+    return [(labels[a], int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+def decision_ends(n_samples: int, window: int, hop: int) -> np.ndarray:
+    """Sample counts at which a causal window decision is taken.
+
+    Decisions fall on multiples of ``hop`` once a full window is available; a stream
+    shorter than one window gets a single decision over all of it.
+
+    Parameters
+    ----------
+    n_samples : int
+        Length of the (increment) stream.
+    window, hop : int
+
+    Returns
+    -------
+    ndarray of int64
+        Counts ``c``: the decision uses samples ``c - window .. c - 1`` (clipped at 0).
+
+    Examples
+    --------
+    >>> decision_ends(75, 50, 10).tolist()
+    [50, 60, 70]
+    >>> decision_ends(30, 50, 10).tolist()
+    [30]
+    """
+    if n_samples < window:
+        return np.array([n_samples], dtype=np.int64)
+    first = -(-window // hop) * hop
+    return np.arange(first, n_samples + 1, hop, dtype=np.int64)
+
+
+class ActivityRecognizer:
+    """Frame-by-frame activity recognition with a shared, MML-sized Gaussian mixture.
+
+    Parameters
+    ----------
+    n_components : "auto" or int, default="auto"
+        Components of the shared mixture (the HMM states of every activity); "auto"
+        chooses them by minimum message length (`bayes_intent.mixture.GaussianMixture`).
+    window : int, default=50
+        Increments scored by each decision (50 = 0.25 s at 200 Hz).
+    hop : int, default=10
+        Increments between decisions.
+    increments : bool, default=True
+        Model the increments of the features (``x_t - x_{t-1}``) rather than the features.
+    max_components : int, default=50
+        Starting count of the MML search.
+    covariance_type : {"full", "diag"}, default="full"
+    n_iter : int, default=100
+        Most Baum-Welch iterations per activity model.
+    random_state : None, int, SeedSequence or Generator
+        Seeds the mixture fit.
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_activities,)
+    mixture_ : GaussianMixture
+        The shared mixture of the increments of all activities.
+    n_components_ : int
+    classifier_ : HMMClassifier
+        One HMM per activity (in the order of ``classes_``) whose states are the mixture's
+        components, frozen; usable wherever a fitted `HMMClassifier` is (e.g. to score
+        windows of increments with `HMMClassifier.predict`).
+    transmat_ : dict
+        Activity label to its (n_components_, n_components_) transition matrix.
+    startprob_ : dict
+        Activity label to its (n_components_,) start probabilities.
+
+    Notes
+    -----
+    With ``increments=True`` the stream the models see is one sample shorter than the
+    recording: increment ``t`` (``x_t - x_{t-1}``) belongs to frame ``t`` and carries
+    that frame's label in training. `predict` gives frame ``t`` the decision of the last
+    window ending at or before it; frames before the first decision (the first
+    ``window`` frames, plus frame 0 for increments) get the first decision.
+
+    Examples
+    --------
+    >>> from bayes_intent.recognize import ActivityRecognizer
+    >>> rec = ActivityRecognizer(random_state=0)  # doctest: +SKIP
+    >>> rec.fit(expert_recordings).predict(test_recording)  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        n_components: int | str = "auto",
+        window: int = 50,
+        hop: int = 10,
+        increments: bool = True,
+        *,
+        max_components: int = 50,
+        covariance_type: str = "full",
+        n_iter: int = 100,
+        random_state: Any = None,
+    ) -> None:
+        self.n_components = n_components
+        self.window = window
+        self.hop = hop
+        self.increments = increments
+        self.max_components = max_components
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.random_state = random_state
+
+    _PARAMS = (
+        "n_components",
+        "window",
+        "hop",
+        "increments",
+        "max_components",
+        "covariance_type",
+        "n_iter",
+        "random_state",
+    )
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Constructor arguments as a dict (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in self._PARAMS}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"ActivityRecognizer({args})"
+
+    # ------------------------------------------------------------------ inputs
+    def _check_settings(self) -> None:
+        check_positive_int(self.window, "window")
+        check_positive_int(self.hop, "hop")
+        check_positive_int(self.n_iter, "n_iter")
+        if not isinstance(self.increments, bool):
+            raise TypeError(f"`increments` must be True or False; got {self.increments!r}")
+
+    def _features(self, x: Any, name: str) -> np.ndarray:
+        """The model stream of one sequence: (increments of) its features."""
+        if isinstance(x, Recording):
+            x = position_force(x)
+        arr, _ = check_sequences(x, name=name)
+        if self.increments:
+            if arr.shape[0] < 2:
+                raise ValueError(
+                    f"`{name}` must have at least 2 frames to form increments; got "
+                    f"{arr.shape[0]}. Use increments=False for single frames"
+                )
+            return np.diff(arr, axis=0)
+        return arr
+
+    @staticmethod
+    def _check_list(sequences: Any) -> list[Any]:
+        if isinstance(sequences, Recording | np.ndarray) or not isinstance(sequences, Sequence):
+            raise TypeError(
+                "`sequences` must be a list of Recordings or (n_frames_i, n_features) arrays; "
+                f"got {type(sequences).__name__}"
+            )
+        if len(sequences) == 0:
+            raise ValueError("`sequences` must hold at least one sequence; got an empty list")
+        return list(sequences)
+
+    def _frame_labels(self, sequences: list[Any], frame_labels: Any) -> list[np.ndarray]:
+        if frame_labels is None:
+            if not all(isinstance(s, Recording) for s in sequences):
+                raise ValueError(
+                    "`frame_labels` must be given unless every sequence is a Recording (whose "
+                    "`labels` are then used)"
+                )
+            return [np.asarray(s.labels) for s in sequences]
+        if isinstance(frame_labels, np.ndarray) or not isinstance(frame_labels, Sequence):
+            raise TypeError(
+                "`frame_labels` must be a list with one label array per sequence; got "
+                f"{type(frame_labels).__name__}"
+            )
+        if len(frame_labels) != len(sequences):
+            raise ValueError(
+                f"`frame_labels` must give one label array per sequence ({len(sequences)}); "
+                f"got {len(frame_labels)}"
+            )
+        return [np.asarray(lab) for lab in frame_labels]
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, sequences: Sequence[Any], frame_labels: Sequence[Any] | None = None) -> Self:
+        """Fit the shared mixture, then one transition model per activity.
+
+        Parameters
+        ----------
+        sequences : list of Recording or array-like of shape (n_frames_i, n_features)
+            Recordings give their `bayes_intent.features.position_force` features.
+        frame_labels : list of array-like of shape (n_frames_i,), optional
+            Activity of every frame; defaults to the recordings' ``labels``.
+
+        Returns
+        -------
+        self
+        """
+        self._check_settings()
+        seqs = self._check_list(sequences)
+        labels = self._frame_labels(seqs, frame_labels)
+        streams, stream_labels = [], []
+        for i, (x, lab) in enumerate(zip(seqs, labels, strict=True)):
+            z = self._features(x, f"sequences[{i}]")
+            n_frames = z.shape[0] + (1 if self.increments else 0)
+            if lab.shape != (n_frames,):
+                raise ValueError(
+                    f"`frame_labels[{i}]` must have shape ({n_frames},) (one label per frame); "
+                    f"got {lab.shape}"
+                )
+            streams.append(z)
+            stream_labels.append(lab[1:] if self.increments else lab)
+        widths = {z.shape[1] for z in streams}
+        if len(widths) > 1:
+            raise ValueError(
+                f"every sequence must have the same number of features; got {sorted(widths)}"
+            )
+        rng = check_random_state(self.random_state)
+        mixture = GaussianMixture(
+            self.n_components,
+            max_components=self.max_components,
+            covariance_type=self.covariance_type,
+            random_state=rng,
+        ).fit(np.vstack(streams))
+        groups: dict[Any, list[np.ndarray]] = {}
+        for z, lab in zip(streams, stream_labels, strict=True):
+            for label, a, b in _segments(lab):
+                groups.setdefault(label.item() if hasattr(label, "item") else label, []).append(
+                    z[a:b]
+                )
+        classes = np.asarray(sorted(groups, key=str))
+        if classes.size < 2:
+            raise ValueError(
+                f"`frame_labels` must name at least 2 activities to recognize; got "
+                f"{classes.tolist()}"
+            )
+        emission = FrozenEmission(
+            GaussianEmission(mixture.means_, mixture.covariances_, mixture.covariance_type)
+        )
+        template = HMM(emission, topology="ergodic", init="keep", n_iter=int(self.n_iter))
+        models: list[BaseHMM] = []
+        for label in classes:
+            model = HMM(emission, topology="ergodic", init="keep", n_iter=int(self.n_iter))
+            models.append(model.fit(groups[label.item()]))
+        clf = HMMClassifier(template)
+        clf.classes_ = classes
+        clf.models_ = models
+        clf.log_prior_ = np.full(classes.size, -np.log(classes.size))
+        self.mixture_ = mixture
+        self.classifier_ = clf
+        self.n_features_in_ = widths.pop()
+        return self
+
+    # ------------------------------------------------------------------ fitted views
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "classifier_"):
+            raise NotFittedError(
+                "this ActivityRecognizer is not fitted yet; call fit(sequences, frame_labels)"
+            )
+
+    @property
+    def classes_(self) -> np.ndarray:
+        """Activity labels, in the order of the class models."""
+        self._check_fitted()
+        return self.classifier_.classes_
+
+    @property
+    def n_components_(self) -> int:
+        """Number of mixture components (HMM states of every activity)."""
+        self._check_fitted()
+        return int(self.mixture_.n_components_)
+
+    @property
+    def transmat_(self) -> dict[Any, np.ndarray]:
+        """Activity label to its transition matrix over the mixture components."""
+        self._check_fitted()
+        return {
+            c.item(): m.transmat_
+            for c, m in zip(self.classes_, self.classifier_.models_, strict=True)
+        }
+
+    @property
+    def startprob_(self) -> dict[Any, np.ndarray]:
+        """Activity label to its start probabilities over the mixture components."""
+        self._check_fitted()
+        return {
+            c.item(): m.startprob_
+            for c, m in zip(self.classes_, self.classifier_.models_, strict=True)
+        }
+
+    # ------------------------------------------------------------------ recognition
+    def window_log_likelihoods(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Score every causal window of one sequence under every activity model.
+
+        Parameters
+        ----------
+        X : Recording or array-like of shape (n_frames, n_features)
+
+        Returns
+        -------
+        frames : ndarray of shape (n_decisions,), int
+            Frame at which each decision is taken (its window's last frame).
+        log_likelihoods : ndarray of shape (n_decisions, n_activities)
+        """
+        self._check_fitted()
+        z = self._features(X, "X")
+        if z.shape[1] != self.n_features_in_:
+            raise ValueError(
+                f"`X` has {z.shape[1]} features but the recognizer was fitted with "
+                f"{self.n_features_in_}"
+            )
+        window = int(self.window)
+        ends = decision_ends(z.shape[0], window, int(self.hop))
+        width = min(window, z.shape[0])
+        # every window as one sequence: one kernel call per activity model for all of them
+        idx = (ends[:, None] - width) + np.arange(width)[None, :]
+        rows = z[idx.ravel()]
+        lengths = np.full(ends.size, width)
+        ll = np.column_stack([m.score_sequences(rows, lengths) for m in self.classifier_.models_])
+        frames = ends - 1 + (1 if self.increments else 0)
+        return frames, ll
+
+    def predict(self, X: Any) -> np.ndarray:
+        """Activity of every frame, decided causally window by window.
+
+        Parameters
+        ----------
+        X : Recording or array-like of shape (n_frames, n_features)
+
+        Returns
+        -------
+        ndarray of shape (n_frames,)
+            Frame ``t`` gets the decision of the last window ending at or before ``t``;
+            earlier frames get the first decision.
+        """
+        frames, ll = self.window_log_likelihoods(X)
+        decisions = self.classes_[np.argmax(ll + self.classifier_.log_prior_, axis=1)]
+        n_frames = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
+        which = np.searchsorted(frames, np.arange(n_frames), side="right") - 1
+        return decisions[np.maximum(which, 0)]
+
+    def stream(self) -> Any:
+        """A streaming recognizer over this one's activity models.
+
+        Returns
+        -------
+        bayes_intent.online.WindowClassifier
+            ``WindowClassifier(self.classifier_, window=self.window, hop=self.hop)``; feed it
+            the model stream (increments of the features when ``increments=True``).
+        """
+        self._check_fitted()
+        from bayes_intent.online.window import WindowClassifier  # type: ignore[import-not-found]
+
+        return WindowClassifier(self.classifier_, window=self.window, hop=self.hop)
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
+        """Save as versioned JSON + .npz; load with `bayes_intent.load`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            File stem.
+
+        Returns
+        -------
+        Path
+            The JSON header's path.
+        """
+        self._check_fitted()
+        params = self.get_params()
+        if not isinstance(params["random_state"], int | None):
+            params["random_state"] = None
+        mix_meta, mix_arrays = self.mixture_._bundle_parts()
+        arrays = {f"mixture.{k}": v for k, v in mix_arrays.items()}
+        models_meta = []
+        for i, model in enumerate(self.classifier_.models_):
+            meta, arrs = model._bundle_parts()
+            models_meta.append(meta)
+            arrays.update({f"model{i}.{k}": v for k, v in arrs.items()})
+        meta = {
+            "params": params,
+            "classes": [_json_label(c) for c in self.classes_],
+            "n_features": self.n_features_in_,
+            "mixture": mix_meta,
+            "models": models_meta,
+        }
+        return write_bundle(
+            path, kind="ActivityRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
+        )
+
+    @classmethod
+    def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
+        meta = header["meta"]
+
+        def part(prefix: str) -> dict[str, np.ndarray]:
+            return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+        try:
+            rec = cls(**meta["params"])
+            mixture = GaussianMixture._from_bundle({"meta": meta["mixture"]}, part("mixture."))
+            models = [
+                _LOADERS["HMM"]({"meta": m}, part(f"model{i}."))
+                for i, m in enumerate(meta["models"])
+            ]
+            classes = np.asarray(meta["classes"])
+            if classes.shape != (len(models),):
+                raise ValueError("the saved ActivityRecognizer lists more classes than models")
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BundleError(f"the saved ActivityRecognizer is damaged: {exc}") from exc
+        clf = HMMClassifier(models[0])
+        clf.classes_ = classes
+        clf.models_ = models
+        clf.log_prior_ = np.full(classes.size, -np.log(classes.size))
+        rec.mixture_ = mixture
+        rec.classifier_ = clf
+        rec.n_features_in_ = int(meta["n_features"])
+        return rec
+
+
+register("ActivityRecognizer")(ActivityRecognizer)

@@ -1,0 +1,213 @@
+"""ActivityRecognizer: shared frozen mixture, per-activity transitions, causal windows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bayes_intent
+from bayes_intent.exceptions import NotFittedError
+from bayes_intent.recognize import ActivityRecognizer, HMMClassifier
+from bayes_intent.recognize.activity import decision_ends
+
+MEANS = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
+# three activities over the same three increment clusters, told apart by their dynamics
+TRANS = {
+    "hold": np.array([[0.98, 0.01, 0.01], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5]]),
+    "shake": np.array([[0.1, 0.45, 0.45], [0.1, 0.1, 0.8], [0.1, 0.8, 0.1]]),
+    "slide": np.array([[0.1, 0.45, 0.45], [0.02, 0.96, 0.02], [0.02, 0.02, 0.96]]),
+}
+
+
+def _segment(activity, n, rng):
+    trans = TRANS[activity]
+    s = int(rng.integers(3))
+    out = np.empty((n, 2))
+    for t in range(n):
+        out[t] = MEANS[s] + 0.3 * rng.standard_normal(2)
+        s = int(rng.choice(3, p=trans[s]))
+    return out
+
+
+def _sequence(activities, rng, n=(120, 200)):
+    """Raw features whose increments follow the activities in turn, and frame labels."""
+    incs, labels = [np.zeros((1, 2))], ["hold"]
+    labels = [activities[0]]
+    for a in activities:
+        m = int(rng.integers(*n))
+        incs.append(_segment(a, m, rng))
+        labels += [a] * m
+    x = np.cumsum(np.vstack(incs), axis=0)
+    return x, np.array(labels)
+
+
+def _training(seed=0, n_seq=6):
+    rng = np.random.default_rng(seed)
+    seqs, labs = [], []
+    for _ in range(n_seq):
+        order = list(rng.permutation(list(TRANS)))
+        x, lab = _sequence(order, rng)
+        seqs.append(x)
+        labs.append(lab)
+    return seqs, labs
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    seqs, labs = _training()
+    return ActivityRecognizer(3, window=40, hop=10, random_state=0).fit(seqs, labs)
+
+
+def test_recognizes_the_activities_of_new_sequences(fitted):
+    rng = np.random.default_rng(11)
+    accs = []
+    for _ in range(3):
+        x, lab = _sequence(["slide", "hold", "shake", "slide"], rng, n=(250, 300))
+        accs.append(np.mean(fitted.predict(x) == lab))
+    assert np.mean(accs) > 0.85, accs
+
+
+def test_states_are_the_frozen_mixture_components(fitted):
+    mixture = fitted.mixture_
+    assert fitted.n_components_ == 3
+    np.testing.assert_allclose(np.sort(mixture.means_[:, 0]), [0.0, 0.0, 3.0], atol=0.1)
+    assert isinstance(fitted.classifier_, HMMClassifier)
+    assert list(fitted.classes_) == ["hold", "shake", "slide"]
+    for label, model in zip(fitted.classes_, fitted.classifier_.models_, strict=True):
+        inner = model.emission_.inner
+        np.testing.assert_array_equal(inner.means, mixture.means_)
+        np.testing.assert_array_equal(inner.covars, mixture.covariances_)
+        np.testing.assert_allclose(fitted.transmat_[label].sum(axis=1), 1.0)
+        np.testing.assert_allclose(fitted.startprob_[label].sum(), 1.0)
+    # the learned dynamics follow the truth (up to the components' order) on the moves
+    # each activity makes often
+    order = [int(np.argmin(np.linalg.norm(mixture.means_ - m, axis=1))) for m in MEANS]
+    often = {"hold": [(0, 0)], "shake": [(1, 2), (2, 1)], "slide": [(1, 1), (2, 2)]}
+    for label, moves in often.items():
+        learned = fitted.transmat_[label][np.ix_(order, order)]
+        for i, j in moves:
+            assert learned[i, j] == pytest.approx(TRANS[label][i, j], abs=0.08)
+
+
+def test_transition_training_matches_hmmlearn_with_frozen_emissions():
+    hmm = pytest.importorskip("hmmlearn.hmm")
+    seqs, labs = _training(1, n_seq=3)
+    rec = ActivityRecognizer(3, n_iter=5, random_state=0)
+    rec.fit(seqs, labs)
+    mixture = rec.mixture_
+    for label, model in zip(rec.classes_, rec.classifier_.models_, strict=True):
+        segments = []
+        for x, lab in zip(seqs, labs, strict=True):
+            z, zl = np.diff(x, axis=0), lab[1:]
+            cuts = np.flatnonzero(zl[1:] != zl[:-1]) + 1
+            for a, b in zip(np.r_[0, cuts], np.r_[cuts, zl.size], strict=True):
+                if zl[a] == label:
+                    segments.append(z[a:b])
+        peer = hmm.GaussianHMM(3, "full", n_iter=5, tol=-np.inf, params="st", init_params="")
+        peer.startprob_ = np.full(3, 1 / 3)
+        peer.transmat_ = np.full((3, 3), 1 / 3)
+        peer.means_ = mixture.means_
+        peer.covars_ = mixture.covariances_
+        peer.fit(np.vstack(segments), [len(s) for s in segments])
+        np.testing.assert_allclose(model.transmat_, peer.transmat_, rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(model.startprob_, peer.startprob_, rtol=1e-6, atol=1e-9)
+
+
+def test_batched_windows_equal_one_classifier_call_per_window(fitted):
+    rng = np.random.default_rng(5)
+    x, _ = _sequence(["shake", "hold"], rng)
+    pred = fitted.predict(x)
+    z = np.diff(x, axis=0)
+    ends = decision_ends(z.shape[0], 40, 10)
+    frames, ll = fitted.window_log_likelihoods(x)
+    np.testing.assert_array_equal(frames, ends)  # increment c - 1 is frame c
+    for j, c in enumerate(ends):
+        window = z[c - 40 : c]
+        assert fitted.classifier_.predict([window])[0] == pred[c]
+        np.testing.assert_allclose(ll[j], fitted.classifier_.log_likelihoods([window])[0])
+        # the decision holds until the next one
+        stop = ends[j + 1] if j + 1 < ends.size else x.shape[0]
+        assert np.all(pred[c:stop] == pred[c])
+    assert np.all(pred[: ends[0]] == pred[ends[0]])  # frames before the first decision
+
+
+def test_predictions_are_causal(fitted):
+    rng = np.random.default_rng(6)
+    x, _ = _sequence(["hold", "slide", "shake"], rng)
+    full = fitted.predict(x)
+    for t in (40, 57, 200, x.shape[0] - 3):
+        np.testing.assert_array_equal(fitted.predict(x[: t + 1]), full[: t + 1])
+
+
+def test_decision_ends_hand_counted():
+    assert decision_ends(75, 50, 10).tolist() == [50, 60, 70]
+    assert decision_ends(50, 45, 10).tolist() == [50]
+    assert decision_ends(30, 50, 10).tolist() == [30]
+    assert decision_ends(12, 5, 5).tolist() == [5, 10]
+
+
+def test_short_sequence_gets_one_decision(fitted):
+    rng = np.random.default_rng(7)
+    x, _ = _sequence(["hold"], rng, n=(20, 21))
+    pred = fitted.predict(x)
+    assert pred.shape == (x.shape[0],) and np.unique(pred).size == 1
+
+
+def test_mml_chooses_the_number_of_components():
+    seqs, labs = _training(2)
+    rec = ActivityRecognizer(max_components=10, window=40, random_state=0).fit(seqs, labs)
+    assert rec.n_components_ == 3
+
+
+def test_raw_features_without_increments(fitted):
+    seqs, labs = _training(3, n_seq=3)
+    incs = [np.diff(x, axis=0) for x in seqs]
+    rec = ActivityRecognizer(3, window=40, increments=False, random_state=0)
+    rec.fit(incs, [lab[1:] for lab in labs])
+    x, _ = _sequence(["slide", "shake"], np.random.default_rng(8))
+    assert rec.predict(np.diff(x, axis=0)).shape == (x.shape[0] - 1,)
+
+
+def test_save_and_load_give_the_same_predictions(fitted, tmp_path):
+    fitted.save(tmp_path / "activity")
+    back = bayes_intent.load(tmp_path / "activity.json")
+    assert isinstance(back, ActivityRecognizer)
+    x, _ = _sequence(["shake", "slide"], np.random.default_rng(9))
+    np.testing.assert_array_equal(back.predict(x), fitted.predict(x))
+    for label in fitted.classes_:
+        np.testing.assert_array_equal(back.transmat_[label], fitted.transmat_[label])
+    assert back.n_components_ == fitted.n_components_
+
+
+def test_stream_returns_a_window_classifier_over_the_models(fitted):
+    window = pytest.importorskip("bayes_intent.online.window")
+    stream = fitted.stream()
+    assert isinstance(stream, window.WindowClassifier)
+
+
+# ---------------------------------------------------------------------- errors
+def test_errors_name_the_argument():
+    seqs, labs = _training(4, n_seq=2)
+    with pytest.raises(NotFittedError, match="not fitted yet"):
+        ActivityRecognizer().predict(seqs[0])
+    with pytest.raises(TypeError, match="`sequences` must be a list"):
+        ActivityRecognizer(3).fit(seqs[0], labs)
+    with pytest.raises(ValueError, match="`sequences` must hold at least one sequence"):
+        ActivityRecognizer(3).fit([], [])
+    with pytest.raises(ValueError, match="`frame_labels` must be given unless"):
+        ActivityRecognizer(3).fit(seqs)
+    with pytest.raises(ValueError, match="one label array per sequence"):
+        ActivityRecognizer(3).fit(seqs, labs[:1])
+    with pytest.raises(ValueError, match=r"`frame_labels\[0\]` must have shape"):
+        ActivityRecognizer(3).fit(seqs, [labs[0][:-1], labs[1]])
+    with pytest.raises(ValueError, match="at least 2 activities"):
+        ActivityRecognizer(3).fit(seqs, [np.full(len(x), "hold") for x in seqs])
+    with pytest.raises(ValueError, match="`window` must be an integer >= 1"):
+        ActivityRecognizer(3, window=0).fit(seqs, labs)
+    with pytest.raises(TypeError, match="`increments` must be True or False"):
+        ActivityRecognizer(3, increments="yes").fit(seqs, labs)
+    with pytest.raises(ValueError, match=r"`sequences\[1\]` must have at least 2 frames"):
+        ActivityRecognizer(3).fit([seqs[0], seqs[1][:1]], [labs[0], labs[1][:1]])
+    rec = ActivityRecognizer(3, random_state=0).fit(seqs, labs)
+    with pytest.raises(ValueError, match="`X` has 3 features but the recognizer was fitted"):
+        rec.predict(np.zeros((60, 3)))
