@@ -1,4 +1,4 @@
-"""Scores and protocols: accuracies, HTK %Corr/%Acc, confusion, boundary error, spotting."""
+"""Scores and protocols: accuracy, %Corr/%Acc, confusion, boundaries, spotting, reaction time."""
 
 from bayes_intent.evaluation.metrics import (
     EditCounts,
@@ -15,11 +15,13 @@ from bayes_intent.evaluation.protocols import (
     kfold_splits,
     leave_one_group_out,
 )
+from bayes_intent.evaluation.reaction import ReactionTimes, reaction_times
 from bayes_intent.evaluation.spotting import SpottingScores, as_events, spotting_scores
 
 __all__ = [
     "CVResult",
     "EditCounts",
+    "ReactionTimes",
     "SpottingScores",
     "as_events",
     "boundary_error",
@@ -29,6 +31,7 @@ __all__ = [
     "htk_scores",
     "kfold_splits",
     "leave_one_group_out",
+    "reaction_times",
     "sample_accuracy",
     "sequence_accuracy",
     "spotting_scores",
