@@ -1,0 +1,152 @@
+"""Gesteme-free activity recognition on simulated brain-phantom targeting (issue: online).
+
+The second published system: the increments of the 6-D tool-tip position and force, one
+Gaussian mixture over all activities with its size chosen by minimum message length, and
+one HMM per activity whose states are the frozen mixture components (only transitions
+learned). Trained on the expert's single-activity trials (`sim.arm.targeting_expert`),
+tested on the protocol trials of simulated users (`sim.arm.targeting`: IDLE, WANDERING,
+POINTING, IDLE, POINTING, WANDERING, IDLE), every frame labelled causally from windows of
+50 increments every 10 (0.25 s / 50 ms at 200 Hz).
+
+Reported beside the paper: components found (26), per-user sample accuracy
+(0.892-0.913), the row-normalized confusion matrix (diagonal 0.88 / 0.87 / 0.94 for IDLE /
+WANDERING / POINTING) and the median reaction time (about 300 ms; `reaction_times` with
+its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no user
+below 0.85, median reaction time <= 300 ms.
+
+Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
+0; seed 1's users are development data). ``--quick`` trains on 3 expert trials per
+activity with ``--max-components 30`` and tests 2 users x 1 trial; the full run uses the
+30 expert trials per activity and 5 users x 3 trials. Trials are simulated once and cached
+under ``--cache``. The adaptive-window variant will plug in at `recognize_stream`, once
+`bayes_intent.online.WindowClassifier` exists.
+
+Run ``python -m benchmarks.activity --quick``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.evaluation import confusion_matrix, reaction_times, sample_accuracy
+from bayes_intent.exceptions import ConvergenceWarning
+from bayes_intent.recognize import ActivityRecognizer
+from sim.arm import targeting, targeting_expert
+
+ACTIVITIES = ("IDLE", "WANDERING", "POINTING")
+PAPER = {
+    "components": 26,
+    "accuracy": (0.892, 0.913),
+    "confusion_diagonal": {"IDLE": 0.88, "WANDERING": 0.87, "POINTING": 0.94},
+    "reaction_s": 0.3,
+}
+
+
+def recognize_stream(recognizer: ActivityRecognizer, recording: Any) -> np.ndarray:
+    """Frame labels of one test recording (the hook for the adaptive-window variant)."""
+    return recognizer.predict(recording)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    cache = Path(args.cache)
+    n_expert, n_users, n_trials = (3, 2, 1) if args.quick else (30, 5, 3)
+    t0 = time.perf_counter()
+    train = targeting_expert(n_trials=n_expert, seed=0, cache_dir=cache, progress=False)
+    test = targeting(n_users, n_trials, seed=args.seed, cache_dir=cache, progress=False)
+    t_sim = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        rec = ActivityRecognizer(max_components=args.max_components, random_state=0)
+        rec.fit(train)
+    t_fit = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    truth = [r.labels for r in test]
+    preds = [recognize_stream(rec, r) for r in test]
+    t_pred = time.perf_counter() - t0
+    users = sorted({int(r.meta["user"]) for r in test})
+    per_user = {
+        u: sample_accuracy(
+            [t for t, r in zip(truth, test, strict=True) if r.meta["user"] == u],
+            [p for p, r in zip(preds, test, strict=True) if r.meta["user"] == u],
+        )
+        for u in users
+    }
+    counts, names = confusion_matrix(truth, preds, labels=list(ACTIVITIES))
+    rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    rt = reaction_times(truth, preds, rate=float(test[0].rate))
+    return {
+        "sizes": {
+            "expert_trials_per_activity": n_expert,
+            "expert_frames": int(sum(r.n_samples for r in train)),
+            "users": n_users,
+            "trials_per_user": n_trials,
+            "test_frames": int(sum(r.n_samples for r in test)),
+            "seed": args.seed,
+            "max_components": args.max_components,
+        },
+        "components": rec.n_components_,
+        "per_user_accuracy": per_user,
+        "mean_user_accuracy": float(np.mean(list(per_user.values()))),
+        "confusion": {"labels": names, "rows": rows.round(3).tolist()},
+        "reaction": {
+            "median_s": rt.median,
+            "n_changes": rt.n_changes,
+            "missed": rt.missed,
+        },
+        "seconds": {"simulate": t_sim, "fit": t_fit, "predict": t_pred},
+    }
+
+
+def report(res: dict[str, Any]) -> str:
+    lines = [
+        "| quantity | this run | paper |",
+        "|---|---|---|",
+        f"| mixture components | {res['components']} | {PAPER['components']} |",
+    ]
+    for u, acc in res["per_user_accuracy"].items():
+        lines.append(f"| sample accuracy, user {u} | {acc:.3f} | 0.892-0.913 |")
+    lines.append(f"| mean per-user accuracy | {res['mean_user_accuracy']:.3f} | (target >= 0.89) |")
+    conf = res["confusion"]
+    for i, name in enumerate(conf["labels"]):
+        paper = PAPER["confusion_diagonal"][name]
+        row = " / ".join(f"{v:.2f}" for v in conf["rows"][i])
+        lines.append(f"| confusion row {name} ({' / '.join(conf['labels'])}) | {row} | {paper} |")
+    med = res["reaction"]["median_s"]
+    med_text = "none recognized" if med is None else f"{1000 * med:.0f} ms"
+    lines.append(
+        f"| median reaction time | {med_text} ({res['reaction']['missed']} of "
+        f"{res['reaction']['n_changes']} changes missed) | ~300 ms |"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small training and test sets")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the tested users")
+    ap.add_argument("--max-components", type=int, default=None)
+    ap.add_argument("--cache", default="benchmarks/results/cache")
+    ap.add_argument("--out", default=None, help="write the results as JSON here")
+    args = ap.parse_args(argv)
+    if args.max_components is None:
+        args.max_components = 30 if args.quick else 50
+    res = run(args)
+    print(report(res))
+    print(json.dumps(res["sizes"]), json.dumps(res["seconds"]))
+    if args.out:
+        Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
