@@ -33,6 +33,9 @@ __all__ = ["ActivityRecognizer"]
 
 SCHEMA_VERSION = 1
 
+_WINDOW_ROWS = 1 << 20
+"""Rows of windows copied at once by `ActivityRecognizer.window_log_likelihoods`."""
+
 
 def _segments(labels: np.ndarray) -> list[tuple[Any, int, int]]:
     """``(label, start, stop)`` of every run of equal labels."""
@@ -348,11 +351,17 @@ class ActivityRecognizer:
         window = int(self.window)
         ends = decision_ends(z.shape[0], window, int(self.hop))
         width = min(window, z.shape[0])
-        # every window as one sequence: one kernel call per activity model for all of them
-        idx = (ends[:, None] - width) + np.arange(width)[None, :]
-        rows = z[idx.ravel()]
-        lengths = np.full(ends.size, width)
-        ll = np.column_stack([m.score_sequences(rows, lengths) for m in self.classifier_.models_])
+        ll = np.empty((ends.size, len(self.classifier_.models_)))
+        # every window as one sequence: one kernel call per activity model for a block of
+        # windows (blocks bound the copied rows for long recordings)
+        step = max(1, _WINDOW_ROWS // width)
+        for b0 in range(0, ends.size, step):
+            block = ends[b0 : b0 + step]
+            idx = (block[:, None] - width) + np.arange(width)[None, :]
+            rows = z[idx.ravel()]
+            lengths = np.full(block.size, width)
+            for j, model in enumerate(self.classifier_.models_):
+                ll[b0 : b0 + block.size, j] = model.score_sequences(rows, lengths)
         frames = ends - 1 + (1 if self.increments else 0)
         return frames, ll
 

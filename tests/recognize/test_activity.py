@@ -211,3 +211,12 @@ def test_errors_name_the_argument():
     rec = ActivityRecognizer(3, random_state=0).fit(seqs, labs)
     with pytest.raises(ValueError, match="`X` has 3 features but the recognizer was fitted"):
         rec.predict(np.zeros((60, 3)))
+
+
+def test_window_blocks_do_not_change_the_scores(fitted, monkeypatch):
+    import bayes_intent.recognize.activity as activity
+
+    x, _ = _sequence(["shake", "hold", "slide"], np.random.default_rng(3))
+    whole = fitted.window_log_likelihoods(x)[1]
+    monkeypatch.setattr(activity, "_WINDOW_ROWS", 40 * 7)  # blocks of 7 windows
+    np.testing.assert_array_equal(fitted.window_log_likelihoods(x)[1], whole)
