@@ -265,8 +265,9 @@ def message_length(log_likelihood: float, weights: np.ndarray, n_samples: int, n
     The paper's equation adds ``k (N + 1) / 2 (1 - log 12)`` (about ``-1.48`` per
     parameter and component) to this; the authors' implementation (``mixtures4``) leaves it
     out, which penalizes extra components more. On the paper's own overlapping example
-    (four components in 2-D, 1,000 samples) the paper's form picks 5 to 7 components over
-    seeds, by margins of about one nat; this form picks the true four.
+    (four components in 2-D, 1,000 samples, a 1e-6 relative floor) the paper's form kept
+    5 to 7 components over five seeds, by margins of about one nat, where this form kept 4
+    or 5 (and 4 for every seed with the default 1e-3 floor).
     """
     k = weights.size
     return float(
