@@ -17,8 +17,10 @@ _VERSIONS: dict[str, int] = {}
 # Importing these registers their loaders; done on first `load` so the package imports light.
 _PROVIDERS = (
     "bayes_intent.hmm.models",
+    "bayes_intent.mixture",
     "bayes_intent.recognize.classifier",
     "bayes_intent.recognize.task",
+    "bayes_intent.recognize.activity",
     "bayes_intent.network.spotting",
     "bayes_intent.data",
     "bayes_intent.affordance.network",
