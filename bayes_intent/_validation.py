@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import numbers
 from collections.abc import Sequence
 from typing import Any
@@ -12,10 +11,15 @@ import numpy as np
 __all__ = [
     "check_random_state",
     "check_positive_int",
-    "check_real",
     "check_sequences",
     "check_stochastic",
     "bounds_from_lengths",
+    "check_finite_float",
+    "check_positive_float",
+    "check_probability",
+    "check_positive_array",
+    "check_scale",
+    "SCALE_LIMITS",
 ]
 
 
@@ -69,54 +73,6 @@ def check_positive_int(value: Any, name: str, minimum: int = 1) -> int:
     if int(value) < minimum:
         raise ValueError(f"`{name}` must be an integer >= {minimum}; got {value!r}")
     return int(value)
-
-
-def check_real(
-    value: Any, name: str, *, minimum: float | None = None, positive: bool = False, remedy: str = ""
-) -> float:
-    """Return ``value`` as a float, raising if it is not a finite real number in range.
-
-    Python ints and floats and every real NumPy scalar (``np.float32(1e-3)``,
-    ``np.int64(2)``) are accepted; bools, strings, arrays and complex numbers are not.
-
-    Parameters
-    ----------
-    value : object
-        The value to check.
-    name : str
-        Argument name used in the error message.
-    minimum : float, optional
-        Smallest accepted value (inclusive).
-    positive : bool
-        Require ``value > 0``.
-    remedy : str
-        Appended to the message, e.g. ``"Use 1e-6 for almost no flooring"``.
-
-    Returns
-    -------
-    float
-
-    Examples
-    --------
-    >>> check_real(np.float32(0.5), "tol")
-    0.5
-    """
-    requirement = "a positive finite number" if positive else "a finite number"
-    if minimum is not None:
-        requirement += f" >= {minimum}"
-    number = np.nan
-    if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
-        with contextlib.suppress(OverflowError):  # an int beyond the float range
-            number = float(value)
-    if not (
-        np.isfinite(number)
-        and (minimum is None or number >= minimum)
-        and (not positive or number > 0)
-    ):
-        raise ValueError(
-            f"`{name}` must be {requirement}; got {value!r}" + (f". {remedy}" if remedy else "")
-        )
-    return number
 
 
 def bounds_from_lengths(lengths: np.ndarray) -> np.ndarray:
@@ -352,9 +308,12 @@ def check_stochastic(
 
 def _as_real(value: Any, name: str, requirement: str) -> float:
     """``value`` as a float if it is a real number (NumPy scalars included, bools not)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be {requirement}; got {type(value).__name__} {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        raise ValueError(f"`{name}` must be {requirement}; got {value!r}") from None
 
 
 def check_finite_float(value: Any, name: str) -> float:

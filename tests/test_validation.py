@@ -9,7 +9,6 @@ from bayes_intent._validation import (
     check_positive_float,
     check_probability,
     check_random_state,
-    check_real,
     check_scale,
     check_sequences,
 )
@@ -161,28 +160,9 @@ def test_non_finite_float_lengths_are_refused():
         check_sequences(np.zeros((5, 1)), [np.inf])
 
 
-# --- check_real -------------------------------------------------------------------------------
-
-
-def test_check_real_accepts_numpy_scalars():
-    assert check_real(np.float32(0.25), "tol") == 0.25
-    assert check_real(np.int64(3), "tol", minimum=0) == 3.0
-    assert isinstance(check_real(np.float16(1.0), "tol"), float)
-
-
-@pytest.mark.parametrize("bad", ["x", True, np.inf, np.nan, 1j, np.ones(2), 10**400])
-def test_check_real_refuses_non_finite_or_non_real(bad):
-    with pytest.raises(ValueError, match="`tol` must be a finite number; got"):
-        check_real(bad, "tol")
-
-
-def test_check_real_minimum_and_positive_messages():
-    with pytest.raises(ValueError, match="`tol` must be a finite number >= 0; got -1"):
-        check_real(-1, "tol", minimum=0)
-    with pytest.raises(
-        ValueError, match=r"`var_floor` must be a positive finite number; got 0\.0\. Use"
-    ):
-        check_real(0.0, "var_floor", positive=True, remedy="Use 1e-9")
+def test_real_number_checks_refuse_an_int_beyond_the_float_range():
+    with pytest.raises(ValueError, match="`tol` must be a finite number; got 1000"):
+        check_finite_float(10**400, "tol")
 
 
 # --- every random_state goes through check_random_state with its name -----------------------

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_real
+from bayes_intent._validation import check_finite_float
 from bayes_intent.data import channels as ch
 from bayes_intent.data.recording import Recording
 
@@ -115,7 +115,7 @@ def quiescence(x: Any, threshold: float, *, min_duration: int = 1) -> np.ndarray
     ndarray of bool, shape (n_samples,)
     """
     arr = _as_2d(x, "x")
-    check_real(threshold, "threshold")
+    check_finite_float(threshold, "threshold")
     if threshold < 0:
         raise ValueError(f"`threshold` must be non-negative; got {threshold!r}")
     if isinstance(min_duration, bool) or not isinstance(min_duration, int | np.integer):

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_positive_int, check_random_state, check_real
+from bayes_intent._validation import check_positive_float, check_positive_int, check_random_state
 
 __all__ = ["kmeans_assignments", "segment_durations", "uniform_segmentation"]
 
@@ -97,7 +97,7 @@ def kmeans_assignments(
     n_init = check_positive_int(n_init, "n_init")
     max_samples = check_positive_int(max_samples, "max_samples")
     n_iter = check_positive_int(n_iter, "n_iter")
-    check_real(tol, "tol", minimum=0)
+    check_positive_float(tol, "tol", allow_zero=True)
     gen = check_random_state(rng, "rng")
     if k == 1:
         return np.zeros(arr.shape[0], dtype=np.intp)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_real
+from bayes_intent._validation import check_finite_float
 from bayes_intent.network._decode import network_viterbi
 from bayes_intent.network.graph import WordNetwork, as_network
 from bayes_intent.network.units import UnitHMM
@@ -237,7 +237,7 @@ class CompiledNetwork:
             ("insertion_penalty", insertion_penalty),
             ("grammar_scale", grammar_scale),
         ):
-            check_real(value, name)
+            check_finite_float(value, name)
         if grammar_scale < 0:
             raise ValueError(f"`grammar_scale` must be >= 0; got {grammar_scale!r}")
         lm = np.where(self.arc_lm == -np.inf, -np.inf, self.arc_lm * grammar_scale)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_real
+from bayes_intent._validation import check_positive_float
 from bayes_intent.network.grammar import Alt, Expr, Grammar, Opt, Rep, Seq, Unit, parse
 
 __all__ = ["WordNetwork", "bigram_network", "free_network", "label_runs", "linear_network"]
@@ -297,7 +297,7 @@ def bigram_network(
         names = list(dict.fromkeys(u for s in seqs for u in s))
     else:
         names = _check_units(units, "units")
-    check_real(smoothing, "smoothing", minimum=0)
+    check_positive_float(smoothing, "smoothing", allow_zero=True)
     index = {u: i for i, u in enumerate(names)}
     n = len(names)
     counts = np.zeros((n + 1, n + 1))  # row n = <s>, column n = </s>

@@ -183,9 +183,11 @@ def test_lloyd_fixed_point_matches_sklearn_and_tol_stops_close_to_it():
 
 def test_kmeans_tol_message():
     bad: Any
-    for bad in (-1.0, np.inf, "x"):
+    for bad in (-1.0, np.inf):
         with pytest.raises(ValueError, match=r"`tol` must be a finite number >= 0; got"):
             kmeans_assignments(np.zeros((3, 1)), 2, rng=0, tol=bad)
+    with pytest.raises(TypeError, match=r"`tol` must be a finite number >= 0; got str 'x'"):
+        kmeans_assignments(np.zeros((3, 1)), 2, rng=0, tol="x")
 
 
 def test_compiled_kmeans_plus_plus_draws_rows_by_squared_distance():
