@@ -39,6 +39,8 @@ from bayes_intent.hmm._kernels_drivers import (
     _sample_all,
     _score_all,
     _viterbi_all,
+    carry_model,
+    forward_carry_run,
     model,
 )
 from bayes_intent.hmm._kernels_scaled import DENSE_MIN
@@ -46,7 +48,9 @@ from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+STREAM_NAMES = ("forward_carry_params", "forward_carry")
+
+__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
 _model = model  # kept for tests and probes
 
@@ -404,3 +408,61 @@ def sample_paths(
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _sample_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, uniforms, paths, al_buf)
     return paths
+
+
+# ---------------------------------------------------------------------------------------
+# streaming entry: the forward pass carried across chunks
+
+
+def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> tuple:
+    """Convert a model once for :func:`forward_carry` (reused for every chunk of a stream).
+
+    Parameters
+    ----------
+    log_startprob : ndarray of shape (K,)
+    log_transmat : ndarray of shape (K, K)
+
+    Returns
+    -------
+    params : tuple of arrays
+        Opaque; pass it unchanged to :func:`forward_carry`.
+    """
+    return carry_model(log_startprob, log_transmat)
+
+
+def forward_carry(
+    params: tuple,
+    log_lik: np.ndarray,
+    carry: np.ndarray,
+    started: bool,
+    filtered: np.ndarray,
+) -> float:
+    """Continue a forward pass over the next rows of one stream.
+
+    The end vector is never applied (a stream has not ended), so the filtered rows equal
+    those of :func:`forward` on the whole stream and the returned increments sum to its
+    log probability with ``log_endprob = 0``.
+
+    Parameters
+    ----------
+    params : tuple
+        From :func:`forward_carry_params`.
+    log_lik : ndarray of shape (n, K)
+        Emission log-likelihoods of the chunk (``n = 0`` changes nothing).
+    carry : ndarray of shape (K,)
+        Log filtered distribution ``log P(z_{t0-1} | x_{1:t0-1})`` of the sample before the
+        chunk (ignored unless `started`); overwritten with that of the chunk's last sample
+        (all -inf once the stream is impossible).  Kept in log space so that a state whose
+        probability is below the float range stays possible: a later sample may need it.
+    started : bool
+        False for the first chunk of a stream: it starts from the start vector.
+    filtered : ndarray of shape (n, K)
+        Receives ``P(z_t | x_{1:t})`` (zero rows once the stream is impossible).
+
+    Returns
+    -------
+    log_norm : float
+        ``log p(x_chunk | x_before)``; -inf if the chunk is impossible.
+    """
+    vec, mats, la_t = params
+    return forward_carry_run(vec, mats, la_t, log_lik, carry, started, filtered)

@@ -32,6 +32,7 @@ from bayes_intent.hmm._kernels_lanes_generic import (
 )
 from bayes_intent.hmm._kernels_lanes_smooth import smooth_lanes
 from bayes_intent.hmm._kernels_log import (
+    _lse_shifted,
     backward_log_seq,
     forward_log_seq,
     posteriors_log_seq,
@@ -40,6 +41,7 @@ from bayes_intent.hmm._kernels_log import (
 from bayes_intent.hmm._kernels_scaled import (
     CEND_MIN,
     DENSE_MIN,
+    DTOL,
     RATIO_CMIN,
     RATIO_TOL,
     TRANS_DROP,
@@ -640,3 +642,141 @@ def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_
             for r in range(f - s - 1, 0, -1):
                 z = back3[r, z, lane]
                 path[s + r - 1] = z
+
+
+# ---------------------------------------------------------------------------------------
+# streaming: a forward pass that continues from a carried filtered distribution
+
+
+@njit(cache=True, error_model="numpy")
+def carry_model(lpi, la):  # noqa: ANN001, ANN202
+    """Parameters of :func:`forward_carry_run`, converted once per stream.
+
+    Returns ``(vec, mats, la_t)``.  ``vec`` (5, kp): the start probabilities, every end
+    weight 1 (a stream has not ended), ``a_drop`` (see `model`), in ``vec[3, 0]`` 1.0 if
+    the model is sparse, and the log start probabilities (-inf padded).  ``mats`` (2k, kp):
+    `model`'s ``a_p`` over ``at_full[j, i] = A[i, j]`` with every transition kept (the
+    prediction step of the carried distribution).  ``la_t``: the transposed log
+    transitions.  Few, packed arguments keep the per-chunk call cheap (numba's dispatch
+    costs per argument).
+    """
+    k = lpi.shape[0]
+    pi_p, a_p, _, end_p, sparse, a_drop = model(lpi, la, np.zeros(k))
+    kp = pi_p.shape[0]
+    vec = aligned_full(5, kp, 0.0)
+    vec[0, :] = pi_p
+    vec[1, :] = end_p
+    vec[2, :] = a_drop
+    vec[3, 0] = 1.0 if sparse else 0.0
+    vec[4, :] = -np.inf
+    vec[4, :k] = lpi
+    mats = aligned_full(2 * k, kp, 0.0)
+    mats[:k, :] = a_p
+    mats[k:, :] = _full_transpose(la, kp)
+    return vec, mats, np.ascontiguousarray(la.T)
+
+
+@njit(cache=True, error_model="numpy")
+def _support_kept(lstart, la_t, ll, last, move_first):  # noqa: ANN001, ANN202
+    """Whether `last` is nonzero in every state the chunk can reach (exact zero pattern).
+
+    The chunk starts from the log distribution `lstart`: the carried one, followed by a
+    transition (`move_first`), or the log start vector.  A state is reachable at a row if
+    its emission is possible there and (after the first row, or with `move_first`) some
+    reachable state of the row before moves to it.
+    """
+    k = ll.shape[1]
+    cur = np.empty(k, dtype=np.bool_)
+    new = np.empty(k, dtype=np.bool_)
+    for j in range(k):
+        cur[j] = lstart[j] > -np.inf
+    for t in range(ll.shape[0]):
+        for j in range(k):
+            ok = False
+            if ll[t, j] > -np.inf:
+                if t == 0 and not move_first:
+                    ok = cur[j]
+                else:
+                    for i in range(k):
+                        if cur[i] and la_t[j, i] > -np.inf:
+                            ok = True
+                            break
+            new[j] = ok
+        cur, new = new, cur
+    for j in range(k):
+        if cur[j] and not (last[j] > 0.0):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def forward_carry_run(vec, mats, la_t, ll, carry, started, filtered):  # noqa: ANN001, ANN202
+    """Filter rows of `ll` that continue a stream; returns ``log p(x_chunk | x_before)``.
+
+    The chunk starts from the prediction of `carry` (the log filtered distribution of
+    the stream's last sample) if `started`, else from the start vector.  Writes the
+    filtered rows into `filtered` (n, k) and the log of the last one into `carry`.  The
+    scaled pass runs first; the carry must keep every state that is still possible (a
+    later sample may need it even if it is tiny now), and for a sparse model the pass's
+    dropped-mass bound, which does not survive the chunk, must be negligible in every
+    state.  A chunk failing either, or uncertified as in the batch drivers, is redone in
+    log space from the log carry, so the carry is exact there.
+    """
+    k = ll.shape[1]
+    kp = vec.shape[1]
+    n = ll.shape[0]
+    if n == 0:
+        return 0.0
+    sparse = vec[3, 0] != 0.0
+    a_p = mats[:k]
+    at_full = mats[k:]
+    pred = aligned_full(1, kp, 0.0)[0]
+    lstart = np.empty(k)
+    if started:
+        for i in range(k):
+            lstart[i] = carry[i]
+        expc = np.exp(carry)
+        for j in range(k):
+            acc = 0.0
+            for i in range(k):
+                acc += at_full[j, i] * expc[i]
+            pred[j] = acc
+    else:
+        for j in range(k):
+            pred[j] = vec[0, j]
+    work = aligned_full(4, kp, 0.0)
+    e_row = aligned_full(1, kp, 0.0)
+    al_buf = aligned_full(n, kp, 0.0)
+    dummy1 = np.zeros(1)
+    ok, lp, _ = forward_seq(
+        pred, a_p, vec[1], ll, 0, n, sparse, vec[2], e_row, False, al_buf, True, dummy1, work
+    )
+    if ok and sparse:
+        for j in range(k):
+            if work[2, j] > DTOL * al_buf[n - 1, j]:
+                ok = False
+    if ok:
+        ok = _support_kept(lstart if started else vec[4], la_t, ll, al_buf[n - 1], started)
+    if ok:
+        for r in range(n):
+            for j in range(k):
+                filtered[r, j] = al_buf[r, j]
+        for j in range(k):
+            carry[j] = np.log(al_buf[n - 1, j]) if al_buf[n - 1, j] > 0.0 else -np.inf
+        return lp
+    lpred = np.empty(k)
+    for j in range(k):
+        lpred[j] = _lse_shifted(lstart, la_t[j], k) if started else vec[4, j]
+    la_buf = np.empty((n, k))
+    lp = forward_log_seq(lpred, la_t, np.zeros(k), ll, 0, n, la_buf, True)
+    _normalize_log_rows(la_buf, filtered, 0)
+    m = -np.inf
+    for j in range(k):
+        m = max(m, la_buf[n - 1, j])
+    tot = 0.0
+    if m > -np.inf:
+        for j in range(k):
+            tot += np.exp(la_buf[n - 1, j] - m)
+    for j in range(k):
+        carry[j] = la_buf[n - 1, j] - m - np.log(tot) if m > -np.inf else -np.inf
+    return lp

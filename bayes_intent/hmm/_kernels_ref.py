@@ -11,7 +11,9 @@ from scipy.special import logsumexp
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-__all__ = ["KERNEL_NAMES", *KERNEL_NAMES]
+STREAM_NAMES = ("forward_carry_params", "forward_carry")
+
+__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
 
 def _segments(bounds: np.ndarray) -> list[tuple[int, int]]:
@@ -194,3 +196,33 @@ def _inverse_cdf(w: np.ndarray, u: float) -> int:
     if idx >= w.shape[0]:
         idx = int(np.flatnonzero(w > 0)[-1])
     return idx
+
+
+def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> tuple:
+    """The log parameters themselves (see ``_kernels.forward_carry_params``)."""
+    return (log_startprob, log_transmat)
+
+
+def forward_carry(
+    params: tuple,
+    log_lik: np.ndarray,
+    carry: np.ndarray,
+    started: bool,
+    filtered: np.ndarray,
+) -> float:
+    """Continue a log-space forward pass over a chunk (see ``_kernels.forward_carry``)."""
+    log_startprob, log_transmat = params
+    if log_lik.shape[0] == 0:
+        return 0.0
+    with _silence():
+        if started:
+            log_pred = logsumexp(carry[:, None] + log_transmat, axis=0)
+        else:
+            log_pred = log_startprob
+        alpha = _log_alpha(log_pred, log_transmat, log_lik)
+        norm = logsumexp(alpha, axis=1, keepdims=True)
+        ok = np.isfinite(norm[:, 0])
+        filtered[...] = 0.0
+        filtered[ok] = np.exp(alpha[ok] - norm[ok])
+        carry[...] = alpha[-1] - norm[-1, 0] if ok[-1] else -np.inf
+        return float(norm[-1, 0])

@@ -10,7 +10,7 @@ summing each array (`Emission.merge_stats`).
 from __future__ import annotations
 
 import abc
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any, ClassVar, Self
 
 import numpy as np
@@ -108,6 +108,22 @@ class Emission(abc.ABC):
         ndarray of shape (n_samples, n_states)
         """
         return self.log_likelihood(X) if out is None else self.log_likelihood_into(X, out)
+
+    def frozen_log_likelihood(self) -> Callable[[np.ndarray], np.ndarray]:
+        """`log_likelihood` with the current parameters fixed, for many small calls.
+
+        Streaming recognizers evaluate a few rows at a time, where per-call checks of the
+        parameters cost more than the densities. The returned function skips them: it
+        expects a checked C-contiguous float64 ``(n, n_features)`` array, and after a
+        parameter change it must be fetched again (whether it sees in-place edits is
+        unspecified). The default returns `log_likelihood` itself.
+
+        Returns
+        -------
+        callable
+            ``X -> ndarray of shape (n, n_states)``, as `log_likelihood`.
+        """
+        return self.log_likelihood
 
     # ------------------------------------------------------------------ learning
     @abc.abstractmethod

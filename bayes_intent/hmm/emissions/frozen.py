@@ -7,6 +7,7 @@ example taken from another model, or set by hand): `new_stats`, `accumulate`, `m
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Self
 
 import numpy as np
@@ -51,6 +52,10 @@ class FrozenEmission(Emission):
     def log_likelihood(self, X: np.ndarray) -> np.ndarray:
         """Return the wrapped emission's log-likelihood."""
         return self.inner.log_likelihood(X)
+
+    def frozen_log_likelihood(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The wrapped emission's `frozen_log_likelihood`."""
+        return self.inner.frozen_log_likelihood()
 
     def new_stats(self) -> dict[str, np.ndarray]:
         """No statistics: an empty dict."""

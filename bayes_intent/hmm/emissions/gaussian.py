@@ -16,6 +16,7 @@ States whose total posterior weight is below ``1e-10`` times the number of frame
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Self
 
 import numpy as np
@@ -118,6 +119,12 @@ class GaussianEmission(Emission):
         out = self._check_out(out, X.shape[0])
         bank = self._bank_cache.get(self.means, self.covars, self.covariance_type)
         return g.log_density_bank(X, bank, self.covariance_type, out)
+
+    def frozen_log_likelihood(self) -> Callable[[np.ndarray], np.ndarray]:
+        """`log_likelihood` with today's parameters; see `Emission.frozen_log_likelihood`."""
+        bank = self._bank_cache.get(self.means, self.covars, self.covariance_type)
+        ct = self.covariance_type
+        return lambda X: g.log_density_bank(X, bank, ct)
 
     # ------------------------------------------------------------------ learning
     def new_stats(self) -> dict[str, np.ndarray]:

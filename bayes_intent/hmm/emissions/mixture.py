@@ -13,6 +13,7 @@ as a whole keeps all of its parameters. Components of weight exactly 0 are allow
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Self
 
 import numpy as np
@@ -149,6 +150,12 @@ class GaussianMixtureEmission(Emission):
         X = self._check_X(X)
         out = self._check_out(out, X.shape[0])
         return g.mixture_log_likelihood(X, self._bank(), self.covariance_type, self.n_mix, out)
+
+    def frozen_log_likelihood(self) -> Callable[[np.ndarray], np.ndarray]:
+        """`log_likelihood` with today's parameters; see `Emission.frozen_log_likelihood`."""
+        bank = self._bank()
+        ct, n_mix = self.covariance_type, self.n_mix
+        return lambda X: g.mixture_log_likelihood(X, bank, ct, n_mix)
 
     def log_likelihood_for_stats(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """`log_likelihood`, keeping the component posteriors for the next `accumulate`.
