@@ -5,4 +5,6 @@ survivors, a window ring buffer), so its cost per sample does not grow with the 
 chunked updates give the batch results.
 """
 
-__all__: list[str] = []
+from bayes_intent.online.filter import OnlineFilter
+
+__all__: list[str] = ["OnlineFilter"]
