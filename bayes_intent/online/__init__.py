@@ -6,5 +6,6 @@ chunked updates give the batch results.
 """
 
 from bayes_intent.online.filter import OnlineFilter
+from bayes_intent.online.window import WindowClassifier, WindowDecision
 
-__all__: list[str] = ["OnlineFilter"]
+__all__: list[str] = ["OnlineFilter", "WindowClassifier", "WindowDecision"]

@@ -204,6 +204,22 @@ class HMMClassifier:
         """
         return self._proba(self.log_likelihoods(sequences))
 
+    def predict_log_proba(self, sequences: Sequence[Any]) -> np.ndarray:
+        """Log posterior class probabilities, shape (n_sequences, n_classes).
+
+        The log of `predict_proba`, computed without its rounding to 0 for very unlikely
+        classes (``-inf`` only where a class model cannot emit the sequence).
+
+        Raises
+        ------
+        ValueError
+            If no class model can emit some sequence.
+        """
+        ll = self.log_likelihoods(sequences)
+        joint = ll + self.log_prior_
+        self._proba(ll)  # the same check (and message) for sequences no class can emit
+        return joint - logsumexp(joint, axis=1, keepdims=True)
+
     def _proba(self, log_likelihoods: np.ndarray) -> np.ndarray:
         joint = log_likelihoods + self.log_prior_
         norm = logsumexp(joint, axis=1, keepdims=True)
