@@ -42,13 +42,15 @@ from bayes_intent.hmm._kernels_drivers import (
     carry_model,
     forward_carry_run,
     model,
+    models_model,
+    score_models_run,
 )
 from bayes_intent.hmm._kernels_scaled import DENSE_MIN
 from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-STREAM_NAMES = ("forward_carry_params", "forward_carry")
+STREAM_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
 
 __all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
@@ -466,3 +468,59 @@ def forward_carry(
     """
     vec, mats, la_t = params
     return forward_carry_run(vec, mats, la_t, log_lik, carry, started, filtered)
+
+
+# ---------------------------------------------------------------------------------------
+# many models, the same windows: one call scores every (model, sequence) pair
+
+
+def score_models_params(
+    log_startprobs: np.ndarray, log_transmats: np.ndarray, log_endprobs: np.ndarray
+) -> tuple:
+    """Convert M models with the same state count once for :func:`score_models`.
+
+    Parameters
+    ----------
+    log_startprobs : ndarray of shape (M, K)
+    log_transmats : ndarray of shape (M, K, K)
+    log_endprobs : ndarray of shape (M, K)
+
+    Returns
+    -------
+    params : tuple of arrays
+        Opaque; pass it unchanged to :func:`score_models`.
+    """
+    vecs, a_ps, sparse, la_ts = models_model(log_startprobs, log_transmats, log_endprobs)
+    return vecs, a_ps, sparse, la_ts, log_startprobs, log_endprobs
+
+
+def score_models(
+    params: tuple, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
+) -> np.ndarray:
+    """Log probability of every sequence under every model, in one call.
+
+    For sliding-window classification: a few short windows scored by many class models,
+    where a call per model would cost more than the recursions.  Each (model, sequence)
+    pair gets the certified scaled forward pass of :func:`score` (log space where that
+    cannot certify full precision); results equal :func:`score` per model to rounding.
+
+    Parameters
+    ----------
+    params : tuple
+        From :func:`score_models_params`.
+    log_lik : ndarray of shape (G, N, K)
+        G emission matrices over the same concatenated sequences (G = 1 when all models
+        share one emission).
+    bounds : ndarray of shape (n_seq + 1,), int64
+        As in :func:`score`.
+    group : ndarray of shape (M,), int64
+        Emission matrix of each model, in ``0 .. G - 1``.
+
+    Returns
+    -------
+    log_prob : ndarray of shape (n_seq, M)
+    """
+    vecs, a_ps, sparse, la_ts, lpis, lends = params
+    out = np.zeros((bounds.shape[0] - 1, vecs.shape[0]))
+    score_models_run(vecs, a_ps, sparse, la_ts, lpis, lends, log_lik, bounds, group, out)
+    return out

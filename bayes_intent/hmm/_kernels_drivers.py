@@ -780,3 +780,51 @@ def forward_carry_run(vec, mats, la_t, ll, carry, started, filtered):  # noqa: A
     for j in range(k):
         carry[j] = la_buf[n - 1, j] - m - np.log(tot) if m > -np.inf else -np.inf
     return lp
+
+
+# ---------------------------------------------------------------------------------------
+# many models over the same windows (sliding-window classification)
+
+
+@njit(cache=True, error_model="numpy")
+def models_model(lpis, las, lends):  # noqa: ANN001, ANN202
+    """`model` of each of M models with the same state count, stacked.
+
+    Returns ``(vecs (M, 3, kp): start, end, a_drop; a_ps (M, k, kp); sparse (M,) bool;
+    la_ts (M, k, k) transposed log transitions)``, each model's blocks 64-byte aligned.
+    """
+    n_models, k = lpis.shape
+    kp = -(-k // VW) * VW
+    vecs = aligned_full(n_models * 3, kp, 0.0).reshape((n_models, 3, kp))
+    a_ps = aligned_full(n_models * k, kp, 0.0).reshape((n_models, k, kp))
+    sparse = np.zeros(n_models, dtype=np.bool_)
+    la_ts = np.empty((n_models, k, k))
+    for m in range(n_models):
+        pi_p, a_p, _, end_p, sp, a_drop = model(lpis[m], las[m], lends[m])
+        vecs[m, 0, :] = pi_p
+        vecs[m, 1, :] = end_p
+        vecs[m, 2, :] = a_drop
+        a_ps[m, :, :] = a_p
+        sparse[m] = sp
+        la_ts[m, :, :] = las[m].T
+    return vecs, a_ps, sparse, la_ts
+
+
+@njit(cache=True, error_model="numpy")
+def score_models_run(vecs, a_ps, sparse, la_ts, lpis, lends, ll, bounds, group, out):  # noqa: ANN001, ANN202
+    """``out[n, m]``: log p of sequence n under model m, from emission matrix ``ll[group[m]]``.
+
+    Each (model, sequence) pair runs the scaled forward pass of `_score_one`, redone in log
+    space when it cannot certify full precision, as the one-model drivers do.
+    """
+    n_models = vecs.shape[0]
+    kp = vecs.shape[2]
+    work = aligned_full(4, kp, 0.0)
+    e_row = aligned_full(1, kp, 0.0)
+    for m in range(n_models):
+        g = group[m]
+        for n in range(bounds.shape[0] - 1):
+            out[n, m] = _score_one(
+                vecs[m, 0], a_ps[m], vecs[m, 1], sparse[m], vecs[m, 2], lpis[m], la_ts[m],
+                lends[m], ll[g], bounds[n], bounds[n + 1], e_row, work,
+            )  # fmt: skip

@@ -11,7 +11,7 @@ from scipy.special import logsumexp
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-STREAM_NAMES = ("forward_carry_params", "forward_carry")
+STREAM_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
 
 __all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
 
@@ -226,3 +226,21 @@ def forward_carry(
         filtered[ok] = np.exp(alpha[ok] - norm[ok])
         carry[...] = alpha[-1] - norm[-1, 0] if ok[-1] else -np.inf
         return float(norm[-1, 0])
+
+
+def score_models_params(
+    log_startprobs: np.ndarray, log_transmats: np.ndarray, log_endprobs: np.ndarray
+) -> tuple:
+    """The stacked log parameters themselves (see ``_kernels.score_models_params``)."""
+    return (log_startprobs, log_transmats, log_endprobs)
+
+
+def score_models(
+    params: tuple, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
+) -> np.ndarray:
+    """Every sequence under every model, one :func:`score` each (see ``_kernels``)."""
+    lpis, las, lends = params
+    return np.stack(
+        [score(lpis[m], las[m], lends[m], log_lik[group[m]], bounds) for m in range(len(group))],
+        axis=1,
+    )

@@ -52,7 +52,13 @@ def chunk_sizes(rng: np.random.Generator, n: int) -> list[int]:
 
 
 def test_same_signature_in_both_backends() -> None:
-    assert fast.STREAM_NAMES == ref.STREAM_NAMES == ("forward_carry_params", "forward_carry")
+    assert fast.STREAM_NAMES == ref.STREAM_NAMES
+    assert fast.STREAM_NAMES == (
+        "forward_carry_params",
+        "forward_carry",
+        "score_models_params",
+        "score_models",
+    )
     for name in fast.STREAM_NAMES:
         assert inspect.signature(getattr(fast, name)) == inspect.signature(getattr(ref, name))
 
@@ -114,3 +120,35 @@ def test_empty_chunk_changes_nothing(mod) -> None:  # noqa: ANN001
     before = carry.copy()
     assert mod.forward_carry(params, np.zeros((0, 4)), carry, True, np.zeros((0, 4))) == 0.0
     np.testing.assert_array_equal(carry, before)
+
+
+# ---------------------------------------------------------------------------------------
+# score_models: many models over the same sequences in one call
+
+
+@pytest.mark.parametrize("mod", IMPLS)
+@pytest.mark.parametrize("k", [3, 9, 26])
+@pytest.mark.parametrize("shared", [True, False])
+def test_score_models_equals_score_per_model(mod, k: int, shared: bool) -> None:  # noqa: ANN001
+    rng = np.random.default_rng(k + 100 * shared)
+    n_models = 5
+    parts = [random_model(rng, k, sparse=m % 2 == 1, end="exit") for m in range(n_models)]
+    lpis, las, lends = (np.ascontiguousarray(np.stack(p)) for p in zip(*parts, strict=True))
+    lpis[3], las[3], lends[3] = left_right(k)  # structural zeros and a forced end state
+    lengths = [1, 2, 7, 30, 30, 30, 30, 50]
+    b = bounds_of(lengths)
+    n_groups = 1 if shared else n_models
+    ll = np.ascontiguousarray(rng.normal(scale=3.0, size=(n_groups, int(b[-1]), k)))
+    group = np.arange(n_models, dtype=np.int64) % n_groups
+    out = mod.score_models(mod.score_models_params(lpis, las, lends), ll, b, group)
+    assert out.shape == (len(lengths), n_models)
+    for m in range(n_models):
+        expected = fast.score(lpis[m], las[m], lends[m], ll[group[m]], b)
+        np.testing.assert_allclose(out[:, m], expected, rtol=1e-11)
+        for n in (0, 3, 7):
+            s, f = b[n], b[n + 1]
+            alpha = lpis[m] + ll[group[m], s]
+            for t in range(s + 1, f):
+                alpha = logsumexp(alpha[:, None] + las[m], axis=0) + ll[group[m], t]
+            with np.errstate(divide="ignore"):
+                np.testing.assert_allclose(out[n, m], logsumexp(alpha + lends[m]), rtol=1e-11)
