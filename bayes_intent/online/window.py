@@ -5,7 +5,9 @@ Every ``hop`` samples the last ``window`` samples are scored by every class mode
 end probabilities apply). Emission log-likelihoods are computed once per sample and class
 model and kept in a buffer of the last ``window`` (or ``max_window``) rows; class models
 whose emissions are equal (shared, frozen components) share one buffer. All windows that
-fall due in a chunk are scored by one kernel call per class model.
+fall due in a chunk are scored under all class models by one kernel call
+(``score_models``: a call per model cost more than the recursions on windows of 50
+samples); class models of different state counts or backends get one call each.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ from dataclasses import dataclass
 from typing import Any, Self
 
 import numpy as np
-from scipy.special import logsumexp
 
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.threshold import reject_by_threshold
@@ -81,6 +82,19 @@ def _emission_key(emission: Any) -> tuple[Any, ...]:
             for name in sorted(arrays)
         ),
     )
+
+
+def _margins(joint: np.ndarray, proba: np.ndarray) -> np.ndarray:
+    """Log posterior gap between each row's winner and runner-up (inf with one class)."""
+    if joint.shape[1] < 2:
+        return np.full(joint.shape[0], np.inf)
+    rows = np.arange(joint.shape[0])
+    best = np.argmax(proba, axis=1)
+    rest = joint.copy()
+    rest[rows, best] = -np.inf
+    with np.errstate(invalid="ignore"):  # rows no class can emit: -inf - -inf
+        gap = joint[rows, best] - rest.max(axis=1)
+    return np.where(np.isnan(gap), 0.0, gap)
 
 
 def _log(p: np.ndarray) -> np.ndarray:
@@ -200,6 +214,16 @@ class WindowClassifier:
             self._group_of.append(keys[key])
         # the parameters and kernels batch scoring uses, so decisions equal predict_proba's
         self._chains = [(m._kernels(), *m._log_params()) for m in models]
+        # models of one backend and state count: every window under every model in one
+        # kernel call (a call per model costs more than its recursions on short windows)
+        self._batched: tuple | None = None
+        kerns = {id(c[0]) for c in self._chains}
+        if len(kerns) == 1 and len({int(m.n_states) for m in models}) == 1:
+            kern = self._chains[0][0]
+            self._batched = kern.score_models_params(
+                *(np.ascontiguousarray(np.stack([c[i] for c in self._chains])) for i in (1, 2, 3))
+            )
+            self._group_arr = np.asarray(self._group_of, dtype=np.int64)
         self._threshold = None
         if classifier.rejection == "threshold":
             thr = classifier.threshold_
@@ -293,15 +317,24 @@ class WindowClassifier:
         spans = [(int(e) - w + 1, w) for e, ws in zip(ends, tries, strict=True) for w in ws]
         idx = np.concatenate([np.arange(s, s + w) for s, w in spans])
         bounds = np.concatenate([[0], np.cumsum([w for _, w in spans])]).astype(np.int64)
-        windows = [np.ascontiguousarray(e[idx]) for e in exts]
-        ll = np.empty((len(spans), len(self._chains)))
-        for j, (kern, lsp, ltm, lend) in enumerate(self._chains):
-            ll[:, j] = kern.score(lsp, ltm, lend, windows[self._group_of[j]], bounds)
+        if self._batched is not None:
+            stacked = np.ascontiguousarray(np.stack([e[idx] for e in exts]))
+            kern = self._chains[0][0]
+            ll = kern.score_models(self._batched, stacked, bounds, self._group_arr)
+        else:
+            windows = [np.ascontiguousarray(e[idx]) for e in exts]
+            ll = np.empty((len(spans), len(self._chains)))
+            for j, (kern, lsp, ltm, lend) in enumerate(self._chains):
+                ll[:, j] = kern.score(lsp, ltm, lend, windows[self._group_of[j]], bounds)
         joint = ll + self._log_prior
-        norm = logsumexp(joint, axis=1, keepdims=True)
-        ok = np.isfinite(norm[:, 0])
+        # Bayes' rule as HMMClassifier._proba has it (a log-sum-exp per row; scipy's costs
+        # more than the kernels at these sizes)
+        top = joint.max(axis=1, keepdims=True)
+        ok = np.isfinite(top[:, 0])
         proba = np.zeros_like(joint)
-        proba[ok] = np.exp(joint[ok] - norm[ok])
+        shifted = np.exp(joint[ok] - top[ok])
+        proba[ok] = shifted / shifted.sum(axis=1, keepdims=True)
+        margin = _margins(joint, proba)
         out: list[WindowDecision] = []
         first = 0
         for d, ws in enumerate(tries):
@@ -309,26 +342,18 @@ class WindowClassifier:
             first += len(ws)
             pick = rows[-1]
             for r in rows:
-                if ok[r] and self._margin(joint[r], proba[r]) >= self.margin_threshold:
+                if ok[r] and margin[r] >= self.margin_threshold:
                     pick = r
                     break
-            out.append(self._decision(int(index[d]), pick, ll, joint, proba, ok, spans, exts))
+            out.append(self._decision(int(index[d]), pick, ll, margin, proba, ok, spans, exts))
         return out
-
-    @staticmethod
-    def _margin(joint: np.ndarray, proba: np.ndarray) -> float:
-        if joint.size < 2:
-            return np.inf
-        best = int(np.argmax(proba))
-        rest = np.delete(joint, best)
-        return float(joint[best] - rest.max())
 
     def _decision(
         self,
         index: int,
         r: int,
         ll: np.ndarray,
-        joint: np.ndarray,
+        margin: np.ndarray,
         proba: np.ndarray,
         ok: np.ndarray,
         spans: list[tuple[int, int]],
@@ -353,7 +378,7 @@ class WindowClassifier:
             index,
             label,
             ll[r].copy(),
-            self._margin(joint[r], proba[r]),
+            float(margin[r]),
             float(proba[r, best]),
             spans[r][1],
         )
