@@ -13,7 +13,7 @@
   duration over CPU time.
 
 All times are CPU time of this process (``time.process_time``), so other load on a shared
-machine inflates them less than wall time; medians of a few repeats.
+machine inflates them less than wall time; filter rows are medians of three repeats.
 
 Run ``python -m benchmarks.online [--quick] [--out FILE.md]``.
 """
@@ -174,7 +174,7 @@ def window_rows(n_samples: int) -> list[dict[str, Any]]:
                 for s in range(0, n_samples, chunk):
                     wc.update(X[s : s + chunk])
 
-            cpu = _cpu(run)
+            cpu = _cpu(run, 1)
             rows.append(
                 {
                     "setup": name,
@@ -198,7 +198,7 @@ def report(filters: list[dict[str, float]], windows: list[dict[str, Any]], n: in
         f"{n} samples), against re-scoring the prefix with `score` at every sample and "
         "hmmlearn 'scaling' re-scoring the last 50 samples at every sample:",
         "",
-        "| K | one at a time | chunks of 10 | re-score prefix, mean over t ≤ 2,000 "
+        f"| K | one at a time | chunks of 10 | re-score prefix, mean over t ≤ {n:,} "
         "| re-score prefix, last sample | hmmlearn, window 50 |",
         "|---|---|---|---|---|---|",
     ]
@@ -230,8 +230,8 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="write the markdown table here")
     args = ap.parse_args()
     n = 1000 if args.quick else 2000
-    filters = filter_rows(n, n_prefix=n, n_hmmlearn=200 if args.quick else 500)
-    windows = window_rows(3000 if args.quick else 6000)
+    filters = filter_rows(n, n_prefix=n, n_hmmlearn=200 if args.quick else 300)
+    windows = window_rows(1000 if args.quick else 3000)
     text = report(filters, windows, n)
     print(text)
     if args.out:
