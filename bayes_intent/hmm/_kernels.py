@@ -50,9 +50,11 @@ from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-STREAM_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+FILTER_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+"""Entries of the streaming filter (a forward pass carried across chunks) and of window
+classification (many models over the same windows)."""
 
-__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
+__all__ = ["KERNEL_NAMES", "FILTER_NAMES", *KERNEL_NAMES, *FILTER_NAMES]
 
 _model = model  # kept for tests and probes
 

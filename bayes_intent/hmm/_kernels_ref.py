@@ -11,9 +11,9 @@ from scipy.special import logsumexp
 
 KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
 
-STREAM_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+FILTER_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
 
-__all__ = ["KERNEL_NAMES", "STREAM_NAMES", *KERNEL_NAMES, *STREAM_NAMES]
+__all__ = ["KERNEL_NAMES", "FILTER_NAMES", *KERNEL_NAMES, *FILTER_NAMES]
 
 
 def _segments(bounds: np.ndarray) -> list[tuple[int, int]]:

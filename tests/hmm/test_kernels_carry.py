@@ -52,14 +52,14 @@ def chunk_sizes(rng: np.random.Generator, n: int) -> list[int]:
 
 
 def test_same_signature_in_both_backends() -> None:
-    assert fast.STREAM_NAMES == ref.STREAM_NAMES
-    assert fast.STREAM_NAMES == (
+    assert fast.FILTER_NAMES == ref.FILTER_NAMES
+    assert fast.FILTER_NAMES == (
         "forward_carry_params",
         "forward_carry",
         "score_models_params",
         "score_models",
     )
-    for name in fast.STREAM_NAMES:
+    for name in fast.FILTER_NAMES:
         assert inspect.signature(getattr(fast, name)) == inspect.signature(getattr(ref, name))
 
 
