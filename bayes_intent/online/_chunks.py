@@ -79,9 +79,11 @@ def check_chunk(
             f"shape {arr.shape}"
         )
     arr = np.ascontiguousarray(arr, dtype=np.float64)
-    finite = np.isfinite(arr).all(axis=1)
-    if finite.all():
+    # one reduction for the usual clean chunk (the per-row one costs twice as much, which
+    # matters when updates carry one sample)
+    if np.isfinite(arr).all():
         return arr, 0
+    finite = np.isfinite(arr).all(axis=1)
     bad = np.flatnonzero(~finite)
     if on_invalid == "raise":
         raise ValueError(

@@ -48,3 +48,10 @@ def test_on_invalid_choices():
     assert check_on_invalid("skip") == "skip"
     with pytest.raises(ValueError, match="`on_invalid` must be one of"):
         check_on_invalid("ignore")
+
+
+def test_finite_values_whose_sum_overflows_are_accepted():
+    X = np.full((3, 2), 1e308)
+    rows, skipped = check_chunk(X, 2, n_seen=0)
+    assert skipped == 0
+    np.testing.assert_array_equal(rows, X)
