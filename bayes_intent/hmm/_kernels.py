@@ -43,7 +43,11 @@ from bayes_intent.hmm._kernels_drivers import (
     _score_all,
     _viterbi_all,
     _viterbi_chunk,
+    carry_model,
+    forward_carry_run,
     model,
+    models_model,
+    score_models_run,
 )
 from bayes_intent.hmm._kernels_scaled import DENSE_MIN
 from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
@@ -53,14 +57,21 @@ KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample
 STREAM_NAMES = ("viterbi_chunk",)
 """Kernels that carry the recursion from one chunk of a stream to the next."""
 
+FILTER_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+"""Entries of the streaming filter (a forward pass carried across chunks) and of window
+classification (many models over the same windows)."""
+
 __all__ = [
     "KERNEL_NAMES",
     "STREAM_NAMES",
+    "FILTER_NAMES",
     "bounds_fault",
     "check_inputs",
     *KERNEL_NAMES,
     *STREAM_NAMES,
+    *FILTER_NAMES,
 ]
+
 
 _model = model  # kept for tests and probes
 
@@ -684,3 +695,161 @@ def sample_paths(
     al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _sample_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, uniforms, paths, al_buf)
     return paths
+
+
+# ---------------------------------------------------------------------------------------
+# streaming entry: the forward pass carried across chunks
+
+
+def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> tuple:
+    """Convert a model once for :func:`forward_carry` (reused for every chunk of a stream).
+
+    Parameters
+    ----------
+    log_startprob : ndarray of shape (K,)
+    log_transmat : ndarray of shape (K, K)
+
+    Returns
+    -------
+    params : tuple of arrays
+        Opaque; pass it unchanged to :func:`forward_carry`.
+    """
+    return carry_model(log_startprob, log_transmat)
+
+
+def forward_carry(
+    params: tuple,
+    log_lik: np.ndarray,
+    carry: np.ndarray,
+    started: bool,
+    filtered: np.ndarray,
+) -> float:
+    """Continue a forward pass over the next rows of one stream.
+
+    The end vector is never applied (a stream has not ended), so the filtered rows equal
+    those of :func:`forward` on the whole stream and the returned increments sum to its
+    log probability with ``log_endprob = 0``.
+
+    Parameters
+    ----------
+    params : tuple
+        From :func:`forward_carry_params`.
+    log_lik : ndarray of shape (n, K)
+        Emission log-likelihoods of the chunk (``n = 0`` changes nothing).
+    carry : ndarray of shape (K,)
+        Log filtered distribution ``log P(z_{t0-1} | x_{1:t0-1})`` of the sample before the
+        chunk (ignored unless `started`); overwritten with that of the chunk's last sample
+        (all -inf once the stream is impossible).  Kept in log space so that a state whose
+        probability is below the float range stays possible: a later sample may need it.
+    started : bool
+        False for the first chunk of a stream: it starts from the start vector.
+    filtered : ndarray of shape (n, K)
+        Receives ``P(z_t | x_{1:t})`` (zero rows once the stream is impossible).
+
+    Returns
+    -------
+    log_norm : float
+        ``log p(x_chunk | x_before)``; -inf if the chunk is impossible.
+    """
+    vec, mats, la_t = params
+    # the compiled pass indexes rows and states unchecked: shapes must agree with the model
+    k = la_t.shape[0]
+    for name, arr, ndim in (
+        ("log_lik", log_lik, 2),
+        ("carry", carry, 1),
+        ("filtered", filtered, 2),
+    ):
+        if (
+            type(arr) is not np.ndarray
+            or arr.dtype is not _F64
+            or arr.ndim != ndim
+            or not arr.flags.c_contiguous
+            or arr.shape[-1] != k
+        ):
+            raise ValueError(
+                f"`{name}` must be a C-contiguous float64 array of {ndim} dimension(s) with "
+                f"{k} columns (the model's states); got {getattr(arr, 'shape', type(arr))}"
+            )
+    if filtered.shape[0] != log_lik.shape[0]:
+        raise ValueError(
+            f"`filtered` must have the rows of `log_lik` ({log_lik.shape[0]}); got "
+            f"{filtered.shape[0]}"
+        )
+    return forward_carry_run(vec, mats, la_t, log_lik, carry, started, filtered)
+
+
+# ---------------------------------------------------------------------------------------
+# many models, the same windows: one call scores every (model, sequence) pair
+
+
+def score_models_params(
+    log_startprobs: np.ndarray, log_transmats: np.ndarray, log_endprobs: np.ndarray
+) -> tuple:
+    """Convert M models with the same state count once for :func:`score_models`.
+
+    Parameters
+    ----------
+    log_startprobs : ndarray of shape (M, K)
+    log_transmats : ndarray of shape (M, K, K)
+    log_endprobs : ndarray of shape (M, K)
+
+    Returns
+    -------
+    params : tuple of arrays
+        Opaque; pass it unchanged to :func:`score_models`.
+    """
+    vecs, a_ps, sparse, la_ts = models_model(log_startprobs, log_transmats, log_endprobs)
+    return vecs, a_ps, sparse, la_ts, log_startprobs, log_endprobs
+
+
+def score_models(
+    params: tuple, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
+) -> np.ndarray:
+    """Log probability of every sequence under every model, in one call.
+
+    For sliding-window classification: a few short windows scored by many class models,
+    where a call per model would cost more than the recursions.  Each (model, sequence)
+    pair gets the certified scaled forward pass of :func:`score` (log space where that
+    cannot certify full precision); results equal :func:`score` per model to rounding.
+
+    Parameters
+    ----------
+    params : tuple
+        From :func:`score_models_params`.
+    log_lik : ndarray of shape (G, N, K)
+        G emission matrices over the same concatenated sequences (G = 1 when all models
+        share one emission).
+    bounds : ndarray of shape (n_seq + 1,), int64
+        As in :func:`score`.
+    group : ndarray of shape (M,), int64
+        Emission matrix of each model, in ``0 .. G - 1``.
+
+    Returns
+    -------
+    log_prob : ndarray of shape (n_seq, M)
+    """
+    vecs, a_ps, sparse, la_ts, lpis, lends = params
+    # the compiled pass indexes rows with `bounds` and matrices with `group` unchecked
+    ll = _float_array(log_lik, "log_lik")
+    if ll.ndim != 3 or ll.shape[2] != la_ts.shape[1]:
+        raise ValueError(
+            f"`log_lik` must have shape (n_groups, n_rows, {la_ts.shape[1]}); got {ll.shape}"
+        )
+    bounds = np.ascontiguousarray(bounds, dtype=np.int64)
+    if bounds.ndim != 1 or bounds_fault(bounds, ll.shape[1]) >= 0:
+        raise ValueError(
+            f"`bounds` must be offsets 0 < ... < {ll.shape[1]} of the rows of `log_lik`; got "
+            f"{bounds.tolist()}"
+        )
+    group = np.ascontiguousarray(group, dtype=np.int64)
+    if group.shape != (vecs.shape[0],) or (
+        group.size and (group.min() < 0 or group.max() >= ll.shape[0])
+    ):
+        raise ValueError(
+            f"`group` must give each of the {vecs.shape[0]} models an emission matrix in "
+            f"0 .. {ll.shape[0] - 1}; got {group.tolist()}"
+        )
+    log_lik = ll
+    out = np.zeros((bounds.shape[0] - 1, vecs.shape[0]))
+    score_models_run(vecs, a_ps, sparse, la_ts, lpis, lends, log_lik, bounds, group, out)
+    return out

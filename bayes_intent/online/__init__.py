@@ -5,6 +5,8 @@ survivors, a window ring buffer), so its cost per sample does not grow with the 
 chunked updates give the batch results.
 """
 
-from bayes_intent.online.decoder import OnlineDecoder as OnlineDecoder
+from bayes_intent.online.decoder import OnlineDecoder
+from bayes_intent.online.filter import OnlineFilter
+from bayes_intent.online.window import WindowClassifier, WindowDecision
 
-__all__: list[str] = []
+__all__: list[str] = ["OnlineDecoder", "OnlineFilter", "WindowClassifier", "WindowDecision"]

@@ -140,3 +140,58 @@ def test_bounds_fault_locates_the_first_fault():
     assert _kernels.bounds_fault(np.array([2, 3, 5]), 5) == 0
     assert _kernels.bounds_fault(np.array([0]), 0) == 0
     assert _kernels.bounds_fault(np.zeros(0, dtype=np.int64), 0) == 0
+
+
+# --- the streaming entries check their arrays against the model too -----------------------
+
+
+def _carry_params(k=3):
+    la = np.log(np.full((k, k), 1.0 / k))
+    return _kernels.forward_carry_params(np.log(np.full(k, 1.0 / k)), la)
+
+
+def test_forward_carry_refuses_a_chunk_of_other_width():
+    params = _carry_params(3)
+    with pytest.raises(
+        ValueError, match=r"`log_lik` must be a C-contiguous float64 array .*3 columns"
+    ):
+        _kernels.forward_carry(params, np.zeros((4, 2)), np.zeros(3), False, np.zeros((4, 3)))
+
+
+def test_forward_carry_refuses_a_carry_of_other_length():
+    params = _carry_params(3)
+    with pytest.raises(ValueError, match=r"`carry` must be a C-contiguous float64 array"):
+        _kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(5), True, np.zeros((4, 3)))
+
+
+def test_forward_carry_refuses_an_output_of_other_rows():
+    params = _carry_params(3)
+    with pytest.raises(ValueError, match=r"`filtered` must have the rows of `log_lik` \(4\)"):
+        _kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(3), False, np.zeros((2, 3)))
+
+
+def _models_params(m=2, k=3):
+    lpi = np.log(np.full((m, k), 1.0 / k))
+    la = np.log(np.full((m, k, k), 1.0 / k))
+    return _kernels.score_models_params(lpi, la, np.zeros((m, k)))
+
+
+def test_score_models_refuses_bounds_past_the_rows():
+    with pytest.raises(ValueError, match=r"`bounds` must be offsets 0 < ... < 6"):
+        _kernels.score_models(
+            _models_params(), np.zeros((1, 6, 3)), np.array([0, 4, 9]), np.zeros(2, np.int64)
+        )
+
+
+def test_score_models_refuses_a_group_outside_the_matrices():
+    with pytest.raises(ValueError, match=r"`group` must give each of the 2 models"):
+        _kernels.score_models(
+            _models_params(), np.zeros((1, 6, 3)), np.array([0, 6]), np.array([0, 1])
+        )
+
+
+def test_score_models_refuses_matrices_of_other_states():
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_groups, n_rows, 3\)"):
+        _kernels.score_models(
+            _models_params(), np.zeros((1, 6, 4)), np.array([0, 6]), np.zeros(2, np.int64)
+        )
