@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import inspect
+import numbers
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -27,9 +28,12 @@ from bayes_intent._validation import (
 from bayes_intent.exceptions import ConvergenceWarning, NotFittedError, NumericalWarning
 from bayes_intent.hmm.emissions import Emission, emission_from_arrays
 from bayes_intent.hmm.initialization import (
+    changepoint_segmentation,
     kmeans_assignments,
     segment_durations,
+    time_ordered_labels,
     uniform_segmentation,
+    viterbi_resegmentation,
 )
 from bayes_intent.hmm.topology import Topology, custom, resolve
 
@@ -39,7 +43,7 @@ _KERNEL_MODULES = {
     "numba": "bayes_intent.hmm._kernels",
     "reference": "bayes_intent.hmm._kernels_ref",
 }
-_INIT_METHODS = ("auto", "kmeans", "uniform", "keep")
+_INIT_METHODS = ("auto", "kmeans", "changepoint", "uniform", "keep")
 SCHEMA_VERSION = 1
 
 
@@ -110,11 +114,21 @@ class BaseHMM:
         Maximum number of EM iterations.
     tol : float
         Stop when an iteration gains less than ``tol`` in total log-likelihood.
-    init : {"auto", "kmeans", "uniform", "keep"}
+    init : {"auto", "kmeans", "changepoint", "uniform", "keep"}
         How `fit` starts: k-means clustering of all samples ("kmeans", the "auto" choice for
-        models with backward transitions), uniform segmentation of each sequence into the states
-        ("uniform", as HTK's HInit; the "auto" choice for left-right models), or the current
+        models with backward transitions); each sequence cut into the states at its largest
+        mean shifts, then Viterbi re-segmentation until the alignment stops changing
+        ("changepoint", the "auto" choice for left-to-right models; the segmentation is
+        not random); uniform segmentation of each sequence into the states ("uniform", HTK's
+        HInit start, which gets stuck when the states last very differently); or the current
         parameters ("keep", e.g. after `from_params`).
+    n_init : "auto" or int
+        Number of starts. Each start gets a few EM iterations and the one with the highest
+        training log-likelihood is trained to convergence. The first start is `init`'s; the
+        others are random: k-means labels drawn from ``random_state`` (put in time order for
+        left-to-right models). "auto" (the default): with ``init="auto"``, left-to-right
+        models try three starts (change points, uniform segmentation, time-ordered k-means),
+        other models one; with any other `init`, one start. ``init="keep"`` has one start.
     var_floor : float
         Relative variance floor: state variances never fall below ``var_floor`` times the
         variance of the training data in that feature (HTK's ``-f`` floor). Default 1e-3.
@@ -138,6 +152,14 @@ class BaseHMM:
     # the states anyway, and 1e-3 gave the same fitted likelihoods as running to a fixed
     # point on the Gaussian benchmark cases at half the passes
     _kmeans_tol = 1e-3
+    # Viterbi re-segmentation rounds of the change-point start: on eleven simulated left-right
+    # data sets (K = 3 to 20) the Gaussian alignments stopped changing after 2 to 10 rounds;
+    # mixtures, whose k-means inside the states moves a few samples every round, use all 10
+    _resegment_rounds = 10
+    # EM iterations each of several starts gets before the best one is continued: on the
+    # same eleven data sets the ranking of the starts after 5 iterations was already their
+    # ranking after convergence
+    _screen_iter = 5
 
     def __init__(
         self,
@@ -147,6 +169,7 @@ class BaseHMM:
         n_iter: int = 100,
         tol: float = 1e-4,
         init: str = "auto",
+        n_init: int | str = "auto",
         var_floor: float = 1e-3,
         block_rows: int = 65536,
         implementation: str = "numba",
@@ -158,6 +181,7 @@ class BaseHMM:
         self.n_iter = n_iter
         self.tol = tol
         self.init = init
+        self.n_init = n_init
         self.var_floor = var_floor
         self.block_rows = block_rows
         self.implementation = implementation
@@ -562,12 +586,48 @@ class BaseHMM:
         return -2.0 * self.score(X, lengths) + 2.0 * self.n_parameters()
 
     # ------------------------------------------------------------------ fitting
-    def _initialize(
-        self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None
-    ) -> None:
-        """Set the starting parameters (`rng` None: seeded here if anything is drawn)."""
-        topo = self._resolve_topology()
+    def _start_methods(self, topo: Topology) -> list[str]:
+        """The starts `fit` tries, in order: `init`'s, then the random ones `n_init` asks for.
+
+        ``n_init="auto"`` with ``init="auto"`` tries three starts on left-to-right models
+        (change points, uniform segmentation, time-ordered k-means), one elsewhere.
+        """
+        n_init = self.n_init
+        message = (
+            f"`n_init` must be 'auto' or an integer >= 1 (the number of starts); got {n_init!r}"
+        )
+        if isinstance(n_init, bool) or not (
+            isinstance(n_init, numbers.Integral) or isinstance(n_init, str) and n_init == "auto"
+        ):
+            raise TypeError(message)
+        if n_init != "auto" and int(n_init) < 1:
+            raise ValueError(message)
+        forward = topo.is_left_to_right
+        first = self.init if self.init != "auto" else "changepoint" if forward else "kmeans"
         if self.init == "keep":
+            return ["keep"]
+        if n_init == "auto":
+            if self.init == "auto" and forward:
+                return ["changepoint", "uniform", "ordered-kmeans"]
+            return [first]
+        random_start = "ordered-kmeans" if forward else "kmeans"
+        return [first] + [random_start] * (int(n_init) - 1)
+
+    def _initialize(
+        self,
+        X: np.ndarray,
+        bounds: np.ndarray,
+        rng: np.random.Generator | None,
+        method: str | None = None,
+    ) -> None:
+        """Set the starting parameters (`rng` None: seeded here if anything is drawn).
+
+        `method` is one of `_start_methods`' names; None: the first of them.
+        """
+        topo = self._resolve_topology()
+        if method is None:
+            method = self._start_methods(topo)[0]
+        if method == "keep":
             if not self._is_fitted():
                 raise ValueError(
                     "`init='keep'` needs current parameters; build the model with from_params(...) "
@@ -580,22 +640,43 @@ class BaseHMM:
             return
         if rng is None:
             rng = check_random_state(self.random_state)
-        method = self.init
-        if method == "auto":
-            backward = np.any(np.tril(topo.trans_mask, k=-1))
-            method = "kmeans" if backward else "uniform"
         lengths = np.diff(bounds)
-        if method == "kmeans":
+        if method in ("kmeans", "ordered-kmeans"):
             labels = kmeans_assignments(X, self.n_states, rng, tol=self._kmeans_tol)
-            transmat = topo.initial_transmat()
+            if method == "ordered-kmeans":
+                # cluster numbers are arbitrary; a left-right chain needs them in time order
+                labels = time_ordered_labels(labels, lengths, self.n_states)
+        elif method == "changepoint":
+            features = self._segmentation_features(X)
+            labels = changepoint_segmentation(features, lengths, self.n_states)
         else:
             labels = uniform_segmentation(lengths, self.n_states)
-            transmat = topo.initial_transmat(segment_durations(labels, lengths, self.n_states))
         emission = self._make_emission(X.shape[1])
-        if emission.kind != "frozen":
-            emission.init_from_assignments(X, labels, rng)
         self.emission_ = emission
-        self._set_chain(topo.initial_startprob(), transmat, topo)
+        # plain k-means labels jump back and forth in time: no durations to read from them
+        durations_known = method != "kmeans"
+
+        def refit(state_of_row: np.ndarray) -> None:
+            if emission.kind != "frozen":
+                emission.init_from_assignments(X, state_of_row, rng)
+            durations = segment_durations(state_of_row, lengths, self.n_states)
+            transmat = topo.initial_transmat(durations if durations_known else None)
+            self._set_chain(topo.initial_startprob(), transmat, topo)
+
+        def align() -> np.ndarray | None:
+            parts = self._per_sequence("viterbi", X, bounds)
+            if not all(np.all(np.isfinite(lp)) for lp, _ in parts):
+                return None  # some sequence has no path; `_check_trainable` says which
+            return np.concatenate([path for _, path in parts]).astype(np.intp)
+
+        if method == "changepoint" and emission.kind != "frozen":
+            viterbi_resegmentation(labels, refit, align, max_rounds=self._resegment_rounds)
+        else:
+            refit(labels)
+
+    def _segmentation_features(self, X: np.ndarray) -> np.ndarray:
+        """The features whose mean shifts `changepoint_segmentation` looks for (here `X`)."""
+        return X
 
     def _check_trainable(self, X: np.ndarray, bounds: np.ndarray) -> None:
         lengths = np.diff(bounds)
@@ -631,13 +712,20 @@ class BaseHMM:
         # "keep" draws nothing: skip seeding a generator from fresh OS entropy
         keep_unseeded = self.init == "keep" and self.random_state is None
         rng = None if keep_unseeded else check_random_state(self.random_state)
-        self._initialize(X, bounds, rng)
-        self._check_trainable(X, bounds)
-        self.monitor_ = ConvergenceMonitor(tol=float(self.tol), n_iter=int(self.n_iter))
+        methods = self._start_methods(self._resolve_topology())
+        n_iter = int(self.n_iter)
         # the kernels keep their work buffers of any size across the iterations
         retain = getattr(self._kernels(), "retain_scratch", contextlib.nullcontext)
         with retain():
-            notes = self._em_iterations(X, bounds)
+            if len(methods) == 1:
+                self._initialize(X, bounds, rng, methods[0])
+                self._check_trainable(X, bounds)
+                self.monitor_ = ConvergenceMonitor(tol=float(self.tol), n_iter=n_iter)
+                notes = self._em_iterations(X, bounds)
+            else:
+                notes = self._screen_starts(X, bounds, rng, methods)
+                if n_iter > self.monitor_.iter and not self.monitor_.converged:
+                    notes += self._em_iterations(X, bounds, n_iter - self.monitor_.iter)
         for note in dict.fromkeys(notes):
             warnings.warn(note, NumericalWarning, stacklevel=2)
         if self.n_iter > 0 and not self.monitor_.converged and self.tol > 0:
@@ -649,11 +737,38 @@ class BaseHMM:
             )
         return self
 
-    def _em_iterations(self, X: np.ndarray, bounds: np.ndarray) -> list[str]:
-        """Run up to ``n_iter`` EM iterations from the current parameters; return the notes."""
+    def _screen_starts(
+        self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None, methods: list[str]
+    ) -> list[str]:
+        """Run a few EM iterations from each start and keep the best; return its notes.
+
+        The best is the start with the highest training log-likelihood after
+        ``_screen_iter`` iterations; `fit` continues it to convergence.
+        """
+        best: tuple[float, dict[str, Any], list[str]] | None = None
+        fitted = ("emission_", "startprob_", "transmat_", "monitor_")
+        for method in methods:
+            self._initialize(X, bounds, rng, method)
+            self._check_trainable(X, bounds)
+            self.monitor_ = ConvergenceMonitor(tol=float(self.tol), n_iter=int(self.n_iter))
+            notes = self._em_iterations(X, bounds, min(self._screen_iter, int(self.n_iter)))
+            history = self.monitor_.history
+            log_prob = history[-1] if history else self.score(X, np.diff(bounds))
+            if best is None or log_prob > best[0]:
+                best = (log_prob, {name: getattr(self, name) for name in fitted}, notes)
+        assert best is not None
+        for name, value in best[1].items():
+            setattr(self, name, value)
+        return best[2]
+
+    def _em_iterations(
+        self, X: np.ndarray, bounds: np.ndarray, n_iter: int | None = None
+    ) -> list[str]:
+        """Run up to `n_iter` (default ``self.n_iter``) EM iterations; return the notes."""
         topo = self._topology
         notes: list[str] = []
-        for iteration in range(int(self.n_iter)):
+        done = self.monitor_.iter
+        for iteration in range(done, done + int(self.n_iter if n_iter is None else n_iter)):
             stats = self.emission_.new_stats()
             trans_counts = np.zeros((self.n_states, self.n_states))
             start_counts = np.zeros(self.n_states)

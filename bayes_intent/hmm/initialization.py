@@ -1,20 +1,35 @@
-"""Hard segmentations that start EM: k-means labels, uniform segmentation, state durations.
+"""Hard segmentations that start EM: k-means labels, change points, uniform parts, durations.
 
-Ergodic models start from k-means labels of the pooled samples; left-right models start, as
-in HTK's ``HInit``, from cutting every sequence into ``n_states`` equal consecutive parts. An
-emission's ``init_from_assignments`` turns either labelling into initial parameters, and
-`segment_durations` gives the mean time spent per state for the initial self-loops.
+Ergodic models start from k-means labels of the pooled samples. Left-right models start from
+the change points of every sequence (`changepoint_segmentation`: each sequence cut into
+``n_states`` consecutive parts where its mean moves most), refined as in HTK's ``HInit`` by
+Viterbi re-segmentation until the alignment stops changing (`viterbi_resegmentation`). Cutting
+every sequence into equal parts (`uniform_segmentation`) is HInit's own start; it assumes that
+the states last about equally long and gets stuck when they do not (a short approach and a
+long final state, say). Random restarts of left-right models use k-means labels put in time
+order (`time_ordered_labels`). An emission's ``init_from_assignments`` turns any labelling
+into initial parameters, and `segment_durations` gives the mean time spent per state for the
+initial self-loops.
 """
 
 from __future__ import annotations
 
+import heapq
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from bayes_intent._validation import check_positive_int, check_random_state
 
-__all__ = ["kmeans_assignments", "segment_durations", "uniform_segmentation"]
+__all__ = [
+    "changepoint_segmentation",
+    "kmeans_assignments",
+    "segment_durations",
+    "time_ordered_labels",
+    "uniform_segmentation",
+    "viterbi_resegmentation",
+]
 
 
 def _check_lengths(lengths: Any) -> np.ndarray:
@@ -196,6 +211,199 @@ def uniform_segmentation(lengths: Any, n_states: int) -> np.ndarray:
     return states.astype(np.intp)
 
 
+def _standardized(X: Any, name: str = "X") -> np.ndarray:
+    """Finite 2-D float array divided by its feature standard deviations (constants kept)."""
+    try:
+        arr = np.asarray(X, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"`{name}` must be a numeric array; could not convert it: {exc}") from exc
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        raise ValueError(f"`{name}` must be 2-D of shape (n_samples, n_features); got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"`{name}` must be finite; remove NaN/inf rows first")
+    sd = arr.std(axis=0)
+    return (arr - arr.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+
+
+def _best_split(c1: np.ndarray, c2: np.ndarray, i: int, j: int) -> tuple[float, int]:
+    """Largest drop in squared error from cutting rows ``[i, j)`` in two, and where to cut.
+
+    `c1` and `c2` are the cumulative sums of the rows and of their squared norms (with a
+    leading zero), so a part's squared error about its mean costs O(n_features).
+    """
+    if j - i < 2:
+        return -np.inf, i
+    m = np.arange(i + 1, j)
+
+    def sse(a: Any, b: Any) -> Any:
+        s = c1[b] - c1[a]
+        return c2[b] - c2[a] - np.einsum("...d,...d->...", s, s) / (b - a)
+
+    gain = sse(i, j) - sse(i, m) - sse(m, j)
+    best = int(np.argmax(gain))
+    return float(gain[best]), int(m[best])
+
+
+def changepoint_segmentation(X: Any, lengths: Any, n_states: int) -> np.ndarray:
+    """Cut every sequence into ``n_states`` consecutive parts at its largest mean shifts.
+
+    Binary segmentation: starting from the whole sequence, the part whose best cut lowers the
+    squared error about the part means most is cut there, until there are ``n_states``
+    parts; part ``k`` (in time order) is state ``k``. Features are standardized as in
+    `kmeans_assignments`. Unlike `uniform_segmentation` this finds short states next to long
+    ones; like it, it assumes every sequence passes through every state in order (a
+    left-right model), and Viterbi re-segmentation (`viterbi_resegmentation`) corrects the
+    sequences that do not. A sequence shorter than ``n_states`` gives its samples the first
+    states, one each, as in `uniform_segmentation`.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features)
+        Observations, sequences concatenated.
+    lengths : array-like of int of shape (n_sequences,)
+        Positive sequence lengths summing to ``n_samples``.
+    n_states : int
+        Number of states.
+
+    Returns
+    -------
+    ndarray of shape (n_samples,) of int
+        State of every sample, non-decreasing within each sequence.
+
+    Examples
+    --------
+    >>> X = np.r_[np.zeros(2), np.full(6, 5.0), np.full(2, 9.0)][:, None]
+    >>> changepoint_segmentation(X, [10], 3).tolist()
+    [0, 0, 1, 1, 1, 1, 1, 1, 2, 2]
+    """
+    lens = _check_lengths(lengths)
+    k = check_positive_int(n_states, "n_states")
+    z = _standardized(X)
+    if z.shape[0] != int(lens.sum()):
+        raise ValueError(
+            f"`X` has {z.shape[0]} rows but `lengths` sum to {int(lens.sum())}; give one "
+            "length per sequence of `X`"
+        )
+    states = np.empty(z.shape[0], dtype=np.intp)
+    start = 0
+    for T in lens.tolist():
+        seq = z[start : start + T]
+        c1 = np.concatenate([np.zeros((1, seq.shape[1])), np.cumsum(seq, axis=0)])
+        c2 = np.concatenate([[0.0], np.cumsum(np.einsum("td,td->t", seq, seq))])
+        cuts = [0, T]
+        # a heap of (-gain, cut, part start, part end): only the two new parts are searched
+        # after each cut, so a sequence costs O(T n_features log n_states)
+        gain, cut = _best_split(c1, c2, 0, T)
+        heap = [(-gain, cut, 0, T)]
+        for _ in range(min(k, T) - 1):
+            _, cut, i, j = heapq.heappop(heap)
+            cuts.append(cut)
+            for a, b in ((i, cut), (cut, j)):
+                gain, at = _best_split(c1, c2, a, b)
+                heapq.heappush(heap, (-gain, at, a, b))
+        cuts.sort()
+        states[start : start + T] = np.repeat(np.arange(len(cuts) - 1), np.diff(cuts))
+        start += T
+    return states
+
+
+def time_ordered_labels(state_of_row: Any, lengths: Any, n_states: int) -> np.ndarray:
+    """Renumber clusters by when they occur, so that k-means labels suit a left-right model.
+
+    Cluster labels are arbitrary; a left-right model needs state 0 to be what sequences start
+    with. Each label's mean relative position ``t / T`` within its sequences orders the
+    labels (ties by label); unused labels go last.
+
+    Parameters
+    ----------
+    state_of_row : array-like of int of shape (n_samples,)
+        Cluster of every sample, in ``[0, n_states)``.
+    lengths : array-like of int of shape (n_sequences,)
+        Sequence lengths summing to ``n_samples``.
+    n_states : int
+        Number of clusters.
+
+    Returns
+    -------
+    ndarray of shape (n_samples,) of int
+        The same partition, labelled in order of mean relative time.
+
+    Examples
+    --------
+    >>> time_ordered_labels([2, 2, 0, 0, 1, 1], [6], 3).tolist()
+    [0, 0, 1, 1, 2, 2]
+    """
+    lens = _check_lengths(lengths)
+    k = check_positive_int(n_states, "n_states")
+    labels = _check_state_of_row(state_of_row, lens, k)
+    offset = np.repeat(np.cumsum(lens) - lens, lens)
+    position = (np.arange(labels.size) - offset) / np.repeat(lens, lens)
+    count = np.bincount(labels, minlength=k)
+    mean = np.bincount(labels, weights=position, minlength=k) / np.maximum(count, 1)
+    order = np.argsort(np.where(count > 0, mean, np.inf), kind="stable")
+    rank = np.empty(k, dtype=np.intp)
+    rank[order] = np.arange(k)
+    return rank[labels]
+
+
+def viterbi_resegmentation(
+    state_of_row: np.ndarray,
+    refit: Callable[[np.ndarray], None],
+    align: Callable[[], np.ndarray | None],
+    max_rounds: int = 10,
+) -> tuple[np.ndarray, int]:
+    """Alternate estimating from a segmentation and Viterbi-aligning to it (HTK ``HInit``).
+
+    Segmental k-means: the parameters are estimated from the hard segmentation (`refit`),
+    the data are aligned to the new parameters along their best paths (`align`), and the
+    two repeat until the alignment stops changing or after `max_rounds` alignments. A
+    start that gave a state the wrong rows usually loses them in the first rounds, which
+    EM alone (soft, with every state pulled toward the data average) does slowly.
+
+    Parameters
+    ----------
+    state_of_row : ndarray of shape (n_samples,) of int
+        The starting segmentation.
+    refit : callable
+        ``refit(state_of_row)`` sets the model's parameters from a segmentation.
+    align : callable
+        ``align()`` returns the best-path state of every sample under the current
+        parameters, or None when some sequence has no path (the loop then stops, keeping
+        the parameters of the last segmentation).
+    max_rounds : int, default=10
+        Most alignments.
+
+    Returns
+    -------
+    state_of_row : ndarray of shape (n_samples,) of int
+        The last segmentation the parameters were estimated from.
+    n_rounds : int
+        Alignments made.
+
+    Examples
+    --------
+    >>> X = np.r_[np.zeros(3), np.ones(5)]
+    >>> means = {}
+    >>> def refit(s):
+    ...     means.update(enumerate([X[s == k].mean() for k in (0, 1)]))
+    >>> def align():
+    ...     return (np.abs(X - means[1]) < np.abs(X - means[0])).astype(int)
+    >>> labels, rounds = viterbi_resegmentation(np.repeat([0, 1], 4), refit, align)
+    >>> labels.tolist(), rounds
+    ([0, 0, 0, 1, 1, 1, 1, 1], 2)
+    """
+    max_rounds = check_positive_int(max_rounds, "max_rounds", minimum=0)
+    labels = np.asarray(state_of_row)
+    refit(labels)
+    for n_rounds in range(1, max_rounds + 1):
+        new = align()
+        if new is None or np.array_equal(new, labels):
+            return labels, n_rounds
+        labels = np.asarray(new)
+        refit(labels)
+    return labels, max_rounds
+
+
 def segment_durations(state_of_row: Any, lengths: Any, n_states: int) -> np.ndarray:
     """Mean length of the runs of each state, in samples.
 
@@ -224,6 +432,21 @@ def segment_durations(state_of_row: Any, lengths: Any, n_states: int) -> np.ndar
     """
     lens = _check_lengths(lengths)
     k = check_positive_int(n_states, "n_states")
+    labels = _check_state_of_row(state_of_row, lens, k)
+    n = labels.size
+    new_run = np.ones(n, dtype=bool)
+    new_run[1:] = labels[1:] != labels[:-1]
+    new_run[np.cumsum(lens)[:-1]] = True
+    run_start = np.flatnonzero(new_run)
+    run_len = np.diff(np.append(run_start, n))
+    run_state = labels[run_start]
+    total = np.bincount(run_state, weights=run_len, minlength=k)
+    count = np.bincount(run_state, minlength=k)
+    return np.where(count > 0, total / np.maximum(count, 1), 1.0)
+
+
+def _check_state_of_row(state_of_row: Any, lens: np.ndarray, k: int) -> np.ndarray:
+    """An integer array of one state in ``[0, k)`` per sample of the sequences `lens`."""
     labels = np.asarray(state_of_row)
     if labels.dtype.kind not in "iu":
         raise TypeError(f"`state_of_row` must be an integer array; got dtype {labels.dtype}")
@@ -237,12 +460,4 @@ def segment_durations(state_of_row: Any, lengths: Any, n_states: int) -> np.ndar
             f"`state_of_row` must hold states in [0, {k}); got values from {int(labels.min())} "
             f"to {int(labels.max())}"
         )
-    new_run = np.ones(n, dtype=bool)
-    new_run[1:] = labels[1:] != labels[:-1]
-    new_run[np.cumsum(lens)[:-1]] = True
-    run_start = np.flatnonzero(new_run)
-    run_len = np.diff(np.append(run_start, n))
-    run_state = labels[run_start]
-    total = np.bincount(run_state, weights=run_len, minlength=k)
-    count = np.bincount(run_state, minlength=k)
-    return np.where(count > 0, total / np.maximum(count, 1), 1.0)
+    return labels

@@ -40,7 +40,9 @@ class GaussianHMM(BaseHMM):
         Number of hidden states.
     covariance_type : {"diag", "full"}
         Diagonal variances or full covariance matrices per state.
-    topology, n_iter, tol, init, var_floor, block_rows, implementation, random_state, verbose
+    topology, n_iter, tol, init, n_init, var_floor, block_rows, implementation
+        See `BaseHMM`.
+    random_state, verbose
         See `BaseHMM`.
 
     Attributes
@@ -75,6 +77,7 @@ class GaussianHMM(BaseHMM):
         n_iter: int = 100,
         tol: float = 1e-4,
         init: str = "auto",
+        n_init: int | str = "auto",
         var_floor: float = 1e-3,
         block_rows: int = 65536,
         implementation: str = "numba",
@@ -87,6 +90,7 @@ class GaussianHMM(BaseHMM):
             n_iter=n_iter,
             tol=tol,
             init=init,
+            n_init=n_init,
             var_floor=var_floor,
             block_rows=block_rows,
             implementation=implementation,
@@ -175,7 +179,9 @@ class GMMHMM(BaseHMM):
     n_mix : int
         Mixture components per state.
     covariance_type : {"diag", "full"}
-    topology, n_iter, tol, init, var_floor, block_rows, implementation, random_state, verbose
+    topology, n_iter, tol, init, n_init, var_floor, block_rows, implementation
+        See `BaseHMM`.
+    random_state, verbose
         See `BaseHMM`.
 
     Attributes
@@ -199,6 +205,7 @@ class GMMHMM(BaseHMM):
         n_iter: int = 100,
         tol: float = 1e-4,
         init: str = "auto",
+        n_init: int | str = "auto",
         var_floor: float = 1e-3,
         block_rows: int = 65536,
         implementation: str = "numba",
@@ -211,6 +218,7 @@ class GMMHMM(BaseHMM):
             n_iter=n_iter,
             tol=tol,
             init=init,
+            n_init=n_init,
             var_floor=var_floor,
             block_rows=block_rows,
             implementation=implementation,
@@ -348,7 +356,7 @@ class CategoricalHMM(BaseHMM):
         Number of hidden states.
     n_symbols : int, optional
         Alphabet size (hmmlearn calls it ``n_features``); by default ``max(X) + 1`` at fit.
-    topology, n_iter, tol, init, block_rows, implementation, random_state, verbose
+    topology, n_iter, tol, init, n_init, block_rows, implementation, random_state, verbose
         See `BaseHMM`.
 
     Attributes
@@ -370,6 +378,7 @@ class CategoricalHMM(BaseHMM):
         n_iter: int = 100,
         tol: float = 1e-4,
         init: str = "auto",
+        n_init: int | str = "auto",
         block_rows: int = 65536,
         implementation: str = "numba",
         random_state: Any = None,
@@ -381,6 +390,7 @@ class CategoricalHMM(BaseHMM):
             n_iter=n_iter,
             tol=tol,
             init=init,
+            n_init=n_init,
             block_rows=block_rows,
             implementation=implementation,
             random_state=random_state,
@@ -414,6 +424,17 @@ class CategoricalHMM(BaseHMM):
                 f"(0..{n_symbols - 1}); set `n_symbols` large enough"
             )
         return X, bounds
+
+    def _segmentation_features(self, X: np.ndarray) -> np.ndarray:
+        """Symbols one-hot: a change point is where the symbol frequencies change.
+
+        Symbol codes have no order, so their numeric jumps mean nothing; alphabets of more
+        than 64 symbols keep the codes (as k-means does) so as not to build an
+        ``(n_samples, n_symbols)`` array.
+        """
+        codes = X[:, 0].astype(np.intp)
+        n_symbols = int(codes.max()) + 1
+        return np.eye(n_symbols)[codes] if n_symbols <= 64 else X
 
     def _make_emission(self, n_features: int) -> Emission:
         n_symbols = self._fit_n_symbols
@@ -482,7 +503,7 @@ class HMM(BaseHMM):
         emission is a `FrozenEmission` (then only the chain is learned).
     n_states : int, optional
         Defaults to ``emission.n_states``.
-    topology, n_iter, tol, init, block_rows, implementation, random_state, verbose
+    topology, n_iter, tol, init, n_init, block_rows, implementation, random_state, verbose
         See `BaseHMM`.
     """
 
@@ -495,6 +516,7 @@ class HMM(BaseHMM):
         n_iter: int = 100,
         tol: float = 1e-4,
         init: str = "auto",
+        n_init: int | str = "auto",
         block_rows: int = 65536,
         implementation: str = "numba",
         random_state: Any = None,
@@ -506,6 +528,7 @@ class HMM(BaseHMM):
             n_iter=n_iter,
             tol=tol,
             init=init,
+            n_init=n_init,
             block_rows=block_rows,
             implementation=implementation,
             random_state=random_state,
