@@ -95,18 +95,11 @@ def kmeans_assignments(
     >>> len(set(labels[:5].tolist())), len(set(labels[5:].tolist())), labels[0] != labels[5]
     (1, 1, np.True_)
     """
-    try:
-        arr = np.asarray(X, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"`X` must be a numeric array; could not convert it: {exc}") from exc
-    if arr.ndim != 2 or arr.shape[0] == 0:
-        raise ValueError(f"`X` must be 2-D of shape (n_samples, n_features); got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("`X` must be finite for k-means; remove NaN/inf rows first")
+    z = _standardized(X, "k-means")
     k = check_positive_int(n_states, "n_states")
-    if k > arr.shape[0]:
+    if k > z.shape[0]:
         raise ValueError(
-            f"`n_states` ({k}) must not exceed the number of samples ({arr.shape[0]}) for "
+            f"`n_states` ({k}) must not exceed the number of samples ({z.shape[0]}) for "
             "k-means initialization; give more data or fewer states"
         )
     n_init = check_positive_int(n_init, "n_init")
@@ -116,9 +109,7 @@ def kmeans_assignments(
         raise ValueError(f"`tol` must be a finite number >= 0; got {tol!r}")
     gen = check_random_state(rng, "rng")
     if k == 1:
-        return np.zeros(arr.shape[0], dtype=np.intp)
-    sd = arr.std(axis=0)
-    z = (arr - arr.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+        return np.zeros(z.shape[0], dtype=np.intp)
     fit = z
     if z.shape[0] > max(max_samples, k):
         fit = z[np.sort(gen.choice(z.shape[0], size=max(max_samples, k), replace=False))]
@@ -211,16 +202,20 @@ def uniform_segmentation(lengths: Any, n_states: int) -> np.ndarray:
     return states.astype(np.intp)
 
 
-def _standardized(X: Any, name: str = "X") -> np.ndarray:
-    """Finite 2-D float array divided by its feature standard deviations (constants kept)."""
+def _standardized(X: Any, purpose: str) -> np.ndarray:
+    """`X` checked (numeric, 2-D, finite), centred and divided by its standard deviations.
+
+    Columns in different units then count alike; constant features are only centred.
+    `purpose` names the method in the messages.
+    """
     try:
         arr = np.asarray(X, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"`{name}` must be a numeric array; could not convert it: {exc}") from exc
+        raise TypeError(f"`X` must be a numeric array; could not convert it: {exc}") from exc
     if arr.ndim != 2 or arr.shape[0] == 0:
-        raise ValueError(f"`{name}` must be 2-D of shape (n_samples, n_features); got {arr.shape}")
+        raise ValueError(f"`X` must be 2-D of shape (n_samples, n_features); got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"`{name}` must be finite; remove NaN/inf rows first")
+        raise ValueError(f"`X` must be finite for {purpose}; remove NaN/inf rows first")
     sd = arr.std(axis=0)
     return (arr - arr.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
 
@@ -278,7 +273,7 @@ def changepoint_segmentation(X: Any, lengths: Any, n_states: int) -> np.ndarray:
     """
     lens = _check_lengths(lengths)
     k = check_positive_int(n_states, "n_states")
-    z = _standardized(X)
+    z = _standardized(X, "change points")
     if z.shape[0] != int(lens.sum()):
         raise ValueError(
             f"`X` has {z.shape[0]} rows but `lengths` sum to {int(lens.sum())}; give one "
@@ -292,7 +287,7 @@ def changepoint_segmentation(X: Any, lengths: Any, n_states: int) -> np.ndarray:
         c2 = np.concatenate([[0.0], np.cumsum(np.einsum("td,td->t", seq, seq))])
         cuts = [0, T]
         # a heap of (-gain, cut, part start, part end): only the two new parts are searched
-        # after each cut, so a sequence costs O(T n_features log n_states)
+        # after each cut, so every cut costs the length of the part it splits
         gain, cut = _best_split(c1, c2, 0, T)
         heap = [(-gain, cut, 0, T)]
         for _ in range(min(k, T) - 1):

@@ -279,7 +279,7 @@ def test_changepoint_segmentation_short_sequences_and_messages():
         changepoint_segmentation(X, [6], 2)
     with pytest.raises(ValueError, match=r"`X` must be 2-D of shape \(n_samples, n_features\)"):
         changepoint_segmentation(np.arange(7.0), [7], 2)
-    with pytest.raises(ValueError, match=r"`X` must be finite; remove NaN/inf rows first"):
+    with pytest.raises(ValueError, match=r"`X` must be finite for change points; remove NaN/inf"):
         changepoint_segmentation(np.array([[0.0], [np.inf]]), [2], 2)
     with pytest.raises(TypeError, match=r"`X` must be a numeric array"):
         changepoint_segmentation([["a"], ["b"]], [2], 2)
