@@ -614,19 +614,13 @@ class BaseHMM:
         return [first] + [random_start] * (int(n_init) - 1)
 
     def _initialize(
-        self,
-        X: np.ndarray,
-        bounds: np.ndarray,
-        rng: np.random.Generator | None,
-        method: str | None = None,
+        self, X: np.ndarray, bounds: np.ndarray, rng: np.random.Generator | None, method: str
     ) -> None:
-        """Set the starting parameters (`rng` None: seeded here if anything is drawn).
+        """Set the starting parameters of one of `_start_methods`' starts.
 
-        `method` is one of `_start_methods`' names; None: the first of them.
+        `rng` None: seeded here if anything is drawn.
         """
         topo = self._resolve_topology()
-        if method is None:
-            method = self._start_methods(topo)[0]
         if method == "keep":
             if not self._is_fitted():
                 raise ValueError(

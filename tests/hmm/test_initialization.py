@@ -1,4 +1,4 @@
-"""Initial segmentations: k-means labels, uniform segmentation, run durations."""
+"""Starts of EM: k-means labels, change points, uniform segmentation, durations, n_init."""
 
 from __future__ import annotations
 
