@@ -195,9 +195,7 @@ def uniform_segmentation(lengths: Any, n_states: int) -> np.ndarray:
     """
     lens = _check_lengths(lengths)
     k = check_positive_int(n_states, "n_states")
-    starts = np.repeat(np.cumsum(lens) - lens, lens)
-    t = np.arange(int(lens.sum()), dtype=np.int64) - starts
-    T = np.repeat(lens, lens)
+    t, T = _time_in_sequence(lens)
     states = np.where(T >= k, (t * k) // T, t)
     return states.astype(np.intp)
 
@@ -331,8 +329,8 @@ def time_ordered_labels(state_of_row: Any, lengths: Any, n_states: int) -> np.nd
     lens = _check_lengths(lengths)
     k = check_positive_int(n_states, "n_states")
     labels = _check_state_of_row(state_of_row, lens, k)
-    offset = np.repeat(np.cumsum(lens) - lens, lens)
-    position = (np.arange(labels.size) - offset) / np.repeat(lens, lens)
+    t, T = _time_in_sequence(lens)
+    position = t / T
     count = np.bincount(labels, minlength=k)
     mean = np.bincount(labels, weights=position, minlength=k) / np.maximum(count, 1)
     order = np.argsort(np.where(count > 0, mean, np.inf), kind="stable")
@@ -438,6 +436,12 @@ def segment_durations(state_of_row: Any, lengths: Any, n_states: int) -> np.ndar
     total = np.bincount(run_state, weights=run_len, minlength=k)
     count = np.bincount(run_state, minlength=k)
     return np.where(count > 0, total / np.maximum(count, 1), 1.0)
+
+
+def _time_in_sequence(lens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of every sample within its sequence, and that sequence's length (both int64)."""
+    starts = np.repeat(np.cumsum(lens) - lens, lens)
+    return np.arange(int(lens.sum()), dtype=np.int64) - starts, np.repeat(lens, lens)
 
 
 def _check_state_of_row(state_of_row: Any, lens: np.ndarray, k: int) -> np.ndarray:
