@@ -13,6 +13,8 @@ def test_readme_has_python_blocks():
     assert BLOCKS, "README.md should show the API in ```python blocks"
 
 
+# a README example that needs a warning silenced, or raises one, teaches the wrong thing
+@pytest.mark.filterwarnings("error::bayes_intent.exceptions.ConvergenceWarning")
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
 def test_readme_block_runs(index, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # blocks save files; keep them out of the checkout
