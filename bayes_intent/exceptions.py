@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-__all__ = ["ConvergenceWarning", "NumericalWarning", "NotFittedError"]
+__all__ = ["CalibrationWarning", "ConvergenceWarning", "NumericalWarning", "NotFittedError"]
 
 
 class ConvergenceWarning(UserWarning):
     """An iterative fit stopped at its iteration limit before meeting its tolerance."""
+
+
+class CalibrationWarning(UserWarning):
+    """A setting calibrated on training data points at models too weak for their task."""
 
 
 class NumericalWarning(UserWarning):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from typing import Any, Self
@@ -12,13 +13,17 @@ from scipy.special import logsumexp
 
 from bayes_intent._io import BundleError, write_bundle
 from bayes_intent._registry import _LOADERS, register
-from bayes_intent._validation import check_finite_float, check_sequences
-from bayes_intent.exceptions import NotFittedError
+from bayes_intent._validation import check_finite_float, check_probability, check_sequences
+from bayes_intent.exceptions import CalibrationWarning, NotFittedError
 from bayes_intent.hmm.base import BaseHMM
 
 __all__ = ["HMMClassifier"]
 
 SCHEMA_VERSION = 1
+
+# margin="auto" holds out one sequence at a time up to this many per class, else K folds
+MAX_LEAVE_ONE_OUT = 50
+N_FOLDS = 5
 
 
 def _clone(estimator: BaseHMM) -> BaseHMM:
@@ -31,6 +36,56 @@ def _fit_one(estimator: BaseHMM, sequences: list[np.ndarray]) -> BaseHMM:
 
 def _json_label(label: Any) -> Any:
     return label.item() if isinstance(label, np.generic) else label
+
+
+def calibration_folds(n_sequences: int) -> list[np.ndarray]:
+    """Held-out index sets of one class's training sequences for ``margin="auto"``.
+
+    One sequence at a time up to ``MAX_LEAVE_ONE_OUT`` (50) sequences, else ``N_FOLDS`` (5)
+    interleaved folds (sequence ``i`` in fold ``i % 5``), so no randomness is involved.
+
+    Parameters
+    ----------
+    n_sequences : int
+
+    Returns
+    -------
+    list of ndarray of int
+    """
+    if n_sequences <= MAX_LEAVE_ONE_OUT:
+        return [np.array([i]) for i in range(n_sequences)]
+    return [np.arange(k, n_sequences, N_FOLDS) for k in range(N_FOLDS)]
+
+
+def margin_from_gaps(gaps: np.ndarray, accept_rate: float) -> float:
+    """The largest margin that accepts at least ``accept_rate`` of these log-likelihood gaps.
+
+    A sequence is accepted when its gap (class minus threshold model log-likelihood) is above
+    the margin (`bayes_intent.network.reject_by_threshold`), so the margin sits just below
+    the ``1 - accept_rate`` quantile of the gaps (the gap at rank
+    ``floor((1 - accept_rate) * (n - 1))`` from the bottom, nothing interpolated). Gaps of
+    ``-inf`` (sequences their class model cannot emit) stay rejected.
+
+    Parameters
+    ----------
+    gaps : ndarray of shape (n_sequences,)
+    accept_rate : float in (0, 1)
+
+    Returns
+    -------
+    float
+    """
+    gaps = np.asarray(gaps, dtype=float)
+    finite = gaps[np.isfinite(gaps)]
+    if finite.size == 0:
+        raise ValueError(
+            "`margin='auto'` found no held-out training sequence its class model can emit; "
+            "give the models fewer states (a shorter topology) or pass a float `margin`"
+        )
+    q = float(np.quantile(gaps, 1.0 - accept_rate, method="lower"))
+    if not np.isfinite(q):
+        q = float(finite.min())
+    return float(np.nextafter(q, -np.inf))
 
 
 class HMMClassifier:
@@ -51,8 +106,14 @@ class HMMClassifier:
         class model's states) must be beaten by the best class, else the input is rejected.
     reject_label : object, optional
         What `predict` returns for rejected inputs (default None).
-    margin : float
-        Extra log-likelihood the best class must gain over the threshold model.
+    margin : "auto" or float, default "auto"
+        Extra log-likelihood the best class must gain over the threshold model: an input is
+        accepted only if ``best class log-likelihood > threshold log-likelihood + margin``, so
+        a negative margin accepts more, a positive one rejects more. "auto" calibrates it on
+        the training sequences (see Notes); a float fixes it.
+    accept_rate : float in (0, 1), default 0.95
+        With ``margin="auto"``: the share of genuine held-out training sequences the
+        calibrated margin accepts (at least this share of them).
 
     Attributes
     ----------
@@ -62,6 +123,29 @@ class HMMClassifier:
     log_prior_ : ndarray of shape (n_classes,)
     threshold_ : ThresholdModel
         Present when ``rejection="threshold"``.
+    margin_ : float
+        The margin in use: the calibrated one for ``margin="auto"`` (0 without rejection),
+        else ``margin``.
+    calibration_gaps_ : ndarray of shape (n_sequences,)
+        Present when ``rejection="threshold"``: per training sequence, in training order, its
+        class model's log-likelihood minus the threshold model's -- held out (fitted without
+        it) for ``margin="auto"``, in-sample for a float margin.
+
+    Warns
+    -----
+    CalibrationWarning
+        When more than half of the genuine training sequences (held out for "auto") score
+        below the threshold model: the class models explain their own class worse than the
+        threshold model does, so rejection can only be bought by accepting that.
+
+    Notes
+    -----
+    ``margin="auto"`` holds training sequences out within each class -- one at a time up to
+    50 sequences per class, else 5 interleaved folds (`calibration_folds`) --, refits that
+    class's model without them (the other classes' models never saw them), builds the
+    threshold model from the fold's models, and takes the gap of each held-out sequence: its
+    class model's log-likelihood minus the threshold model's. The margin accepts
+    ``accept_rate`` of those gaps (`margin_from_gaps`). The fold fits run on ``executor``.
 
     Examples
     --------
@@ -79,7 +163,8 @@ class HMMClassifier:
         executor: Executor | None = None,
         rejection: str | None = None,
         reject_label: Any = None,
-        margin: float = 0.0,
+        margin: float | str = "auto",
+        accept_rate: float = 0.95,
     ) -> None:
         self.estimator = estimator
         self.class_prior = class_prior
@@ -87,6 +172,7 @@ class HMMClassifier:
         self.rejection = rejection
         self.reject_label = reject_label
         self.margin = margin
+        self.accept_rate = accept_rate
 
     @staticmethod
     def _check_list(sequences: Any, name: str = "sequences") -> list[np.ndarray]:
@@ -115,7 +201,15 @@ class HMMClassifier:
         # everything is checked before the first class model is fitted
         if self.rejection not in (None, "threshold"):
             raise ValueError(f"`rejection` must be None or 'threshold'; got {self.rejection!r}")
-        check_finite_float(self.margin, "margin")
+        if isinstance(self.margin, str):
+            if self.margin != "auto":
+                raise ValueError(
+                    f"`margin` must be 'auto' (calibrated on the training sequences) or a finite "
+                    f"number; got {self.margin!r}"
+                )
+        else:
+            check_finite_float(self.margin, "margin")
+        check_probability(self.accept_rate, "accept_rate", open_low=True, open_high=True)
         if not isinstance(self.estimator, BaseHMM):
             raise TypeError(
                 f"`estimator` must be a bayes_intent HMM (e.g. GaussianHMM); got "
@@ -131,6 +225,13 @@ class HMMClassifier:
             )
         classes, counts = np.unique(labels_arr, return_counts=True)
         log_prior = self._log_prior(counts)
+        auto = self.rejection == "threshold" and self.margin == "auto"
+        if auto and counts.min() < 2:
+            lone = classes[np.argmin(counts)]
+            raise ValueError(
+                f"`margin='auto'` holds training sequences out and needs at least 2 per class; "
+                f"class {_json_label(lone)!r} has 1: add sequences or pass a float `margin`"
+            )
         groups = [[s for s, lab in zip(seqs, labels_arr, strict=True) if lab == c] for c in classes]
         templates = [_clone(self.estimator) for _ in classes]
         if self.executor is None:
@@ -144,7 +245,67 @@ class HMMClassifier:
         self.models_ = models
         self.log_prior_ = log_prior
         self._build_threshold()
+        if self.rejection == "threshold":
+            own = np.searchsorted(classes, labels_arr)
+            gaps = self._heldout_gaps(groups, own) if auto else self._insample_gaps(seqs, own)
+            self.calibration_gaps_ = gaps
+            self.margin_ = (
+                margin_from_gaps(gaps, float(self.accept_rate)) if auto else float(self.margin)
+            )
+            self._warn_if_weak(gaps)
+        else:
+            self.margin_ = 0.0 if self.margin == "auto" else float(self.margin)
         return self
+
+    def _insample_gaps(self, seqs: list[np.ndarray], own: np.ndarray) -> np.ndarray:
+        ll = self.log_likelihoods(seqs)[np.arange(len(seqs)), own]
+        return ll - self.threshold_.score_sequences(seqs)
+
+    def _heldout_gaps(self, groups: list[list[np.ndarray]], own: np.ndarray) -> np.ndarray:
+        """Held-out gaps of every training sequence, in training order (see Notes)."""
+        from bayes_intent.network.threshold import ThresholdModel
+
+        jobs = [
+            (c, held, [s for i, s in enumerate(g) if i not in held])
+            for c, g in enumerate(groups)
+            for held in calibration_folds(len(g))
+        ]
+        templates = [_clone(self.estimator) for _ in jobs]
+        if self.executor is None:
+            refits = [_fit_one(m, rest) for m, (_, _, rest) in zip(templates, jobs, strict=True)]
+        else:
+            futures = [
+                self.executor.submit(_fit_one, m, rest)
+                for m, (_, _, rest) in zip(templates, jobs, strict=True)
+            ]
+            refits = [f.result() for f in futures]
+        by_class: list[np.ndarray] = [np.empty(len(g)) for g in groups]
+        for (c, held, _), refit in zip(jobs, refits, strict=True):
+            fold_models = list(self.models_)
+            fold_models[c] = refit
+            held_seqs = [groups[c][i] for i in held]
+            by_class[c][held] = refit.score_sequences(held_seqs) - ThresholdModel(
+                fold_models
+            ).score_sequences(held_seqs)
+        # back to training order: groups list each class's sequences in training order
+        out = np.empty(sum(len(g) for g in groups))
+        for c, gaps in enumerate(by_class):
+            out[own == c] = gaps
+        return out
+
+    def _warn_if_weak(self, gaps: np.ndarray) -> None:
+        below = int(np.sum(~(gaps > 0)))
+        if below * 2 > gaps.size:
+            warnings.warn(
+                f"{below} of {gaps.size} genuine training sequences"
+                f"{' (held out)' if self.margin == 'auto' else ''} score below the threshold "
+                f"model (median gap {np.median(gaps):.3g}): the class models explain their own "
+                "class worse than the threshold model does. Give them more states or mixtures, "
+                "or accept weaker rejection through `margin` (now "
+                f"{self.margin_:.6g}).",
+                CalibrationWarning,
+                stacklevel=3,
+            )
 
     def _build_threshold(self) -> None:
         if self.rejection == "threshold":
@@ -231,7 +392,7 @@ class HMMClassifier:
         from bayes_intent.network.threshold import reject_by_threshold
 
         seqs = self._check_list(sequences)
-        return reject_by_threshold(ll, self.threshold_.score_sequences(seqs), self.margin)
+        return reject_by_threshold(ll, self.threshold_.score_sequences(seqs), self.margin_)
 
     def predict(self, sequences: Sequence[Any]) -> np.ndarray:
         """Most probable class of each sequence, shape (n_sequences,).
@@ -266,7 +427,9 @@ class HMMClassifier:
             "class_prior": self.class_prior if isinstance(self.class_prior, str) else None,
             "rejection": self.rejection,
             "reject_label": _json_label(self.reject_label),
-            "margin": float(self.margin),
+            "margin": self.margin if isinstance(self.margin, str) else float(self.margin),
+            "accept_rate": float(self.accept_rate),
+            "margin_": float(self.margin_),
             "models": models_meta,
         }
         return write_bundle(
@@ -283,13 +446,16 @@ class HMMClassifier:
                 sub = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
                 models.append(_LOADERS[entry["kind"]]({"meta": entry["meta"]}, sub))
             prior = meta["class_prior"] or "uniform"
+            margin = meta.get("margin", 0.0)
             clf = cls(
                 models[0],
                 class_prior=prior,
                 rejection=meta.get("rejection"),
                 reject_label=meta.get("reject_label"),
-                margin=float(meta.get("margin", 0.0)),
+                margin=margin if isinstance(margin, str) else float(margin),
+                accept_rate=float(meta.get("accept_rate", 0.95)),
             )
+            clf.margin_ = float(meta.get("margin_", 0.0 if clf.margin == "auto" else clf.margin))
             clf.classes_ = np.asarray(meta["classes"])
             clf.models_ = models
             clf.log_prior_ = arrays["log_prior"]

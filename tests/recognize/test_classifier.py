@@ -121,6 +121,7 @@ def test_threshold_rejection_rejects_noise_and_keeps_gestures():
         GaussianHMM(3, topology="left-right", n_iter=20, random_state=0),
         rejection="threshold",
         reject_label="none",
+        margin=0.0,
     ).fit(seqs, labels)
     # Non-gestures: the class models' states visited in an order no class uses (backwards).
     junk = [np.flipud(x) + rng.normal(0, 0.3, size=x.shape) for x in test]
@@ -187,3 +188,146 @@ def test_numpy_margin_is_accepted():
     with pytest.warns(bayes_intent.exceptions.ConvergenceWarning):
         clf.fit(seqs, labels)
     assert clf.predict(seqs).shape == (6,)
+
+
+# ---------------------------------------------------------------- margin="auto"
+def _unseen_class(rng, n):
+    # states of the known classes visited in an order no class uses
+    trans = np.array([[0.9, 0.1, 0.0], [0.0, 0.9, 0.1], [0.0, 0.0, 1.0]])
+    means = np.array([[2.0, 2.0], [-2.0, -2.0], [4.0, 0.0]])
+    odd = GaussianHMM.from_params([1.0, 0.0, 0.0], trans, means, np.ones((3, 2)) * 0.5)
+    return [odd.sample(int(rng.integers(30, 60)), random_state=rng)[0] for _ in range(n)]
+
+
+def _rejecting(margin="auto", **kwargs):
+    return HMMClassifier(
+        GaussianHMM(3, topology="left-right", n_iter=20, random_state=0),
+        rejection="threshold",
+        reject_label="none",
+        margin=margin,
+        **kwargs,
+    )
+
+
+def test_auto_margin_accepts_fresh_genuine_and_rejects_an_unseen_class():
+    rng = np.random.default_rng(5)
+    seqs, labels = _data(rng)
+    fresh, fresh_labels = _data(rng, 20)
+    unseen = _unseen_class(rng, 40)
+    clf = _rejecting().fit(seqs, labels)
+    # seed 5: 98 % of 60 fresh genuine sequences accepted and right, 100 % of 40 unseen rejected
+    assert np.mean(clf.predict(fresh) == fresh_labels) >= 0.9
+    assert np.mean(clf.predict(unseen) == "none") >= 0.9
+    # the margin accepts accept_rate of the held-out gaps, and lies just below one of them
+    gaps = clf.calibration_gaps_
+    assert gaps.shape == (len(seqs),)
+    assert np.mean(gaps > clf.margin_) >= 0.95
+    assert np.min(np.abs(gaps - clf.margin_)) < 1e-9
+    # the gaps are held out: below the in-sample ones on average
+    fixed = _rejecting(0.0).fit(seqs, labels)
+    assert np.mean(gaps) < np.mean(fixed.calibration_gaps_)
+
+
+def test_auto_margin_gaps_come_from_refits_without_the_held_out_sequence(monkeypatch):
+    from bayes_intent.recognize import classifier
+
+    rng = np.random.default_rng(8)
+    seqs, labels = _data(rng, 3)
+    seen: list[int] = []
+    real = classifier._fit_one
+
+    def spy(estimator, sequences):
+        seen.append(len(sequences))
+        return real(estimator, sequences)
+
+    monkeypatch.setattr(classifier, "_fit_one", spy)
+    _rejecting().fit(seqs, labels)
+    # 3 class fits on 3 sequences, then 9 leave-one-out refits on 2
+    assert seen == [3, 3, 3] + [2] * 9
+
+
+def test_calibration_folds_leave_one_out_then_five_folds():
+    assert [f.tolist() for f in classifier_folds(3)] == [[0], [1], [2]]
+    folds = classifier_folds(52)
+    assert len(folds) == 5 and sorted(np.concatenate(folds).tolist()) == list(range(52))
+    assert folds[1][:3].tolist() == [1, 6, 11]
+
+
+def classifier_folds(n):
+    from bayes_intent.recognize.classifier import calibration_folds
+
+    return calibration_folds(n)
+
+
+def test_margin_from_gaps_accepts_at_least_the_rate():
+    from bayes_intent.recognize.classifier import margin_from_gaps
+
+    gaps = np.arange(100.0)
+    m = margin_from_gaps(gaps, 0.95)
+    assert np.sum(gaps > m) == 96 and 3 < m < 4
+    # sequences their class cannot emit stay rejected, the others are placed as usual
+    m = margin_from_gaps(np.array([-np.inf, 1.0, 2.0]), 0.5)
+    assert 0.0 < m < 1.0
+    with pytest.raises(ValueError, match="found no held-out training sequence"):
+        margin_from_gaps(np.array([-np.inf, -np.inf]), 0.5)
+
+
+def test_float_margin_is_used_unchanged():
+    rng = np.random.default_rng(5)
+    seqs, labels = _data(rng, 6)
+    test = _unseen_class(rng, 10) + _data(rng, 3)[0]
+    clf = _rejecting(-3.5).fit(seqs, labels)
+    assert clf.margin_ == -3.5
+    best = clf.log_likelihoods(test).max(axis=1)
+    np.testing.assert_array_equal(
+        clf.rejected(test), ~(best > clf.threshold_.score_sequences(test) - 3.5)
+    )
+
+
+def test_auto_margin_without_rejection_is_zero():
+    seqs, labels = _data(np.random.default_rng(3), 3)
+    clf = HMMClassifier(GaussianHMM(2, n_iter=3, random_state=0)).fit(seqs, labels)
+    assert clf.margin_ == 0.0 and not clf.rejected(seqs).any()
+
+
+def test_weak_class_models_warn_and_say_what_to_change():
+    rng = np.random.default_rng(5)
+    here, there = np.zeros(2), np.full(2, 5.0)
+    # "both" switches back and forth between the places "here" and "there" hold; its
+    # left-right model cannot return, so its states are broad, and the threshold model (with
+    # the others' tight states, free to switch) explains it far better
+    blocks = [here, there] * 3
+    both = [np.concatenate([c + rng.normal(0, 0.3, (10, 2)) for c in blocks]) for _ in range(8)]
+    only = [[c + rng.normal(0, 0.3, (40, 2)) for _ in range(3)] for c in (here, there)]
+    seqs = both + only[0] + only[1]
+    labels = ["both"] * 8 + ["here"] * 3 + ["there"] * 3
+    weak = HMMClassifier(
+        GaussianHMM(2, topology="left-right", n_iter=5, random_state=0), rejection="threshold"
+    )
+    with pytest.warns(bayes_intent.exceptions.CalibrationWarning, match="more states or mixtures"):
+        weak.fit(seqs, labels)
+    assert np.sum(weak.calibration_gaps_ < 0) >= 8
+
+
+def test_margin_and_accept_rate_errors():
+    seqs, labels = _data(np.random.default_rng(7), 2)
+    with pytest.raises(ValueError, match="`margin` must be 'auto' .* or a finite number; got 'x'"):
+        _rejecting("x").fit(seqs, labels)
+    for bad in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match=r"`accept_rate` must be a probability in \(0, 1\)"):
+            _rejecting(accept_rate=bad).fit(seqs, labels)
+    with pytest.raises(TypeError, match="`accept_rate` must be a probability"):
+        _rejecting(accept_rate="high").fit(seqs, labels)
+    one = seqs[:1] + seqs[2:]
+    with pytest.raises(ValueError, match="needs at least 2 per class; class 'tap' has 1"):
+        _rejecting().fit(one, np.concatenate([labels[:1], labels[2:]]))
+
+
+def test_auto_margin_round_trip(tmp_path):
+    rng = np.random.default_rng(6)
+    seqs, labels = _data(rng, 4)
+    clf = _rejecting().fit(seqs, labels)
+    loaded = bayes_intent.load(clf.save(tmp_path / "clf"))
+    assert loaded.margin == "auto" and loaded.margin_ == clf.margin_ and loaded.accept_rate == 0.95
+    probe = seqs + _unseen_class(rng, 5)
+    np.testing.assert_array_equal(loaded.rejected(probe), clf.rejected(probe))
