@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import replace
+from functools import partial
 from typing import Any, Self
 
 import numpy as np
@@ -32,6 +34,7 @@ from bayes_intent.network.nbest import Hypothesis
 from bayes_intent.network.silence import insert_optional, quiescence_labels
 from bayes_intent.network.training import embedded_reestimate, train_unit
 from bayes_intent.network.units import UnitHMM, check_n_features
+from bayes_intent.recognize.penalty import PENALTY_GRID, choose_penalty, penalty_scores
 
 __all__ = ["TaskRecognizer"]
 
@@ -55,8 +58,16 @@ class TaskRecognizer:
         Give the ``silence_label`` unit ``silence_states`` states.
     silence_label : str, default "QUIESCENT"
     silence_states : int, default 3
-    insertion_penalty : float, default 0
-        Log score added at each unit entry while decoding.
+    insertion_penalty : "auto" or float, default "auto"
+        Log score added at each unit entry while decoding (negative: fewer, longer units).
+        "auto" chooses it during `fit` from ``PENALTY_GRID`` (0, -25, ..., -800) by an inner
+        cross-validation over the training recordings only: one recording held out at a time
+        up to 10 recordings, else 5 interleaved folds
+        (`bayes_intent.recognize.penalty.inner_folds`). Training never reads the penalty, so
+        each inner fold trains once and decodes its held-out recordings with every penalty;
+        the best (sequence accuracy, sample accuracy) wins, ties going to the middle of the
+        tied penalties by magnitude (`bayes_intent.recognize.penalty.choose_penalty`). A
+        float fixes it, also when set after `fit` (it affects decoding only).
     grammar_scale : float, default 1
         Weight (``>= 0``) of the grammar's log probabilities while decoding.
     beam : float, optional
@@ -82,6 +93,8 @@ class TaskRecognizer:
         every non-silence unit of the decoding network; its frames are reported as
         ``silence_label``. Forced alignment (`align`) follows the transcript without pauses.
     random_state : None, int, SeedSequence or Generator
+    executor : concurrent.futures.Executor, optional
+        Runs the inner folds of ``insertion_penalty="auto"``; sequentially if None.
 
     Every argument is checked when `fit` starts, before any training; Python and NumPy
     numbers are accepted alike.
@@ -95,6 +108,10 @@ class TaskRecognizer:
     network_ : CompiledNetwork
     pause_unit_ : UnitHMM or None
         The short-pause unit (``short_pause=True``).
+    insertion_penalty_ : float
+        The penalty chosen by ``insertion_penalty="auto"``, else ``insertion_penalty``.
+    penalty_scores_ : dict of float to (float, float)
+        With "auto": inner cross-validated (sequence, sample) accuracy of every penalty.
     """
 
     def __init__(
@@ -106,7 +123,7 @@ class TaskRecognizer:
         *,
         silence_label: str = "QUIESCENT",
         silence_states: int = 3,
-        insertion_penalty: float = 0.0,
+        insertion_penalty: float | str = "auto",
         grammar_scale: float = 1.0,
         beam: float | None = None,
         skip: bool = False,
@@ -118,6 +135,7 @@ class TaskRecognizer:
         quiescence_min_duration: int = 3,
         short_pause: bool = False,
         random_state: Any = None,
+        executor: Executor | None = None,
     ) -> None:
         self.n_states = n_states
         self.n_mix = n_mix
@@ -137,6 +155,7 @@ class TaskRecognizer:
         self.quiescence_min_duration = quiescence_min_duration
         self.short_pause = short_pause
         self.random_state = random_state
+        self.executor = executor
 
     # ------------------------------------------------------------------ training
     def _check_settings(self) -> np.random.Generator:
@@ -147,7 +166,14 @@ class TaskRecognizer:
         check_positive_int(self.n_iter, "n_iter", minimum=0)
         check_positive_int(self.n_embedded, "n_embedded", minimum=0)
         check_positive_int(self.quiescence_min_duration, "quiescence_min_duration")
-        check_finite_float(self.insertion_penalty, "insertion_penalty")
+        if isinstance(self.insertion_penalty, str):
+            if self.insertion_penalty != "auto":
+                raise ValueError(
+                    "`insertion_penalty` must be 'auto' (chosen on the training recordings) or "
+                    f"a finite number; got {self.insertion_penalty!r}"
+                )
+        else:
+            check_finite_float(self.insertion_penalty, "insertion_penalty")
         check_positive_float(self.grammar_scale, "grammar_scale", allow_zero=True)
         check_positive_float(self.var_floor, "var_floor")
         if self.beam is not None:
@@ -208,6 +234,8 @@ class TaskRecognizer:
         """
         rng = self._check_settings()
         seqs = self._check_sequences(sequences)
+        auto = isinstance(self.insertion_penalty, str)
+        raw_labels = list(frame_labels)
         if self.quiescence_channels is not None:
             d = seqs[0].shape[1]
             bad = [int(c) for c in self.quiescence_channels if int(c) >= d]
@@ -251,6 +279,11 @@ class TaskRecognizer:
             transcripts.append([str(n) for n in names])
             for n, a, b in zip(names, bounds[:-1], bounds[1:], strict=True):
                 segments.setdefault(str(n), []).append(X[a:b])
+        if auto and len(seqs) < 2:
+            raise ValueError(
+                "`insertion_penalty='auto'` holds training recordings out and needs at least 2; "
+                "got 1: add recordings or pass a float `insertion_penalty`"
+            )
         units = {}
         for name in sorted(segments):
             units[name] = train_unit(
@@ -280,7 +313,33 @@ class TaskRecognizer:
         self.classes_ = sorted(units)
         self.transcripts_ = transcripts
         self._build()
+        if auto:
+            # the inner recognizers train exactly like this one, on the recordings they get
+            settings = self._params() | {"insertion_penalty": 0.0, "executor": None}
+            settings["random_state"] = int(rng.integers(2**32))
+            self.penalty_scores_ = penalty_scores(
+                partial(TaskRecognizer, **settings),
+                seqs,
+                raw_labels,
+                PENALTY_GRID,
+                self.executor,
+            )
+            self.insertion_penalty_ = float(choose_penalty(self.penalty_scores_))
+        else:
+            self.insertion_penalty_ = float(self.insertion_penalty)
         return self
+
+    def _params(self) -> dict[str, Any]:
+        import inspect
+
+        names = list(inspect.signature(TaskRecognizer.__init__).parameters)[1:]
+        return {n: getattr(self, n) for n in names}
+
+    def _penalty(self) -> float:
+        """The decoding penalty: a float setting (even one set after fit), else the fitted."""
+        if isinstance(self.insertion_penalty, str):
+            return self.insertion_penalty_
+        return float(self.insertion_penalty)
 
     def replace_units(self, units: Mapping[str, UnitHMM]) -> Self:
         """Swap trained units for others of the same names and rebuild the network.
@@ -360,7 +419,7 @@ class TaskRecognizer:
         """
         self._check_fitted()
         segs = self.network_.viterbi(
-            self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
+            self._one(X), self._penalty(), self.grammar_scale, self.beam
         ).segments
         return [replace(s, label=self.silence_label) if s.label == PAUSE else s for s in segs]
 
@@ -383,7 +442,7 @@ class TaskRecognizer:
         """
         self._check_fitted()
         hyps = self.network_.nbest(
-            self._one(X), n_best, self.insertion_penalty, self.grammar_scale, self.beam
+            self._one(X), n_best, self._penalty(), self.grammar_scale, self.beam
         )
         out: dict[tuple[str, ...], Hypothesis] = {}
         for h in hyps:
@@ -403,9 +462,7 @@ class TaskRecognizer:
         ndarray of object, shape (n_frames,)
         """
         self._check_fitted()
-        res = self.network_.viterbi(
-            self._one(X), self.insertion_penalty, self.grammar_scale, self.beam
-        )
+        res = self.network_.viterbi(self._one(X), self._penalty(), self.grammar_scale, self.beam)
         labels = res.frame_labels
         labels[labels == PAUSE] = self.silence_label
         return labels
@@ -466,6 +523,7 @@ class TaskRecognizer:
             "units": [self.units_[n].config() for n in self.classes_],
             "transcripts": self.transcripts_,
             "pause": None if self.pause_unit_ is None else self.pause_unit_.config(),
+            "insertion_penalty_": self._penalty(),
         }
         return write_bundle(
             path, kind="TaskRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
@@ -487,6 +545,10 @@ class TaskRecognizer:
             rec.units_ = {u.name: u for u in units}
             rec.classes_ = sorted(rec.units_)
             rec.transcripts_ = [list(t) for t in meta["transcripts"]]
+            fixed = rec.insertion_penalty
+            rec.insertion_penalty_ = float(
+                meta.get("insertion_penalty_", 0.0 if isinstance(fixed, str) else fixed)
+            )
             pause = meta.get("pause")
             rec.pause_unit_ = (
                 None if pause is None else UnitHMM.from_arrays(pause, arrays, "pause.")

@@ -236,3 +236,77 @@ def test_numpy_scalar_settings_train_like_python_numbers(task_data):
         np.testing.assert_allclose(
             ours.units_[name].emission.means, ref.units_[name].emission.means, rtol=1e-5
         )
+
+
+# ---------------------------------------------------------------- insertion_penalty="auto"
+def test_auto_penalty_is_chosen_on_the_training_recordings_only(task_data, monkeypatch):
+    from bayes_intent.recognize import penalty
+
+    _, data = task_data
+    xs = [np.ascontiguousarray(x, dtype=np.float64) for x, _ in data]
+    ys = [y for _, y in data]
+    train, outer_test = xs[:6], xs[6]
+    folds = []
+    real = penalty._fold
+
+    def spy(make, train_x, train_y, test_x, penalties):
+        folds.append(({id(x) for x in train_x}, {id(x) for x in test_x}))
+        return real(make, train_x, train_y, test_x, penalties)
+
+    monkeypatch.setattr(penalty, "_fold", spy)
+    rec = TaskRecognizer(n_states=3, random_state=0).fit(train, ys[:6])
+    # leave one recording out: 6 inner folds, each tests a recording it did not train on
+    assert len(folds) == 6
+    assert all(not (tr & te) for tr, te in folds)
+    assert set().union(*(te for _, te in folds)) == {id(x) for x in train}
+    assert id(outer_test) not in set().union(*(tr | te for tr, te in folds))
+    assert set(rec.penalty_scores_) == set(penalty.PENALTY_GRID)
+    assert rec.insertion_penalty_ == penalty.choose_penalty(rec.penalty_scores_)
+
+
+def test_float_penalty_fixes_it_and_skips_the_inner_folds(task_data, monkeypatch):
+    from bayes_intent.recognize import penalty
+
+    _, data = task_data
+
+    def fail(*args, **kwargs):
+        raise AssertionError("inner folds ran for a fixed penalty")
+
+    monkeypatch.setattr(penalty, "_fold", fail)
+    rec = TaskRecognizer(n_states=3, insertion_penalty=-50, random_state=0)
+    rec.fit([x for x, _ in data[:4]], [y for _, y in data[:4]])
+    assert rec.insertion_penalty_ == -50.0 and not hasattr(rec, "penalty_scores_")
+    # a float set after fit takes effect at once: the penalty only enters decoding
+    x = data[5][0]
+    rec.insertion_penalty = -800.0
+    strong = rec.network_.viterbi(x, -800.0, 1.0, None).frame_labels
+    np.testing.assert_array_equal(rec.predict(x), strong)
+
+
+def test_choose_penalty_takes_the_middle_of_a_plateau():
+    from bayes_intent.recognize.penalty import choose_penalty, inner_folds
+
+    tie = (1.0, 0.9)
+    assert choose_penalty({0.0: (0.5, 0.95), -25.0: tie, -50.0: tie, -100.0: tie}) == -50.0
+    assert choose_penalty({-25.0: tie, -50.0: tie}) == -25.0
+    assert choose_penalty({0.0: (1.0, 0.8), -25.0: (1.0, 0.85)}) == -25.0
+    assert len(inner_folds(10)) == 10
+    folds = inner_folds(12)
+    assert len(folds) == 5 and sorted(np.concatenate(folds).tolist()) == list(range(12))
+
+
+def test_auto_penalty_round_trip_and_errors(task_data, tmp_path):
+    import bayes_intent
+
+    _, data = task_data
+    xs, ys = [x for x, _ in data[:5]], [y for _, y in data[:5]]
+    rec = TaskRecognizer(n_states=3, random_state=0).fit(xs, ys)
+    loaded = bayes_intent.load(rec.save(tmp_path / "rec"))
+    assert loaded.insertion_penalty == "auto"
+    assert loaded.insertion_penalty_ == rec.insertion_penalty_
+    for x, _ in data[10:12]:
+        np.testing.assert_array_equal(loaded.predict(x), rec.predict(x))
+    with pytest.raises(ValueError, match="`insertion_penalty` must be 'auto' .*; got 'low'"):
+        TaskRecognizer(insertion_penalty="low").fit(xs, ys)
+    with pytest.raises(ValueError, match="needs at least 2; got 1: add recordings or pass"):
+        TaskRecognizer(n_states=3).fit(xs[:1], ys[:1])
