@@ -9,10 +9,15 @@ then embedded re-estimation), and the held-out trial is
 
 for 3, 5 and 7 states per unit, for 7 states with the optional short-pause unit, and with the
 PLACE, POSITION and REMOVE units trained on simulated painting trials instead (transfer).
-Painting trials are recognized the same way. The insertion penalty of each fold is chosen from
-a small grid by an inner leave-one-trial-out over that fold's training trials only; the
-recognition at every fixed penalty of the grid is reported beside it for reference. Every
-table is printed beside the published figures, with the issue's targets.
+Painting trials are recognized the same way. The insertion penalty of each fold ("chosen")
+now comes from the library: `TaskRecognizer`'s default ``insertion_penalty="auto"`` picks it
+from `bayes_intent.recognize.penalty.PENALTY_GRID` by an inner leave-one-recording-out over
+the fold's training trials only (the procedure this benchmark used to run itself: one trial
+per recording, the same grid and tie rule), so the tables keep their meaning. With transfer
+units the penalty is chosen with the fold's own units, before the transfer units replace
+them. The recognition at every fixed penalty of the grid is reported beside it for reference
+(a float penalty set on the fitted recognizer). Every table is printed beside the published
+figures, with the issue's targets.
 Gesture spotting with each filler is measured on synthetic streams.
 Decoding speed is measured on a synthetic 10-minute, 100 Hz recording through a 20-unit free
 network of 7-state units, with beam pruning off and on.
@@ -39,10 +44,11 @@ from bayes_intent.evaluation import (
 from bayes_intent.features import force_translation
 from bayes_intent.hmm.emissions import GaussianEmission
 from bayes_intent.network import UnitHMM, compile_network, free_network, label_runs
+from bayes_intent.recognize.penalty import PENALTY_GRID
 from bayes_intent.recognize.task import TaskRecognizer
 
-# insertion penalties compared, and the grid each fold chooses from on its training trials
-PENALTIES = (0.0, -25.0, -50.0, -100.0, -200.0, -400.0, -800.0)
+# insertion penalties compared: the grid the library's "auto" chooses from
+PENALTIES = PENALTY_GRID
 
 PUBLISHED: dict[str, Any] = {
     "alignment_by_states": {3: 87.6, 5: 89.0, 7: 88.9},
@@ -65,45 +71,21 @@ def _recognizer(settings: dict[str, Any], xs: list, ys: list) -> TaskRecognizer:
     return rec.replace_units(transfer) if transfer else rec
 
 
-def choose_penalty(scores: dict[float, tuple[float, float]]) -> float:
-    """The insertion penalty with the best (sequence accuracy, sample accuracy).
-
-    Several penalties often give identical decodings; of those tied for the best the middle
-    one by magnitude (the smaller of two) is taken, so the choice sits inside the plateau.
-    """
-    best = max(scores.values())
-    tied = sorted((p for p, v in scores.items() if v == best), key=abs)
-    return tied[(len(tied) - 1) // 2]
-
-
 def _fold(
     settings: dict[str, Any],
     penalties: list[float],
     train_x: list,
     train_y: list,
-    train_trials: list,
     test_x: list,
     test_y: list,
 ) -> dict[str, Any]:
     import warnings
 
     warnings.simplefilter("ignore")
-    # inner leave-one-trial-out over the training trials only: the penalty is chosen without
-    # ever seeing the outer test trial
-    inner_true: list = []
-    inner_pred: dict[float, list] = {pen: [] for pen in penalties}
-    for tr, te in leave_one_group_out(list(train_trials)):
-        rec = _recognizer(settings, [train_x[i] for i in tr], [train_y[i] for i in tr])
-        inner_true.extend(train_y[i] for i in te)
-        for pen in penalties:
-            rec.insertion_penalty = pen
-            inner_pred[pen].extend(rec.predict(train_x[i]) for i in te)
-    scores = {
-        pen: (sequence_accuracy(inner_true, p), sample_accuracy(inner_true, p))
-        for pen, p in inner_pred.items()
-    }
-    chosen = choose_penalty(scores)
+    # the library's insertion_penalty="auto" chooses the penalty on the training trials only
+    # (one recording per trial, so its leave-one-recording-out is leave-one-trial-out)
     rec = _recognizer(settings, train_x, train_y)
+    chosen = rec.insertion_penalty_
     out: dict[str, Any] = {
         "aligned": [rec.align(x, label_runs(y)[0]) for x, y in zip(test_x, test_y, strict=True)],
         "chosen_penalty": chosen,
@@ -140,7 +122,6 @@ def evaluate(
                 list(penalties),
                 [xs[i] for i in tr_i],
                 [ys[i] for i in tr_i],
-                [trials[i] for i in tr_i],
                 [xs[i] for i in te_i],
                 [ys[i] for i in te_i],
             )
