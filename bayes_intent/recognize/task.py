@@ -21,7 +21,7 @@ from bayes_intent._validation import (
 )
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.compile import CompiledNetwork, Segment
-from bayes_intent.network.grammar import Grammar
+from bayes_intent.network.grammar import Alt, Grammar, Rep, Seq, Unit
 from bayes_intent.network.graph import (
     WordNetwork,
     as_network,
@@ -54,6 +54,8 @@ class TaskRecognizer:
     grammar : "free", "bigram", grammar text, Grammar or WordNetwork, default "free"
         Decoding network: any unit in any order; the same loop weighted by bigram
         unit-transition probabilities learned from the training label sequences; or a grammar.
+        With ``silence`` on and every training recording starting and ending in silence, the
+        free network starts and ends in the silence unit too.
     silence : bool, default True
         Give the ``silence_label`` unit ``silence_states`` states.
     silence_label : str, default "QUIESCENT"
@@ -383,7 +385,7 @@ class TaskRecognizer:
     def _build(self) -> None:
         spec = self.grammar
         if isinstance(spec, str) and spec == "free":
-            net = free_network(self.classes_)
+            net = self._free_network()
         elif isinstance(spec, str) and spec == "bigram":
             net = bigram_network(self.transcripts_, self.classes_)
         else:
@@ -394,6 +396,25 @@ class TaskRecognizer:
             net = insert_optional(net, PAUSE, exclude=[self.silence_label])
             table[PAUSE] = pause
         self.network_ = CompiledNetwork(net, table)
+
+    def _free_network(self) -> WordNetwork:
+        """Any unit in any order -- framed by silence when every training recording is.
+
+        With ``silence`` on and every training transcript starting and ending with the
+        silence unit, the network must start and end in it (``sil (any unit)+ sil``, as in the
+        published task grammar), so the recording's ends are never decoded as short
+        insertions of other units; silence stays in the loop for the pauses between units.
+        """
+        sil = self.silence_label
+        framed = (
+            self.silence
+            and sil in self.units_
+            and all(t[0] == sil and t[-1] == sil for t in self.transcripts_)
+        )
+        if not framed:
+            return free_network(self.classes_)
+        loop = Rep(Alt(tuple(Unit(u) for u in self.classes_)), 1)
+        return WordNetwork.from_expr(Seq((Unit(sil), loop, Unit(sil))))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "units_"):

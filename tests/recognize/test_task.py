@@ -310,3 +310,26 @@ def test_auto_penalty_round_trip_and_errors(task_data, tmp_path):
         TaskRecognizer(insertion_penalty="low").fit(xs, ys)
     with pytest.raises(ValueError, match="needs at least 2; got 1: add recordings or pass"):
         TaskRecognizer(n_states=3).fit(xs[:1], ys[:1])
+
+
+def test_free_network_starts_and_ends_in_silence_when_training_does(task_data):
+    _, data = task_data
+    xs, ys = [x for x, _ in data[:5]], [y for _, y in data[:5]]
+    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0).fit(xs, ys)
+    # a recording cut inside its first and last units, without its framing silences
+    x, y = data[6]
+    names, bounds = label_runs(y)
+    cut = x[bounds[1] + 2 : bounds[-2] - 2]
+    framed = [s.label for s in rec.decode(cut)]
+    assert framed[0] == framed[-1] == "QUIESCENT"
+    rec.silence = False  # silence off: the plain loop, which need not start in silence
+    rec._build()
+    assert [s.label for s in rec.decode(cut)][0] != "QUIESCENT"
+    # training recordings that do not all start in silence keep the plain loop
+    starts = [label_runs(lab)[1][1] for lab in ys]  # first frame after the opening silence
+    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0)
+    rec.fit(
+        [s[i:] for s, i in zip(xs, starts, strict=True)] + xs[:1],
+        [lab[i:] for lab, i in zip(ys, starts, strict=True)] + ys[:1],
+    )
+    assert [s.label for s in rec.decode(cut)][0] != "QUIESCENT"
