@@ -331,3 +331,12 @@ def test_auto_margin_round_trip(tmp_path):
     assert loaded.margin == "auto" and loaded.margin_ == clf.margin_ and loaded.accept_rate == 0.95
     probe = seqs + _unseen_class(rng, 5)
     np.testing.assert_array_equal(loaded.rejected(probe), clf.rejected(probe))
+
+
+def test_auto_margin_folds_on_an_executor_give_the_same_margin():
+    seqs, labels = _data(np.random.default_rng(9), 3)
+    a = _rejecting().fit(seqs, labels)
+    with ThreadPoolExecutor(2) as pool:
+        b = _rejecting(executor=pool).fit(seqs, labels)
+    assert a.margin_ == b.margin_
+    np.testing.assert_array_equal(a.calibration_gaps_, b.calibration_gaps_)

@@ -333,3 +333,15 @@ def test_free_network_starts_and_ends_in_silence_when_training_does(task_data):
         [lab[i:] for lab, i in zip(ys, starts, strict=True)] + ys[:1],
     )
     assert [s.label for s in rec.decode(cut)][0] != "QUIESCENT"
+
+
+def test_auto_penalty_folds_on_an_executor_choose_the_same(task_data):
+    from concurrent.futures import ThreadPoolExecutor
+
+    _, data = task_data
+    xs, ys = [x for x, _ in data[:4]], [y for _, y in data[:4]]
+    a = TaskRecognizer(n_states=3, random_state=0).fit(xs, ys)
+    with ThreadPoolExecutor(2) as pool:
+        b = TaskRecognizer(n_states=3, random_state=0, executor=pool).fit(xs, ys)
+    assert a.penalty_scores_ == b.penalty_scores_
+    assert a.insertion_penalty_ == b.insertion_penalty_
