@@ -249,8 +249,11 @@ def test_auto_penalty_is_chosen_on_the_training_recordings_only(task_data, monke
     folds = []
     real = penalty._fold
 
+    def key(x):  # by content: the recognizer may copy what it is given
+        return np.asarray(x, dtype=np.float64).tobytes()
+
     def spy(make, train_x, train_y, test_x, penalties):
-        folds.append(({id(x) for x in train_x}, {id(x) for x in test_x}))
+        folds.append(({key(x) for x in train_x}, {key(x) for x in test_x}))
         return real(make, train_x, train_y, test_x, penalties)
 
     monkeypatch.setattr(penalty, "_fold", spy)
@@ -258,8 +261,8 @@ def test_auto_penalty_is_chosen_on_the_training_recordings_only(task_data, monke
     # leave one recording out: 6 inner folds, each tests a recording it did not train on
     assert len(folds) == 6
     assert all(not (tr & te) for tr, te in folds)
-    assert set().union(*(te for _, te in folds)) == {id(x) for x in train}
-    assert id(outer_test) not in set().union(*(tr | te for tr, te in folds))
+    assert set().union(*(te for _, te in folds)) == {key(x) for x in train}
+    assert key(outer_test) not in set().union(*(tr | te for tr, te in folds))
     assert set(rec.penalty_scores_) == set(penalty.PENALTY_GRID)
     assert rec.insertion_penalty_ == penalty.choose_penalty(rec.penalty_scores_)
 
