@@ -296,17 +296,18 @@ def test_weak_class_models_warn_and_say_what_to_change():
     # "both" switches back and forth between the places "here" and "there" hold; its
     # left-right model cannot return, so its states are broad, and the threshold model (with
     # the others' tight states, free to switch) explains it far better
-    blocks = [here, there] * 3
+    blocks = [here, there] * 5
     both = [np.concatenate([c + rng.normal(0, 0.3, (10, 2)) for c in blocks]) for _ in range(8)]
-    only = [[c + rng.normal(0, 0.3, (40, 2)) for _ in range(3)] for c in (here, there)]
+    only = [[c + rng.normal(0, 0.3, (60, 2)) for _ in range(3)] for c in (here, there)]
     seqs = both + only[0] + only[1]
     labels = ["both"] * 8 + ["here"] * 3 + ["there"] * 3
     weak = HMMClassifier(
-        GaussianHMM(2, topology="left-right", n_iter=5, random_state=0), rejection="threshold"
+        GaussianHMM(3, topology="left-right", n_iter=20, random_state=0), rejection="threshold"
     )
     with pytest.warns(bayes_intent.exceptions.CalibrationWarning, match="more states or mixtures"):
         weak.fit(seqs, labels)
-    assert np.sum(weak.calibration_gaps_ < 0) >= 8
+    # seed 5: the 8 held-out "both" sequences fall 290 to 320 below the threshold model
+    assert np.all(weak.calibration_gaps_[:8] < -100)
 
 
 def test_margin_and_accept_rate_errors():
