@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
-__all__ = ["BundleError", "ConvergenceWarning", "NumericalWarning", "NotFittedError"]
+__all__ = [
+    "BundleError",
+    "CalibrationWarning",
+    "ConvergenceWarning",
+    "NumericalWarning",
+    "NotFittedError",
+]
 
 
 class ConvergenceWarning(UserWarning):
     """An iterative fit stopped at its iteration limit before meeting its tolerance."""
+
+
+class CalibrationWarning(UserWarning):
+    """A setting calibrated on training data points at models too weak for their task."""
 
 
 class NumericalWarning(UserWarning):
