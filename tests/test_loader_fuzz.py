@@ -90,8 +90,37 @@ def _spotter():
     return GestureSpotter(2, garbage="threshold", n_iter=1, random_state=0).fit(seqs, labels)
 
 
+def _mixture():
+    from bayes_intent.mixture import GaussianMixture
+
+    rng = np.random.default_rng(SEED)
+    X = np.concatenate([rng.normal(c, 0.5, size=(30, 2)) for c in (0.0, 5.0)])
+    return GaussianMixture(2, random_state=0).fit(X)
+
+
+def _activity():
+    from bayes_intent.recognize import ActivityRecognizer
+
+    seqs, labels = _labelled(np.random.default_rng(SEED), 4)
+    return ActivityRecognizer(2, window=5, hop=5, random_state=0).fit(seqs, labels)
+
+
+def _affordance():
+    from bayes_intent.affordance import AffordanceNetwork
+
+    rng = np.random.default_rng(SEED)
+    data = {
+        "A": rng.choice(["x", "y"], 40),
+        "B": rng.choice(["u", "v", "w"], 40),
+    }
+    return AffordanceNetwork([("A", "B")]).fit(data)
+
+
 # Built inside the test, not at collection, so collecting the suite fits nothing.
 _MODELS = {
+    "GaussianMixture": _mixture,
+    "ActivityRecognizer": _activity,
+    "AffordanceNetwork": _affordance,
     "GaussianHMM": _gaussian,
     "GMMHMM": _gmm,
     "CategoricalHMM": _categorical,
