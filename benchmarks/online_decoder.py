@@ -8,11 +8,12 @@
 * The same with ``max_delay`` 0, 5 and 20 samples: the mean delay, and the share of frames
   whose committed unit equals the batch decode's.
 * Speed: a synthetic 100 Hz stream through a 20-unit free network of 7-state units, fed in
-  chunks of 1, 10 and 100 samples; the real-time factor is stream seconds per second of
-  decoding (emission log-likelihoods included).
+  chunks of 1, 10 and 100 samples; the real-time factor is stream seconds per CPU second of
+  decoding (emission log-likelihoods included; median of repeated runs).
 
 Every online result is checked against the batch decode of the same object. Run
-``python -m benchmarks.online_decoder --cache DIR`` (DIR caches the simulated recordings).
+``python -m benchmarks.online_decoder --cache DIR`` (DIR caches the simulated recordings);
+``--skip peg_in_hole gestures --seconds 30`` gives the speed table alone, quickly.
 """
 
 from __future__ import annotations
@@ -137,9 +138,17 @@ def gesture_delays(
 
 
 def speed(
-    n_units: int = 20, n_states: int = 7, seconds: float = 120.0, chunks: tuple = (1, 10, 100)
+    n_units: int = 20,
+    n_states: int = 7,
+    seconds: float = 120.0,
+    chunks: tuple = (1, 10, 100),
+    repeats: int = 3,
 ) -> dict[str, float]:
-    """Real-time factor of OnlineDecoder on a 20-unit free network (100 Hz stream)."""
+    """Real-time factor of OnlineDecoder on a 20-unit free network (100 Hz stream).
+
+    Times are CPU seconds (median of `repeats` runs), so the load of a shared machine does
+    not count; the real-time factor is stream seconds per CPU second.
+    """
     rng = np.random.default_rng(0)
     rate, d = 100.0, 7
     units = {}
@@ -166,20 +175,28 @@ def speed(
     warm = OnlineDecoder(net)
     warm.update(stream[:50])
     warm.flush()  # compile the kernels
-    t0 = time.perf_counter()
-    net.viterbi(stream)
-    out["batch_realtime_factor"] = out["stream_s"] / (time.perf_counter() - t0)
+    # CPU time, median of `repeats` runs: the shared machine's wall clock measures its load
+    times = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        net.viterbi(stream)
+        times.append(time.process_time() - t0)
+    out["batch_realtime_factor"] = out["stream_s"] / float(np.median(times))
     for c in chunks:
-        dec = OnlineDecoder(net)
-        segs: list[Any] = []
-        t0 = time.perf_counter()
-        for i in range(0, stream.shape[0], c):
-            segs += dec.update(stream[i : i + c])
-        segs += dec.flush()
-        elapsed = time.perf_counter() - t0
-        if segs != want:
-            raise AssertionError("online segments differ from the batch decode")
+        times = []
+        for _ in range(repeats):
+            dec = OnlineDecoder(net)
+            segs: list[Any] = []
+            t0 = time.process_time()
+            for i in range(0, stream.shape[0], c):
+                segs += dec.update(stream[i : i + c])
+            segs += dec.flush()
+            times.append(time.process_time() - t0)
+            if segs != want:
+                raise AssertionError("online segments differ from the batch decode")
+        elapsed = float(np.median(times))
         out[f"chunk_{c}_realtime_factor"] = out["stream_s"] / elapsed
+        out[f"chunk_{c}_us_per_update"] = 1e6 * elapsed / -(-stream.shape[0] // c)
     return out
 
 
@@ -206,12 +223,14 @@ def report(res: dict[str, Any]) -> None:
     if s is not None:
         print()
         print(f"20-unit free network, {s['n_states']:.0f} states, {s['stream_s']:.0f} s at 100 Hz")
-        print("| feed | real-time factor |")
-        print("|---|---|")
-        print(f"| batch decode | {s['batch_realtime_factor']:.0f}x |")
+        print("| feed | real-time factor | CPU time per update |")
+        print("|---|---|---|")
+        print(f"| batch decode | {s['batch_realtime_factor']:.0f}x | |")
         for k, v in s.items():
-            if k.startswith("chunk_"):
-                print(f"| online, chunks of {k.split('_')[1]} | {v:.0f}x |")
+            if k.startswith("chunk_") and k.endswith("_realtime_factor"):
+                c = k.split("_")[1]
+                us = s[f"chunk_{c}_us_per_update"]
+                print(f"| online, chunks of {c} | {v:.0f}x | {us:.0f} us |")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -224,13 +243,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip", nargs="*", default=(), choices=("peg_in_hole", "gestures", "speed"))
     ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--seconds", type=float, default=120.0, help="length of the speed stream")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per speed entry")
     args = ap.parse_args(argv)
     import warnings
 
     warnings.simplefilter("ignore")
     res: dict[str, Any] = {}
     if "speed" not in args.skip:
-        res["speed"] = speed()
+        res["speed"] = speed(seconds=args.seconds, repeats=args.repeats)
     if "peg_in_hole" not in args.skip:
         res["peg_in_hole"] = peg_in_hole_delays(args.users, args.trials, args.seed, args.cache)
     if "gestures" not in args.skip:

@@ -7,6 +7,7 @@ skipped and counted, as the caller chose with ``on_invalid``.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -79,6 +80,11 @@ def check_chunk(
             f"shape {arr.shape}"
         )
     arr = np.ascontiguousarray(arr, dtype=np.float64)
+    # A sum holding NaN or inf is not finite, so a finite sum proves every entry finite with
+    # one cheap reduction (a live system calls this per sample); an overflowing sum of finite
+    # values only sends the chunk to the exact row check below.
+    if math.isfinite(arr.sum()):
+        return arr, 0
     finite = np.isfinite(arr).all(axis=1)
     if finite.all():
         return arr, 0

@@ -24,12 +24,11 @@ from bayes_intent.hmm.emissions._gaussian import (
 )
 from bayes_intent.network._decode import (
     network_finish,
-    network_predecessors,
     network_trace,
-    network_viterbi_chunk,
 )
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.online._chunks import check_chunk, check_on_invalid
+from bayes_intent.online._step import network_step
 from bayes_intent.online._traceback import ancestors, meeting_point, path_back
 
 __all__ = ["OnlineDecoder"]
@@ -164,10 +163,10 @@ class OnlineDecoder:
             "n_skipped": 0,
             "n_committed": 0,
             "ended": False,
-            **self._engine.initial(),
+            **_tables_in(self._engine, self._engine.initial()),
         }
-        self.delays_ = np.zeros(0, dtype=_I64)
-        self.states_ = np.zeros(0, dtype=_I64)
+        self.delays_ = _NONE
+        self.states_ = _NONE
         self.log_prob_: float | None = None
         return self
 
@@ -193,7 +192,10 @@ class OnlineDecoder:
         -------
         dict of str to ndarray
         """
-        out = {k: np.array(v, copy=True) for k, v in self._state.items()}
+        st = self._state
+        out = {k: np.array(v, copy=True) for k, v in st.items() if k not in _BOOKKEEPING}
+        for name, extra in self._engine.tables:
+            out[name] = st["_" + name][st["lo"] : st["hi"] + extra].copy()
         out["max_delay"] = np.array(-1 if self.max_delay is None else self.max_delay)
         out["on_invalid"] = np.array(self.on_invalid)
         out["kind"] = np.array(self._engine.kind)
@@ -230,13 +232,16 @@ class OnlineDecoder:
                 f"`state` was saved from a decoder of a {state['kind']}, and `model` needs a "
                 f"{dec._engine.kind} decoder"
             )
-        new = dec._engine.load(state)
+        dec._load_state(state)
+        return dec
+
+    def _load_state(self, state: dict[str, Any]) -> None:
+        new = _load(self._engine.initial(), state)
         for k in ("n_seen", "n_skipped", "n_committed", "ended"):
             if k not in state:
                 raise ValueError(f"`state` lacks the entry {k!r}; pass a state_dict() result")
             new[k] = bool(state[k]) if k == "ended" else int(state[k])
-        dec._state = new
-        return dec
+        self._state = _tables_in(self._engine, new)
 
     # ------------------------------------------------------------------ streaming
     def update(self, X: Any) -> Any:
@@ -256,44 +261,50 @@ class OnlineDecoder:
             raise ValueError(
                 "the stream has ended (flush was called); call reset() to start a new one"
             )
+        eng = self._engine
         rows, skipped = check_chunk(
-            X,
-            self._engine.n_features,
-            n_seen=st["n_seen"] + st["n_skipped"],
-            on_invalid=self.on_invalid,
+            X, eng.n_features, n_seen=st["n_seen"] + st["n_skipped"], on_invalid=self.on_invalid
         )
-        new = dict(st)
-        new["n_skipped"] = st["n_skipped"] + skipped
-        if rows.shape[0] == 0:
-            self._state = new
-            self.delays_ = np.zeros(0, dtype=_I64)
-            self.states_ = np.zeros(0, dtype=_I64)
-            return self._engine.empty()
-        log_lik = self._engine.log_likelihood(rows)
+        n_rows = rows.shape[0]
+        if n_rows == 0:
+            st["n_skipped"] += skipped
+            self.delays_ = self.states_ = _NONE
+            return eng.empty()
+        md = self.max_delay
+        # The state is updated in place. A chunk run in one piece changes nothing when it
+        # turns out impossible (the step leaves the carried state alone); one split by the
+        # latency bound may fail after a piece was committed, so its state is kept first.
+        saved = None
+        if md is not None and n_rows > st["n_committed"] + md - st["n_seen"] + 1:
+            saved = self.state_dict()
+        _reserve(eng, st, n_rows)
+        lik = eng.log_likelihood(st, rows)
         out: list[Any] = []
         delays: list[np.ndarray] = []
         states: list[np.ndarray] = []
         done = 0
-        while done < rows.shape[0]:
-            n = rows.shape[0] - done
-            if self.max_delay is not None:
+        while done < n_rows:
+            n = n_rows - done
+            if md is not None:
                 # stop where the oldest undecided sample reaches its deadline
-                n = min(n, new["n_committed"] + self.max_delay - new["n_seen"] + 1)
-            piece = np.ascontiguousarray(log_lik[done : done + n])
-            self._engine.advance(new, piece)
-            new["n_seen"] += n
-            done += n
-            if not np.any(self._engine.alive(new)):
+                n = min(n, st["n_committed"] + md - st["n_seen"] + 1)
+            meet = eng.advance(st, lik, done, n)
+            if meet is None:
+                index = st["n_seen"] + n + st["n_skipped"] + skipped - 1
+                if saved is not None:
+                    self._load_state(saved)
                 raise ValueError(
                     f"`X` makes the stream impossible: no path of the model explains the "
-                    f"samples up to stream index {new['n_seen'] + new['n_skipped'] - 1}; "
-                    "nothing was updated. Check the samples, or reset() to start over"
+                    f"samples up to stream index {index}; nothing was updated. Check the "
+                    "samples, or reset() to start over"
                 )
-            self._commit(new, out, delays, states)
-        self._state = new
-        self.delays_ = np.concatenate(delays) if delays else np.zeros(0, dtype=_I64)
-        self.states_ = np.concatenate(states) if states else np.zeros(0, dtype=_I64)
-        return self._engine.collect(out)
+            st["n_seen"] += n
+            done += n
+            self._commit(st, meet, out, delays, states)
+        st["n_skipped"] += skipped
+        self.delays_ = _joined(delays)
+        self.states_ = _joined(states)
+        return eng.collect(out)
 
     def flush(self) -> Any:
         """End the stream and return everything not yet returned.
@@ -309,39 +320,38 @@ class OnlineDecoder:
             raise ValueError(
                 "the stream has ended (flush was called); call reset() to start a new one"
             )
-        new = dict(st)
         out: list[Any] = []
         delays: list[np.ndarray] = []
         states: list[np.ndarray] = []
-        if new["n_seen"] > 0:
-            log_prob, first, path = self._engine.finish(new, self.max_delay is not None)
-            a = new["n_committed"]
-            self._engine.commit(new, first, path, out, final=True)
-            n = new["n_seen"]
+        if st["n_seen"] > 0:
+            # raises, changing nothing, if the stream cannot end here
+            log_prob, first, path = self._engine.finish(st, self.max_delay is not None)
+            a = st["n_committed"]
+            self._engine.commit(st, first, path, out, final=True)
+            n = st["n_seen"]
             delays.append(n - 1 - np.arange(a, n, dtype=_I64))
             states.append(path[a - first :])
-            new["n_committed"] = n
+            st["n_committed"] = n
         else:
             log_prob = -np.inf
-        new["ended"] = True
-        self._state = new
+        st["ended"] = True
         self.log_prob_ = float(log_prob)
-        self.delays_ = np.concatenate(delays) if delays else np.zeros(0, dtype=_I64)
-        self.states_ = np.concatenate(states) if states else np.zeros(0, dtype=_I64)
+        self.delays_ = _joined(delays)
+        self.states_ = _joined(states)
         return self._engine.collect(out)
 
     def _commit(
         self,
         st: dict[str, Any],
+        meet: tuple[int, int],
         out: list[Any],
         delays: list[np.ndarray],
         states: list[np.ndarray],
     ) -> None:
-        """Commit what all survivors agree on, and what the latency bound forces."""
+        """Commit what the survivors, meeting at `meet`, agree on and what the bound forces."""
         eng = self._engine
-        pred = st["pred"]
+        r, node = meet
         p0 = max(st["n_committed"] - 1, 0)  # frame of the table's row 0
-        r, node = meeting_point(pred, eng.alive(st))
         last = st["n_seen"] - 1
         decided = p0 + r if r >= 0 else -1
         if (
@@ -350,6 +360,7 @@ class OnlineDecoder:
         ):
             # the oldest undecided sample is due: follow the current best path there and
             # keep only the survivors that pass through its state
+            pred = _rows(st, "pred")
             due = last - self.max_delay - p0
             anc = ancestors(pred, due)
             keep = anc == anc[eng.best(st)]
@@ -358,13 +369,68 @@ class OnlineDecoder:
         a = st["n_committed"]
         if r < 0 or p0 + r < a:
             return
-        path = path_back(pred, r, node, a - p0)
+        path = path_back(_rows(st, "pred"), r, node, a - p0)
         eng.commit(st, a, path, out, final=False)
         f = p0 + r
         delays.append(last - np.arange(a, f + 1, dtype=_I64))
         states.append(path)
         st["n_committed"] = f + 1
-        eng.drop(st, f - p0)
+        st["lo"] += f - p0  # the frames before f are final: drop their rows
+
+
+_NONE = np.zeros(0, dtype=_I64)
+_NONE.flags.writeable = False
+_BOOKKEEPING = ("lo", "hi", "_pred", "_back", "_loglik")
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    if not parts:
+        return _NONE
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+# The tables of the undecided frames (predecessors; for networks also back pointers and
+# emissions) live in buffers that are appended to at row ``hi`` and dropped from at row
+# ``lo`` without copying: buffer row ``lo`` is frame ``max(n_committed - 1, 0)``, and a
+# table with ``extra`` rows holds ``hi - lo + extra`` live rows. Buffers are reallocated
+# (twice the live rows) only when a chunk does not fit.
+
+
+def _rows(st: dict[str, Any], name: str, extra: int = 0) -> np.ndarray:
+    """The live rows of table `name`."""
+    return st["_" + name][st["lo"] : st["hi"] + extra]
+
+
+def _tables_in(eng: Any, state: dict[str, Any]) -> dict[str, Any]:
+    """`state` with its tables moved into buffers (``state`` as `state_dict` gives it)."""
+    new = dict(state)
+    n_rows = {name: new[name].shape[0] - extra for name, extra in eng.tables}
+    if len(set(n_rows.values())) > 1:
+        raise ValueError(
+            f"`state` holds tables of different lengths {n_rows}; pass a state_dict() result"
+        )
+    live = next(iter(n_rows.values()))
+    for name, _ in eng.tables:
+        arr = new.pop(name)
+        buf = np.empty((max(64, 2 * arr.shape[0]),) + arr.shape[1:], dtype=arr.dtype)
+        buf[: arr.shape[0]] = arr
+        new["_" + name] = buf
+    new["lo"], new["hi"] = 0, live
+    return new
+
+
+def _reserve(eng: Any, st: dict[str, Any], n: int) -> None:
+    """Make room for `n` more rows after ``hi`` in every table (the live rows are kept)."""
+    lo, hi = st["lo"], st["hi"]
+    if hi + n + 1 <= st["_pred"].shape[0]:
+        return
+    cap = max(64, 2 * (hi - lo + n + 1))
+    for name, extra in eng.tables:
+        old = st["_" + name]
+        buf = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+        buf[: hi - lo + extra] = old[lo : hi + extra]
+        st["_" + name] = buf
+    st["lo"], st["hi"] = 0, hi - lo
 
 
 def _load(initial: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
@@ -408,6 +474,7 @@ class _HMMEngine:
     """Carries the scores of an HMM estimator's Viterbi from chunk to chunk."""
 
     kind = "hmm"
+    tables = (("pred", 0),)
 
     def __init__(self, model: Any) -> None:
         self.model = model
@@ -424,26 +491,34 @@ class _HMMEngine:
             "pred": np.zeros((0, k), dtype=_I64),
         }
 
-    def load(self, state: dict[str, Any]) -> dict[str, Any]:
-        return _load(self.initial(), state)
-
     def empty(self) -> np.ndarray:
         return np.zeros(0, dtype=_I64)
 
     def collect(self, out: list[Any]) -> np.ndarray:
         return np.concatenate(out) if out else self.empty()
 
-    def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
+    def log_likelihood(self, st: dict[str, Any], rows: np.ndarray) -> np.ndarray:
         # the estimator's own emission path, as in its batch decode (copied: it may be a
         # reused work buffer)
         return np.array(self.model._log_lik(self.kern, rows), dtype=np.float64, copy=True)
 
-    def advance(self, st: dict[str, Any], log_lik: np.ndarray) -> None:
+    def advance(
+        self, st: dict[str, Any], lik: np.ndarray | None, done: int, n: int
+    ) -> tuple[int, int] | None:
+        """Viterbi over rows ``done..done + n - 1`` of `lik`; None if no state survives."""
+        assert lik is not None  # the estimator returns its chunk's emissions
+        piece = lik[done : done + n]
         scores, offset, back = self.kern.viterbi_chunk(
-            self.log_start, self.log_trans, log_lik, st["scores"], st["offset"], st["n_seen"] == 0
+            self.log_start, self.log_trans, piece, st["scores"], st["offset"], st["n_seen"] == 0
         )
-        st["scores"], st["offset"] = scores, offset
-        st["pred"] = np.concatenate([st["pred"], back])
+        alive = scores > -np.inf
+        if not alive.any():
+            return None
+        lo, hi = st["lo"], st["hi"]
+        st["_pred"][hi : hi + n] = back
+        st["scores"], st["offset"], st["hi"] = scores, offset, hi + n
+        r, node = meeting_point(st["_pred"][lo : hi + n], alive)
+        return int(r), int(node)
 
     def alive(self, st: dict[str, Any]) -> np.ndarray:
         return st["scores"] > -np.inf
@@ -453,9 +528,6 @@ class _HMMEngine:
 
     def restrict(self, st: dict[str, Any], keep: np.ndarray) -> None:
         st["scores"] = np.where(keep, st["scores"], -np.inf)
-
-    def drop(self, st: dict[str, Any], rows: int) -> None:
-        st["pred"] = st["pred"][rows:].copy()
 
     def finish(self, st: dict[str, Any], open_end: bool) -> tuple[float, int, np.ndarray]:
         final = st["scores"] + self.log_end
@@ -470,7 +542,8 @@ class _HMMEngine:
             final = st["scores"]
             z = int(np.argmax(final))
         p0 = max(st["n_committed"] - 1, 0)
-        path = path_back(st["pred"], st["pred"].shape[0] - 1, z, 0)
+        pred = _rows(st, "pred")
+        path = path_back(pred, pred.shape[0] - 1, z, 0)
         return st["offset"] + float(final[z]), p0, path
 
     def commit(
@@ -483,6 +556,7 @@ class _NetworkEngine:
     """Carries the tokens of a task network's token passing from chunk to chunk."""
 
     kind = "network"
+    tables = (("pred", 0), ("loglik", 0), ("back", 1))
 
     def __init__(self, net: CompiledNetwork, opts: dict[str, Any]) -> None:
         self.net = net
@@ -523,6 +597,12 @@ class _NetworkEngine:
                 np.ascontiguousarray(np.concatenate([b[i] for _, b in parts])) for i in range(3)
             )
             self.banks.append((key, np.concatenate([c for c, _ in parts]), stacked))
+        # one bank in column order (the usual case) is written straight into the table
+        self.direct = (
+            len(self.banks) == 1
+            and not self.others
+            and np.array_equal(self.banks[0][1], np.arange(self.n_cols))
+        )
 
     def initial(self) -> dict[str, Any]:
         net = self.net
@@ -545,17 +625,23 @@ class _NetworkEngine:
             "held_unit": np.array(-1, dtype=_I64),
         }
 
-    def load(self, state: dict[str, Any]) -> dict[str, Any]:
-        return _load(self.initial(), state)
-
     def empty(self) -> list[Segment]:
         return []
 
     def collect(self, out: list[Any]) -> list[Segment]:
         return list(out)
 
-    def log_likelihood(self, rows: np.ndarray) -> np.ndarray:
-        out = np.empty((rows.shape[0], self.n_cols))
+    def log_likelihood(self, st: dict[str, Any], rows: np.ndarray) -> None:
+        """Write the rows' emissions into the table rows after ``hi``."""
+        hi = st["hi"]
+        out = st["_loglik"][hi : hi + rows.shape[0]]
+        if self.direct:
+            (kind, ct, n_mix), _, bank = self.banks[0]
+            if kind == "gauss":
+                log_density_bank(rows, bank, ct, out=out)
+            else:
+                mixture_log_likelihood(rows, bank, ct, n_mix, out=out)
+            return
         for (kind, ct, n_mix), cols, bank in self.banks:
             if kind == "gauss":
                 out[:, cols] = log_density_bank(rows, bank, ct)
@@ -563,25 +649,22 @@ class _NetworkEngine:
                 out[:, cols] = mixture_log_likelihood(rows, bank, ct, n_mix)
         for a, unit in self.others:
             out[:, a : a + unit.n_states] = unit.emission.log_likelihood(rows)
-        return out
 
-    def advance(self, st: dict[str, Any], log_lik: np.ndarray) -> None:
+    def advance(
+        self, st: dict[str, Any], lik: np.ndarray | None, done: int, n: int
+    ) -> tuple[int, int] | None:
+        """Token passing over the next `n` table rows; None if no token survives."""
         net = self.net
-        n = log_lik.shape[0]
-        back = np.concatenate([st["back"], np.full((n, net.n_nodes), -1, dtype=np.int32)])
-        view = back[back.shape[0] - n - 1 :]
-        cur, _ = network_viterbi_chunk(
-            log_lik, net.state_col, net.n_emit, net.ptr, net.arc_dst, self.w, self.beam,
-            st["cur"], st["null_in"], view, st["n_seen"] > 0,
+        lo, hi = st["lo"], st["hi"]
+        n_alive, r, node = network_step(
+            st["_loglik"][hi : hi + n], st["_back"][lo : hi + n + 1], st["_pred"][lo : hi + n],
+            st["n_seen"], net.state_col, net.n_emit, net.ptr, net.arc_src, net.arc_dst, self.w,
+            self.beam, st["cur"], st["null_in"],
         )  # fmt: skip
-        t0 = st["n_seen"]  # view[0] is the sequence's back-pointer row t0
-        pred = np.empty((n, net.n_emit), dtype=_I64)
-        network_predecessors(view, t0, net.arc_src, net.n_emit, t0, t0 + n, pred)
-        st["cur"] = cur
-        st["null_in"] = np.full(net.n_null, -np.inf)
-        st["back"] = back
-        st["loglik"] = np.concatenate([st["loglik"], log_lik])
-        st["pred"] = np.concatenate([st["pred"], pred])
+        if n_alive == 0:
+            return None
+        st["hi"] = hi + n
+        return r, node
 
     def alive(self, st: dict[str, Any]) -> np.ndarray:
         return st["cur"] > -np.inf
@@ -592,14 +675,9 @@ class _NetworkEngine:
     def restrict(self, st: dict[str, Any], keep: np.ndarray) -> None:
         st["cur"] = np.where(keep, st["cur"], -np.inf)
 
-    def drop(self, st: dict[str, Any], rows: int) -> None:
-        st["pred"] = st["pred"][rows:].copy()
-        st["loglik"] = st["loglik"][rows:].copy()
-        st["back"] = st["back"][rows:].copy()
-
     def finish(self, st: dict[str, Any], open_end: bool) -> tuple[float, int, np.ndarray]:
         net = self.net
-        last_row = st["back"][-1].copy()
+        last_row = st["_back"][st["hi"]].copy()
         log_prob = network_finish(
             st["cur"], st["null_in"], last_row, net.n_emit, net.n_nodes, net.ptr, net.arc_dst,
             self.w, net.end,
@@ -615,9 +693,7 @@ class _NetworkEngine:
             self.exit_node = self.best(st)
             log_prob = st["cur"][self.exit_node]
         else:
-            back = st["back"].copy()
-            back[-1] = last_row
-            st["back"] = back
+            st["_back"][st["hi"]] = last_row
         p0 = max(st["n_committed"] - 1, 0)
         return float(log_prob), p0, self._trace(st, self.exit_node, st["n_seen"] - 1, p0)[0]
 
@@ -631,8 +707,8 @@ class _NetworkEngine:
         entered = np.zeros(n, dtype=np.bool_)
         score = np.zeros(n)
         network_trace(
-            st["back"], p0, st["loglik"], p0, net.state_col, net.n_emit, net.arc_src, self.w,
-            node, t, t_stop, path, entered, score,
+            _rows(st, "back", 1), p0, _rows(st, "loglik"), p0, net.state_col, net.n_emit,
+            net.arc_src, self.w, node, t, t_stop, path, entered, score,
         )  # fmt: skip
         return path, entered, score
 
@@ -662,7 +738,8 @@ class _NetworkEngine:
             l_score = float(score[a - 1 - lo])
         ent = entered[a - lo :].tolist()
         sc = score[a - lo :].tolist()
-        lls = st["loglik"][np.arange(a, t_end + 1) - p0, net.state_col[path[a - first :]]].tolist()
+        cols = net.state_col[path[a - first :]]
+        lls = _rows(st, "loglik")[np.arange(a, t_end + 1) - p0, cols].tolist()
         units = net.state_unit[path[a - first :]].tolist()
         for i, t in enumerate(range(a, t_end + 1)):
             if t > 0:
