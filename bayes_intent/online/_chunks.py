@@ -7,14 +7,24 @@ skipped and counted, as the caller chose with ``on_invalid``.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["ON_INVALID", "check_on_invalid", "check_chunk"]
 
 ON_INVALID = ("raise", "skip")
+
+
+@njit(cache=True)
+def _all_finite(arr):  # noqa: ANN001, ANN202
+    """Whether every entry of the 2-D array is finite (neither NaN nor inf)."""
+    for i in range(arr.shape[0]):
+        for j in range(arr.shape[1]):
+            if not np.isfinite(arr[i, j]):
+                return False
+    return True
 
 
 def check_on_invalid(on_invalid: Any) -> str:
@@ -80,14 +90,9 @@ def check_chunk(
             f"shape {arr.shape}"
         )
     arr = np.ascontiguousarray(arr, dtype=np.float64)
-    # A sum holding NaN or inf is not finite, so a finite sum proves every entry finite with
-    # one cheap reduction (a live system calls this per sample); an overflowing sum of finite
-    # values only sends the chunk to the exact row check below.
-    if math.isfinite(arr.sum()):
+    if _all_finite(arr):  # one compiled pass: a live system calls this for every sample
         return arr, 0
     finite = np.isfinite(arr).all(axis=1)
-    if finite.all():
-        return arr, 0
     bad = np.flatnonzero(~finite)
     if on_invalid == "raise":
         raise ValueError(

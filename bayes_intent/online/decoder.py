@@ -28,7 +28,7 @@ from bayes_intent.network._decode import (
 )
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.online._chunks import check_chunk, check_on_invalid
-from bayes_intent.online._step import network_step
+from bayes_intent.online._step import network_segments, network_step
 from bayes_intent.online._traceback import ancestors, meeting_point, path_back
 
 __all__ = ["OnlineDecoder"]
@@ -165,6 +165,7 @@ class OnlineDecoder:
             "ended": False,
             **_tables_in(self._engine, self._engine.initial()),
         }
+        self._engine.anchor(self._state)
         self.delays_ = _NONE
         self.states_ = _NONE
         self.log_prob_: float | None = None
@@ -242,6 +243,7 @@ class OnlineDecoder:
                 raise ValueError(f"`state` lacks the entry {k!r}; pass a state_dict() result")
             new[k] = bool(state[k]) if k == "ended" else int(state[k])
         self._state = _tables_in(self._engine, new)
+        self._engine.anchor(self._state)
 
     # ------------------------------------------------------------------ streaming
     def update(self, X: Any) -> Any:
@@ -277,7 +279,8 @@ class OnlineDecoder:
         saved = None
         if md is not None and n_rows > st["n_committed"] + md - st["n_seen"] + 1:
             saved = self.state_dict()
-        _reserve(eng, st, n_rows)
+        if st["hi"] + n_rows + 1 > st["_pred"].shape[0]:
+            _reserve(eng, st, n_rows)
         lik = eng.log_likelihood(st, rows)
         out: list[Any] = []
         delays: list[np.ndarray] = []
@@ -300,7 +303,10 @@ class OnlineDecoder:
                 )
             st["n_seen"] += n
             done += n
-            self._commit(st, meet, out, delays, states)
+            # without a bound, frames become final only where the survivors meet after the
+            # last committed frame (table row 1; row 0 before the first commit)
+            if md is not None or meet[0] >= min(st["n_committed"], 1):
+                self._commit(st, meet, out, delays, states)
         st["n_skipped"] += skipped
         self.delays_ = _joined(delays)
         self.states_ = _joined(states)
@@ -376,11 +382,12 @@ class OnlineDecoder:
         states.append(path)
         st["n_committed"] = f + 1
         st["lo"] += f - p0  # the frames before f are final: drop their rows
+        eng.anchor(st)
 
 
 _NONE = np.zeros(0, dtype=_I64)
 _NONE.flags.writeable = False
-_BOOKKEEPING = ("lo", "hi", "_pred", "_back", "_loglik")
+_BOOKKEEPING = ("lo", "hi", "_pred", "_back", "_loglik", "_anc")
 
 
 def _joined(parts: list[np.ndarray]) -> np.ndarray:
@@ -529,6 +536,9 @@ class _HMMEngine:
     def restrict(self, st: dict[str, Any], keep: np.ndarray) -> None:
         st["scores"] = np.where(keep, st["scores"], -np.inf)
 
+    def anchor(self, st: dict[str, Any]) -> None:
+        """Nothing to keep: the meeting point is searched after every chunk."""
+
     def finish(self, st: dict[str, Any], open_end: bool) -> tuple[float, int, np.ndarray]:
         final = st["scores"] + self.log_end
         z = int(np.argmax(final))  # first maximal, as the batch kernels choose
@@ -578,6 +588,8 @@ class _NetworkEngine:
         # per-state arithmetic as the unit's own `log_likelihood` (the mixture kernel works
         # state by state on a state-major bank), so the values are those of the batch decode.
         self.n_cols = int(net.col_offsets[-1])
+        self.seg_int = np.empty((64, 3), dtype=_I64)  # segments closed by a commit
+        self.seg_val = np.empty((64, 2))
         stacks: dict[tuple[str, str, int], list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {}
         self.others: list[tuple[int, Any]] = []
         for a, unit in zip(net.col_offsets[:-1], net.units, strict=True):
@@ -629,7 +641,7 @@ class _NetworkEngine:
         return []
 
     def collect(self, out: list[Any]) -> list[Segment]:
-        return list(out)
+        return out
 
     def log_likelihood(self, st: dict[str, Any], rows: np.ndarray) -> None:
         """Write the rows' emissions into the table rows after ``hi``."""
@@ -659,7 +671,7 @@ class _NetworkEngine:
         n_alive, r, node = network_step(
             st["_loglik"][hi : hi + n], st["_back"][lo : hi + n + 1], st["_pred"][lo : hi + n],
             st["n_seen"], net.state_col, net.n_emit, net.ptr, net.arc_src, net.arc_dst, self.w,
-            self.beam, st["cur"], st["null_in"],
+            self.beam, st["cur"], st["null_in"], st["_anc"], min(st["n_committed"], 1),
         )  # fmt: skip
         if n_alive == 0:
             return None
@@ -668,6 +680,15 @@ class _NetworkEngine:
 
     def alive(self, st: dict[str, Any]) -> np.ndarray:
         return st["cur"] > -np.inf
+
+    def anchor(self, st: dict[str, Any]) -> None:
+        """Each last-row state's ancestor at the first undecided frame (see `network_step`)."""
+        pred = _rows(st, "pred")
+        a_row = min(st["n_committed"], 1)
+        if a_row < pred.shape[0]:
+            st["_anc"] = ancestors(pred, a_row)
+        else:  # that frame has not arrived: the next chunk sets it
+            st["_anc"] = np.arange(self.net.n_emit, dtype=_I64)
 
     def best(self, st: dict[str, Any]) -> int:
         return int(np.argmax(st["cur"]))
@@ -717,52 +738,33 @@ class _NetworkEngine:
     ) -> None:
         net = self.net
         a = st["n_committed"]
-        t_end = first + path.shape[0] - 1
         p0 = max(a - 1, 0)
         if final:
             # the last frame's score takes the exit arcs first, as in the batch trace-back;
             # the trace from the end re-derives the last committed frame's score too
-            _, entered, score = self._trace(st, self.exit_node, t_end, p0)
-            lo = p0
+            node, t_stop = self.exit_node, p0
         else:
-            _, entered, score = self._trace(st, int(path[-1]), t_end, a)
-            lo = a
-        # plain floats: the same additions, in the same order, as the batch cumulative sums
-        csum, lsum = st["sums"].tolist()
-        o_start, o_unit = st["open"].tolist()
-        o_csum, o_lsum = st["open_sums"].tolist()
-        l_score, l_ll = st["last"].tolist()
+            node, t_stop = int(path[-1]), a
+        new = path[a - first :]
+        if self.seg_int.shape[0] < new.shape[0] + 1:
+            self.seg_int = np.empty((2 * new.shape[0] + 1, 3), dtype=_I64)
+            self.seg_val = np.empty((2 * new.shape[0] + 1, 2))
+        k = network_segments(
+            _rows(st, "back", 1), _rows(st, "loglik"), p0, net.state_col, net.n_emit,
+            net.arc_src, self.w, net.state_unit, node, t_stop, a, new, final, st["sums"],
+            st["open"], st["open_sums"], st["last"], self.seg_int, self.seg_val,
+        )  # fmt: skip
+        if k == 0:
+            return
         held: list[float] = st["held"].tolist()
         held_unit = int(st["held_unit"])
-        if final and a > 0:
-            l_score = float(score[a - 1 - lo])
-        ent = entered[a - lo :].tolist()
-        sc = score[a - lo :].tolist()
-        cols = net.state_col[path[a - first :]]
-        lls = _rows(st, "loglik")[np.arange(a, t_end + 1) - p0, cols].tolist()
-        units = net.state_unit[path[a - first :]].tolist()
-        for i, t in enumerate(range(a, t_end + 1)):
-            if t > 0:
-                csum += l_score
-                lsum += l_ll
-                if ent[i]:
-                    seg = [o_start, t, csum - o_csum, lsum - o_lsum]
-                    held, held_unit = self._close(o_unit, seg, held, held_unit, out)
-            if ent[i]:
-                o_start, o_unit, o_csum, o_lsum = t, units[i], csum, lsum
-            l_score, l_ll = sc[i], lls[i]
-        if final:
-            csum += l_score
-            lsum += l_ll
-            seg = [o_start, t_end + 1, csum - o_csum, lsum - o_lsum]
-            held, held_unit = self._close(o_unit, seg, held, held_unit, out)
-            if held_unit >= 0:
-                out.append(self._segment(held_unit, held))
-                held_unit = -1
-        st["sums"] = np.array([csum, lsum])
-        st["open"] = np.array([o_start, o_unit], dtype=_I64)
-        st["open_sums"] = np.array([o_csum, o_lsum])
-        st["last"] = np.array([l_score, l_ll])
+        for (start, end, unit), (score, ll) in zip(
+            self.seg_int[:k].tolist(), self.seg_val[:k].tolist(), strict=True
+        ):
+            held, held_unit = self._close(unit, [start, end, score, ll], held, held_unit, out)
+        if final and held_unit >= 0:
+            out.append(self._segment(held_unit, held))
+            held_unit = -1
         st["held"] = np.array(held, dtype=np.float64)
         st["held_unit"] = np.array(held_unit, dtype=_I64)
 

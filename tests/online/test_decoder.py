@@ -553,3 +553,39 @@ def test_recognizer_beam_is_checked(task):
             OnlineDecoder(rec)
     finally:
         rec.beam = None
+
+
+@pytest.mark.parametrize("max_delay", [None, 2])
+def test_network_impossible_chunk_leaves_state_unchanged(task, max_delay):
+    """A sample no unit can emit (every density underflows) is refused; the state holds.
+
+    With ``max_delay=2`` the 12-sample chunk is decoded in pieces and the refused sample is
+    in the last one, after earlier pieces were committed.
+    """
+    rec, streams = task
+    X = streams[0]
+    dec = OnlineDecoder(rec, max_delay=max_delay)
+    dec.update(X[:30])
+    before = _snapshot(dec)
+    bad = X[30:42].copy()
+    bad[-1] = 1e200
+    with pytest.raises(ValueError, match="stream index 41"):
+        dec.update(bad)
+    _assert_unchanged(dec, before)
+    want = OnlineDecoder(rec, max_delay=max_delay)
+    want.update(X[:30])
+    assert dec.update(X[30:]) + dec.flush() == want.update(X[30:]) + want.flush()
+
+
+def test_chunk_check_sees_every_non_finite_value():
+    from bayes_intent.online._chunks import check_chunk
+
+    for bad in (np.nan, np.inf, -np.inf):
+        for i, j in [(0, 0), (2, 1), (4, 2)]:
+            X = np.ones((5, 3))
+            X[i, j] = bad
+            rows, skipped = check_chunk(X, 3, n_seen=0, on_invalid="skip")
+            assert skipped == 1 and rows.shape == (4, 3)
+    # finite values whose sum overflows are still finite
+    rows, skipped = check_chunk(np.full((2, 2), 1e308), 2, n_seen=0)
+    assert skipped == 0 and rows.shape == (2, 2)
