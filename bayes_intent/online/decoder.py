@@ -17,6 +17,7 @@ from typing import Any, Self
 import numpy as np
 
 from bayes_intent.hmm.emissions import GaussianEmission, GaussianMixtureEmission
+from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions._gaussian import (
     bank_arrays,
     log_density_bank,
@@ -615,6 +616,10 @@ class _NetworkEngine:
             and not self.others
             and np.array_equal(self.banks[0][1], np.arange(self.n_cols))
         )
+        # diagonal Gaussians: the kernel's layout of the bank, made once
+        self.layout = None
+        if self.direct and self.banks[0][0][:2] == ("gauss", "diag"):
+            self.layout = dk.diag_bank_layout(*self.banks[0][2])
 
     def initial(self) -> dict[str, Any]:
         net = self.net
@@ -647,6 +652,9 @@ class _NetworkEngine:
         """Write the rows' emissions into the table rows after ``hi``."""
         hi = st["hi"]
         out = st["_loglik"][hi : hi + rows.shape[0]]
+        if self.layout is not None:
+            dk.diag_bank_rows(rows, *self.layout, out)
+            return
         if self.direct:
             (kind, ct, n_mix), _, bank = self.banks[0]
             if kind == "gauss":

@@ -87,6 +87,21 @@ def test_empty_input_gives_empty_output():
     assert g.log_density(np.empty((0, 2)), means, covars, "full").shape == (0, 3)
 
 
+@pytest.mark.parametrize("n,c", [(1, 5), (3, 16), (70, 21)])
+def test_kept_diag_layout_gives_the_one_call_values(n, c):
+    """A stream keeps the kernel's layout of the bank; the values are diag_bank's bit for bit."""
+    rng = np.random.default_rng(SEED + n)
+    X = rng.normal(size=(n, 4))
+    mu, hp = rng.normal(size=(c, 4)), rng.uniform(0.2, 2.0, size=(c, 4))
+    const = rng.normal(size=c)
+    want, got = np.empty((n, c)), np.empty((n, c))
+    dk.diag_bank(X, mu, hp, const, want)
+    dk.diag_bank_rows(X, *dk.diag_bank_layout(mu, hp, const), got)
+    np.testing.assert_array_equal(got, want)
+    ref = const - np.sum(hp[None] * (X[:, None] - mu[None]) ** 2, axis=2)
+    np.testing.assert_allclose(got, ref, rtol=1e-12)
+
+
 @pytest.mark.parametrize("ct", ["diag", "full"])
 def test_far_outliers_are_large_negative_or_minus_inf_never_nan(ct):
     rng = np.random.default_rng(SEED + 2)

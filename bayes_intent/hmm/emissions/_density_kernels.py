@@ -49,7 +49,15 @@ from numba.extending import intrinsic as _numba_intrinsic
 # Typed as Any: mypy reads the decorated function's signature with `typingctx` first.
 intrinsic: Any = _numba_intrinsic
 
-__all__ = ["diag_bank", "diag_moments", "full_bank", "mixture_diag", "mixture_full"]
+__all__ = [
+    "diag_bank",
+    "diag_bank_layout",
+    "diag_bank_rows",
+    "diag_moments",
+    "full_bank",
+    "mixture_diag",
+    "mixture_full",
+]
 
 _B = 64
 """Rows per block (the vector loop length)."""
@@ -455,9 +463,24 @@ def diag_bank(
     out : ndarray of shape (n_samples, n_comp)
         Written with ``const_c - sum_j hp_cj (x_j - mu_cj)^2``.
     """
+    mu_t, hp_t, const_p = diag_bank_layout(mu, hp, const)
+    _diag_rows(X, mu_t, hp_t, const_p, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def diag_bank_layout(
+    mu: np.ndarray, hp: np.ndarray, const: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bank as `diag_bank` reads it: feature-major, padded to whole vectors.
+
+    Returns
+    -------
+    mu_t, hp_t : ndarray of shape (n_features, n_comp padded)
+    const_p : ndarray of shape (n_comp padded,)
+        Padding lanes are computed by `diag_bank_rows`, never stored.
+    """
     n_comp, d = mu.shape
     kp = -(-n_comp // _W) * _W
-    # feature-major copies padded to whole vectors (padding lanes are computed, never stored)
     mu_t = np.zeros((d, kp))
     hp_t = np.zeros((d, kp))
     const_p = np.zeros(kp)
@@ -466,6 +489,14 @@ def diag_bank(
         for j in range(d):
             mu_t[j, c] = mu[c, j]
             hp_t[j, c] = hp[c, j]
+    return mu_t, hp_t, const_p
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def diag_bank_rows(
+    X: np.ndarray, mu_t: np.ndarray, hp_t: np.ndarray, const_p: np.ndarray, out: np.ndarray
+) -> None:
+    """`diag_bank` from a `diag_bank_layout` the caller keeps (a stream's few rows a call)."""
     _diag_rows(X, mu_t, hp_t, const_p, out)
 
 
