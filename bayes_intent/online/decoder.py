@@ -400,8 +400,9 @@ def _joined(parts: list[np.ndarray]) -> np.ndarray:
 # The tables of the undecided frames (predecessors; for networks also back pointers and
 # emissions) live in buffers that are appended to at row ``hi`` and dropped from at row
 # ``lo`` without copying: buffer row ``lo`` is frame ``max(n_committed - 1, 0)``, and a
-# table with ``extra`` rows holds ``hi - lo + extra`` live rows. Buffers are reallocated
-# (twice the live rows) only when a chunk does not fit.
+# table with ``extra`` rows holds ``hi - lo + extra`` live rows. When a chunk does not fit,
+# the live rows move to the front, or, if they fill half the buffer, into one four times
+# their size.
 
 
 def _rows(st: dict[str, Any], name: str, extra: int = 0) -> np.ndarray:
@@ -420,7 +421,7 @@ def _tables_in(eng: Any, state: dict[str, Any]) -> dict[str, Any]:
     live = next(iter(n_rows.values()))
     for name, _ in eng.tables:
         arr = new.pop(name)
-        buf = np.empty((max(64, 2 * arr.shape[0]),) + arr.shape[1:], dtype=arr.dtype)
+        buf = np.empty((max(256, 4 * arr.shape[0]),) + arr.shape[1:], dtype=arr.dtype)
         buf[: arr.shape[0]] = arr
         new["_" + name] = buf
     new["lo"], new["hi"] = 0, live
@@ -430,15 +431,24 @@ def _tables_in(eng: Any, state: dict[str, Any]) -> dict[str, Any]:
 def _reserve(eng: Any, st: dict[str, Any], n: int) -> None:
     """Make room for `n` more rows after ``hi`` in every table (the live rows are kept)."""
     lo, hi = st["lo"], st["hi"]
-    if hi + n + 1 <= st["_pred"].shape[0]:
+    cap = st["_pred"].shape[0]
+    if hi + n + 1 <= cap:
         return
-    cap = max(64, 2 * (hi - lo + n + 1))
-    for name, extra in eng.tables:
-        old = st["_" + name]
-        buf = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
-        buf[: hi - lo + extra] = old[lo : hi + extra]
-        st["_" + name] = buf
-    st["lo"], st["hi"] = 0, hi - lo
+    live = hi - lo
+    if live + n + 1 <= cap // 2:
+        # the live rows are few: move them to the front (a copy of those rows only; numpy
+        # copies overlapping slices correctly)
+        for name, extra in eng.tables:
+            buf = st["_" + name]
+            buf[: live + extra] = buf[lo : hi + extra]
+    else:
+        cap = max(256, 4 * (live + n + 1))
+        for name, extra in eng.tables:
+            old = st["_" + name]
+            buf = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+            buf[: live + extra] = old[lo : hi + extra]
+            st["_" + name] = buf
+    st["lo"], st["hi"] = 0, live
 
 
 def _load(initial: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:

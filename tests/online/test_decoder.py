@@ -589,3 +589,27 @@ def test_chunk_check_sees_every_non_finite_value():
     # finite values whose sum overflows are still finite
     rows, skipped = check_chunk(np.full((2, 2), 1e308), 2, n_seen=0)
     assert skipped == 0 and rows.shape == (2, 2)
+
+
+def test_long_network_stream_in_small_and_large_chunks_equals_batch():
+    """Thousands of frames in chunks of 1 to 600: the tables are compacted and grown."""
+    rng = np.random.default_rng(SEED + 11)
+    units = {n: _unit(n, 3, rng) for n in "ABCD"}
+    X, _ = sample_units(units, list(rng.choice(list("ABCD"), 300)), rng)
+    net = compile_network(free_network(list("ABCD")), units)
+    want = net.viterbi(X)
+    dec = OnlineDecoder(net)
+    sizes = np.concatenate([np.ones(700, dtype=int), rng.integers(1, 12, 150), [600]])
+    segs, nodes, i = [], [], 0
+    for c in sizes:
+        segs += dec.update(X[i : i + c])
+        nodes.append(dec.states_)
+        i += c
+    segs += dec.update(X[i:])
+    nodes.append(dec.states_)
+    segs += dec.flush()
+    nodes.append(dec.states_)
+    assert len(X) > 2000 and i < len(X)
+    _assert_segments_equal(segs, want.segments)
+    np.testing.assert_array_equal(np.concatenate(nodes), want.state_path)
+    assert dec.log_prob_ == want.log_prob
