@@ -116,13 +116,15 @@ class OnlineDecoder:
       fillers are merged. Concatenated they are ``model.decode(X)`` exactly.
 
     Memory holds the undecided frames only: with ``max_delay`` at most ``max_delay + 1``
-    of them. Without ``max_delay``, ``flush`` raises ValueError, changing nothing, if the
-    stream cannot end where it is (no surviving path may end there); batch decoding then
-    reports an impossible sequence, or, for a network decoded with a beam, decodes again
-    without it. With ``max_delay`` the committed decisions may have ruled out every path
-    that ends properly (a left-right unit not yet in its last state): the path then ends
-    at the best surviving state, without the end probabilities or exit arcs, and
-    ``log_prob_`` is its score.
+    of them (in reused buffers of at least 256 rows, so a call allocates almost nothing;
+    the cost of a call is a fixed few tens of microseconds plus the frames). Without
+    ``max_delay``, ``flush`` raises ValueError, changing nothing, if the stream cannot end
+    where it is (no surviving path may end there); batch decoding then reports an
+    impossible sequence, or, for a network decoded with a beam, decodes again without it.
+    With ``max_delay`` the committed decisions may have ruled out every path that ends
+    properly (a left-right unit not yet in its last state): the path then ends at the best
+    surviving state, without the end probabilities or exit arcs, and ``log_prob_`` is its
+    score.
 
     Examples
     --------
