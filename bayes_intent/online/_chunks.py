@@ -10,10 +10,21 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["ON_INVALID", "check_on_invalid", "check_chunk"]
 
 ON_INVALID = ("raise", "skip")
+
+
+@njit(cache=True)
+def _all_finite(arr):  # noqa: ANN001, ANN202
+    """Whether every entry of the 2-D array is finite (neither NaN nor inf)."""
+    for i in range(arr.shape[0]):
+        for j in range(arr.shape[1]):
+            if not np.isfinite(arr[i, j]):
+                return False
+    return True
 
 
 def check_on_invalid(on_invalid: Any) -> str:
@@ -79,9 +90,7 @@ def check_chunk(
             f"shape {arr.shape}"
         )
     arr = np.ascontiguousarray(arr, dtype=np.float64)
-    # one reduction for the usual clean chunk (the per-row one costs twice as much, which
-    # matters when updates carry one sample)
-    if np.isfinite(arr).all():
+    if _all_finite(arr):  # one compiled pass: a live system calls this for every sample
         return arr, 0
     finite = np.isfinite(arr).all(axis=1)
     bad = np.flatnonzero(~finite)
