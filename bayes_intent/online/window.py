@@ -372,7 +372,7 @@ class WindowClassifier:
             lsp, ltm, lend = self._threshold
             kern = self._chains[0][0]
             thr = kern.score(lsp, ltm, lend, thr_ll, np.array([0, length], dtype=np.int64))
-            if reject_by_threshold(ll[r : r + 1], thr, clf.margin)[0]:
+            if reject_by_threshold(ll[r : r + 1], thr, clf.margin_)[0]:
                 label = clf.reject_label
         return WindowDecision(
             index,
