@@ -17,7 +17,9 @@ from typing import NoReturn
 __all__ = ["main"]
 
 # Scenario name -> (function in sim.datasets, {its argument: (command-line flag, what the
-# flag counts in this scenario)}). The one place that ties API arguments to flags.
+# flag counts in this scenario)}). The one place that ties API arguments to flags. A scenario
+# whose function takes ``random_state`` gets ``--seed`` as that; one that returns
+# ``(recordings, table)`` (affordances) also writes the table as ``trials.csv`` in the folder.
 _SCENARIOS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
     "peg-in-hole": (
         "peg_in_hole",
@@ -43,6 +45,13 @@ _SCENARIOS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         {
             "n_people": ("--users", "people"),
             "n_sequences": ("--trials", "gesture sequences per person and scene"),
+        },
+    ),
+    "affordances": (
+        "affordances",
+        {
+            "n_people": ("--users", "people"),
+            "n_trials": ("--trials", "trials per person, each one action on one new object"),
         },
     ),
     "teleop-reach": (
@@ -216,17 +225,24 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     import importlib
+    import inspect
 
     from bayes_intent.data import save_dataset
 
     datasets = importlib.import_module("sim.datasets")  # the library itself never imports sim
     func_name, arg_map = _SCENARIOS[args.scenario]
     kwargs = {name: getattr(args, flag[2:]) for name, (flag, _) in arg_map.items()}
-    recordings = getattr(datasets, func_name)(
-        seed=args.seed, progress=not args.no_progress, **kwargs
-    )
-    save_dataset(recordings, args.out, overwrite=args.overwrite)
-    print(f"wrote {len(recordings)} recordings to {args.out}")
+    func = getattr(datasets, func_name)
+    seed_arg = "random_state" if "random_state" in inspect.signature(func).parameters else "seed"
+    kwargs[seed_arg] = args.seed
+    result = func(progress=not args.no_progress, **kwargs)
+    table = None
+    if isinstance(result, tuple):  # (recordings, table of trials)
+        result, table = result
+    save_dataset(result, args.out, overwrite=args.overwrite)
+    if table is not None:
+        table.to_csv(Path(args.out) / "trials.csv")
+    print(f"wrote {len(result)} recordings to {args.out}")
     return 0
 
 

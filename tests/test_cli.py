@@ -259,3 +259,18 @@ def test_simulate_help_says_what_users_and_trials_count(capsys):
         line = next(x for x in out.splitlines() if x.strip().startswith(scenario + " "))
         for flag, meaning in args.values():
             assert f"{flag}: {meaning}" in line
+
+
+def test_simulate_affordances_writes_recordings_and_the_trial_table(tmp_path, capsys):
+    import pandas as pd
+
+    out = tmp_path / "aff"
+    argv = ["simulate", "affordances", "--users", "1", "--trials", "2", "--seed", "3"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    recordings = load_dataset(out)
+    table = pd.read_csv(out / "trials.csv", index_col=["person", "trial", "object"])
+    assert len(recordings) == len(table) == 2
+    assert list(table.columns) == ["Action", "Shape", "Size", "Colour", "Effect"]
+    assert [r.meta["affordance"]["Effect"] for r in recordings] == list(table["Effect"])
+    assert all(r.meta["seed"] == 3 for r in recordings)  # --seed is the random_state
+    assert "wrote 2 recordings" in capsys.readouterr().out

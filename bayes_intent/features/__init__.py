@@ -2,9 +2,11 @@
 
 `core` holds the channel, increment, quiescence and stacking helpers and the two standard
 feature vectors of the cooperative-manipulation studies; `skeleton` the tracker features
-(torso frame, online shoulder-width scale) and `pressure` the glove's relevant segments.
+(torso frame, online shoulder-width scale), `anticipation` the hand-only features that see
+the target object at the start only, and `pressure` the glove's relevant segments.
 """
 
+from bayes_intent.features.anticipation import ANTICIPATION_NAMES, anticipation_features
 from bayes_intent.features.core import (
     FORCE_TRANSLATION_NAMES,
     POSITION_FORCE_NAMES,
@@ -26,11 +28,13 @@ from bayes_intent.features.pressure import (
 from bayes_intent.features.skeleton import SKELETON_JOINTS, SkeletonFeatures, skeleton_features
 
 __all__ = [
+    "ANTICIPATION_NAMES",
     "FORCE_TRANSLATION_NAMES",
     "POSITION_FORCE_NAMES",
     "PRESSURE_CHANNELS",
     "SKELETON_JOINTS",
     "SkeletonFeatures",
+    "anticipation_features",
     "force_translation",
     "holding_mask",
     "pressure_segments",

@@ -5,6 +5,6 @@ Scenario functions (re-exported as ``sim.datasets.*``): `gestures`, `gesture_seq
 `HandPlan` (minimum-jerk hand paths), `TableScene` (DART rigid-body table scene with effects).
 """
 
-from sim.human.datasets import assembly, gesture_sequences, gestures, teleop_reach
+from sim.human.datasets import affordances, assembly, gesture_sequences, gestures, teleop_reach
 
-__all__ = ["assembly", "gesture_sequences", "gestures", "teleop_reach"]
+__all__ = ["affordances", "assembly", "gesture_sequences", "gestures", "teleop_reach"]

@@ -19,8 +19,10 @@ __all__ = [
     "check_count",
     "check_seed",
     "chunked",
+    "random_state_seed",
     "run_tasks",
     "seed_sequences",
+    "stream_sequences",
 ]
 
 #: Bumped whenever the generators change what they produce, so old caches are not reused.
@@ -39,6 +41,51 @@ def check_seed(seed: Any) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"`seed` must be a non-negative integer; got {seed!r}")
     return int(seed)
+
+
+def random_state_seed(random_state: Any) -> tuple[np.random.SeedSequence, Any]:
+    """A root seed sequence from ``random_state`` and a JSON-able name of it.
+
+    Parameters
+    ----------
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator
+        An int or a SeedSequence is used as is; a Generator gives a seed drawn from it
+        (which advances it).
+
+    Returns
+    -------
+    seq : numpy.random.SeedSequence
+    name : int or list
+        The int, or ``[entropy, spawn_key]`` of the sequence as lists of ints (for caches
+        and metadata).
+    """
+    if isinstance(random_state, np.random.Generator):
+        random_state = np.random.SeedSequence(int(random_state.integers(2**63)))
+    if isinstance(random_state, np.random.SeedSequence):
+        entropy = np.atleast_1d(np.asarray(random_state.entropy, dtype=object))
+        name = [[int(v) for v in entropy], [int(k) for k in random_state.spawn_key]]
+        return random_state, name
+    if (
+        isinstance(random_state, bool)
+        or not isinstance(random_state, int | np.integer)
+        or random_state < 0
+    ):
+        raise TypeError(
+            "`random_state` must be a non-negative int, a numpy SeedSequence or a numpy "
+            f"Generator; got {type(random_state).__name__} {random_state!r}. Pass a seed for "
+            "reproducible data"
+        )
+    return np.random.SeedSequence(int(random_state)), int(random_state)
+
+
+def stream_sequences(
+    root: np.random.SeedSequence, stream: str, n: int
+) -> list[np.random.SeedSequence]:
+    """As `seed_sequences`, from a root SeedSequence instead of an int seed."""
+    tag = int.from_bytes(hashlib.sha256(stream.encode()).digest()[:4], "little")
+    return [
+        np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, tag, i)) for i in range(n)
+    ]
 
 
 def seed_sequences(seed: int, stream: str, n: int) -> list[np.random.SeedSequence]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from bayes_intent.data import Recording
 from sim.human._runner import (
@@ -18,16 +18,29 @@ from sim.human._runner import (
     check_count,
     check_seed,
     chunked,
+    random_state_seed,
     run_tasks,
     seed_sequences,
+    stream_sequences,
 )
 from sim.human.gesture_plans import AMPLITUDES, DIRECTIONS, GESTURES, NON_GESTURES, SPEEDS
 
-__all__ = ["assembly", "gesture_sequences", "gestures", "teleop_reach"]
+__all__ = [
+    "AffordanceData",
+    "affordances",
+    "assembly",
+    "gesture_sequences",
+    "gestures",
+    "teleop_reach",
+]
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # Recordings per task: small enough for a live progress bar and parallel work.
 _GESTURE_CHUNK = 8
 _SEQUENCE_CHUNK = 2
+_AFFORDANCE_CHUNK = 6
 
 
 def _choices(value: Any, allowed: Sequence[str], name: str) -> list[str]:
@@ -207,6 +220,116 @@ def gesture_sequences(
             description="gesture sequences",
         ),
     )
+
+
+class AffordanceData(NamedTuple):
+    """What `affordances` returns.
+
+    Attributes
+    ----------
+    recordings : list of Recording
+        One per trial, ordered by person, then trial.
+    table : pandas.DataFrame of shape (n_recordings, 5)
+        The trials as `AffordanceNetwork` data (`sim.human.affordance_data.affordance_table`):
+        columns ``Action``, ``Shape``, ``Size``, ``Colour``, ``Effect``; index ``person``,
+        ``trial``, ``object``; row ``i`` is ``recordings[i]``.
+    """
+
+    recordings: list[Recording]
+    table: pd.DataFrame
+
+
+def affordances(
+    n_people: int = 4,
+    n_trials: int = 18,
+    *,
+    random_state: Any = 0,
+    hand_force: float = 10.0,
+    noise: bool = True,
+    rate: float = 30.0,
+    executor: Executor | None = None,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> AffordanceData:
+    """Actions on objects of many kinds, with the effect measured by the physics.
+
+    Every trial puts one object on the table: its shape (cylinder, box), size label (small,
+    medium, large; `sim.human.layout.size_label` maps metres to labels) and colour (white,
+    green, brown, red) come from the balanced design
+    `sim.human.affordance_data.AFFORDANCE_DESIGN` (every action on every kind of object),
+    and its dimensions, mass and friction are drawn within the kind
+    (the colour names the material: white foam, green plastic, brown wood, red metal;
+    `sim.human.layout.MATERIALS`). The person taps, grasps or pushes it (direction, speed and
+    amplitude drawn per trial) and the DART table scene, with a palm of bounded force
+    ``hand_force``, measures the effect as in `gestures` (`sim.human.scene.classify_effect`):
+    a light object pushed slides far or tips over, a heavy high-friction one moves little,
+    a heavy one cannot be lifted. Recordings are as in `gestures` with the object channels
+    ``object_target_x/_y/_z/_tilt/_contact`` after the 33 joint channels; meta adds
+    ``affordance`` (the table row), ``object_id``, ``objects`` (the drawn object with its
+    dimensions, mass and friction), ``effects`` and the trial's factors.
+
+    Parameters
+    ----------
+    n_people : int, default 4
+        Number of people (they differ in body size and habits).
+    n_trials : int, default 18
+        Trials per person, each one action on one new object. The design's 72 cells run on
+        across people (trial ``t`` of person ``p`` is cell ``p * n_trials + t``), so any 18
+        consecutive trials hold every action on every shape and size, and any 72 every
+        colour of each too.
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, default 0
+        Seed of everything (a Generator is advanced by one draw).
+    hand_force : float, default 10.0
+        Largest force of the palm, N per axis (`sim.human.affordance_data.HAND_FORCE`; see
+        `sim.human.scene.TableScene`).
+    noise : bool, default True
+        Tracker noise, glitches and dropped frames (False: exact joint positions).
+    rate : float, default 30.0
+        Frame rate, Hz.
+    executor, cache_dir, progress
+        As in `gestures`.
+
+    Returns
+    -------
+    AffordanceData
+        ``(recordings, table)``; ``AffordanceNetwork().fit(table)`` works directly.
+
+    Examples
+    --------
+    >>> from bayes_intent.affordance import AffordanceNetwork
+    >>> data = affordances(n_people=1, n_trials=3, progress=False)  # doctest: +SKIP
+    >>> net = AffordanceNetwork().fit(data.table)                   # doctest: +SKIP
+    """
+    from sim.human.affordance_data import affordance_person, affordance_table
+
+    n_people = check_count(n_people, "n_people")
+    root, seed_name = random_state_seed(random_state)
+    if not (isinstance(hand_force, int | float) and not isinstance(hand_force, bool)) or not (
+        0.0 < hand_force < float("inf")
+    ):
+        raise ValueError(f"`hand_force` must be a positive finite force in N; got {hand_force!r}")
+    config: dict[str, Any] = {
+        "n_trials": check_count(n_trials, "n_trials"),
+        "seed": seed_name,
+        "hand_force": float(hand_force),
+        "noise": bool(noise),
+        "rate": float(rate),
+    }
+    seqs = stream_sequences(root, "affordances", n_people)
+    tasks = chunked(seqs, config, config["n_trials"], _AFFORDANCE_CHUNK)
+    recordings = cached(
+        "affordances",
+        {"n_people": n_people, **config},
+        cache_dir,
+        lambda: run_tasks(
+            affordance_person,
+            tasks,
+            executor=executor,
+            progress=progress,
+            description="affordances",
+        ),
+    )
+    return AffordanceData(recordings, affordance_table(recordings))
 
 
 def teleop_reach(

@@ -13,14 +13,21 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "COLOURS",
     "GOAL_X",
+    "MATERIALS",
     "OBJECT_NAMES",
+    "SHAPES",
+    "SIZES",
+    "SIZE_BOUNDS",
     "TABLE_HEIGHT",
     "TABLE_NEAR",
     "TABLE_SIZE",
     "ObjectSpec",
     "default_objects",
     "jitter_objects",
+    "sample_object",
+    "size_label",
 ]
 
 #: Height of the table top above the floor, m.
@@ -144,3 +151,120 @@ def jitter_objects(
         dx, dy = rng.normal(0.0, scale, 2)
         out.append(replace(o, xy=(float(o.xy[0] + dx), float(o.xy[1] + dy))))
     return tuple(out)
+
+
+# ---------------------------------------------------------------------- object variety
+#: Shapes of the drawn objects.
+SHAPES: tuple[str, ...] = ("cylinder", "box")
+#: Size labels, from small to large (see `size_label`).
+SIZES: tuple[str, ...] = ("small", "medium", "large")
+#: Colours of the drawn objects.
+COLOURS: tuple[str, ...] = ("white", "green", "brown", "red")
+#: The one place that maps metres to size labels: an object's size is its largest extent
+#: (height, or footprint diameter / longest side); below ``SIZE_BOUNDS[0]`` it is small,
+#: below ``SIZE_BOUNDS[1]`` medium, else large. (The standard mug, box and obstacle are
+#: medium, the bottle large.)
+SIZE_BOUNDS: tuple[float, float] = (0.09, 0.15)
+# Largest extent drawn for each size label, m (inside the label's bounds).
+_EXTENT = {"small": (0.05, 0.085), "medium": (0.095, 0.145), "large": (0.155, 0.23)}
+#: The workshop colour-codes its parts by material: per colour, the range of density
+#: (kg/m^3, solid) and of friction against the table, each drawn uniformly per object.
+#: White parts are foam, green plastic, brown wood and red metal-filled.
+MATERIALS: dict[str, dict[str, tuple[float, float]]] = {
+    "white": {"density": (60.0, 200.0), "friction": (0.3, 0.5)},
+    "green": {"density": (200.0, 600.0), "friction": (0.3, 0.6)},
+    "brown": {"density": (500.0, 900.0), "friction": (0.4, 0.7)},
+    "red": {"density": (1500.0, 4000.0), "friction": (0.5, 0.9)},
+}
+
+
+def size_label(obj: ObjectSpec) -> str:
+    """Size label of an object from its dimensions (see `SIZE_BOUNDS`).
+
+    Parameters
+    ----------
+    obj : ObjectSpec
+        The object.
+
+    Returns
+    -------
+    {"small", "medium", "large"}
+
+    Examples
+    --------
+    >>> [size_label(o) for o in default_objects()]
+    ['medium', 'large', 'medium', 'medium']
+    """
+    extent = max(obj.height, 2.0 * obj.radius)
+    return SIZES[int(np.searchsorted(SIZE_BOUNDS, extent, side="right"))]
+
+
+def _volume(shape: str, size: tuple[float, ...]) -> float:
+    if shape == "cylinder":
+        return float(np.pi * size[0] ** 2 * size[1])
+    return float(np.prod(size))
+
+
+def sample_object(
+    shape: str,
+    size: str,
+    colour: str,
+    rng: np.random.Generator,
+    *,
+    name: str = "target",
+    xy: tuple[float, float] = (0.0, 0.0),
+) -> ObjectSpec:
+    """Draw an object of the given kind: its dimensions, mass and friction.
+
+    The largest extent is drawn within the size label's range (`SIZE_BOUNDS`) and the other
+    dimensions in proportion; density and friction come from the colour's material
+    (`MATERIALS`), so the mass is density times volume.
+
+    Parameters
+    ----------
+    shape : {"cylinder", "box"}
+        Geometry.
+    size : {"small", "medium", "large"}
+        Size label.
+    colour : {"white", "green", "brown", "red"}
+        Colour (and so material).
+    rng : numpy.random.Generator
+        Source of randomness.
+    name : str, default "target"
+        Object name.
+    xy : tuple of float, default (0.0, 0.0)
+        Centre on the table, world x and y, m.
+
+    Returns
+    -------
+    ObjectSpec
+        ``size_label(result) == size``.
+
+    Examples
+    --------
+    >>> o = sample_object("box", "large", "red", np.random.default_rng(0))
+    >>> size_label(o), o.colour, o.mass > 1.0
+    ('large', 'red', True)
+    """
+    if shape not in SHAPES:
+        raise ValueError(f"`shape` must be one of {SHAPES}; got {shape!r}")
+    if size not in SIZES:
+        raise ValueError(f"`size` must be one of {SIZES}; got {size!r}")
+    if colour not in MATERIALS:
+        raise ValueError(f"`colour` must be one of {COLOURS}; got {colour!r}")
+    extent = float(rng.uniform(*_EXTENT[size]))
+    dims: tuple[float, ...]
+    if shape == "cylinder":
+        if rng.random() < 0.5:  # standing taller than wide, bottle-like: tips when pushed high
+            dims = (0.5 * extent * float(rng.uniform(0.25, 0.6)), extent)
+        else:  # squat: the diameter is the largest extent
+            dims = (0.5 * extent, extent * float(rng.uniform(0.5, 0.95)))
+        dims = (max(dims[0], 0.02), dims[1])
+    else:
+        sides = [extent * float(v) for v in rng.uniform(0.5, 1.0, 3)]
+        sides[int(rng.integers(3))] = extent
+        dims = tuple(sides)
+    material = MATERIALS[colour]
+    mass = float(rng.uniform(*material["density"])) * _volume(shape, dims)
+    friction = float(rng.uniform(*material["friction"]))
+    return ObjectSpec(name, shape, dims, colour, mass, (float(xy[0]), float(xy[1])), friction)

@@ -3,12 +3,14 @@
 The table (and the floor below it) are static; the mug, bottle, box and obstacle are free
 rigid bodies with their shape, size, mass and friction. The palm is a velocity-driven
 (kinematic) sphere that follows the planned hand path exactly, so it pushes whatever it
-meets; when the fingers close next to an object a weld constraint attaches it to the palm (a
-grasp) until they open again. Object poses are logged at the tracker's frame times, and
-every action gets an effect label from the object's motion during it: ``knocked_over``,
-``lifted``, ``moved_far``, ``moved_little`` or ``not_moved``, with whether the hand touched
-it and which other objects it hit. The logged trajectories and hand contacts become channels
-of the recordings (`SceneResult.channel_block`, names from `object_channels`).
+meets (or, with ``hand_force``, a servo-driven sphere that follows it with a bounded force,
+so a heavy or high-friction object resists a push or a lift). When the fingers close next
+to an object a weld constraint attaches it to the palm (a grasp) until they open again.
+Object poses are logged at the tracker's frame times, and every action gets an effect label
+from the object's motion during it: ``knocked_over``, ``lifted``, ``moved_far``,
+``moved_little`` or ``not_moved``, with whether the hand touched it and which other objects
+it hit. The logged trajectories and hand contacts become channels of the recordings
+(`SceneResult.channel_block`, names from `object_channels`).
 """
 
 from __future__ import annotations
@@ -189,14 +191,35 @@ class TableScene:
         Physics step, s.
     detector : {"ode", "bullet", "dart", "fcl"}, default "ode"
         Collision detector.
+    hand_force : float, optional
+        Largest force the palm exerts to follow its plan, N per world axis.
+        Default: unbounded (a kinematic palm that moves whatever it meets, whatever its mass).
+        With a bound, an object heavier than ``hand_force / g`` (less the palm's 0.4 kg)
+        cannot be lifted and one whose friction exceeds it cannot be pushed; the recorded
+        hand still follows the plan.
     """
 
-    def __init__(self, objects: Any, *, time_step: float = 0.002, detector: str = "ode") -> None:
+    def __init__(
+        self,
+        objects: Any,
+        *,
+        time_step: float = 0.002,
+        detector: str = "ode",
+        hand_force: float | None = None,
+    ) -> None:
         self.objects = tuple(objects)
         for o in self.objects:
             if not isinstance(o, ObjectSpec):
                 raise TypeError(f"`objects` must hold ObjectSpec; got {type(o).__name__}")
         self.time_step = float(time_step)
+        if hand_force is not None and not (
+            isinstance(hand_force, int | float) and np.isfinite(hand_force) and hand_force > 0
+        ):
+            raise ValueError(
+                f"`hand_force` must be a positive force in N or None (unbounded); got "
+                f"{hand_force!r}"
+            )
+        self.hand_force = None if hand_force is None else float(hand_force)
         w = dart.simulation.World()
         w.setGravity(np.array([0.0, 0.0, -9.81]))
         w.setTimeStep(self.time_step)
@@ -240,8 +263,18 @@ class TableScene:
         sphere = dart.dynamics.SphereShape(HAND_RADIUS)
         self._add_shape(hb, sphere, "hand", 0.9)
         hb.setInertia(dart.dynamics.Inertia(0.4, np.zeros(3), sphere.computeInertia(0.4)))
-        # Velocity actuation makes the palm kinematic: it follows the plan whatever it hits.
-        joint.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        if self.hand_force is None:
+            # Velocity actuation makes the palm kinematic: it follows the plan whatever it hits.
+            joint.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        else:
+            # A servo tracks the commanded velocity within the joint's force limits, solved
+            # together with the contacts and the grasp weld. The palm's rotation stays
+            # unbounded (and so upright), which keeps the translational limits along the
+            # world axes.
+            joint.setActuatorType(dart.dynamics.ActuatorType.SERVO)
+            limit = np.r_[np.full(3, np.inf), np.full(3, self.hand_force)]
+            joint.setForceUpperLimits(limit)
+            joint.setForceLowerLimits(-limit)
         w.addSkeleton(hand)
         self._hand = hand
         self._hand_body = hb
