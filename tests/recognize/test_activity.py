@@ -220,3 +220,60 @@ def test_window_blocks_do_not_change_the_scores(fitted, monkeypatch):
     whole = fitted.window_log_likelihoods(x)[1]
     monkeypatch.setattr(activity, "_WINDOW_ROWS", 40 * 7)  # blocks of 7 windows
     np.testing.assert_array_equal(fitted.window_log_likelihoods(x)[1], whole)
+
+
+# ---------------------------------------------------------------------- operator gains
+def test_auto_operator_gains_apply_to_position_and_force_only():
+    from bayes_intent.recognize.activity import AUTO_OPERATOR_GAINS
+
+    rec = ActivityRecognizer()
+    assert rec._gains(6) == AUTO_OPERATOR_GAINS == (1.0, 2.0, 3.0)
+    assert rec._gains(2) == (1.0,)
+    assert ActivityRecognizer(operator_gains=[1, 4])._gains(2) == (1.0, 4.0)
+
+
+def test_operator_gains_train_on_scaled_copies():
+    seqs, labs = _training(5, n_seq=3)
+    rec = ActivityRecognizer(6, window=40, operator_gains=(1.0, 2.0), random_state=0)
+    rec.fit(seqs, labs)
+    # the mixture saw the increments and their doubled copy: an EM fit's weighted mean of
+    # component means is its data's mean, here 1.5 times the increments' mean
+    z = np.vstack([np.diff(x, axis=0) for x in seqs])
+    mixture = rec.mixture_
+    np.testing.assert_allclose(mixture.weights_ @ mixture.means_, 1.5 * z.mean(axis=0), atol=1e-3)
+    # and the components cover both copies: one near (6, 0) and one near (0, 6)
+    for target in 2.0 * MEANS[1:]:
+        assert np.min(np.linalg.norm(mixture.means_ - target, axis=1)) < 0.5, mixture.means_
+
+
+def _calm_and_busy(rng, gain=1.0, n=300):
+    """Increments of a calm (sd 0.1) then a busy (sd 1) stretch, times an operator gain."""
+    z = np.vstack([0.1 * rng.standard_normal((n, 2)), rng.standard_normal((n, 2))])
+    return gain * z, np.array(["calm"] * n + ["busy"] * n)
+
+
+def test_operator_gains_recognize_an_unsteadier_operator():
+    rng = np.random.default_rng(13)
+    train = [_calm_and_busy(rng) for _ in range(4)]
+    seqs, labs = [z for z, _ in train], [lab for _, lab in train]
+    kw = dict(window=40, increments=False, random_state=0)
+    plain = ActivityRecognizer(2, **kw).fit(seqs, labs)
+    gained = ActivityRecognizer(4, operator_gains=(1.0, 3.0), **kw).fit(seqs, labs)
+    acc_plain, acc_gained = [], []
+    for _ in range(3):
+        z, lab = _calm_and_busy(rng, gain=3.0)  # a hand three times less steady
+        acc_plain.append(np.mean(plain.predict(z) == lab))
+        acc_gained.append(np.mean(gained.predict(z) == lab))
+    # without the copies the unsteady operator's calm stretch looks busy
+    assert np.mean(acc_plain) < 0.7, acc_plain
+    assert np.mean(acc_gained) > 0.9, acc_gained
+    # and the training operator is still recognized
+    z, lab = _calm_and_busy(rng)
+    assert np.mean(gained.predict(z) == lab) > 0.9
+
+
+@pytest.mark.parametrize("gains", ["some", [], [1.0, -2.0], [np.nan], 3.0])
+def test_operator_gains_errors(gains):
+    seqs, labs = _training(4, n_seq=2)
+    with pytest.raises(ValueError, match="`operator_gains` must be 'auto' or a list of positive"):
+        ActivityRecognizer(3, operator_gains=gains).fit(seqs, labs)
