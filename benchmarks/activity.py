@@ -15,9 +15,10 @@ its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no
 below 0.85, median reaction time <= 300 ms.
 
 Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
-0; seed 1's users are development data). ``--quick`` trains on 3 expert trials per
-activity with ``--max-components 30`` and tests 2 users x 1 trial; the full run uses the
-30 expert trials per activity and 5 users x 3 trials. Trials are simulated once and cached
+0 is the test seed; the users of seeds 1, 2 and 3 are development data). ``--quick``
+trains on 3 expert trials per activity with ``--max-components 30`` and tests 2 users x 1
+trial; the full run uses the 30 expert trials per activity and 5 users x 3 trials
+(``--expert-trials`` overrides the training size). Trials are simulated once and cached
 under ``--cache``. The adaptive-window variant will plug in at `recognize_stream`, once
 `bayes_intent.online.WindowClassifier` exists.
 
@@ -58,6 +59,8 @@ def recognize_stream(recognizer: ActivityRecognizer, recording: Any) -> np.ndarr
 def run(args: argparse.Namespace) -> dict[str, Any]:
     cache = Path(args.cache)
     n_expert, n_users, n_trials = (3, 2, 1) if args.quick else (30, 5, 3)
+    if args.expert_trials is not None:
+        n_expert = args.expert_trials
     t0 = time.perf_counter()
     train = targeting_expert(n_trials=n_expert, seed=0, cache_dir=cache, progress=False)
     test = targeting(n_users, n_trials, seed=args.seed, cache_dir=cache, progress=False)
@@ -136,6 +139,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true", help="small training and test sets")
     ap.add_argument("--seed", type=int, default=0, help="seed of the tested users")
     ap.add_argument("--max-components", type=int, default=None)
+    ap.add_argument(
+        "--expert-trials", type=int, default=None, help="expert trials per activity (training)"
+    )
     ap.add_argument("--cache", default="benchmarks/results/cache")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     args = ap.parse_args(argv)
