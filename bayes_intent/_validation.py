@@ -14,6 +14,7 @@ __all__ = [
     "check_sequences",
     "check_stochastic",
     "bounds_from_lengths",
+    "as_real_array",
     "check_finite_float",
     "check_positive_float",
     "check_probability",
@@ -82,7 +83,26 @@ def bounds_from_lengths(lengths: np.ndarray) -> np.ndarray:
     return bounds
 
 
-def _as_2d_float(X: Any, name: str) -> np.ndarray:
+def as_real_array(X: Any, name: str) -> np.ndarray:
+    """``X`` as an array of real numbers (any shape), or a TypeError naming `name`.
+
+    Parameters
+    ----------
+    X : array-like
+        Numbers (bools and integers included).
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    ndarray
+        ``np.asarray(X)``, not yet converted to float64.
+
+    Examples
+    --------
+    >>> as_real_array([[1, 2], [3, 4]], "X").shape
+    (2, 2)
+    """
     try:
         arr = np.asarray(X)
     except Exception as exc:  # ragged nested lists and the like
@@ -92,6 +112,11 @@ def _as_2d_float(X: Any, name: str) -> np.ndarray:
             f"`{name}` must hold real numbers; got an array of dtype {arr.dtype}. Convert it "
             "with np.asarray(..., dtype=float)"
         )
+    return arr
+
+
+def _as_2d_float(X: Any, name: str) -> np.ndarray:
+    arr = as_real_array(X, name)
     if arr.ndim == 1:
         raise ValueError(
             f"`{name}` must be 2-D of shape (n_samples, n_features); got a 1-D array of shape "

@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-__all__ = ["ON_INVALID", "check_on_invalid", "check_chunk"]
+from bayes_intent._validation import as_real_array
+
+__all__ = ["check_state", "ON_INVALID", "check_on_invalid", "check_chunk"]
 
 ON_INVALID = ("raise", "skip")
 
@@ -35,6 +37,30 @@ def check_on_invalid(on_invalid: Any) -> str:
             "to ignore (and count) samples with NaN or inf"
         )
     return on_invalid
+
+
+def check_state(state: Any, kind: str, version: int) -> None:
+    """Raise ValueError unless `state` is a `kind` state dict of schema `version`.
+
+    Parameters
+    ----------
+    state : object
+        What a caller passed to ``from_state``.
+    kind : str
+        The class whose ``state_dict()`` it must come from.
+    version : int
+        The state schema this release reads.
+    """
+    if not isinstance(state, dict) or state.get("kind") != kind:
+        raise ValueError(
+            f"`state` must be the dict returned by {kind}.state_dict(); got "
+            f"{type(state).__name__}"
+            + (f" of kind {state.get('kind')!r}" if isinstance(state, dict) else "")
+        )
+    if int(state.get("version", -1)) != version:
+        raise ValueError(
+            f"`state` has version {state.get('version')!r}; this release reads version {version}"
+        )
 
 
 def check_chunk(
@@ -69,15 +95,7 @@ def check_chunk(
     >>> rows.shape, skipped
     ((1, 2), 1)
     """
-    try:
-        arr = np.asarray(X)
-    except Exception as exc:  # ragged nested lists and the like
-        raise TypeError(f"`{name}` must be a numeric array; could not convert it: {exc}") from exc
-    if arr.dtype.kind not in "biuf":
-        raise TypeError(
-            f"`{name}` must hold real numbers; got an array of dtype {arr.dtype}. Convert it "
-            "with np.asarray(..., dtype=float)"
-        )
+    arr = as_real_array(X, name)
     if arr.ndim == 1:
         if arr.shape[0] != n_features:
             raise ValueError(

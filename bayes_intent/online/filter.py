@@ -19,7 +19,7 @@ import numpy as np
 from bayes_intent.hmm import _kernels
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.network.compile import CompiledNetwork
-from bayes_intent.online._chunks import check_chunk, check_on_invalid
+from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 
 __all__ = ["OnlineFilter"]
 
@@ -288,17 +288,7 @@ class OnlineFilter:
         OnlineFilter
             Continuing it equals never having stopped.
         """
-        if not isinstance(state, dict) or state.get("kind") != "OnlineFilter":
-            raise ValueError(
-                "`state` must be the dict returned by OnlineFilter.state_dict(); got "
-                f"{type(state).__name__}"
-                + (f" of kind {state.get('kind')!r}" if isinstance(state, dict) else "")
-            )
-        if int(state.get("version", -1)) != STATE_VERSION:
-            raise ValueError(
-                f"`state` has version {state.get('version')!r}; this release reads version "
-                f"{STATE_VERSION}"
-            )
+        check_state(state, "OnlineFilter", STATE_VERSION)
         try:
             filt = cls(model, lag=int(state["lag"]), on_invalid=str(state["on_invalid"]))
             k, d = int(state["n_states"]), int(state["n_features"])

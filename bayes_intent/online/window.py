@@ -21,7 +21,7 @@ import numpy as np
 
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.threshold import reject_by_threshold
-from bayes_intent.online._chunks import check_chunk, check_on_invalid
+from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 from bayes_intent.recognize.classifier import HMMClassifier
 
 __all__ = ["WindowClassifier", "WindowDecision"]
@@ -428,17 +428,7 @@ class WindowClassifier:
         WindowClassifier
             Continuing it equals never having stopped.
         """
-        if not isinstance(state, dict) or state.get("kind") != "WindowClassifier":
-            raise ValueError(
-                "`state` must be the dict returned by WindowClassifier.state_dict(); got "
-                f"{type(state).__name__}"
-                + (f" of kind {state.get('kind')!r}" if isinstance(state, dict) else "")
-            )
-        if int(state.get("version", -1)) != STATE_VERSION:
-            raise ValueError(
-                f"`state` has version {state.get('version')!r}; this release reads version "
-                f"{STATE_VERSION}"
-            )
+        check_state(state, "WindowClassifier", STATE_VERSION)
         try:
             window_str = str(state["window"])
             window: int | str = window_str if window_str == "adaptive" else int(window_str)
