@@ -7,6 +7,7 @@ import pytest
 
 import bayes_intent
 from bayes_intent._io import BundleError
+from bayes_intent._json import json_digest
 from bayes_intent.affordance import DEFAULT_STATES, AffordanceNetwork
 from bayes_intent.exceptions import NotFittedError
 
@@ -77,6 +78,8 @@ def test_damaged_metadata_is_refused(tmp_path, rng):
     path = net.save(tmp_path / "net")
     header = json.loads(path.read_text())
     header["meta"]["variables"] = header["meta"]["variables"][::-1]
+    # signed again, so that the network's own consistency check is what refuses it
+    header["header_sha256"] = json_digest(header, "header_sha256")
     path.write_text(json.dumps(header))
     with pytest.raises(BundleError, match="the saved AffordanceNetwork is damaged"):
         bayes_intent.load(path)
