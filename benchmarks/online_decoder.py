@@ -43,7 +43,9 @@ def stream_delays(
     """
     delays, same = [], []
     for X in streams:
-        batch = model.network_.viterbi(X, model.insertion_penalty, _scale(model), model.beam)
+        # the penalty the recognizer decodes with (TaskRecognizer chooses it in fit by default)
+        penalty = getattr(model, "insertion_penalty_", model.insertion_penalty)
+        batch = model.network_.viterbi(X, penalty, _scale(model), model.beam)
         dec = OnlineDecoder(model, max_delay=max_delay)
         segs: list[Any] = []
         nodes = []

@@ -49,7 +49,8 @@ def _as_network(obj: Any) -> tuple[CompiledNetwork, dict[str, Any]] | None:
     if isinstance(obj, TaskRecognizer):
         obj._check_fitted()
         opts = {
-            "penalty": obj.insertion_penalty,
+            # the penalty decode uses: a float setting, else the one fit chose ("auto")
+            "penalty": obj._penalty(),
             "scale": obj.grammar_scale,
             "beam": obj.beam,
             "labels": {PAUSE: obj.silence_label},

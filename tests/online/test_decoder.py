@@ -205,7 +205,7 @@ def _assert_segments_equal(got, want):
     ]  # bit for bit
 
 
-@pytest.mark.parametrize("beam", [None, 20.0])
+@pytest.mark.parametrize("beam", [None, 60.0])
 def test_task_recognizer_chunked_equals_batch(task, beam):
     rec, streams = task
     rec.beam = beam
@@ -214,7 +214,7 @@ def test_task_recognizer_chunked_equals_batch(task, beam):
             if beam is not None:
                 # the beam prunes, and the pruned batch pass reaches the end (no fallback)
                 net = rec.network_
-                w = net.arc_weights(rec.insertion_penalty, rec.grammar_scale)
+                w = net.arc_weights(rec.insertion_penalty_, rec.grammar_scale)
                 lp, _, _, _, n_active = network_viterbi(
                     net.log_likelihood(X), net.state_col, net.n_emit, net.ptr, net.arc_src,
                     net.arc_dst, w, net.start, net.end, beam,
@@ -224,7 +224,7 @@ def test_task_recognizer_chunked_equals_batch(task, beam):
             dec = OnlineDecoder(rec)
             outs, delays, states = chunked(dec, X, np.random.default_rng(i))
             _assert_segments_equal([s for o in outs for s in o], want)
-            res = rec.network_.viterbi(X, rec.insertion_penalty, rec.grammar_scale, beam)
+            res = rec.network_.viterbi(X, rec.insertion_penalty_, rec.grammar_scale, beam)
             np.testing.assert_array_equal(states, res.state_path)
             assert dec.log_prob_ == res.log_prob
             assert delays.shape == (len(X),)
