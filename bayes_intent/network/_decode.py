@@ -21,29 +21,34 @@ from numba import njit
 __all__ = ["network_predecessors", "network_trace", "network_viterbi", "network_viterbi_chunk"]
 
 
-@njit(cache=True)
-def _emit(cur, null_sc, nxt, row, ll_t, state_col, s_n, n_nodes, ptr, dst, w):  # noqa: ANN001, ANN202
-    """Emitting step: tokens of `cur` and `null_sc` into `nxt`, plus the frame's emission."""
+@njit(cache=True, inline="always")
+def _relax_into_emitting(scores, first, nxt, row, s_n, ptr, dst, w):  # noqa: ANN001, ANN202
+    """Pass tokens along their arcs into the emitting nodes, keeping each one's best arc.
+
+    `scores` are the tokens of nodes ``first, first + 1, ...``; `nxt` receives the best
+    score of every emitting node and `row` the arc it came by.
+    """
     neg = -np.inf
-    nxt[:] = neg
-    for s in range(s_n):
-        v = cur[s]
+    for i in range(scores.shape[0]):
+        v = scores[i]
         if v == neg:
             continue
-        for e in range(ptr[s], ptr[s + 1]):
-            d = dst[e]
-            if d < s_n and v + w[e] > nxt[d]:
-                nxt[d] = v + w[e]
-                row[d] = e
-    for n in range(s_n, n_nodes):
-        v = null_sc[n - s_n]
-        if v == neg:
-            continue
+        n = first + i
         for e in range(ptr[n], ptr[n + 1]):
             d = dst[e]
             if d < s_n and v + w[e] > nxt[d]:
                 nxt[d] = v + w[e]
                 row[d] = e
+
+
+@njit(cache=True)
+def _emit(cur, null_sc, nxt, row, ll_t, state_col, s_n, n_nodes, ptr, dst, w):  # noqa: ANN001, ANN202
+    """Emitting step: tokens of `cur` and `null_sc` into `nxt`, plus the frame's emission."""
+    neg = -np.inf
+    nxt[:] = neg
+    # emitting sources first, then null ones: the order decides ties, as in the batch pass
+    _relax_into_emitting(cur[:s_n], 0, nxt, row, s_n, ptr, dst, w)
+    _relax_into_emitting(null_sc[: n_nodes - s_n], s_n, nxt, row, s_n, ptr, dst, w)
     for s in range(s_n):
         if nxt[s] > neg:
             nxt[s] += ll_t[state_col[s]]
