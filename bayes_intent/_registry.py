@@ -9,7 +9,7 @@ from typing import Any
 
 from bayes_intent._io import BundleError, read_bundle, read_header
 
-__all__ = ["register", "load"]
+__all__ = ["register", "load", "load_part", "bundle_parts"]
 
 _LOADERS: dict[str, Callable[[dict[str, Any], dict[str, Any]], Any]] = {}
 _VERSIONS: dict[str, int] = {}
@@ -39,6 +39,51 @@ def register(kind: str, version: int = 1) -> Callable[[type], type]:
         return cls
 
     return decorate
+
+
+def bundle_parts(obj: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The JSON metadata and arrays `obj` would save, for a container that saves it inside its own.
+
+    Parameters
+    ----------
+    obj : estimator
+        A fitted object of a registered kind (e.g. a `GaussianHMM` or `GaussianMixture`).
+
+    Returns
+    -------
+    meta : dict
+    arrays : dict of str to ndarray
+
+    Examples
+    --------
+    >>> meta, arrays = bundle_parts(model)  # doctest: +SKIP
+    """
+    return obj._bundle_parts()  # type: ignore[no-any-return]
+
+
+def load_part(kind: str, meta: dict[str, Any], arrays: dict[str, Any]) -> Any:
+    """Rebuild an object of `kind` from what `bundle_parts` gave (the inverse inside a container).
+
+    Parameters
+    ----------
+    kind : str
+        The registered kind (the class name for the estimators).
+    meta : dict
+    arrays : dict of str to ndarray
+
+    Returns
+    -------
+    object
+
+    Examples
+    --------
+    >>> model = load_part("GaussianHMM", meta, arrays)  # doctest: +SKIP
+    """
+    if kind not in _LOADERS:
+        raise BundleError(
+            f"a part of kind {kind!r} cannot be loaded (known kinds: {sorted(_LOADERS)})"
+        )
+    return _LOADERS[kind]({"meta": meta}, arrays)
 
 
 def load(path: str | os.PathLike[str]) -> Any:

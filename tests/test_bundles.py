@@ -23,6 +23,7 @@ from bayes_intent._io import (
     write_bundle,
 )
 from bayes_intent._json import json_digest, to_json
+from bayes_intent._registry import bundle_parts, load_part
 from bayes_intent.data import Recording
 from bayes_intent.hmm import GaussianHMM
 
@@ -489,3 +490,11 @@ def test_array_files_that_match_their_checksum_are_still_checked(tmp_path):
         BundleError, match=r"array 'a' .* has shape \(2,\) and dtype <f8, its header says \(3,\)"
     ):
         read_bundle(path)
+
+
+def test_bundle_parts_round_trip_through_load_part_for_containers():
+    model = _model(2.5)
+    meta, arrays = bundle_parts(model)
+    assert _value(load_part("GaussianHMM", meta, arrays)) == 2.5
+    with pytest.raises(BundleError, match="`kind` must be a registered bundle kind; got 'Nope'"):
+        load_part("Nope", meta, arrays)

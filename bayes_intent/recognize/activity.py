@@ -20,7 +20,7 @@ from typing import Any, Self
 import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
-from bayes_intent._registry import _LOADERS, register
+from bayes_intent._registry import bundle_parts, load_part, register
 from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
 from bayes_intent.data.recording import Recording
 from bayes_intent.exceptions import NotFittedError
@@ -464,11 +464,11 @@ class ActivityRecognizer:
         params = self.get_params()
         if not isinstance(params["random_state"], int | None):
             params["random_state"] = None
-        mix_meta, mix_arrays = self.mixture_._bundle_parts()
+        mix_meta, mix_arrays = bundle_parts(self.mixture_)
         arrays = {f"mixture.{k}": v for k, v in mix_arrays.items()}
         models_meta = []
         for i, model in enumerate(self.classifier_.models_):
-            meta, arrs = model._bundle_parts()
+            meta, arrs = bundle_parts(model)
             models_meta.append(meta)
             arrays.update({f"model{i}.{k}": v for k, v in arrs.items()})
         meta = {
@@ -492,10 +492,7 @@ class ActivityRecognizer:
         try:
             rec = cls(**meta["params"])
             mixture = GaussianMixture._from_bundle({"meta": meta["mixture"]}, part("mixture."))
-            models = [
-                _LOADERS["HMM"]({"meta": m}, part(f"model{i}."))
-                for i, m in enumerate(meta["models"])
-            ]
+            models = [load_part("HMM", m, part(f"model{i}.")) for i, m in enumerate(meta["models"])]
             classes = np.asarray(meta["classes"])
             if classes.shape != (len(models),):
                 raise ValueError("the saved ActivityRecognizer lists more classes than models")

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.special import logsumexp
 
 from bayes_intent._io import BundleError, write_bundle
-from bayes_intent._registry import _LOADERS, register
+from bayes_intent._registry import bundle_parts, load_part, register
 from bayes_intent._validation import check_finite_float, check_probability, check_sequences
 from bayes_intent.exceptions import CalibrationWarning, NotFittedError
 from bayes_intent.hmm.base import BaseHMM
@@ -435,7 +435,7 @@ class HMMClassifier:
         models_meta = []
         arrays: dict[str, np.ndarray] = {"log_prior": self.log_prior_}
         for i, model in enumerate(self.models_):
-            meta, arrs = model._bundle_parts()
+            meta, arrs = bundle_parts(model)
             models_meta.append({"kind": type(model).__name__, "meta": meta})
             arrays.update({f"model{i}.{k}": v for k, v in arrs.items()})
         meta = {
@@ -460,7 +460,7 @@ class HMMClassifier:
             for i, entry in enumerate(meta["models"]):
                 prefix = f"model{i}."
                 sub = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-                models.append(_LOADERS[entry["kind"]]({"meta": entry["meta"]}, sub))
+                models.append(load_part(entry["kind"], entry["meta"], sub))
             prior = meta["class_prior"] or "uniform"
             margin = meta.get("margin", 0.0)
             clf = cls(
