@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from bayes_intent.data import Recording
-from bayes_intent.hmm import _kernels
+from bayes_intent.hmm import kernels
 from bayes_intent.network import ThresholdModel, reject_by_threshold, train_unit
 from bayes_intent.network.units import UnitHMM
 
@@ -53,7 +53,7 @@ def unit_log_likelihood(unit: UnitHMM, X: np.ndarray) -> float:
     """Forward log-likelihood of a whole recording under a unit (it must end by exiting)."""
     ls, lt, le = unit.log_params()
     ll = np.ascontiguousarray(unit.emission.log_likelihood(X))
-    return float(_kernels.score(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))[0])
+    return float(kernels.score(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))[0])
 
 
 def run(

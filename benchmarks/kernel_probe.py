@@ -27,7 +27,7 @@ import numpy as np
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from bayes_intent.hmm import _kernels as bk  # noqa: E402
+from bayes_intent.hmm import kernels as bk  # noqa: E402
 
 
 def _timeit(fn: Callable[[], object], repeats: int) -> tuple[float, float]:

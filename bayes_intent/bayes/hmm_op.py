@@ -7,13 +7,14 @@ gradient needs no extra pass: for log-space parameters,
 - d log p / d log_transmat[i, j]  = E[#transitions i -> j],
 - d log p / d log_startprob[k]    = P(z_0 = k | x),
 
-which forward-backward returns (`bayes_intent.hmm._kernels.posteriors`). So the Op has four
+which forward-backward returns (`bayes_intent.hmm.kernels.posteriors`). So the Op has four
 outputs (the log-likelihood and those three statistics) and the gradient of the first is
 the product of the output gradient with the other three: a logp+gradient evaluation runs
 forward-backward once. Structural zeros (-inf) get zero expected counts.
 
 A numba implementation is registered for the Op, so pytensor's numba mode (and nutpie)
-call the compiled kernel instead of falling back to object mode. The sequence offsets are
+call the same compiled kernels as the object mode (``kernels.posteriors_compiled``) instead
+of falling back to object mode. The sequence offsets are
 either fixed in the Op or a fourth, integer input (`hmm_loglik` with a symbolic ``bounds``):
 then one compiled graph serves any data set with the same parameters' shapes.
 
@@ -33,9 +34,8 @@ from pytensor.gradient import DisconnectedType, disconnected_grad
 from pytensor.graph.basic import Apply
 from pytensor.graph.op import Op
 
-from bayes_intent.hmm import _kernels
-from bayes_intent.hmm._kernels import bounds_fault
-from bayes_intent.hmm._kernels_log import posteriors_log_seq
+from bayes_intent.hmm import kernels
+from bayes_intent.hmm.kernels import bounds_fault, posteriors_compiled
 
 __all__ = ["HMMLogLikOp", "hmm_loglik", "scan_loglik"]
 
@@ -112,12 +112,12 @@ class HMMLogLikOp(Op):
                 f"for; got {ll.shape[0]}. Build the model again for new data, or pass `bounds` "
                 "as a symbolic input (hmm_loglik with a pm.Data bounds)"
             )
-        # `_kernels.posteriors` checks the offsets and shapes before any compiled code runs
-        log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
-        output_storage[0][0] = np.asarray(log_prob.sum())
-        output_storage[1][0] = start
-        output_storage[2][0] = trans
-        output_storage[3][0] = gamma
+        # `kernels.posteriors` checks the offsets and shapes before any compiled code runs
+        post = kernels.posteriors(lpi, la, lend, ll, bounds)
+        output_storage[0][0] = np.asarray(post.log_prob.sum())
+        output_storage[1][0] = post.start_counts
+        output_storage[2][0] = post.trans_counts
+        output_storage[3][0] = post.gamma
 
     def infer_shape(self, node: Apply, input_shapes: list[Any]) -> list[Any]:
         """Output shapes from input shapes."""
@@ -180,10 +180,11 @@ def hmm_loglik(
     return HMMLogLikOp(tuple(b.tolist()), lend)(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
 
 
-_NUMBA_VERSION = 2
+_NUMBA_VERSION = 3
 """Salt of pytensor's on-disk cache key for the numba implementation (the Op's class and
 props otherwise): raise it whenever `_register_numba` changes, or stale compiled code from an
-older version keeps being used (version 2 checks the offsets and shapes)."""
+older version keeps being used (version 2 checks the offsets and shapes; version 3 runs the
+fast kernels, ``kernels.posteriors_compiled``, instead of the log-space recursion)."""
 
 
 def _register_numba() -> None:
@@ -197,8 +198,8 @@ def _register_numba() -> None:
         @njit
         def run(lpi, la, ll, bounds):  # noqa: ANN001, ANN202
             k = lpi.shape[0]
-            # the same check as the object-mode kernels (`_kernels.check_inputs`): the log-space
-            # recursion indexes rows and states unchecked, and new data can shrink `ll`
+            # the same check as the object-mode kernels (`kernels.check_inputs`): the compiled
+            # kernels index rows and states unchecked, and new data can shrink `ll`
             if la.shape[0] != k or la.shape[1] != k or ll.shape[1] != k or lend.shape[0] != k:
                 raise ValueError(
                     "HMMLogLikOp: `log_startprob` (K,), `log_transmat` (K, K), `log_lik` "
@@ -209,19 +210,22 @@ def _register_numba() -> None:
                     "HMMLogLikOp: `bounds` must start at 0, increase strictly and end at the "
                     "number of rows of `log_lik`; rebuild them (or the model) for the new data"
                 )
-            lpi_c = np.ascontiguousarray(lpi)
-            la_c = np.ascontiguousarray(la)
-            la_t = np.ascontiguousarray(la.T)
-            ll_c = np.ascontiguousarray(ll)
+            # the fast kernels of the object mode (scaled recursions, lanes, log-space
+            # fallback), with their work buffers allocated in compiled code
             gamma = np.zeros(ll.shape)
             trans = np.zeros((k, k))
             start = np.zeros(k)
-            total = 0.0
-            for n in range(bounds.shape[0] - 1):
-                total += posteriors_log_seq(
-                    lpi_c, la_c, la_t, lend, ll_c, bounds[n], bounds[n + 1], gamma, trans, start
-                )
-            return np.asarray(total), start, trans, gamma
+            log_prob = posteriors_compiled(
+                np.ascontiguousarray(lpi),
+                np.ascontiguousarray(la),
+                lend,
+                np.ascontiguousarray(ll),
+                np.ascontiguousarray(bounds),
+                gamma,
+                trans,
+                start,
+            )
+            return np.asarray(log_prob.sum()), start, trans, gamma
 
         if op.bounds is None:
 

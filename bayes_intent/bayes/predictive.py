@@ -1,7 +1,7 @@
 """Per-draw HMM computations on a posterior: log-likelihoods, segmentations, predictions.
 
 Every posterior draw of `sample_posterior` is an HMM; this module runs the NumPy/numba kernels
-of `bayes_intent.hmm._kernels` once per draw. That gives
+of `bayes_intent.hmm.kernels` once per draw. That gives
 
 - per-sequence log-likelihoods (the ``log_likelihood`` group PSIS-LOO and WAIC need),
 - posterior-predictive recognition: ``log mean_s p(x | theta_s)``, so parameter uncertainty
@@ -24,9 +24,10 @@ import numpy as np
 import xarray as xr
 from scipy.special import logsumexp
 
+from bayes_intent._numeric import safe_log
 from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
 from bayes_intent.bayes import _arviz
-from bayes_intent.hmm import _kernels
+from bayes_intent.hmm import kernels
 
 __all__ = [
     "ModelData",
@@ -178,11 +179,6 @@ def emission_log_lik(
     return np.stack(cols, axis=1)
 
 
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.log(p)
-
-
 def _data(
     idata: xr.DataTree, sequences: Any, lengths: Any
 ) -> tuple[ModelData, np.ndarray, np.ndarray]:
@@ -206,9 +202,9 @@ def _loglik_draws(
     out = np.empty((idx.size, bounds.size - 1))
     for s in range(idx.size):
         ll = emission_log_lik(params, s, X, md.emission, md.covariance_type)
-        out[s] = _kernels.score(
-            _log(params["startprob"][s]),
-            np.ascontiguousarray(_log(params["transmat"][s])),
+        out[s] = kernels.score(
+            safe_log(params["startprob"][s]),
+            np.ascontiguousarray(safe_log(params["transmat"][s])),
             md.log_endprob,
             np.ascontiguousarray(ll),
             bounds,
@@ -344,7 +340,7 @@ def predictive_classify(
         p = np.array([float(class_prior.get(c, 0.0)) for c in names])
         if np.any(p < 0) or not p.sum() > 0:
             raise ValueError(f"`class_prior` must be non-negative with a positive sum; got {p}")
-        lp = _log(p / p.sum())
+        lp = safe_log(p / p.sum())
     scores = np.stack(
         [predictive_score(models[c], sequences, lengths, max_draws) for c in names], axis=1
     )
@@ -394,16 +390,16 @@ def segmentation_draws(
     paths = np.empty((idx.size, s1 - s0), dtype=np.int64)
     for s in range(idx.size):
         args = (
-            _log(params["startprob"][s]),
-            np.ascontiguousarray(_log(params["transmat"][s])),
+            safe_log(params["startprob"][s]),
+            np.ascontiguousarray(safe_log(params["transmat"][s])),
             md.log_endprob,
             np.ascontiguousarray(emission_log_lik(params, s, X, md.emission, md.covariance_type)),
             bounds,
         )
         if method == "viterbi":
-            paths[s] = _kernels.viterbi(*args)[1]
+            paths[s] = kernels.viterbi(*args)[1]
         else:
-            paths[s] = _kernels.sample_paths(*args, rng.random((1, s1 - s0)))[0]
+            paths[s] = kernels.sample_paths(*args, rng.random((1, s1 - s0)))[0]
     return paths
 
 

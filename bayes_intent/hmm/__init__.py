@@ -7,7 +7,6 @@ Examples
 >>> model.fit(X, lengths).decode(X, lengths)  # doctest: +SKIP
 """
 
-from bayes_intent.hmm._kernels import release_scratch as release_buffers
 from bayes_intent.hmm.base import BaseHMM, ConvergenceMonitor
 from bayes_intent.hmm.emissions import (
     CategoricalEmission,
@@ -17,6 +16,7 @@ from bayes_intent.hmm.emissions import (
     GaussianMixtureEmission,
     TiedMixtureEmission,
 )
+from bayes_intent.hmm.kernels import release_buffers
 from bayes_intent.hmm.models import GMMHMM, HMM, CategoricalHMM, GaussianHMM
 from bayes_intent.hmm.topology import Topology, custom, ergodic, left_right, linear
 

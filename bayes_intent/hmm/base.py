@@ -6,19 +6,18 @@ topologies as structural masks, blocked EM with bounded memory, save/load — li
 
 from __future__ import annotations
 
-import contextlib
-import importlib
 import inspect
 import numbers
 import os
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from types import ModuleType
-from typing import Any, Self
+from typing import Any, Literal, Self
 
 import numpy as np
 
 from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._numeric import safe_log
 from bayes_intent._validation import (
     check_positive_float,
     check_positive_int,
@@ -28,6 +27,7 @@ from bayes_intent._validation import (
     check_stochastic,
 )
 from bayes_intent.exceptions import ConvergenceWarning, NotFittedError, NumericalWarning
+from bayes_intent.hmm import kernels
 from bayes_intent.hmm.emissions import Emission, emission_from_arrays
 from bayes_intent.hmm.initialization import (
     changepoint_segmentation,
@@ -37,22 +37,14 @@ from bayes_intent.hmm.initialization import (
     uniform_segmentation,
     viterbi_resegmentation,
 )
+from bayes_intent.hmm.kernels import KernelBackend, Posteriors, reference
 from bayes_intent.hmm.topology import Topology, custom, resolve
 
 __all__ = ["BaseHMM", "ConvergenceMonitor"]
 
-_KERNEL_MODULES = {
-    "numba": "bayes_intent.hmm._kernels",
-    "reference": "bayes_intent.hmm._kernels_ref",
-}
+_BACKENDS: dict[str, KernelBackend] = {"numba": kernels, "reference": reference}
 _INIT_METHODS = ("auto", "kmeans", "changepoint", "uniform", "keep")
 SCHEMA_VERSION = 1
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    """Elementwise log with log(0) = -inf and no warning."""
-    with np.errstate(divide="ignore"):
-        return np.log(p)
 
 
 @dataclass
@@ -246,13 +238,13 @@ class BaseHMM:
                 f"build it with {type(self).__name__}.from_params(...)"
             )
 
-    def _kernels(self) -> ModuleType:
-        if self.implementation not in _KERNEL_MODULES:
+    def _kernels(self) -> KernelBackend:
+        """The inference backend named by `implementation` (both implement the contract)."""
+        if self.implementation not in _BACKENDS:
             raise ValueError(
-                f"`implementation` must be one of {sorted(_KERNEL_MODULES)}; got "
-                f"{self.implementation!r}"
+                f"`implementation` must be one of {sorted(_BACKENDS)}; got {self.implementation!r}"
             )
-        return importlib.import_module(_KERNEL_MODULES[self.implementation])
+        return _BACKENDS[self.implementation]
 
     def _check_settings(self) -> None:
         """Check every constructor argument, before `fit` does any work."""
@@ -290,7 +282,7 @@ class BaseHMM:
     # ------------------------------------------------------------------ parameters as logs
     def _log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         log_end = np.ascontiguousarray(self._topology.log_endprob(), dtype=np.float64)
-        return _log(self.startprob_), _log(self.transmat_), log_end
+        return safe_log(self.startprob_), safe_log(self.transmat_), log_end
 
     def _set_chain(self, startprob: np.ndarray, transmat: np.ndarray, topology: Topology) -> None:
         self._topology = topology
@@ -337,19 +329,18 @@ class BaseHMM:
             "topology cannot emit, or allow more transitions/end states"
         )
 
-    def _work(self, kern: ModuleType, name: str, rows: int) -> np.ndarray | None:
-        """A reusable (rows, n_states) work array of the calling thread, or None.
+    def _work(self, kern: KernelBackend, name: str, rows: int) -> np.ndarray:
+        """A reusable (rows, n_states) work array of the calling thread.
 
-        The compiled kernels keep bounded per-thread buffers (``_kernels._scratch``; freed by
-        ``_kernels.release_scratch``): a fresh multi-MiB emission matrix per call costs page
+        The compiled kernels keep bounded per-thread buffers (``kernels.buffer``; freed by
+        ``kernels.release_buffers``): a fresh multi-MiB emission matrix per call costs page
         faults comparable to a small kernel call. Only internal arrays live there, never
         anything returned: here the emission log-likelihoods (``"loglik"``) and EM's E-step
-        posteriors (``"posteriors"``). The reference kernels have no pool (None: allocate).
+        posteriors (``"posteriors"``). The reference kernels allocate a fresh array.
         """
-        scratch = getattr(kern, "_scratch", None)
-        return None if scratch is None else scratch(name, rows, self.emission_.n_states)
+        return kern.buffer(name, rows, self.emission_.n_states)
 
-    def _log_lik(self, kern: ModuleType, X: np.ndarray, for_stats: bool = False) -> np.ndarray:
+    def _log_lik(self, kern: KernelBackend, X: np.ndarray, for_stats: bool = False) -> np.ndarray:
         """Emission log-likelihoods of `X`, in the thread's work buffer when that saves work.
 
         Valid until the next call on this thread. Emissions without their own
@@ -364,8 +355,10 @@ class BaseHMM:
             return emission.log_likelihood_for_stats(X, out)
         return emission.log_likelihood(X) if out is None else emission.log_likelihood_into(X, out)
 
-    def _posteriors_blocks(self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False):
-        """Yield ``(rows, first_sequence, log_prob, gamma, trans_counts, start_counts)`` per block.
+    def _posteriors_blocks(
+        self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
+    ) -> Iterator[tuple[tuple[int, int], int, Posteriors]]:
+        """Yield ``((first_row, end_row), first_sequence, posteriors)`` per block.
 
         The emission log-likelihoods always live in a reused buffer. With `reuse` (the EM
         E-step), every block's `gamma` is too: a view of one array kept through the fit,
@@ -375,29 +368,30 @@ class BaseHMM:
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
         blocks = _sequence_blocks(bounds, self.block_rows)
-        into: Any = getattr(kern, "posteriors_into", None) if reuse else None
         buf = None
-        if into is not None:
+        if reuse:
             # The thread's pooled buffer (EM consumes each block's posteriors at once): a fresh
             # (rows, n_states) array per iteration costs page faults comparable to a small
-            # E-step. Buffers too large for the pool, or kernels without one, allocate.
+            # E-step. Buffers too large for the pool allocate.
             rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
             buf = self._work(kern, "posteriors", rows)
-            if buf is None:
-                buf = np.empty((rows, self.n_states))
         for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
             log_lik = self._log_lik(kern, X[r0:r1], for_stats=reuse)
             if buf is not None:
-                out = into(log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0])
+                out = kern.posteriors_into(
+                    log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0]
+                )
             else:
                 out = kern.posteriors(log_start, log_trans, log_end, log_lik, local)
-            yield (r0, r1), s0, *out
+            yield (r0, r1), s0, out
 
-    def _per_sequence(self, op: str, X: np.ndarray, bounds: np.ndarray) -> list[Any]:
+    def _per_sequence(
+        self, op: Literal["score", "viterbi"], X: np.ndarray, bounds: np.ndarray
+    ) -> list[Any]:
         kern = self._kernels()
-        fn = getattr(kern, op)
+        fn = kern.score if op == "score" else kern.viterbi
         log_start, log_trans, log_end = self._log_params()
         results = []
         for s0, s1 in _sequence_blocks(bounds, self.block_rows):
@@ -446,13 +440,14 @@ class BaseHMM:
         blocks = self._posteriors_blocks(X, bounds)
         if X.shape[0] <= self.block_rows or len(bounds) == 2:
             # one block (the usual case): the kernel's arrays are the result, no copy
-            _, _, log_probs, gamma, _, _ = next(blocks)
+            _, _, post = next(blocks)
+            log_probs, gamma = post.log_prob, post.gamma
         else:
             gamma = np.empty((X.shape[0], self.n_states))
             log_probs = np.empty(len(bounds) - 1)
-            for (r0, r1), s0, log_prob, g, _, _ in blocks:
-                gamma[r0:r1] = g
-                log_probs[s0 : s0 + log_prob.size] = log_prob
+            for (r0, r1), s0, post in blocks:
+                gamma[r0:r1] = post.gamma
+                log_probs[s0 : s0 + post.log_prob.size] = post.log_prob
         bad = np.flatnonzero(~np.isfinite(log_probs))
         if bad.size:
             raise ValueError(self._zero_probability_message(X, bounds, bad))
@@ -739,8 +734,7 @@ class BaseHMM:
         methods = self._start_methods(self._resolve_topology())
         n_iter = int(self.n_iter)
         # the kernels keep their work buffers of any size across the iterations
-        retain = getattr(self._kernels(), "retain_scratch", contextlib.nullcontext)
-        with retain():
+        with self._kernels().retain_buffers():
             if len(methods) == 1:
                 self._initialize(X, bounds, rng, methods[0])
                 self._check_trainable(X, bounds)
@@ -797,9 +791,8 @@ class BaseHMM:
             trans_counts = np.zeros((self.n_states, self.n_states))
             start_counts = np.zeros(self.n_states)
             total = 0.0
-            for (r0, r1), s0, log_prob, gamma, tc, sc in self._posteriors_blocks(
-                X, bounds, reuse=True
-            ):
+            for (r0, r1), s0, post in self._posteriors_blocks(X, bounds, reuse=True):
+                log_prob = post.log_prob
                 if not np.all(np.isfinite(log_prob)):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
                     raise ValueError(
@@ -807,9 +800,9 @@ class BaseHMM:
                         + self._zero_probability_message(X, bounds, bad)
                     )
                 total += float(log_prob.sum())
-                trans_counts += tc
-                start_counts += sc
-                self.emission_.accumulate(stats, X[r0:r1], gamma)
+                trans_counts += post.trans_counts
+                start_counts += post.start_counts
+                self.emission_.accumulate(stats, X[r0:r1], post.gamma)
             history = self.monitor_.history
             if history and total < history[-1] - 1e-8 * abs(history[-1]) - 1e-8:
                 notes.append(

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from bayes_intent._validation import check_positive_float, check_positive_int, check_random_state
+from bayes_intent.hmm.kmeans import assign, seed_plus_plus
 
 __all__ = [
     "changepoint_segmentation",
@@ -112,9 +113,6 @@ def kmeans_assignments(
     fit = z
     if z.shape[0] > max(max_samples, k):
         fit = z[np.sort(gen.choice(z.shape[0], size=max(max_samples, k), replace=False))]
-    # compiled on first use only: importing this module stays light
-    from bayes_intent.hmm._kernels_kmeans import assign
-
     best: tuple[float, np.ndarray] | None = None
     labels = np.empty(z.shape[0], dtype=np.int64)
     dist = np.empty(z.shape[0])
@@ -129,9 +127,7 @@ def kmeans_assignments(
 
 
 def _kmeans_pp(z: np.ndarray, k: int, gen: np.random.Generator) -> np.ndarray:
-    """k-means++ seeding (compiled; see ``_kernels_kmeans.seed_plus_plus``)."""
-    from bayes_intent.hmm._kernels_kmeans import seed_plus_plus
-
+    """k-means++ seeding (compiled: `seed_plus_plus`)."""
     first = int(gen.integers(z.shape[0]))
     centroids = np.empty((k, z.shape[1]))
     seed_plus_plus(z, first, gen.random(k - 1), centroids)
@@ -146,7 +142,7 @@ def _lloyd(
     Also stops once an update lowered the distortion by less than `tol` times its value
     (the last passes of Lloyd's algorithm move centroids very little; EM refines them
     anyway). An empty cluster keeps its centroid.  `assign` is the compiled assignment
-    step of ``_kernels_kmeans``.
+    step (`bayes_intent.hmm.kmeans.assign`).
     """
     k, d = centroids.shape
     labels = np.empty(z.shape[0], dtype=np.int64)

@@ -20,7 +20,7 @@ import numpy as np
 
 from bayes_intent._validation import check_random_state, check_sequences
 from bayes_intent.exceptions import ConvergenceWarning
-from bayes_intent.hmm import GMMHMM
+from bayes_intent.hmm import GMMHMM, kernels
 from bayes_intent.hmm.emissions import Emission
 from bayes_intent.network.composite import ConcatenatedEmission
 from bayes_intent.network.units import UnitHMM
@@ -205,12 +205,10 @@ class MergedHMM:
         labels : ndarray of object, shape (n_frames,)
             Name of the unit of each frame (None if no path).
         """
-        from bayes_intent.hmm import _kernels
-
         X = check_sequences(X)[0]
         ls, lt, le = self.log_params()
         ll = np.ascontiguousarray(self.emission.log_likelihood(X))
-        lp, path = _kernels.viterbi(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))
+        lp, path = kernels.viterbi(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))
         names = np.array(self.names, dtype=object)
         labels = np.full(path.shape[0], None, dtype=object)
         ok = path >= 0

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from bayes_intent._validation import check_sequences
-from bayes_intent.hmm import _kernels
+from bayes_intent.hmm import kernels
 from bayes_intent.hmm.emissions import Emission
 from bayes_intent.network.units import UnitHMM
 
@@ -86,7 +86,7 @@ class ThresholdModel:
         with np.errstate(divide="ignore"):
             ls, lt = np.log(self.startprob_), np.log(self.transmat_)
         le = np.zeros(self.n_states)
-        return _kernels.score(ls, lt, le, self.log_likelihood(X), bounds)
+        return kernels.score(ls, lt, le, self.log_likelihood(X), bounds)
 
     def as_unit(self, name: str = "__threshold__") -> UnitHMM:
         """The threshold model as a network filler unit (it may exit from every state)."""

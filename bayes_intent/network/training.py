@@ -27,7 +27,7 @@ from bayes_intent._validation import (
     check_sequences,
 )
 from bayes_intent.exceptions import ConvergenceWarning
-from bayes_intent.hmm import GMMHMM, _kernels
+from bayes_intent.hmm import GMMHMM, kernels
 from bayes_intent.hmm.topology import linear
 from bayes_intent.network.compile import CompiledNetwork
 from bayes_intent.network.graph import linear_network
@@ -194,7 +194,7 @@ def embedded_reestimate(
             ls, lt, le = net.expand("sum")
             ll = np.ascontiguousarray(net.log_likelihood(X)[:, net.state_col])
             bounds = np.array([0, X.shape[0]], dtype=np.int64)
-            lp, gamma, tc, sc = _kernels.posteriors(ls, lt, le, ll, bounds)
+            lp, gamma, tc, sc = kernels.posteriors(ls, lt, le, ll, bounds)
             if not np.isfinite(lp[0]):
                 continue
             total += float(lp[0])

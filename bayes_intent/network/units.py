@@ -13,15 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._numeric import safe_log
 from bayes_intent._validation import check_positive_int, check_probability
 from bayes_intent.hmm.emissions import Emission
 
 __all__ = ["UnitHMM", "check_n_features", "linear_unit_params"]
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.log(p)
 
 
 def linear_unit_params(
@@ -155,7 +151,7 @@ class UnitHMM:
 
     def log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Logs of ``startprob``, ``transmat`` and ``exitprob`` (log 0 = -inf)."""
-        return _log(self.startprob), _log(self.transmat), _log(self.exitprob)
+        return safe_log(self.startprob), safe_log(self.transmat), safe_log(self.exitprob)
 
     def min_length(self) -> int:
         """Fewest frames a pass through the unit takes."""

@@ -11,13 +11,14 @@ final (one kernel call per chunk for all of them).
 from __future__ import annotations
 
 from collections.abc import Callable
-from types import ModuleType
 from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent.hmm import _kernels
+from bayes_intent._numeric import safe_log
+from bayes_intent.hmm import kernels
 from bayes_intent.hmm.base import BaseHMM
+from bayes_intent.hmm.kernels import KernelBackend
 from bayes_intent.network.compile import CompiledNetwork
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 
@@ -35,22 +36,17 @@ def _check_lag(lag: Any) -> int:
     return int(lag)
 
 
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.ascontiguousarray(np.log(p), dtype=np.float64)
-
-
 def _model_parts(
     model: Any,
-) -> tuple[np.ndarray, np.ndarray, int, Callable[[np.ndarray], np.ndarray], ModuleType]:
+) -> tuple[np.ndarray, np.ndarray, int, Callable[[np.ndarray], np.ndarray], KernelBackend]:
     """Log start, log transitions, feature count, emission function and kernel module."""
     if isinstance(model, BaseHMM):
         model._check_fitted()
         kern = model._kernels()
         emission = model.emission_
         return (
-            _log(model.startprob_),
-            _log(model.transmat_),
+            np.ascontiguousarray(safe_log(model.startprob_), dtype=np.float64),
+            np.ascontiguousarray(safe_log(model.transmat_), dtype=np.float64),
             int(emission.n_features),
             emission.frozen_log_likelihood(),
             kern,
@@ -69,7 +65,7 @@ def _model_parts(
             np.ascontiguousarray(log_trans),
             n_features,
             emit,
-            _kernels,
+            kernels,
         )
     raise TypeError(
         f"`model` must be a fitted bayes_intent HMM (GaussianHMM, GMMHMM, CategoricalHMM, HMM) "

@@ -19,6 +19,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._numeric import safe_log
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.threshold import reject_by_threshold
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
@@ -95,11 +96,6 @@ def _margins(joint: np.ndarray, proba: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore"):  # rows no class can emit: -inf - -inf
         gap = joint[rows, best] - rest.max(axis=1)
     return np.where(np.isnan(gap), 0.0, gap)
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.ascontiguousarray(np.log(p), dtype=np.float64)
 
 
 class WindowClassifier:
@@ -220,16 +216,17 @@ class WindowClassifier:
         kerns = {id(c[0]) for c in self._chains}
         if len(kerns) == 1 and len({int(m.n_states) for m in models}) == 1:
             kern = self._chains[0][0]
+            logs = [m._log_params() for m in models]
             self._batched = kern.score_models_params(
-                *(np.ascontiguousarray(np.stack([c[i] for c in self._chains])) for i in (1, 2, 3))
+                *(np.ascontiguousarray(np.stack([p[i] for p in logs])) for i in range(3))
             )
             self._group_arr = np.asarray(self._group_of, dtype=np.int64)
         self._threshold = None
         if classifier.rejection == "threshold":
             thr = classifier.threshold_
             self._threshold = (
-                _log(thr.startprob_),
-                _log(thr.transmat_),
+                np.ascontiguousarray(safe_log(thr.startprob_), dtype=np.float64),
+                np.ascontiguousarray(safe_log(thr.transmat_), dtype=np.float64),
                 np.zeros(thr.n_states),
             )
         self._log_prior = np.asarray(classifier.log_prior_, dtype=np.float64)

@@ -128,9 +128,9 @@ class KernelAdapter:
     ops = ("score", "viterbi", "posteriors")
 
     def __init__(self, params: dict[str, np.ndarray], X: np.ndarray, lengths):
-        from bayes_intent.hmm import _kernels
+        from bayes_intent.hmm import kernels
 
-        self.k = _kernels
+        self.k = kernels
         K = params["transmat"].shape[0]
         with np.errstate(divide="ignore"):
             self.log_start = np.log(params["startprob"])

@@ -11,7 +11,8 @@ from pytensor.gradient import verify_grad
 
 from bayes_intent.bayes.hmm_model import build_bayesian_hmm, model_info
 from bayes_intent.bayes.hmm_op import HMMLogLikOp, hmm_loglik, scan_loglik
-from bayes_intent.hmm import GaussianHMM, _kernels_ref
+from bayes_intent.hmm import GaussianHMM
+from bayes_intent.hmm.kernels import reference
 from bayes_intent.hmm.topology import left_right
 
 K, N = 3, 23
@@ -40,7 +41,7 @@ def _fn(builder, mode, lend):
 def test_value_matches_reference_kernels_and_scan(structural):
     lpi, la, ll = _params(np.random.default_rng(0), structural)
     lend = np.array([0.0, 0.0, -np.inf]) if structural else np.zeros(K)
-    want = _kernels_ref.score(lpi, la, lend, ll, BOUNDS).sum()
+    want = reference.score(lpi, la, lend, ll, BOUNDS).sum()
     op = _fn(hmm_loglik, "FAST_COMPILE", lend)(lpi, la, ll)
     sc = _fn(scan_loglik, "FAST_COMPILE", lend)(lpi, la, ll)
     assert op[0] == pytest.approx(want, abs=1e-10)
@@ -112,6 +113,31 @@ def test_numba_mode_uses_registered_kernel():
     assert out[0] == pytest.approx(ref[0], abs=1e-10)
 
 
+@pytest.mark.parametrize("k", [3, 12, 30])
+def test_numba_mode_runs_the_fast_kernels_and_matches_the_numpy_reference(k):
+    # many sequences (the lane passes), a left-right model (the sparse, certified route) and
+    # a state count beyond the lanes: every statistic the gradient uses, against NumPy
+    from pytensor.link.numba.dispatch import numba_funcify
+
+    rng = np.random.default_rng(40 + k)
+    A = np.triu(rng.dirichlet(np.ones(k), k)) * np.tri(k, k, 2).T
+    A /= A.sum(1, keepdims=True)
+    with np.errstate(divide="ignore"):
+        lpi, la = np.log(np.eye(k)[0]), np.log(A)
+    lengths = rng.integers(k, 4 * k, size=11)
+    bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    ll = rng.normal(scale=2.0, size=(bounds[-1], k))
+    lend = np.zeros(k)
+    op = HMMLogLikOp(tuple(bounds.tolist()), tuple(lend.tolist()))
+    node = op.make_node(pt.dvector(), pt.dmatrix(), pt.dmatrix())
+    value, start, trans, gamma = numba_funcify(op, node)(lpi, la, ll)
+    want = reference.posteriors(lpi, la, lend, ll, bounds)
+    assert float(value) == pytest.approx(want.log_prob.sum(), rel=1e-10)
+    np.testing.assert_allclose(gamma, want.gamma, atol=1e-9)
+    np.testing.assert_allclose(trans, want.trans_counts, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(start, want.start_counts, atol=1e-9)
+
+
 def test_op_rejects_bad_inputs():
     op = HMMLogLikOp((0, 3), (0.0, 0.0))
     with pytest.raises(TypeError, match="HMMLogLikOp takes log_startprob"):
@@ -137,10 +163,10 @@ def test_bounds_as_input_serve_any_segmentation(mode):
     for g, want in zip(got, static, strict=True):
         np.testing.assert_allclose(g, want, atol=1e-12)
     for other in ([0, N], [0, 1, 2, N], [0, 11, N]):
-        ref = _kernels_ref.score(lpi, la, lend, ll, np.array(other)).sum()
+        ref = reference.score(lpi, la, lend, ll, np.array(other)).sum()
         assert fn(lpi, la, ll, np.array(other))[0] == pytest.approx(ref, abs=1e-10)
     # short data: the same function, fewer rows
-    ref = _kernels_ref.score(lpi, la, lend, ll[:7], np.array([0, 3, 7])).sum()
+    ref = reference.score(lpi, la, lend, ll[:7], np.array([0, 3, 7])).sum()
     assert fn(lpi, la, ll[:7], np.array([0, 3, 7]))[0] == pytest.approx(ref, abs=1e-10)
     op = HMMLogLikOp(None, tuple(lend.tolist()))
     verify_grad(

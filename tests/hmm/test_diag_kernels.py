@@ -16,10 +16,11 @@ import pytest
 from scipy.stats import norm
 from sklearn.mixture._gaussian_mixture import _estimate_gaussian_parameters
 
-from bayes_intent.hmm import GaussianHMM
+from bayes_intent.hmm import GaussianHMM, kernels
 from bayes_intent.hmm.emissions import GaussianEmission
 from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.kernels import buffers
 
 SEED = 20260613
 
@@ -186,13 +187,12 @@ def test_short_sequences_are_still_rejected_when_shorter_than_n_states():
 
 def test_fit_retains_large_work_buffers_across_iterations_only(monkeypatch):
     # every buffer counts as "large" here: without retention each iteration would allocate
-    from bayes_intent.hmm import _kernels
 
-    monkeypatch.setattr(_kernels, "SCRATCH_KEEP", 64)
+    monkeypatch.setattr(buffers, "SCRATCH_KEEP", 64)
     calls = []
-    real = _kernels.aligned_empty
-    monkeypatch.setattr(_kernels, "aligned_empty", lambda shape: calls.append(shape) or real(shape))
-    _kernels.release_scratch()
+    real = kernels.aligned_empty
+    monkeypatch.setattr(buffers, "aligned_empty", lambda shape: calls.append(shape) or real(shape))
+    kernels.release_buffers()
     model, X, lengths = _model(4, 3, SEED + 7)
     history = {}
     for n_iter in (1, 5):
@@ -203,6 +203,6 @@ def test_fit_retains_large_work_buffers_across_iterations_only(monkeypatch):
         fitted.fit(X, lengths)
         history[n_iter] = (len(calls), fitted.monitor_.history)
         # freed when the fit returns
-        assert all(b.shape[0] <= 64 for b in getattr(_kernels._TLS, "pool", {}).values())
+        assert all(b.shape[0] <= 64 for b in getattr(buffers._TLS, "pool", {}).values())
     assert history[5][0] == history[1][0]  # no allocation per extra iteration
     assert history[5][1][0] == history[1][1][0]

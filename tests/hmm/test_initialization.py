@@ -19,6 +19,7 @@ from bayes_intent.hmm.initialization import (
     uniform_segmentation,
     viterbi_resegmentation,
 )
+from bayes_intent.hmm.kmeans import assign, seed_plus_plus
 
 
 def blobs(rng, n=150):
@@ -147,8 +148,6 @@ def test_importing_the_hmm_package_stays_light():
 def test_compiled_assignment_matches_brute_force_and_sklearn(n, d, k):
     from sklearn.metrics import pairwise_distances_argmin_min
 
-    from bayes_intent.hmm._kernels_kmeans import assign
-
     rng = np.random.default_rng(n + d + k)
     z = rng.normal(size=(n, d))
     centroids = rng.normal(size=(k, d))
@@ -168,7 +167,6 @@ def test_compiled_assignment_matches_brute_force_and_sklearn(n, d, k):
 
 
 def test_lloyd_fixed_point_matches_sklearn_and_tol_stops_close_to_it():
-    from bayes_intent.hmm._kernels_kmeans import assign
     from bayes_intent.hmm.initialization import _lloyd
 
     rng = np.random.default_rng(4)
@@ -196,7 +194,6 @@ def test_kmeans_tol_message():
 
 
 def test_compiled_kmeans_plus_plus_draws_rows_by_squared_distance():
-    from bayes_intent.hmm._kernels_kmeans import seed_plus_plus
 
     rng = np.random.default_rng(8)
     z = rng.normal(size=(300, 3))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bayes_intent.hmm import _kernels
+from bayes_intent.hmm import kernels
 
 K, N = 3, 10
 
@@ -23,13 +23,13 @@ def _args(bounds=(0, 4, N), n_rows=N):
 def _calls():
     """Every public kernel, as a function of the five common arguments."""
     return {
-        "score": _kernels.score,
-        "forward": _kernels.forward,
-        "backward": _kernels.backward,
-        "posteriors": _kernels.posteriors,
-        "posteriors_into": lambda *a: _kernels.posteriors_into(*a, np.zeros(a[3].shape)),
-        "viterbi": _kernels.viterbi,
-        "sample_paths": lambda *a: _kernels.sample_paths(*a, np.full((2, a[3].shape[0]), 0.5)),
+        "score": kernels.score,
+        "forward": kernels.forward,
+        "backward": kernels.backward,
+        "posteriors": kernels.posteriors,
+        "posteriors_into": lambda *a: kernels.posteriors_into(*a, np.zeros(a[3].shape)),
+        "viterbi": kernels.viterbi,
+        "sample_paths": lambda *a: kernels.sample_paths(*a, np.full((2, a[3].shape[0]), 0.5)),
     }
 
 
@@ -68,19 +68,19 @@ def test_every_kernel_accepts_valid_bounds_of_other_integer_dtypes(kernel):
 def test_bounds_wider_than_int64_are_refused():
     lpi, la, lend, ll, _ = _args()
     with pytest.raises(ValueError, match="`bounds` must fit in int64"):
-        _kernels.score(lpi, la, lend, ll, np.array([0, 2**63, N], dtype=np.uint64))
+        kernels.score(lpi, la, lend, ll, np.array([0, 2**63, N], dtype=np.uint64))
 
 
 def test_float_bounds_are_refused():
     lpi, la, lend, ll, b = _args()
     with pytest.raises(TypeError, match="`bounds` must be a 1-D array of integer offsets"):
-        _kernels.score(lpi, la, lend, ll, b.astype(float))
+        kernels.score(lpi, la, lend, ll, b.astype(float))
 
 
 def test_two_dimensional_bounds_are_refused():
     lpi, la, lend, ll, b = _args()
     with pytest.raises(ValueError, match="`bounds` must be 1-D; got shape"):
-        _kernels.score(lpi, la, lend, ll, b[None, :])
+        kernels.score(lpi, la, lend, ll, b[None, :])
 
 
 @pytest.mark.parametrize(
@@ -105,16 +105,16 @@ def test_shapes_must_agree_on_the_number_of_states(which, bad, message):
 def test_non_numeric_parameters_are_refused():
     lpi, la, lend, ll, b = _args()
     with pytest.raises(TypeError, match="`log_transmat` must be a real float64 array"):
-        _kernels.score(lpi, la.astype(str), lend, ll, b)
+        kernels.score(lpi, la.astype(str), lend, ll, b)
 
 
 def test_non_contiguous_and_other_float_inputs_give_the_same_results():
     # converted once at the boundary: the compiled code only ever sees C-contiguous float64
     lpi, la, lend, ll, b = _args()
-    want = _kernels.posteriors(lpi, la, lend, ll, b)
+    want = kernels.posteriors(lpi, la, lend, ll, b)
     wide = np.zeros((N, 2 * K))
     wide[:, ::2] = ll
-    got = _kernels.posteriors(
+    got = kernels.posteriors(
         lpi.tolist(), np.asfortranarray(la), lend.astype(np.float32), wide[:, ::2], b
     )
     for g, w in zip(got, want, strict=True):
@@ -124,22 +124,22 @@ def test_non_contiguous_and_other_float_inputs_give_the_same_results():
 def test_uniforms_must_match_the_rows():
     lpi, la, lend, ll, b = _args()
     with pytest.raises(ValueError, match=r"`uniforms` must have shape \(n_draws, 10\)"):
-        _kernels.sample_paths(lpi, la, lend, ll, b, np.full((2, N - 1), 0.5))
+        kernels.sample_paths(lpi, la, lend, ll, b, np.full((2, N - 1), 0.5))
 
 
 def test_posteriors_buffer_must_match_log_lik():
     lpi, la, lend, ll, b = _args()
     with pytest.raises(ValueError, match=r"`gamma` must be a C-contiguous float64 array of shape"):
-        _kernels.posteriors_into(lpi, la, lend, ll, b, np.zeros((N - 1, K)))
+        kernels.posteriors_into(lpi, la, lend, ll, b, np.zeros((N - 1, K)))
 
 
 def test_bounds_fault_locates_the_first_fault():
-    assert _kernels.bounds_fault(np.array([0, 3, 5]), 5) == -1
-    assert _kernels.bounds_fault(np.array([0, 3, 5]), 6) == 2
-    assert _kernels.bounds_fault(np.array([0, 3, 3, 5]), 5) == 2
-    assert _kernels.bounds_fault(np.array([2, 3, 5]), 5) == 0
-    assert _kernels.bounds_fault(np.array([0]), 0) == 0
-    assert _kernels.bounds_fault(np.zeros(0, dtype=np.int64), 0) == 0
+    assert kernels.bounds_fault(np.array([0, 3, 5]), 5) == -1
+    assert kernels.bounds_fault(np.array([0, 3, 5]), 6) == 2
+    assert kernels.bounds_fault(np.array([0, 3, 3, 5]), 5) == 2
+    assert kernels.bounds_fault(np.array([2, 3, 5]), 5) == 0
+    assert kernels.bounds_fault(np.array([0]), 0) == 0
+    assert kernels.bounds_fault(np.zeros(0, dtype=np.int64), 0) == 0
 
 
 # --- the streaming entries check their arrays against the model too -----------------------
@@ -147,7 +147,7 @@ def test_bounds_fault_locates_the_first_fault():
 
 def _carry_params(k=3):
     la = np.log(np.full((k, k), 1.0 / k))
-    return _kernels.forward_carry_params(np.log(np.full(k, 1.0 / k)), la)
+    return kernels.forward_carry_params(np.log(np.full(k, 1.0 / k)), la)
 
 
 def test_forward_carry_refuses_a_chunk_of_other_width():
@@ -155,43 +155,43 @@ def test_forward_carry_refuses_a_chunk_of_other_width():
     with pytest.raises(
         ValueError, match=r"`log_lik` must be a C-contiguous float64 array .*3 columns"
     ):
-        _kernels.forward_carry(params, np.zeros((4, 2)), np.zeros(3), False, np.zeros((4, 3)))
+        kernels.forward_carry(params, np.zeros((4, 2)), np.zeros(3), False, np.zeros((4, 3)))
 
 
 def test_forward_carry_refuses_a_carry_of_other_length():
     params = _carry_params(3)
     with pytest.raises(ValueError, match=r"`carry` must be a C-contiguous float64 array"):
-        _kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(5), True, np.zeros((4, 3)))
+        kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(5), True, np.zeros((4, 3)))
 
 
 def test_forward_carry_refuses_an_output_of_other_rows():
     params = _carry_params(3)
     with pytest.raises(ValueError, match=r"`filtered` must have the rows of `log_lik` \(4\)"):
-        _kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(3), False, np.zeros((2, 3)))
+        kernels.forward_carry(params, np.zeros((4, 3)), np.zeros(3), False, np.zeros((2, 3)))
 
 
 def _models_params(m=2, k=3):
     lpi = np.log(np.full((m, k), 1.0 / k))
     la = np.log(np.full((m, k, k), 1.0 / k))
-    return _kernels.score_models_params(lpi, la, np.zeros((m, k)))
+    return kernels.score_models_params(lpi, la, np.zeros((m, k)))
 
 
 def test_score_models_refuses_bounds_past_the_rows():
     with pytest.raises(ValueError, match=r"`bounds` must be offsets 0 < ... < 6"):
-        _kernels.score_models(
+        kernels.score_models(
             _models_params(), np.zeros((1, 6, 3)), np.array([0, 4, 9]), np.zeros(2, np.int64)
         )
 
 
 def test_score_models_refuses_a_group_outside_the_matrices():
     with pytest.raises(ValueError, match=r"`group` must give each of the 2 models"):
-        _kernels.score_models(
+        kernels.score_models(
             _models_params(), np.zeros((1, 6, 3)), np.array([0, 6]), np.array([0, 1])
         )
 
 
 def test_score_models_refuses_matrices_of_other_states():
     with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_groups, n_rows, 3\)"):
-        _kernels.score_models(
+        kernels.score_models(
             _models_params(), np.zeros((1, 6, 4)), np.array([0, 6]), np.zeros(2, np.int64)
         )

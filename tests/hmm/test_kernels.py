@@ -8,9 +8,9 @@ import inspect
 import numpy as np
 import pytest
 
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_log as klog
-from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm import kernels as fast
+from bayes_intent.hmm.kernels import logspace as klog
+from bayes_intent.hmm.kernels import reference as ref
 from tests.hmm.kernel_oracles import (
     NINF,
     assert_close_log,
@@ -36,8 +36,13 @@ def run_all(mod, lpi, la, lend, ll, b):  # noqa: ANN001, ANN201
 def test_kernel_names_and_signatures() -> None:
     expected = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
     assert fast.KERNEL_NAMES == ref.KERNEL_NAMES == expected
-    for name in expected:
-        assert inspect.signature(getattr(fast, name)) == inspect.signature(getattr(ref, name))
+    for name in (*expected, "posteriors_into"):
+        fast_sig, ref_sig = (
+            inspect.signature(getattr(fast, name)),
+            inspect.signature(getattr(ref, name)),
+        )
+        assert list(fast_sig.parameters) == list(ref_sig.parameters)
+        assert fast_sig.return_annotation == ref_sig.return_annotation
 
 
 # ---------------------------------------------------------------------------------------

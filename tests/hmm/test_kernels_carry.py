@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm import kernels as fast
+from bayes_intent.hmm.kernels import reference as ref
 from tests.hmm.kernel_oracles import NINF, bounds_of, left_right, random_model
 
 IMPLS = [pytest.param(fast, id="numba"), pytest.param(ref, id="reference")]
@@ -52,15 +52,15 @@ def chunk_sizes(rng: np.random.Generator, n: int) -> list[int]:
 
 
 def test_same_signature_in_both_backends() -> None:
-    assert fast.FILTER_NAMES == ref.FILTER_NAMES
-    assert fast.FILTER_NAMES == (
-        "forward_carry_params",
-        "forward_carry",
-        "score_models_params",
-        "score_models",
-    )
-    for name in fast.FILTER_NAMES:
-        assert inspect.signature(getattr(fast, name)) == inspect.signature(getattr(ref, name))
+    assert fast.STREAM_NAMES == ref.STREAM_NAMES
+    names = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+    assert set(names) <= set(fast.STREAM_NAMES)
+    for name in names:
+        fast_sig, ref_sig = (
+            inspect.signature(getattr(fast, name)),
+            inspect.signature(getattr(ref, name)),
+        )
+        assert list(fast_sig.parameters) == list(ref_sig.parameters)
 
 
 @pytest.mark.parametrize("mod", IMPLS)

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 from numba import njit
 
-from bayes_intent.hmm import _kernels_ref
-from bayes_intent.hmm._kernels_drivers import model
-from bayes_intent.hmm._kernels_scaled import forward_seq
-from bayes_intent.hmm._kernels_simd import VW, aligned_full
-from bayes_intent.hmm._kernels_simd_small import smooth8
+from bayes_intent.hmm import kernels
+from bayes_intent.hmm.kernels import buffers, reference
+from bayes_intent.hmm.kernels.drivers import model
+from bayes_intent.hmm.kernels.scaled import forward_seq
+from bayes_intent.hmm.kernels.simd.primitives import VW, aligned_full
+from bayes_intent.hmm.kernels.simd.small import smooth8
 
 
 @njit(error_model="numpy")
@@ -58,7 +59,7 @@ def test_smooth8_touches_only_the_k_rows_of_its_count_output(k, left_right):
     assert poison[k * VW :].tobytes() == np.full(poison.size - k * VW, -0.0).tobytes()
     # the counts and posteriors themselves agree with the NumPy reference
     bounds = np.array([0, ll.shape[0]], dtype=np.int64)
-    _, ref_gamma, ref_trans, _ = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
+    _, ref_gamma, ref_trans, _ = reference.posteriors(lpi, la, lend, ll, bounds)
     trans = a_p[:, :k] * poison[: k * VW].reshape(k, VW)[:, :k]
     np.testing.assert_allclose(trans, ref_trans, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(gamma, ref_gamma, rtol=1e-10, atol=1e-12)
@@ -66,7 +67,6 @@ def test_smooth8_touches_only_the_k_rows_of_its_count_output(k, left_right):
 
 def test_reused_work_buffers_carry_nothing_between_calls():
     """Work buffers are kept per thread; a call must not read what an earlier one left."""
-    from bayes_intent.hmm import _kernels
 
     rng = np.random.default_rng(3)
     for k, n_seq in ((3, 9), (12, 4), (5, 1)):
@@ -76,31 +76,30 @@ def test_reused_work_buffers_carry_nothing_between_calls():
         lend = np.zeros(k)
         bounds = np.concatenate([[0], np.cumsum(rng.integers(5, 60, size=n_seq))]).astype(np.int64)
         ll = rng.normal(size=(int(bounds[-1]), k))
-        want = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
-        want_path = _kernels_ref.viterbi(lpi, la, lend, ll, bounds)[1]
-        _kernels.posteriors(lpi, la, lend, ll, bounds)  # fills the pool at these sizes
-        for buf in _kernels._TLS.pool.values():
+        want = reference.posteriors(lpi, la, lend, ll, bounds)
+        want_path = reference.viterbi(lpi, la, lend, ll, bounds)[1]
+        kernels.posteriors(lpi, la, lend, ll, bounds)  # fills the pool at these sizes
+        for buf in buffers._TLS.pool.values():
             buf.fill(np.nan)  # what a stale buffer could hold at worst
-        got = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        got = kernels.posteriors(lpi, la, lend, ll, bounds)
         for g, w in zip(got, want, strict=True):
             np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
-        for buf in _kernels._TLS.pool.values():
+        for buf in buffers._TLS.pool.values():
             buf.fill(np.nan)
-        np.testing.assert_array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
-        filtered = _kernels.forward(lpi, la, lend, ll, bounds)[1]
+        np.testing.assert_array_equal(kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
+        filtered = kernels.forward(lpi, la, lend, ll, bounds)[1]
         np.testing.assert_allclose(
-            filtered, _kernels_ref.forward(lpi, la, lend, ll, bounds)[1], rtol=1e-10, atol=1e-12
+            filtered, reference.forward(lpi, la, lend, ll, bounds)[1], rtol=1e-10, atol=1e-12
         )
     from bayes_intent.hmm import release_buffers  # the public name
 
     release_buffers()
-    assert _kernels._TLS.pool == {}
-    np.testing.assert_array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
+    assert buffers._TLS.pool == {}
+    np.testing.assert_array_equal(kernels.viterbi(lpi, la, lend, ll, bounds)[1], want_path)
 
 
 def test_posteriors_into_writes_every_row_whatever_the_buffer_held():
     """EM passes a reused, unzeroed buffer: every path must write every row of it."""
-    from bayes_intent.hmm import _kernels
     from tests.hmm.kernel_oracles import NINF, bounds_of, left_right, random_model
 
     rng = np.random.default_rng(11)
@@ -114,9 +113,9 @@ def test_posteriors_into_writes_every_row_whatever_the_buffer_held():
         ll = rng.normal(scale=float(rng.choice([1.0, 30.0, 300.0])), size=(int(bounds[-1]), k))
         if k > 1:
             ll[rng.random(ll.shape) < 0.1] = NINF  # includes impossible sequences
-        want = _kernels.posteriors(lpi, la, lend, ll, bounds)
+        want = kernels.posteriors(lpi, la, lend, ll, bounds)
         gamma = np.full(ll.shape, np.nan)
-        got = _kernels.posteriors_into(lpi, la, lend, ll, bounds, gamma)
+        got = kernels.posteriors_into(lpi, la, lend, ll, bounds, gamma)
         assert got[1] is gamma
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
@@ -124,47 +123,45 @@ def test_posteriors_into_writes_every_row_whatever_the_buffer_held():
 
 def test_sparse_score_in_blocks_of_sequences(monkeypatch: pytest.MonkeyPatch) -> None:
     """Sparse models score through the posteriors pass, a block of sequences at a time."""
-    from bayes_intent.hmm import _kernels
     from tests.hmm.kernel_oracles import assert_close_log, bounds_of, random_model
 
     rng = np.random.default_rng(21)
-    monkeypatch.setattr(_kernels, "RATIO_SCORE_ROWS", 100)  # blocks of a few sequences
+    monkeypatch.setattr(kernels, "RATIO_SCORE_ROWS", 100)  # blocks of a few sequences
     for k in (3, 8, 12):
         lpi, la, lend = random_model(rng, k, sparse=True, end="exit")
         assert np.isneginf(la).any()
         # one sequence longer than a block, short ones sharing blocks
         bounds = bounds_of([250, *rng.integers(1, 60, size=12), 101])
         ll = rng.normal(scale=3.0, size=(int(bounds[-1]), k))
-        want = _kernels_ref.score(lpi, la, lend, ll, bounds)
-        assert_close_log(_kernels.score(lpi, la, lend, ll, bounds), want, 1e-10, 1e-10)
+        want = reference.score(lpi, la, lend, ll, bounds)
+        assert_close_log(kernels.score(lpi, la, lend, ll, bounds), want, 1e-10, 1e-10)
         # the bookkeeping forward pass gives the same values
         out = np.zeros(bounds.shape[0] - 1)
-        _kernels._score_all(lpi, la, lend, ll, bounds, out)
+        kernels._score_all(lpi, la, lend, ll, bounds, out)
         assert_close_log(out, want, 1e-10, 1e-10)
 
 
 def test_retain_scratch_keeps_large_buffers_only_inside_the_block(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from bayes_intent.hmm import _kernels
     from tests.hmm.kernel_oracles import bounds_of, random_model
 
     rng = np.random.default_rng(22)
-    monkeypatch.setattr(_kernels, "SCRATCH_KEEP", 64)  # every buffer here counts as large
+    monkeypatch.setattr(buffers, "SCRATCH_KEEP", 64)  # every buffer here counts as large
     lpi, la, lend = random_model(rng, 12)
     bounds = bounds_of([300, 200])
     ll = rng.normal(size=(500, 12))
-    want = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
-    _kernels.release_scratch()
-    _kernels.posteriors(lpi, la, lend, ll, bounds)
-    assert _kernels._TLS.pool == {}  # allocated per call
-    with _kernels.retain_scratch():
-        with _kernels.retain_scratch():
-            _kernels.posteriors(lpi, la, lend, ll, bounds)
-        kept = {name: buf.shape[0] for name, buf in _kernels._TLS.pool.items()}
+    want = reference.posteriors(lpi, la, lend, ll, bounds)
+    kernels.release_buffers()
+    kernels.posteriors(lpi, la, lend, ll, bounds)
+    assert buffers._TLS.pool == {}  # allocated per call
+    with kernels.retain_buffers():
+        with kernels.retain_buffers():
+            kernels.posteriors(lpi, la, lend, ll, bounds)
+        kept = {name: buf.shape[0] for name, buf in buffers._TLS.pool.items()}
         assert {"emis", "alpha", "norm"} <= set(kept)  # the inner block's exit freed nothing
-        got = _kernels.posteriors(lpi, la, lend, ll, bounds)
-        assert {name: buf.shape[0] for name, buf in _kernels._TLS.pool.items()} == kept
+        got = kernels.posteriors(lpi, la, lend, ll, bounds)
+        assert {name: buf.shape[0] for name, buf in buffers._TLS.pool.items()} == kept
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-10, atol=1e-12)
-    assert _kernels._TLS.pool == {}
+    assert buffers._TLS.pool == {}

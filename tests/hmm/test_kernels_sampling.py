@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm import kernels as fast
+from bayes_intent.hmm.kernels import reference as ref
 from tests.hmm.kernel_oracles import NINF, bounds_of, left_right, random_model
 
 N_DRAWS = 20_000

@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_log as klog
-from bayes_intent.hmm import _kernels_ref as ref
-from bayes_intent.hmm._kernels import _model
-from bayes_intent.hmm._kernels_drivers import DROP_MIN_K
-from bayes_intent.hmm._kernels_scaled import RATIO_TOL, XI_BLOCK, forward_seq, smooth_seq
-from bayes_intent.hmm._kernels_simd import aligned_empty
+from bayes_intent.hmm import kernels as fast
+from bayes_intent.hmm.kernels import logspace as klog
+from bayes_intent.hmm.kernels import reference as ref
+from bayes_intent.hmm.kernels.constants import DROP_MIN_K, RATIO_TOL, XI_BLOCK
+from bayes_intent.hmm.kernels.drivers import model as _model
+from bayes_intent.hmm.kernels.scaled import forward_seq, smooth_seq
+from bayes_intent.hmm.kernels.simd.primitives import aligned_empty
 from tests.hmm.kernel_oracles import (
     NINF,
     assert_close_log,
@@ -363,7 +363,7 @@ def test_wide_emission_range_many_states() -> None:
 def test_flush_subnormals_section() -> None:
     from numba import njit
 
-    from bayes_intent.hmm._kernels_simd import _X86, flush_subnormals, restore_fp
+    from bayes_intent.hmm.kernels.simd.primitives import _X86, flush_subnormals, restore_fp
 
     @njit
     def products(x, y):  # noqa: ANN001, ANN202

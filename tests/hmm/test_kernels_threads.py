@@ -8,7 +8,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from bayes_intent.hmm import _kernels, _kernels_ref
+from bayes_intent.hmm import kernels
+from bayes_intent.hmm.kernels import buffers, reference
 
 
 def _model(k, left_right):
@@ -28,17 +29,17 @@ def test_repeated_calls_in_worker_threads_match_the_reference(k, left_right):
     rng = np.random.default_rng(1)
     bounds = np.array([0, 40, 85, 130, 400], dtype=np.int64)
     ll = rng.normal(size=(400, k))
-    ref = _kernels_ref.posteriors(lpi, la, lend, ll, bounds)
-    ref_path = _kernels_ref.viterbi(lpi, la, lend, ll, bounds)[1]
+    ref = reference.posteriors(lpi, la, lend, ll, bounds)
+    ref_path = reference.viterbi(lpi, la, lend, ll, bounds)[1]
 
     def run(_):
         worst = 0.0
         for _ in range(6):
-            out = _kernels.posteriors(lpi, la, lend, ll, bounds)
+            out = kernels.posteriors(lpi, la, lend, ll, bounds)
             worst = max(
                 worst, *(float(np.max(np.abs(a - b))) for a, b in zip(out, ref, strict=True))
             )
-            assert np.array_equal(_kernels.viterbi(lpi, la, lend, ll, bounds)[1], ref_path)
+            assert np.array_equal(kernels.viterbi(lpi, la, lend, ll, bounds)[1], ref_path)
         return worst
 
     main = run(0)
@@ -129,17 +130,16 @@ def test_concurrent_fits_match_serial_fits():
 
 
 def test_estimator_results_ignore_stale_work_buffers():
-    from bayes_intent.hmm import _kernels
 
     model = _estimators()[0]
     X, _ = model.sample(700, random_state=1)
     lengths = [300, 400]
     want = _answers(model, X, lengths)
-    assert "loglik" in _kernels._TLS.pool  # the estimator used the pooled buffer
-    for buf in _kernels._TLS.pool.values():
+    assert "loglik" in buffers._TLS.pool  # the estimator used the pooled buffer
+    for buf in buffers._TLS.pool.values():
         buf.fill(np.nan)  # what a stale buffer could hold at worst
     got = _answers(model, X[:300], lengths[:1])  # smaller: a view of the same buffer
     np.testing.assert_allclose(got[0], want[0][:300], atol=1e-9)
-    _kernels.release_scratch()
+    kernels.release_buffers()
     for g, w in zip(_answers(model, X, lengths), want, strict=True):
         np.testing.assert_array_equal(g, w)

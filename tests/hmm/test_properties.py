@@ -20,7 +20,8 @@ from scipy.special import logsumexp
 from scipy.stats import norm
 
 import bayes_intent
-from bayes_intent.hmm import CategoricalHMM, GaussianHMM, _kernels, _kernels_ref
+from bayes_intent.hmm import CategoricalHMM, GaussianHMM, kernels
+from bayes_intent.hmm.kernels import reference
 from bayes_intent.hmm.topology import Topology, ergodic, left_right, linear
 
 from .kernel_oracles import assert_close_log, bounds_of, log
@@ -86,10 +87,10 @@ def _forward_oracle(lpi, la, lend, ll, bounds) -> np.ndarray:
 def test_score_equals_log_space_forward(problem):
     lpi, la, lend, ll, bounds, _ = problem
     want = _forward_oracle(lpi, la, lend, ll, bounds)
-    assert_close_log(_kernels.score(lpi, la, lend, ll, bounds), want, rtol=1e-9, atol=1e-9)
-    assert_close_log(_kernels.forward(lpi, la, lend, ll, bounds)[0], want, rtol=1e-9, atol=1e-9)
-    assert_close_log(_kernels.posteriors(lpi, la, lend, ll, bounds)[0], want, 1e-9, 1e-9)
-    assert_close_log(_kernels_ref.score(lpi, la, lend, ll, bounds), want, rtol=1e-9, atol=1e-9)
+    assert_close_log(kernels.score(lpi, la, lend, ll, bounds), want, rtol=1e-9, atol=1e-9)
+    assert_close_log(kernels.forward(lpi, la, lend, ll, bounds)[0], want, rtol=1e-9, atol=1e-9)
+    assert_close_log(kernels.posteriors(lpi, la, lend, ll, bounds)[0], want, 1e-9, 1e-9)
+    assert_close_log(reference.score(lpi, la, lend, ll, bounds), want, rtol=1e-9, atol=1e-9)
 
 
 @SETTINGS
@@ -115,7 +116,7 @@ def test_estimator_score_equals_forward_over_gaussian_log_densities(problem, n_f
 @given(problems())
 def test_posteriors_are_distributions_and_counts_add_up(problem):
     lpi, la, lend, ll, bounds, _ = problem
-    log_prob, gamma, trans, start = _kernels.posteriors(lpi, la, lend, ll, bounds)
+    log_prob, gamma, trans, start = kernels.posteriors(lpi, la, lend, ll, bounds)
     assert not np.isnan(gamma).any() and not np.isnan(trans).any()
     lengths = np.diff(bounds)
     possible = np.isfinite(log_prob)
@@ -130,7 +131,7 @@ def test_posteriors_are_distributions_and_counts_add_up(problem):
     for n in np.flatnonzero(possible):
         one = bounds[n : n + 2] - bounds[n]
         rows = slice(int(bounds[n]), int(bounds[n + 1]))
-        _, _, t_n, _ = _kernels.posteriors(lpi, la, lend, ll[rows], one)
+        _, _, t_n, _ = kernels.posteriors(lpi, la, lend, ll[rows], one)
         np.testing.assert_allclose(t_n.sum(), lengths[n] - 1, atol=1e-10)
         assert (t_n[np.isneginf(la)] == 0).all()
 
@@ -143,7 +144,7 @@ def test_posteriors_are_distributions_and_counts_add_up(problem):
 def test_viterbi_equals_the_best_enumerated_path(problem):
     lpi, la, lend, ll, bounds, _ = problem
     k = ll.shape[1]
-    log_prob, path = _kernels.viterbi(lpi, la, lend, ll, bounds)
+    log_prob, path = kernels.viterbi(lpi, la, lend, ll, bounds)
     for n, (s, e) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
         seq = ll[s:e]
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
-from bayes_intent.hmm import _kernels, _kernels_ref
+from bayes_intent.hmm import kernels
+from bayes_intent.hmm.kernels import reference
 from bayes_intent.network import compile_network, free_network, linear_network
 
 from .conftest import random_unit
@@ -64,11 +65,11 @@ def test_viterbi_equals_brute_force_and_expanded_hmm(rng, grammar, skip):
         # second oracle: null nodes eliminated, ordinary HMM viterbi / forward of the core kernels
         bounds = np.array([0, n_frames], dtype=np.int64)
         ls, lt, le = net.expand("max")
-        lp, path = _kernels.viterbi(ls, lt, le, ll[:, net.state_col].copy(), bounds)
+        lp, path = kernels.viterbi(ls, lt, le, ll[:, net.state_col].copy(), bounds)
         assert np.isclose(lp[0], res.log_prob)
         np.testing.assert_array_equal(path, res.state_path)
         ls, lt, le = net.expand("sum")
-        total = _kernels_ref.score(ls, lt, le, ll[:, net.state_col].copy(), bounds)
+        total = reference.score(ls, lt, le, ll[:, net.state_col].copy(), bounds)
         assert np.isclose(total[0], logsumexp(scores))
 
 
@@ -152,7 +153,7 @@ def test_forced_alignment_equals_best_segmentation(rng):
         u = units[name]
         ls, lt, lx = u.log_params()
         ll = u.emission.log_likelihood(X[a:b])
-        lp, _ = _kernels_ref.viterbi(
+        lp, _ = reference.viterbi(
             ls, lt, lx, np.ascontiguousarray(ll), np.array([0, b - a], dtype=np.int64)
         )
         return lp[0]

@@ -4,8 +4,8 @@ from scipy.special import logsumexp
 from scipy.stats import multivariate_normal
 
 from bayes_intent.evaluation import as_events, spotting_scores
-from bayes_intent.hmm import _kernels_ref
 from bayes_intent.hmm.emissions import GaussianEmission
+from bayes_intent.hmm.kernels import reference
 from bayes_intent.network import (
     GestureSpotter,
     UnitHMM,
@@ -91,7 +91,7 @@ def test_merged_hmm_equals_compiled_loop_network(rng):
         scores, _ = brute_force(net, net.log_likelihood(X), net.arc_weights(pen))
         assert np.isclose(lp, scores.max())
         ll = np.ascontiguousarray(merged.emission.log_likelihood(X))
-        total = _kernels_ref.score(mls, mlt, mle, ll, np.array([0, n_frames], dtype=np.int64))
+        total = reference.score(mls, mlt, mle, ll, np.array([0, n_frames], dtype=np.int64))
         assert np.isclose(total[0], logsumexp(scores))
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from bayes_intent.hmm import GaussianHMM, left_right
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm import kernels as fast
 from bayes_intent.hmm.emissions import GaussianEmission
+from bayes_intent.hmm.kernels import reference as ref
 from bayes_intent.network import GestureSpotter, UnitHMM, compile_network, free_network
 from bayes_intent.network._decode import network_viterbi
 from bayes_intent.online.decoder import OnlineDecoder
@@ -74,7 +74,8 @@ def test_viterbi_chunk_continues_the_one_shot_kernel(mod, k, sparse):
 def test_viterbi_chunk_signatures_agree():
     import inspect
 
-    assert fast.STREAM_NAMES == ref.STREAM_NAMES == ("viterbi_chunk",)
+    assert fast.STREAM_NAMES == ref.STREAM_NAMES
+    assert "viterbi_chunk" in fast.STREAM_NAMES
     assert inspect.signature(fast.viterbi_chunk) == inspect.signature(ref.viterbi_chunk)
 
 

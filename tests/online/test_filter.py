@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 
 from bayes_intent.exceptions import ConvergenceWarning, NotFittedError
 from bayes_intent.hmm import GMMHMM, HMM, CategoricalHMM, GaussianHMM
-from bayes_intent.hmm import _kernels as fast
-from bayes_intent.hmm import _kernels_ref as ref
+from bayes_intent.hmm import kernels as fast
 from bayes_intent.hmm.emissions import TiedMixtureEmission
+from bayes_intent.hmm.kernels import reference as ref
 from bayes_intent.hmm.topology import left_right
 from bayes_intent.network import compile_network
 from bayes_intent.online import OnlineFilter

@@ -1,4 +1,4 @@
-"""Lane-parallel kernels beyond the straight-line ones of ``_kernels_lanes``.
+"""Lane-parallel kernels beyond the straight-line ones of ``simd.lanes8``.
 
 * :func:`score_lanes`: eight sequences at once for any k (states in run-time loops),
   which turns the per-step matrix-vector products of 8 sequences into one blocked
@@ -15,13 +15,14 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
-from bayes_intent.hmm._kernels_lane_ir import (
+from bayes_intent.hmm.kernels.constants import SMIN
+from bayes_intent.hmm.kernels.simd.ir import (
     _gather,
     _splat_any,
     finish_lane_forward,
     lane_forward_args,
 )
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.simd.primitives import (
     _F64,
     _I32,
     _I64,
@@ -52,8 +53,6 @@ def _emit_transfer_lanes(
     builder, k, chains, pip, ap, lda, base, ldl, starts, lens, tmax, up, lp, failp
 ):  # noqa: ANN001, ANN202, E501
     """One pass over the rows for some chains of :func:`transfer_lanes8` (compile-time k)."""
-    from bayes_intent.hmm._kernels_scaled import SMIN  # avoid an import cycle
-
     one = _cvec(1.0)
     zero = _cvec(0.0)
     true8 = ir.Constant(_VB, [1] * VW)
@@ -224,8 +223,6 @@ def _emit_lanes_forward(builder, head, bp, store=None):  # noqa: ANN001, ANN202
     (``(>= tmax, kp, 8)``; emission rows ``j >= k`` are not written), the step factors
     ``[t, lane]`` and the final ``c_end[lane]``.
     """
-    from bayes_intent.hmm._kernels_scaled import SMIN  # avoid an import cycle
-
     k, kp, pip, adata, lda, endp, base, ldl, starts, lens, tmax, resp, failp = head
     one, zero = _cvec(1.0), _cvec(0.0)
     true8 = ir.Constant(_VB, [1] * VW)

@@ -1,10 +1,10 @@
 """IR helpers shared by the fused and lane-parallel HMM kernels (compile time only).
 
 Across-lane gathers and scatters, masked row stores, the argument unpacking and the end
-of the lane-parallel forward passes, and a descending loop, used by ``_kernels_simd_small``
-(k <= 8, one sequence) and the eight-sequence kernels of ``_kernels_lanes``,
-``_kernels_lanes_generic`` and ``_kernels_lanes_smooth``.  The vector primitives they build
-on are in ``_kernels_simd`` (whose caching caveat applies here too).
+of the lane-parallel forward passes, and a descending loop, used by ``simd.small``
+(k <= 8, one sequence) and the eight-sequence kernels of ``simd.lanes8``,
+``simd.lanes`` and ``simd.lanes_smooth``.  The vector primitives they build
+on are in ``simd.primitives`` (whose caching caveat applies here too).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import numpy as np
 from llvmlite import ir
 from numba.core import cgutils
 
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.constants import CEND_MIN
+from bayes_intent.hmm.kernels.simd.primitives import (
     _F64,
     _I32,
     _I64,
@@ -125,8 +126,6 @@ def finish_lane_forward(builder, var, u_end, failv, failp, resp, cend_ptr=None):
     ``prod`` / ``pexp`` (normalizer product as mantissa and binary exponent); `u_end` is
     ``sum_j u_j * end_j``.  Writes ``c_end`` to `cend_ptr` when given.
     """
-    from bayes_intent.hmm._kernels_scaled import CEND_MIN  # avoid an import cycle
-
     c_end = builder.fdiv(u_end, builder.load(var["s1"]))
     if cend_ptr is not None:
         _vstore(builder, c_end, cend_ptr, _I64(0))

@@ -1,8 +1,8 @@
 """Lane-parallel backward pass and expected counts for any number of states.
 
-:func:`smooth_lanes` follows a ``_kernels_lanes_generic.forward_lanes`` call: eight
+:func:`smooth_lanes` follows a ``simd.lanes.forward_lanes`` call: eight
 sequences of similar length, one per vector lane, states in runtime loops.  It is the
-per-sequence ``_kernels_scaled.smooth_seq`` recursion (same scaling, drops, identity
+per-sequence ``scaled.smooth_seq`` recursion (same scaling, drops, identity
 check and ratio product) with every vector operation applied to 8 sequences at once, so
 the matrix-vector products of a step become one blocked product.  The expected counts
 ``sum_t r_t w_{t+1}^T`` are accumulated afterwards over blocks of time steps with the
@@ -15,12 +15,13 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
-from bayes_intent.hmm._kernels_lane_ir import (
+from bayes_intent.hmm.kernels.constants import ZTOL
+from bayes_intent.hmm.kernels.simd.ir import (
     _scatter,
     _splat_any,
     count_down,
 )
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.simd.primitives import (
     _I64,
     _VB,
     _VD,
@@ -112,7 +113,6 @@ def smooth_lanes(
     )  # fmt: skip
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        from bayes_intent.hmm._kernels_scaled import ZTOL  # avoid an import cycle
 
         sa = signature.args
         aarr = _arr(context, builder, sa[0], args[0])

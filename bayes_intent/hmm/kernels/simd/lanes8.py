@@ -5,7 +5,7 @@ needs a horizontal reduction or a broadcast, and the 8 recursions overlap instea
 each waiting on its own dependency chain.  The code is emitted straight-line for each
 k in 1..8 (dispatch at run time).  Lanes whose sequence has ended keep their values;
 a lane that fails a precision check is reported and rerun one sequence at a time.
-Numerics and checks are those of ``_kernels_scaled`` and ``forward8``.
+Numerics and checks are those of ``kernels.scaled`` and ``forward8``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
-from bayes_intent.hmm._kernels_lane_ir import (
+from bayes_intent.hmm.kernels.constants import SMIN, ZTOL
+from bayes_intent.hmm.kernels.simd.ir import (
     _gather,
     _scatter,
     _splat_any,
@@ -23,7 +24,7 @@ from bayes_intent.hmm._kernels_lane_ir import (
     finish_lane_forward,
     lane_forward_args,
 )
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.simd.primitives import (
     _I64,
     _VB,
     _VD,
@@ -52,8 +53,6 @@ def _emit_score_lanes(builder, k, pip, ap, lda, endp, base, ldl, starts, lens, t
     filtered vectors ``[t, j, lane]``, shifted emissions ``[t, j, lane]``, step factors
     ``[t, lane]`` and the final ``c_end[lane]``.
     """
-    from bayes_intent.hmm._kernels_scaled import SMIN  # avoid an import cycle
-
     one = _cvec(1.0)
     zero = _cvec(0.0)
 
@@ -324,8 +323,6 @@ def _emit_smooth_lanes(
     builder, k, ap, lda, endp, gbase, ldg, starts, lens, tmax, ga, ge, gc, cep, mp, failp, rpp
 ):  # noqa: ANN001, ANN202, E501
     """Lane-parallel backward pass (see :func:`smooth_lanes8`) for compile-time k."""
-    from bayes_intent.hmm._kernels_scaled import ZTOL  # avoid an import cycle
-
     one = _cvec(1.0)
     zero = _cvec(0.0)
     true8 = ir.Constant(_VB, [1] * VW)
@@ -427,7 +424,7 @@ def smooth_lanes8(
     Writes ``gamma`` rows of every lane with ``fail[l] == 0`` and sets
     ``m_lanes[i, j, l] = sum_t r_t[i] w_{t+1}[j]`` (0 for failed lanes); lanes failing
     the identity check get ``fail[l] = 1`` and must be recomputed.  ``rprod[l]`` (8,)
-    receives the product of lane l's identity ratios (see ``_kernels_scaled``).
+    receives the product of lane l's identity ratios (see ``kernels.scaled``).
     """
     sig = types.void(
         a_p, end_p, starts, lens, types.int64, ga, ge, gc, c_end, gamma, m_lanes, fail, rprod

@@ -3,7 +3,7 @@
 With at most 8 states a state vector is one register, the transition matrix is 8
 registers, and the whole time loop can run without touching memory except for the
 emission rows and what must be stored.  The recursions and checks are exactly those of
-``_kernels_scaled`` (see there for the numerics); these kernels only remove the
+``kernels.scaled`` (see there for the numerics); these kernels only remove the
 per-step loads, stores and loop overheads that dominate for small models.
 """
 
@@ -14,12 +14,13 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 
-from bayes_intent.hmm._kernels_lane_ir import (
+from bayes_intent.hmm.kernels.constants import CEND_MIN, SMIN, ZTOL
+from bayes_intent.hmm.kernels.simd.ir import (
     _bcast_lane,
     _log,
     _masked_store,
 )
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.simd.primitives import (
     _F64,
     _I64,
     _VD,
@@ -48,7 +49,7 @@ def forward8(
 ):  # noqa: ANN001, ANN201, E501
     """Scaled forward pass over rows ``[s, f)`` for ``k <= 8`` with everything in registers.
 
-    Same semantics as the dense path of ``_kernels_scaled.forward_seq`` (normalization
+    Same semantics as the dense path of ``scaled.forward_seq`` (normalization
     every other step by the sum from two steps back, products below TINY dropped, sums
     below ``SMIN`` rejected).  Returns ``log p(x, end)``, or NaN when the pass cannot
     certify full precision; ``res[0]`` receives ``c_end = sum(alpha_{f-1} * end)``.
@@ -61,7 +62,6 @@ def forward8(
     )  # noqa: E501
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        from bayes_intent.hmm._kernels_scaled import CEND_MIN, SMIN  # avoid an import cycle
 
         sa = signature.args
         pip = _ptr(context, builder, sa[0], args[0], _I64(0))
@@ -268,7 +268,7 @@ def viterbi8(typingctx, lpi_p, la_p, ll, s, f, back, d_last):  # noqa: ANN001, A
 
 @intrinsic
 def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_out):  # noqa: ANN001, ANN201
-    """Backward pass of ``_kernels_scaled.smooth_seq`` for ``k <= 8``, in registers.
+    """Backward pass of ``scaled.smooth_seq`` for ``k <= 8``, in registers.
 
     Reads the stored shifted emissions / filtered rows / step factors of rows ``[s, f)``
     (buffer rows 0..f-s-1), writes ``gamma[s:f]`` and adds ``sum_t r_t w_{t+1}^T`` to
@@ -279,7 +279,6 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
     sig = types.float64(at_p, end_p, i64, i64, types.float64, e_buf, al_buf, c_buf, gamma, m_out)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        from bayes_intent.hmm._kernels_scaled import ZTOL  # avoid an import cycle
 
         sa = signature.args
         aarr = _arr(context, builder, sa[0], args[0])

@@ -20,14 +20,14 @@ Conventions
 * Nothing here uses "no infinities" fast-math: -inf and exact zeros pass through.
 
 This module holds the building blocks and the per-sequence primitives; the scaffolding
-shared by the fused kernels is in ``_kernels_lane_ir``, and the fused kernels themselves are
-in ``_kernels_simd_small`` (k <= 8, one sequence), ``_kernels_lanes`` (k <= 8, eight
-sequences), ``_kernels_lanes_generic`` and ``_kernels_lanes_smooth`` (any k, eight
+shared by the fused kernels is in ``simd.ir``, and the fused kernels themselves are
+in ``simd.small`` (k <= 8, one sequence), ``simd.lanes8`` (k <= 8, eight
+sequences), ``simd.lanes`` and ``simd.lanes_smooth`` (any k, eight
 sequences).
 
 Caching caveat: numba's on-disk cache of a function is keyed on that function's own
 source file, not on the files of the intrinsics it inlines.  After editing any of these
-modules, delete the ``__pycache__/_kernels*.nbi`` / ``.nbc`` files of this package (an
+modules, delete the ``__pycache__/*.nbi`` / ``.nbc`` files of this package (an
 installed release is unaffected: all files change together).
 """
 
@@ -44,6 +44,8 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic as _numba_intrinsic
 
+from bayes_intent.hmm.kernels.constants import EXP_FLOOR, TINY
+
 
 def intrinsic(fn: Callable[..., Any]) -> Any:
     """``numba.extending.intrinsic``, typed as Any (its call signature drops `typingctx`)."""
@@ -52,16 +54,6 @@ def intrinsic(fn: Callable[..., Any]) -> Any:
 
 VW = 8
 """Vector width in doubles (one 512-bit register)."""
-
-TINY = 1e-250
-"""Products below this (in per-step normalized units) are dropped to exact zero.
-
-Keeping every stored probability either 0 or >= TINY keeps the arithmetic out of the
-slow subnormal range; the kernels account for what is dropped (see ``_kernels_scaled``).
-"""
-
-EXP_FLOOR = -700.0
-"""Arguments below this give exp = 0 (``exp(-700) ~ 1e-304``, still a normal number)."""
 
 _F64 = ir.DoubleType()
 _I64 = ir.IntType(64)

@@ -1,4 +1,4 @@
-"""Plain NumPy log-space reference for the HMM kernels (same API as ``_kernels``).
+"""Plain NumPy log-space reference for the HMM kernels (the same contract as ``kernels``).
 
 Written to be obviously right rather than fast: one sequence at a time, one time step
 at a time, every sum a :func:`scipy.special.logsumexp`.  Used as an oracle in tests.
@@ -6,23 +6,59 @@ at a time, every sum a :func:`scipy.special.logsumexp`.  Used as an oracle in te
 
 from __future__ import annotations
 
+import contextlib
+from typing import NamedTuple
+
 import numpy as np
 from scipy.special import logsumexp
 
-KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
-
-STREAM_NAMES = ("viterbi_chunk",)
-
-FILTER_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
+from bayes_intent.hmm.kernels.contract import (
+    BUFFER_NAMES,
+    KERNEL_NAMES,
+    STREAM_NAMES,
+    ChunkViterbi,
+    Filtered,
+    Posteriors,
+    ViterbiPath,
+)
 
 __all__ = [
     "KERNEL_NAMES",
     "STREAM_NAMES",
-    "FILTER_NAMES",
-    *KERNEL_NAMES,
-    *STREAM_NAMES,
-    *FILTER_NAMES,
+    "BUFFER_NAMES",
+    "LogCarryParams",
+    "LogModelBank",
+    "score",
+    "forward",
+    "backward",
+    "posteriors",
+    "posteriors_into",
+    "viterbi",
+    "sample_paths",
+    "viterbi_chunk",
+    "forward_carry_params",
+    "forward_carry",
+    "score_models_params",
+    "score_models",
+    "buffer",
+    "release_buffers",
+    "retain_buffers",
 ]
+
+
+class LogCarryParams(NamedTuple):
+    """The model of :func:`forward_carry`: its log parameters themselves."""
+
+    log_startprob: np.ndarray
+    log_transmat: np.ndarray
+
+
+class LogModelBank(NamedTuple):
+    """The models of :func:`score_models`: their stacked log parameters themselves."""
+
+    log_startprobs: np.ndarray
+    log_transmats: np.ndarray
+    log_endprobs: np.ndarray
 
 
 def _segments(bounds: np.ndarray) -> list[tuple[int, int]]:
@@ -59,7 +95,7 @@ def score(
     log_lik: np.ndarray,
     bounds: np.ndarray,
 ) -> np.ndarray:
-    """Log probability of each sequence (see ``_kernels.score``)."""
+    """Log probability of each sequence (see ``kernels.score``)."""
     with _silence():
         return np.array(
             [
@@ -75,8 +111,8 @@ def forward(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Log probabilities and filtered probabilities (see ``_kernels.forward``)."""
+) -> Filtered:
+    """Log probabilities and filtered probabilities (see ``kernels.forward``)."""
     filtered = np.zeros(log_lik.shape)
     log_prob = []
     with _silence():
@@ -86,7 +122,7 @@ def forward(
             ok = np.isfinite(norm[:, 0])
             filtered[s:f][ok] = np.exp(alpha[ok] - norm[ok])
             log_prob.append(logsumexp(alpha[-1] + log_endprob))
-    return np.array(log_prob), filtered
+    return Filtered(np.array(log_prob), filtered)
 
 
 def backward(
@@ -96,7 +132,7 @@ def backward(
     log_lik: np.ndarray,
     bounds: np.ndarray,
 ) -> np.ndarray:
-    """Log backward variables (see ``_kernels.backward``)."""
+    """Log backward variables (see ``kernels.backward``)."""
     out = np.empty(log_lik.shape)
     with _silence():
         for s, f in _segments(bounds):
@@ -110,8 +146,8 @@ def posteriors(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Smoothed posteriors and expected counts (see ``_kernels.posteriors``)."""
+) -> Posteriors:
+    """Smoothed posteriors and expected counts (see ``kernels.posteriors``)."""
     k = log_startprob.shape[0]
     gamma = np.zeros(log_lik.shape)
     trans = np.zeros((k, k))
@@ -131,7 +167,21 @@ def posteriors(
             for t in range(f - s - 1):
                 xi = alpha[t][:, None] + log_transmat + (ll[t + 1] + beta[t + 1])[None, :] - lp
                 trans += np.exp(xi)
-    return np.array(log_prob), gamma, trans, start
+    return Posteriors(np.array(log_prob), gamma, trans, start)
+
+
+def posteriors_into(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+    gamma: np.ndarray,
+) -> Posteriors:
+    """:func:`posteriors` copying the posteriors into `gamma` (``kernels.posteriors_into``)."""
+    out = posteriors(log_startprob, log_transmat, log_endprob, log_lik, bounds)
+    gamma[...] = out.gamma
+    return out._replace(gamma=gamma)
 
 
 def _viterbi_step(
@@ -149,8 +199,8 @@ def viterbi(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Most probable path, first maximal state on ties (see ``_kernels.viterbi``)."""
+) -> ViterbiPath:
+    """Most probable path, first maximal state on ties (see ``kernels.viterbi``)."""
     path = np.empty(log_lik.shape[0], dtype=np.int64)
     log_prob = []
     for s, f in _segments(bounds):
@@ -171,7 +221,7 @@ def viterbi(
         for t in range(f - s - 1, 0, -1):
             z = int(back[t, z])
             path[s + t - 1] = z
-    return np.array(log_prob), path
+    return ViterbiPath(np.array(log_prob), path)
 
 
 def viterbi_chunk(
@@ -181,8 +231,8 @@ def viterbi_chunk(
     scores: np.ndarray,
     offset: float,
     start: bool,
-) -> tuple[np.ndarray, float, np.ndarray]:
-    """:func:`viterbi` over the next rows of a stream (see ``_kernels.viterbi_chunk``).
+) -> ChunkViterbi:
+    """:func:`viterbi` over the next rows of a stream (see ``kernels.viterbi_chunk``).
 
     The scores here are absolute, so the offset is passed through unchanged.
     """
@@ -193,7 +243,7 @@ def viterbi_chunk(
         if not np.any(delta > -np.inf):
             break  # the stream is impossible: its later rows keep -1
         back[t], delta = _viterbi_step(delta, log_transmat, log_lik[t])
-    return delta, float(offset), back
+    return ChunkViterbi(delta, float(offset), back)
 
 
 def sample_paths(
@@ -204,7 +254,7 @@ def sample_paths(
     bounds: np.ndarray,
     uniforms: np.ndarray,
 ) -> np.ndarray:
-    """Forward-filter backward-sample with the given uniforms (see ``_kernels.sample_paths``)."""
+    """Forward-filter backward-sample with the given uniforms (see ``kernels.sample_paths``)."""
     paths = np.empty(uniforms.shape, dtype=np.int64)
     with _silence():
         for s, f in _segments(bounds):
@@ -236,19 +286,19 @@ def _inverse_cdf(w: np.ndarray, u: float) -> int:
     return idx
 
 
-def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> tuple:
-    """The log parameters themselves (see ``_kernels.forward_carry_params``)."""
-    return (log_startprob, log_transmat)
+def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> LogCarryParams:
+    """The log parameters themselves (see ``kernels.forward_carry_params``)."""
+    return LogCarryParams(log_startprob, log_transmat)
 
 
 def forward_carry(
-    params: tuple,
+    params: LogCarryParams,
     log_lik: np.ndarray,
     carry: np.ndarray,
     started: bool,
     filtered: np.ndarray,
 ) -> float:
-    """Continue a log-space forward pass over a chunk (see ``_kernels.forward_carry``)."""
+    """Continue a log-space forward pass over a chunk (see ``kernels.forward_carry``)."""
     log_startprob, log_transmat = params
     if log_lik.shape[0] == 0:
         return 0.0
@@ -268,17 +318,35 @@ def forward_carry(
 
 def score_models_params(
     log_startprobs: np.ndarray, log_transmats: np.ndarray, log_endprobs: np.ndarray
-) -> tuple:
-    """The stacked log parameters themselves (see ``_kernels.score_models_params``)."""
-    return (log_startprobs, log_transmats, log_endprobs)
+) -> LogModelBank:
+    """The stacked log parameters themselves (see ``kernels.score_models_params``)."""
+    return LogModelBank(log_startprobs, log_transmats, log_endprobs)
 
 
 def score_models(
-    params: tuple, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
+    params: LogModelBank, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
 ) -> np.ndarray:
-    """Every sequence under every model, one :func:`score` each (see ``_kernels``)."""
+    """Every sequence under every model, one :func:`score` each (see ``kernels``)."""
     lpis, las, lends = params
     return np.stack(
         [score(lpis[m], las[m], lends[m], log_lik[group[m]], bounds) for m in range(len(group))],
         axis=1,
     )
+
+
+# ---------------------------------------------------------------------------------------
+# work buffers: the reference keeps none, so every request is a fresh array
+
+
+def buffer(name: str, rows: int, cols: int) -> np.ndarray:
+    """A fresh (rows, cols) array (1-D of length `rows` if ``cols = 0``); `name` is ignored."""
+    return np.empty((rows, cols) if cols else rows)
+
+
+def release_buffers() -> None:
+    """Nothing to free (see ``kernels.release_buffers``)."""
+
+
+def retain_buffers() -> contextlib.AbstractContextManager[None]:
+    """A block that changes nothing (see ``kernels.retain_buffers``)."""
+    return contextlib.nullcontext()

@@ -7,7 +7,7 @@ product that falls below ``TINY`` (1e-250 of the step's scale) is set to 0 so th
 recursions never turn subnormal (the expected-count products of two such values run with
 flush-to-zero, see :func:`smooth_seq`).  Each function returns ``ok = False`` when it
 cannot guarantee a result as exact as the log-space recursion; the caller then reruns
-that sequence with ``_kernels_log``.
+that sequence with ``kernels.logspace``.
 
 Why dropping tiny products is safe, and when it is not
 -------------------------------------------------------
@@ -63,9 +63,20 @@ import math
 import numpy as np
 from numba import njit
 
-from bayes_intent.hmm._kernels_log import inverse_cdf
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.constants import (
+    ABSORB,
+    BOUND_FLUSH,
+    CEND_MIN,
+    CMIN,
+    DTOL,
+    EXP_FLUSH_BOUND,
+    SAMPLE_MIN,
+    SMIN,
     TINY,
+    ZTOL,
+)
+from bayes_intent.hmm.kernels.logspace import inverse_cdf
+from bayes_intent.hmm.kernels.simd.primitives import (
     VW,
     add_row_shift,
     argmax_sum,
@@ -79,22 +90,7 @@ from bayes_intent.hmm._kernels_simd import (
     vecmat,
     vecmat_add_strided,
 )
-from bayes_intent.hmm._kernels_simd_small import forward8, viterbi8
-
-DENSE_MIN = 1e-30
-TRANS_DROP = 1e-58  # transitions below this are bounded, not multiplied (see model())
-CMIN = 1e-200
-SMIN = 1e-150
-CEND_MIN = 1e-200
-DTOL = 1e-13
-ABSORB = 1e-30
-ZTOL = 1e-8
-RATIO_TOL = 1e-11  # sparse models: bound on |prod of identity ratios - 1| (docstring)
-RATIO_CMIN = 1e-100  # sparse models: smallest step factor for which that bound holds
-EXP_FLUSH_BOUND = 1e-304  # > exp(-700): bound on a flushed shifted emission
-SAMPLE_MIN = 1e-200
-BOUND_FLUSH = 1e-260  # smallest dropped-mass bound entry kept (relative to the step's mass)
-XI_BLOCK = 64  # time steps per block of the transition-count product
+from bayes_intent.hmm.kernels.simd.small import forward8, viterbi8
 
 _NINF = -np.inf
 
@@ -213,7 +209,7 @@ def forward_seq(
         Track dropped mass (transition matrix with entries below ``DENSE_MIN``).
     a_drop : ndarray of shape (kp,)
         Per-step bound of the mass carried by transitions left out of `a_p` (see
-        ``_kernels_drivers.model``); zero when none are.
+        ``drivers.model``); zero when none are.
     e_buf : ndarray of shape (>= f - s, kp) or (1, kp)
         Receives the shifted emissions ``e_t`` in row ``t - s`` if `store_e`, else row 0
         is reused.
@@ -512,7 +508,7 @@ def viterbi_steps(
     receive the new relative scores.  Returns the last row's maximum and the offset
     (``mx = -inf`` as soon as every state is impossible; later rows are then not written).
     :func:`viterbi_seq` runs a whole sequence through it, and a stream runs its chunks
-    through it one after the other (``_kernels.viterbi_chunk``), so both do the same
+    through it one after the other (``kernels.viterbi_chunk``), so both do the same
     arithmetic in the same order.
     """
     k = ll.shape[1]

@@ -1,7 +1,7 @@
 """Log-space (exact, slower) per-sequence HMM recursions, compiled with numba.
 
 These are the fallback used for a sequence whose scaled-probability pass reports
-precision trouble (see ``_kernels_scaled``), and a second implementation for the
+precision trouble (see ``kernels.scaled``), and a second implementation for the
 tests.  Every quantity is a natural log; -inf marks a structural zero and never
 produces NaN: a log-sum-exp whose terms are all -inf is -inf.
 
@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bayes_intent.hmm._kernels_simd import fexp
+from bayes_intent.hmm.kernels.simd.primitives import fexp
 
 _NINF = -np.inf
 
@@ -210,7 +210,7 @@ def viterbi_log_seq(
 ) -> float:
     """Plain max-plus Viterbi over rows ``[s, f)``; first maximal state wins ties.
 
-    A test oracle: the production kernel is ``_kernels_scaled.viterbi_seq``.
+    A test oracle: the production kernel is ``scaled.viterbi_seq``.
     """
     k = lpi.shape[0]
     n = f - s

@@ -4,48 +4,45 @@ For each call the parameters are converted once to padded, aligned probability-s
 arrays (:func:`model`).  Then, per operation:
 
 * several sequences: eight sequences of similar length per lane-parallel pass, with
-  the states unrolled for k <= 8 (``_kernels_lanes``) and in runtime loops for
-  posteriors up to 24 states and for dense scores of any k (``_kernels_lanes_generic``,
-  ``_kernels_lanes_smooth``); very small models on long sequences: 8 chunks at once;
+  the states unrolled for k <= 8 (``simd.lanes8``) and in runtime loops for
+  posteriors up to 24 states and for dense scores of any k (``simd.lanes``,
+  ``simd.lanes_smooth``); very small models on long sequences: 8 chunks at once;
 * otherwise one sequence at a time through the scaled recursions of
-  ``_kernels_scaled`` (which use the fused k <= 8 kernels of ``_kernels_simd_small``);
+  ``kernels.scaled`` (which use the fused k <= 8 kernels of ``simd.small``);
 * a sequence that any fast path cannot certify is redone in log space
-  (``_kernels_log``).
+  (``kernels.logspace``).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from bayes_intent.hmm._kernels_lanes import (
-    forward_lanes8,
-    score_lanes8,
-    smooth_lanes8,
-    viterbi_lanes8,
+from bayes_intent.hmm.kernels.constants import (
+    CEND_MIN,
+    CHUNK_MIN,
+    DENSE_MIN,
+    DROP_MIN_K,
+    DTOL,
+    LANE_MAX_T,
+    LANES_KP_MAX,
+    LANES_MIN,
+    LANES_MIN_GENERIC,
+    RATIO_CMIN,
+    RATIO_TOL,
+    TRANS_DROP,
+    XI_BLOCK,
 )
-from bayes_intent.hmm._kernels_lanes_generic import (
-    TRANSFER_MAX_K,
-    forward_lanes,
-    score_lanes,
-    transfer_lanes8,
-)
-from bayes_intent.hmm._kernels_lanes_smooth import smooth_lanes
-from bayes_intent.hmm._kernels_log import (
+from bayes_intent.hmm.kernels.logspace import (
     _lse_shifted,
     backward_log_seq,
     forward_log_seq,
     posteriors_log_seq,
     sample_log_seq,
 )
-from bayes_intent.hmm._kernels_scaled import (
-    CEND_MIN,
-    DENSE_MIN,
-    DTOL,
-    RATIO_CMIN,
-    RATIO_TOL,
-    TRANS_DROP,
-    XI_BLOCK,
+from bayes_intent.hmm.kernels.scaled import (
     beta_seq,
     forward_seq,
     sample_seq,
@@ -53,7 +50,20 @@ from bayes_intent.hmm._kernels_scaled import (
     viterbi_seq,
     viterbi_steps,
 )
-from bayes_intent.hmm._kernels_simd import (
+from bayes_intent.hmm.kernels.simd.lanes import (
+    TRANSFER_MAX_K,
+    forward_lanes,
+    score_lanes,
+    transfer_lanes8,
+)
+from bayes_intent.hmm.kernels.simd.lanes8 import (
+    forward_lanes8,
+    score_lanes8,
+    smooth_lanes8,
+    viterbi_lanes8,
+)
+from bayes_intent.hmm.kernels.simd.lanes_smooth import smooth_lanes
+from bayes_intent.hmm.kernels.simd.primitives import (
     VW,
     add_row_shift,
     aligned_full,
@@ -61,10 +71,7 @@ from bayes_intent.hmm._kernels_simd import (
     flush_subnormals,
     restore_fp,
 )
-from bayes_intent.hmm._kernels_simd_small import smooth8
-
-DROP_MIN_K = 40
-"""Fewest states for which transitions below ``TRANS_DROP`` are left out (see `model`)."""
+from bayes_intent.hmm.kernels.simd.small import smooth8
 
 
 @njit(cache=True, error_model="numpy")
@@ -129,27 +136,6 @@ def _score_one(pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_ro
     if not ok:
         lp = forward_log_seq(lpi, la_t, lend, ll, s, f, np.zeros((1, ll.shape[1])), False)
     return lp
-
-
-CHUNK_MIN = 4096
-"""Sequences at least this long (k <= 5, dense) are scored as 8 chunks in parallel."""
-LANES_MIN = 3
-"""Fewest sequences worth a lane-parallel pass; fewer run one at a time."""
-LANE_MAX_T = 16384
-"""Longer sequences run one at a time in posteriors / Viterbi (bounds the lane buffers)."""
-LANES_MIN_GENERIC = 6
-"""Fewest sequences worth a posteriors lane pass with more than 8 states.
-
-A pass costs the same however many of its 8 lanes are used; with more than 8 states it is
-only 1.1-2x faster than 8 sequences one at a time, so fewer than 6 run one at a time.
-"""
-LANES_KP_MAX = 24
-"""Posteriors of models with up to this many (padded) states run eight sequences per pass.
-
-Measured against one sequence at a time (CPU time, 8-200 sequences of 50-12,000 rows):
-1.4-2x faster at 9-16 states, 1.1-1.7x at 20-24, 0.9-1.1x at 32 (no padding to save and
-lane buffers beyond L2).
-"""
 
 
 @njit(cache=True, error_model="numpy")
@@ -329,7 +315,7 @@ def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
 
 @njit(cache=True, error_model="numpy")
 def _ratios_certify(c_buf, n, rprod):  # noqa: ANN001, ANN202
-    """Whether a sparse model's dense pass is exact enough (see ``_kernels_scaled``)."""
+    """Whether a sparse model's dense pass is exact enough (see ``kernels.scaled``)."""
     if not (abs(rprod - 1.0) <= RATIO_TOL):
         return False
     for r in range(n):
@@ -350,45 +336,66 @@ def _smooth(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, wo
     return smooth_seq(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
 
 
-@njit(cache=True, error_model="numpy")
-def _posteriors_one(  # noqa: ANN202
-    pi_p,
-    a_p,
-    at_p,
-    at_full,
-    end_p,
-    sparse,
-    a_drop,
-    lpi,
-    la,
-    la_t,
-    lend,
-    ll,
-    s,
-    f,  # noqa: ANN001
-    gamma,
-    trans,
-    start,
-    m_tot,
-    m_full,
-    e_buf,
-    al_buf,
-    c_buf,
-    m_seq,
-    rt,
-    work,
-    score_only,
-    e_row,  # noqa: ANN001
-):
-    """One sequence: scaled pass, else log space.  Returns log p.
+class PosteriorsModel(NamedTuple):
+    """The model of one posteriors call, in every form the per-sequence passes read.
 
-    Sparse models first run the dense recursions, certified by the identity ratios with
-    every transition in the backward pass (counts into `m_full`), then the dropped-mass
-    bookkeeping (counts into `m_tot`).  With `score_only` (only log p is wanted) a
+    ``pi_p, a_p, at_p, end_p, sparse, a_drop`` come from :func:`model`; ``at_full`` is
+    the transposed transition matrix with every transition kept (``at_p`` itself when none
+    was dropped); ``lpi, la, la_t, lend`` are the log parameters of the log-space fallback.
+    """
+
+    pi_p: np.ndarray
+    a_p: np.ndarray
+    at_p: np.ndarray
+    at_full: np.ndarray
+    end_p: np.ndarray
+    sparse: bool
+    a_drop: np.ndarray
+    lpi: np.ndarray
+    la: np.ndarray
+    la_t: np.ndarray
+    lend: np.ndarray
+
+
+class PosteriorsWork(NamedTuple):
+    """Outputs and work arrays of one posteriors call, shared by its sequences.
+
+    ``gamma, trans, start`` receive the results (the log-space fallback adds its counts to
+    ``trans`` directly); ``m_tot`` / ``m_full`` collect the scaled passes' count sums
+    (bookkept and certified dense route), ``m_seq`` one sequence's; the rest are the
+    per-sequence buffers of the scaled recursions.
+    """
+
+    gamma: np.ndarray
+    trans: np.ndarray
+    start: np.ndarray
+    m_tot: np.ndarray
+    m_full: np.ndarray
+    m_seq: np.ndarray
+    e_buf: np.ndarray
+    al_buf: np.ndarray
+    c_buf: np.ndarray
+    rt: np.ndarray
+    work: np.ndarray
+    e_row: np.ndarray
+
+
+@njit(cache=True, error_model="numpy")
+def _posteriors_one(md, wk, ll, s, f, score_only):  # noqa: ANN001, ANN202
+    """One sequence (rows `s` to `f` of `ll`): scaled pass, else log space.  Returns log p.
+
+    `md` is the call's `PosteriorsModel`, `wk` its `PosteriorsWork` (results accumulate
+    there).  Sparse models first run the dense recursions, certified by the identity
+    ratios with every transition in the backward pass (counts into ``wk.m_full``), then the
+    dropped-mass bookkeeping (counts into ``wk.m_tot``).  With `score_only` (only log p is wanted) a
     sequence the ratios do not certify goes to the bookkeeping forward pass alone.
     """
     k = ll.shape[1]
     n = f - s
+    pi_p, a_p, at_p, at_full, end_p = md.pi_p, md.a_p, md.at_p, md.at_full, md.end_p
+    sparse, a_drop = md.sparse, md.a_drop
+    gamma, start, m_seq, rt, work = wk.gamma, wk.start, wk.m_seq, wk.rt, wk.work
+    e_buf, al_buf, c_buf = wk.e_buf, wk.al_buf, wk.c_buf
     if sparse:
         fp_state = flush_subnormals()
         ok, lp, c_end = forward_seq(
@@ -399,25 +406,26 @@ def _posteriors_one(  # noqa: ANN202
             rp = _smooth(at_full, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work)
         restore_fp(fp_state)
         if rp > 0.0 and _ratios_certify(c_buf, n, rp):
-            m_full += m_seq
+            wk.m_full[:, :] += m_seq
             for j in range(k):
                 start[j] += gamma[s, j]
             return lp + np.log(rp)
         if score_only:
             return _score_one(
-                pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_row, work
-            )
+                pi_p, a_p, end_p, sparse, a_drop, md.lpi, md.la_t, md.lend, ll, s, f, wk.e_row,
+                work,
+            )  # fmt: skip
     ok, lp, c_end = forward_seq(
         pi_p, a_p, end_p, ll, s, f, sparse, a_drop, e_buf, True, al_buf, True, c_buf, work
     )
     if ok:
         ok = _smooth(at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work) > 0.0
     if ok:
-        m_tot += m_seq
+        wk.m_tot[:, :] += m_seq
         for j in range(k):
             start[j] += gamma[s, j]
         return lp
-    return posteriors_log_seq(lpi, la, la_t, lend, ll, s, f, gamma, trans, start)
+    return posteriors_log_seq(md.lpi, md.la, md.la_t, md.lend, ll, s, f, gamma, wk.trans, start)
 
 
 @njit(cache=True, error_model="numpy")
@@ -459,16 +467,16 @@ def _posteriors_all(  # noqa: ANN202
     e_buf = e_flat[: t_max * kp].reshape((t_max, kp))
     al_buf = al_flat[: t_max * kp].reshape((t_max, kp))
     c_buf = c_flat[:t_max]
+    md = PosteriorsModel(pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend)
+    wk = PosteriorsWork(
+        gamma, trans, start, m_tot, m_full, m_seq, e_buf, al_buf, c_buf, rt, work, e_row
+    )
     if t_lane == 0:
         for n in range(nseq):
-            log_prob[n] = _posteriors_one(
-                pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
-                bounds[n], bounds[n + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
-                c_buf, m_seq, rt, work, score_only, e_row,
-            )  # fmt: skip
+            log_prob[n] = _posteriors_one(md, wk, ll, bounds[n], bounds[n + 1], score_only)
     else:
         # eight sequences of similar length per pass, one per lane (sparse models are
-        # certified by their identity ratios, see _kernels_scaled)
+        # certified by their identity ratios, see kernels.scaled)
         ga = al_flat[: t_lane * kp * VW].reshape((t_lane, kp, VW))
         ge = e_flat[: t_lane * kp * VW].reshape((t_lane, kp, VW))
         gc = c_flat[: t_lane * VW].reshape((t_lane, VW))
@@ -485,11 +493,7 @@ def _posteriors_all(  # noqa: ANN202
         first = 0
         while first < nseq and lens[order[first]] > t_lane:
             q = order[first]
-            log_prob[q] = _posteriors_one(
-                pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend, ll,
-                bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf, al_buf,
-                c_buf, m_seq, rt, work, score_only, e_row,
-            )  # fmt: skip
+            log_prob[q] = _posteriors_one(md, wk, ll, bounds[q], bounds[q + 1], score_only)
             first += 1
         lanes_min = LANES_MIN if kp == VW else LANES_MIN_GENERIC
         for g in range(first, nseq, VW):
@@ -497,11 +501,7 @@ def _posteriors_all(  # noqa: ANN202
             if nl < lanes_min:
                 for lane in range(nl):
                     q = order[g + lane]
-                    log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
-                        ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
-                        al_buf, c_buf, m_seq, rt, work, score_only, e_row,
-                    )  # fmt: skip
+                    log_prob[q] = _posteriors_one(md, wk, ll, bounds[q], bounds[q + 1], score_only)
                 continue
             for lane in range(VW):
                 q = order[g + lane] if lane < nl else 0
@@ -548,15 +548,43 @@ def _posteriors_all(  # noqa: ANN202
             for lane in range(nl):
                 q = order[g + lane]
                 if fail[lane] != 0.0:
-                    log_prob[q] = _posteriors_one(
-                        pi_p, a_p, at_p, at_full, end_p, sparse, a_drop, lpi, la, la_t, lend,
-                        ll, bounds[q], bounds[q + 1], gamma, trans, start, m_tot, m_full, e_buf,
-                        al_buf, c_buf, m_seq, rt, work, score_only, e_row,
-                    )  # fmt: skip
+                    log_prob[q] = _posteriors_one(md, wk, ll, bounds[q], bounds[q + 1], score_only)
     # expected counts: A * sum_t r_t w_{t+1}^T (scaled sequences) + log-space sequences
     for i in range(k):
         for j in range(k):
             trans[i, j] += a_p[i, j] * m_tot[i, j] + at_full[j, i] * m_full[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def posteriors_compiled(lpi, la, lend, ll, bounds, gamma, trans, start):  # noqa: ANN001, ANN201
+    """:func:`bayes_intent.hmm.kernels.posteriors` for callers that are compiled themselves.
+
+    The same path choice as the Python entry (lane passes where they pay, the scaled
+    recursions, the log-space fallback), with work buffers allocated here rather than
+    taken from the thread's pool.  Nothing is checked: the caller has checked the shapes
+    and `bounds` (``bounds_fault``) and passes C-contiguous float64 arrays and int64
+    offsets.  `gamma` (N, K) is overwritten; `trans` (K, K) and `start` (K,) must be zero
+    and receive the expected counts.  Returns the log probability of each sequence.
+    """
+    k = ll.shape[1]
+    kp = -(-k // VW) * VW
+    nseq = bounds.shape[0] - 1
+    t_max = 1
+    for n in range(nseq):
+        t_max = max(t_max, bounds[n + 1] - bounds[n])
+    t_lane = 0
+    if kp <= LANES_KP_MAX and nseq >= LANES_MIN:
+        t_lane = min(t_max, LANE_MAX_T)
+    n_rows = max(t_max * kp, t_lane * kp * VW)
+    e_flat = aligned_full(1, n_rows, 0.0)[0]
+    al_flat = aligned_full(1, n_rows, 0.0)[0]
+    c_flat = aligned_full(1, max(t_max, t_lane * VW), 0.0)[0]
+    log_prob = np.zeros(nseq)
+    _posteriors_all(
+        lpi, la, lend, ll, bounds, log_prob, gamma, trans, start, e_flat, al_flat, c_flat,
+        t_lane, False,
+    )  # fmt: skip
+    return log_prob
 
 
 @njit(cache=True, error_model="numpy")
@@ -654,7 +682,7 @@ def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_
 
 @njit(cache=True, error_model="numpy")
 def _viterbi_chunk(lpi, la, ll, d_buf, off, start, back):  # noqa: ANN001, ANN202
-    """Viterbi steps over the rows of `ll` from carried scores; see ``_kernels.viterbi_chunk``.
+    """Viterbi steps over the rows of `ll` from carried scores; see ``kernels.viterbi_chunk``.
 
     `d_buf` (n + 1, kp): row 0 holds the carried scores relative to `off` (unused if
     `start`), rows 1..n receive the chunk's.  `back` (n, k) receives the best predecessor of

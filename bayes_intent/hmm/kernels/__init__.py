@@ -1,41 +1,83 @@
-"""Fast HMM inference kernels: pure array functions over many concatenated sequences.
+"""HMM inference kernels: pure array functions over many concatenated sequences.
 
-All functions share the signature head ``(log_startprob (K,), log_transmat (K, K),
+This module is the dispatch of the compiled backend and the public kernel API; the NumPy
+reference (:mod:`~bayes_intent.hmm.kernels.reference`) implements the same contract
+(:class:`KernelBackend`, in ``kernels.contract``).  The layers below it, each importing
+only the ones under it:
+
+``drivers``
+    compiled loops over the sequences that choose a path per sequence (several sequences
+    in vector lanes, one at a time, or the log-space fallback);
+``scaled``
+    the scaled-probability recursions of one sequence, with their precision checks;
+``logspace``
+    the exact log-space recursions (fallback for what ``scaled`` cannot certify);
+``simd``
+    vector code emitted as LLVM IR: primitives, fused kernels for k <= 8 and 8-lane
+    kernels (eight sequences at once);
+``constants``
+    the precision bounds and path thresholds all of them share;
+``checks`` and ``buffers``
+    the argument check at the boundary of the compiled code, and the per-thread work
+    buffers.
+
+All batch functions share the signature head ``(log_startprob (K,), log_transmat (K, K),
 log_endprob (K,), log_lik (N, K), bounds (n_seq + 1,))``; sequence ``n`` is the row range
 ``bounds[n]:bounds[n + 1]`` of `log_lik`.  Inputs are float64 and C-contiguous
 (``bounds`` int64); other float arrays are converted.  Their shapes and the sequence
-offsets are checked once per call (:func:`check_inputs`), so no caller can make the compiled
-code read or write out of bounds.  -inf marks structural zeros.  An impossible
+offsets are checked once per call (:func:`check_inputs`), so no caller can make the
+compiled code read or write out of bounds.  -inf marks structural zeros.  An impossible
 sequence (probability exactly 0) gets log probability -inf, zero posterior rows, no
 count contribution, and path / sampled states -1.
 
 Sequences first go through scaled-probability recursions (emission exponentials once
 per row, exact zeros kept, 512-bit vector code; several sequences per pass in vector
-lanes where that pays, see ``_kernels_drivers``); a sequence whose fast pass cannot
-certify full precision is recomputed by the exact log-space recursion of
-``_kernels_log``.  Viterbi always works in log space (max-plus).
+lanes where that pays); a sequence whose fast pass cannot certify full precision is
+recomputed by the exact log-space recursion.  Viterbi always works in log space
+(max-plus).
 
 No BLAS is called, so no thread pool needs limiting, and calls from several threads run
 concurrently.  Working memory is O(max sequence length * K) per call plus the outputs
-(small work buffers are kept per thread, see :func:`_scratch`).  The numba on-disk cache
+(small work buffers are kept per thread, see :func:`buffer`).  The numba on-disk cache
 makes the first call of a fresh process cheap (a fraction of a second); building
 the cache once takes about 30 s.
+
+Examples
+--------
+>>> import numpy as np
+>>> from bayes_intent.hmm import kernels
+>>> lpi, la = np.log([0.5, 0.5]), np.log([[0.9, 0.1], [0.2, 0.8]])
+>>> post = kernels.posteriors(lpi, la, np.zeros(2), np.zeros((4, 2)), np.array([0, 4]))
+>>> post.gamma.shape, round(float(post.start_counts.sum()), 6)
+((4, 2), 1.0)
 """
 
 from __future__ import annotations
 
-import contextlib
-import threading
-from collections.abc import Iterator
+from typing import NamedTuple
 
 import numpy as np
-from numba import float64, int64, njit
 
-from bayes_intent.hmm._kernels_drivers import (
+from bayes_intent.hmm.kernels.buffers import buffer, release_buffers, retain_buffers
+from bayes_intent.hmm.kernels.checks import bounds_fault, check_inputs, float_array
+from bayes_intent.hmm.kernels.constants import (
+    DENSE_MIN,
     DROP_MIN_K,
     LANE_MAX_T,
     LANES_KP_MAX,
     LANES_MIN,
+)
+from bayes_intent.hmm.kernels.contract import (
+    BUFFER_NAMES,
+    KERNEL_NAMES,
+    STREAM_NAMES,
+    ChunkViterbi,
+    Filtered,
+    KernelBackend,
+    Posteriors,
+    ViterbiPath,
+)
+from bayes_intent.hmm.kernels.drivers import (
     _backward_all,
     _forward_all,
     _posteriors_all,
@@ -45,36 +87,75 @@ from bayes_intent.hmm._kernels_drivers import (
     _viterbi_chunk,
     carry_model,
     forward_carry_run,
-    model,
     models_model,
+    posteriors_compiled,
     score_models_run,
 )
-from bayes_intent.hmm._kernels_scaled import DENSE_MIN
-from bayes_intent.hmm._kernels_simd import VW, aligned_empty, padded_width
-
-KERNEL_NAMES = ("score", "forward", "backward", "posteriors", "viterbi", "sample_paths")
-
-STREAM_NAMES = ("viterbi_chunk",)
-"""Kernels that carry the recursion from one chunk of a stream to the next."""
-
-FILTER_NAMES = ("forward_carry_params", "forward_carry", "score_models_params", "score_models")
-"""Entries of the streaming filter (a forward pass carried across chunks) and of window
-classification (many models over the same windows)."""
+from bayes_intent.hmm.kernels.simd.primitives import VW, aligned_empty, padded_width
 
 __all__ = [
+    "BUFFER_NAMES",
     "KERNEL_NAMES",
     "STREAM_NAMES",
-    "FILTER_NAMES",
+    "CarryParams",
+    "ChunkViterbi",
+    "Filtered",
+    "KernelBackend",
+    "ModelBank",
+    "Posteriors",
+    "ViterbiPath",
     "bounds_fault",
     "check_inputs",
-    *KERNEL_NAMES,
-    *STREAM_NAMES,
-    *FILTER_NAMES,
+    "posteriors_compiled",
+    "posteriors_into",
+    # KERNEL_NAMES
+    "score",
+    "forward",
+    "backward",
+    "posteriors",
+    "viterbi",
+    "sample_paths",
+    # STREAM_NAMES
+    "viterbi_chunk",
+    "forward_carry_params",
+    "forward_carry",
+    "score_models_params",
+    "score_models",
+    # BUFFER_NAMES
+    "buffer",
+    "release_buffers",
+    "retain_buffers",
 ]
 
 
-_model = model  # kept for tests and probes
+class CarryParams(NamedTuple):
+    """A model converted once for :func:`forward_carry` (padded probability-space arrays)."""
 
+    vec: np.ndarray
+    mats: np.ndarray
+    la_t: np.ndarray
+
+
+class ModelBank(NamedTuple):
+    """M models of equal state count converted once for :func:`score_models`.
+
+    Attributes
+    ----------
+    vecs, a_ps, sparse, la_ts : ndarray
+        Padded probability-space parameters (see ``kernels.drivers.models_model``).
+    log_startprobs : ndarray of shape (M, K)
+    log_endprobs : ndarray of shape (M, K)
+    """
+
+    vecs: np.ndarray
+    a_ps: np.ndarray
+    sparse: np.ndarray
+    la_ts: np.ndarray
+    log_startprobs: np.ndarray
+    log_endprobs: np.ndarray
+
+
+_F64 = np.dtype(np.float64)
 _LOG_DENSE_MIN = float(np.log(DENSE_MIN))
 RATIO_SCORE_ROWS = 1 << 16
 """Rows per block when :func:`score` runs sparse models through the posteriors pass."""
@@ -82,76 +163,6 @@ RATIO_SCORE_ROWS = 1 << 16
 
 def _max_len(bounds: np.ndarray) -> int:
     return max(int(np.max(np.diff(bounds))), 1) if bounds.shape[0] > 1 else 1
-
-
-SCRATCH_KEEP = 1 << 23
-"""Work buffers of at most this many float64 (64 MiB) are kept per thread for reuse.
-
-That covers models with up to 8 states on sequences of up to a million samples and 24
-states on sequences of 300,000, whose posteriors and Viterbi otherwise spend a quarter to a
-third of their time in page faults of fresh buffers (measured at 20 states and 200,000
-samples: 10 of 38 ms, and 5 of 21 ms); the memory stays with the thread until
-:func:`release_scratch` (public as ``bayes_intent.hmm.release_buffers``).  Larger buffers
-(many states on long sequences) are allocated per call, except inside
-:func:`retain_scratch`.  At most seven buffers are kept per thread: five for the kernels
-(``"gamma"`` holds the posteriors when :func:`score` runs a sparse model through the
-posteriors pass) and two for the estimators (emission log-likelihoods ``"loglik"``, EM's
-posteriors ``"posteriors"``); :func:`release_scratch` frees the calling thread's.
-"""
-
-_TLS = threading.local()
-_EMPTY = np.empty(0)
-
-
-def _scratch(name: str, rows: int, cols: int) -> np.ndarray:
-    """An aligned (rows, cols) work buffer; 1-D of length `rows` if ``cols = 0``.
-
-    Contents are unspecified (every kernel writes what it reads).  Buffers of up to
-    ``SCRATCH_KEEP`` elements are reused per thread and per `name` (a call never uses one
-    name twice): a fresh buffer of a few hundred KiB costs more in page faults than a
-    small kernel call itself.  Larger ones are allocated per call, so a long sequence
-    leaves nothing behind.  Reuse across threads is never possible (thread-local pools),
-    and the kernels write only inside their buffers (``tests/hmm/test_kernels_memory.py``).
-    """
-    need = rows * max(cols, 1)
-    retain = getattr(_TLS, "retain", 0) > 0
-    if need > SCRATCH_KEEP and not retain:
-        buf = aligned_empty((need,))
-    else:
-        pool: dict[str, np.ndarray] | None = getattr(_TLS, "pool", None)
-        if pool is None:
-            pool = _TLS.pool = {}
-        buf = pool.get(name, _EMPTY)
-        if buf.shape[0] < need:
-            # grow geometrically: slowly rising sizes do not reallocate on every call
-            cap = max(need, SCRATCH_KEEP)
-            buf = pool[name] = aligned_empty((min(max(need, 2 * buf.shape[0]), cap),))
-        buf = buf[:need]
-    return buf.reshape(rows, cols) if cols else buf
-
-
-def release_scratch() -> None:
-    """Free the work buffers kept for the calling thread (they are rebuilt on demand)."""
-    _TLS.pool = {}
-
-
-@contextlib.contextmanager
-def retain_scratch() -> Iterator[None]:
-    """Keep the calling thread's work buffers of any size until the block ends.
-
-    For loops of kernel calls on the same data (EM): buffers above ``SCRATCH_KEEP``
-    (many states on long sequences) would otherwise be allocated, and page-faulted in, on
-    every call.  On exit those larger buffers are freed; nested blocks are allowed.
-    """
-    _TLS.retain = getattr(_TLS, "retain", 0) + 1
-    try:
-        yield
-    finally:
-        _TLS.retain -= 1
-        pool: dict[str, np.ndarray] | None = getattr(_TLS, "pool", None)
-        if _TLS.retain == 0 and pool:
-            for name in [n for n, b in pool.items() if b.shape[0] > SCRATCH_KEEP]:
-                del pool[name]
 
 
 def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
@@ -163,170 +174,6 @@ def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
     if padded_width(k) > kp_max or bounds.shape[0] - 1 < LANES_MIN:
         return 0
     return min(_max_len(bounds), LANE_MAX_T)
-
-
-# ---------------------------------------------------------------------------------------
-# the one check at the boundary of the compiled code
-
-
-@njit(cache=True)
-def bounds_fault(bounds, n_rows):  # noqa: ANN001, ANN201
-    """First index at which `bounds` fails to be sequence offsets of `n_rows` rows; -1 if none.
-
-    Valid offsets have at least two entries, start at 0, increase strictly (every sequence
-    has a row) and end at `n_rows`; the compiled kernels index rows with them unchecked.
-    Also called inside compiled code (the PyMC Op's numba mode), hence a plain loop.
-
-    Parameters
-    ----------
-    bounds : ndarray of shape (n_seq + 1,), int64
-    n_rows : int
-
-    Returns
-    -------
-    int
-        0 for too few entries or a nonzero start, ``i`` where ``bounds[i] <= bounds[i - 1]``,
-        ``len(bounds) - 1`` for a wrong end, -1 when the offsets are valid.
-    """
-    n = bounds.shape[0]
-    if n < 2 or bounds[0] != 0:
-        return 0
-    for i in range(1, n):
-        if bounds[i] <= bounds[i - 1]:
-            return i
-    if bounds[n - 1] != n_rows:
-        return n - 1
-    return -1
-
-
-@njit(int64(float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], int64[::1]), cache=True)
-def _valid_fast(lpi, la, lend, ll, bounds):  # noqa: ANN001, ANN202
-    """1 if C-contiguous float64 / int64 arguments have consistent shapes and offsets, else 0.
-
-    One compiled call (a quarter of the cost of the attribute checks in Python, which
-    matters for small kernel calls); arguments of any other type or layout are refused by
-    the signature itself (TypeError) and take the converting path of :func:`check_inputs`.
-    """
-    k = ll.shape[1]
-    if k == 0 or lpi.shape[0] != k or la.shape[0] != k or la.shape[1] != k:
-        return 0
-    if lend.shape[0] != k:
-        return 0
-    return 1 if bounds_fault(bounds, ll.shape[0]) < 0 else 0
-
-
-_F64 = np.dtype(np.float64)
-_I64 = np.dtype(np.int64)
-
-
-def _float_array(value: object, name: str) -> np.ndarray:
-    # identity tests on the dtype singletons: this runs several times per kernel call
-    if type(value) is np.ndarray and value.dtype is _F64 and value.flags.c_contiguous:
-        return value
-    arr = np.asarray(value)
-    if arr.dtype.kind not in "biuf":
-        raise TypeError(f"`{name}` must be a real float64 array; got dtype {arr.dtype}")
-    return np.ascontiguousarray(arr, dtype=np.float64)
-
-
-def check_inputs(
-    log_startprob: object,
-    log_transmat: object,
-    log_endprob: object,
-    log_lik: object,
-    bounds: object,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel arguments as C-contiguous arrays, after checking shapes and offsets.
-
-    Every public kernel calls this first (a few microseconds): the compiled code indexes the
-    rows of `log_lik` with `bounds` and the states with K without checks of its own, so
-    memory safety must not depend on the caller. Floats are converted to C-contiguous
-    float64 (no copy when they already are); `bounds` must already hold integers.
-
-    Parameters
-    ----------
-    log_startprob, log_transmat, log_endprob, log_lik, bounds
-        As in :func:`score`.
-
-    Returns
-    -------
-    log_startprob, log_transmat, log_endprob, log_lik, bounds
-        Float64 arrays and int64 `bounds`, all C-contiguous.
-
-    Raises
-    ------
-    ValueError
-        If a shape disagrees with K (the columns of `log_lik`) or `bounds` are not
-        offsets ``0 < ... < N`` of the N rows of `log_lik`.
-    TypeError
-        If an argument is not numeric or `bounds` not integer.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> lpi, la, lend = np.log([0.5, 0.5]), np.log([[0.9, 0.1], [0.2, 0.8]]), np.zeros(2)
-    >>> check_inputs(lpi, la, lend, np.zeros((5, 2)), np.array([0, 5, 9]))
-    Traceback (most recent call last):
-    ...
-    ValueError: `bounds` must end at the number of rows of `log_lik` (5); got [0, 5, 9]...
-    """
-    try:
-        if _valid_fast(log_startprob, log_transmat, log_endprob, log_lik, bounds):
-            return log_startprob, log_transmat, log_endprob, log_lik, bounds  # type: ignore[return-value]
-    except TypeError:  # not all C-contiguous float64 (int64 bounds): convert, then check
-        pass
-    ll = _float_array(log_lik, "log_lik")
-    if ll.ndim != 2 or ll.shape[1] == 0:
-        raise ValueError(
-            f"`log_lik` must be 2-D of shape (n_rows, n_states) with n_states >= 1; got shape "
-            f"{ll.shape}"
-        )
-    k = ll.shape[1]
-    lpi = _float_array(log_startprob, "log_startprob")
-    la = _float_array(log_transmat, "log_transmat")
-    lend = _float_array(log_endprob, "log_endprob")
-    for name, arr, shape in (
-        ("log_startprob", lpi, (k,)),
-        ("log_transmat", la, (k, k)),
-        ("log_endprob", lend, (k,)),
-    ):
-        if arr.shape != shape:
-            raise ValueError(
-                f"`{name}` must have shape {shape} to match the {k} columns (states) of "
-                f"`log_lik`; got shape {arr.shape}"
-            )
-    b = bounds if isinstance(bounds, np.ndarray) else np.asarray(bounds)
-    if b.dtype is not _I64 and b.dtype.kind not in "iu":
-        raise TypeError(f"`bounds` must be a 1-D array of integer offsets; got dtype {b.dtype}")
-    if b.ndim != 1:
-        raise ValueError(f"`bounds` must be 1-D; got shape {b.shape}")
-    if b.dtype is not _I64 or not b.flags.c_contiguous:
-        if b.dtype.kind == "u" and b.size and int(b.max()) > np.iinfo(np.int64).max:
-            raise ValueError(f"`bounds` must fit in int64; got maximum {int(b.max())}")
-        b = np.ascontiguousarray(b, dtype=np.int64)
-    fault = int(bounds_fault(b, ll.shape[0]))
-    if fault >= 0:
-        raise ValueError(_bounds_message(b, ll.shape[0], fault))
-    return lpi, la, lend, ll, b
-
-
-def _bounds_message(b: np.ndarray, n_rows: int, fault: int) -> str:
-    shown = f"{b[:8].tolist()}{'...' if b.size > 8 else ''}"
-    if b.size < 2:
-        what = "name at least one sequence (two offsets or more)"
-    elif b[0] != 0:
-        what = "start at 0"
-    elif fault < b.size - 1 or b[-1] <= b[-2]:
-        what = (
-            f"increase strictly (every sequence has a row); offset {fault} is {int(b[fault])} "
-            f"after {int(b[fault - 1])}"
-        )
-    else:
-        what = f"end at the number of rows of `log_lik` ({n_rows})"
-    return (
-        f"`bounds` must {what}; got {shown} for {n_rows} rows. Build them from positive "
-        "lengths: np.concatenate([[0], np.cumsum(lengths)])"
-    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -380,7 +227,7 @@ def score(
             last = min(max(last, first + 1), n_seq)
             rows = slice(int(bounds[first]), int(bounds[last]))
             sub = bounds[first : last + 1] - bounds[first]
-            gamma = _scratch("gamma", rows.stop - rows.start, k)
+            gamma = buffer("gamma", rows.stop - rows.start, k)
             out[first:last] = _posteriors_run(
                 log_startprob, log_transmat, log_endprob, log_lik[rows], sub, gamma, True
             )[0]
@@ -396,7 +243,7 @@ def forward(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> Filtered:
     """Log probabilities and filtered state probabilities.
 
     Parameters
@@ -417,9 +264,9 @@ def forward(
     )
     out = np.zeros(bounds.shape[0] - 1)
     filtered = np.zeros(log_lik.shape)
-    al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
+    al_buf = buffer("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _forward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, out, filtered, al_buf)
-    return out, filtered
+    return Filtered(out, filtered)
 
 
 def backward(
@@ -455,7 +302,7 @@ def posteriors(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> Posteriors:
     """Smoothed posteriors and expected counts (the E step).
 
     Parameters
@@ -487,7 +334,7 @@ def posteriors_into(
     log_lik: np.ndarray,
     bounds: np.ndarray,
     gamma: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> Posteriors:
     """:func:`posteriors` writing the posteriors into a given array.
 
     EM reuses one `gamma` buffer across iterations: a fresh multi-MiB array each time costs
@@ -530,7 +377,7 @@ def _posteriors_run(
     bounds: np.ndarray,
     gamma: np.ndarray,
     score_only: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> Posteriors:
     """:func:`posteriors_into`; with `score_only` only the log probabilities are exact."""
     k = log_lik.shape[1]
     kp = padded_width(k)
@@ -542,14 +389,14 @@ def _posteriors_run(
     # eight small sequences run together
     t_lane = _lane_rows(bounds, k, LANES_KP_MAX)
     n_rows = max(t_max * kp, t_lane * kp * VW)
-    e_buf = _scratch("emis", n_rows, 0)
-    al_buf = _scratch("alpha", n_rows, 0)
-    c_buf = _scratch("norm", max(t_max, t_lane * VW), 0)
+    e_buf = buffer("emis", n_rows, 0)
+    al_buf = buffer("alpha", n_rows, 0)
+    c_buf = buffer("norm", max(t_max, t_lane * VW), 0)
     _posteriors_all(
         log_startprob, log_transmat, log_endprob, log_lik, bounds,
         log_prob, gamma, trans, start, e_buf, al_buf, c_buf, t_lane, score_only,
     )  # fmt: skip
-    return log_prob, gamma, trans, start
+    return Posteriors(log_prob, gamma, trans, start)
 
 
 def viterbi(
@@ -558,7 +405,7 @@ def viterbi(
     log_endprob: np.ndarray,
     log_lik: np.ndarray,
     bounds: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> ViterbiPath:
     """Most probable state path of each sequence and its joint log probability.
 
     Parameters
@@ -583,14 +430,14 @@ def viterbi(
     t_max = _max_len(bounds)
     t_lane = _lane_rows(bounds, k)
     # k <= 8: int8 back pointers, (t_max, 8) per sequence or (t_lane, 8 states, 8 lanes)
-    d_buf = _scratch("alpha", 1 if kp == VW else t_max, kp)
+    d_buf = buffer("alpha", 1 if kp == VW else t_max, kp)
     n_back = max(t_max * VW, t_lane * VW * VW) if kp == VW else VW
-    back = _scratch("back", -(-n_back // 8), 0).view(np.int8)
+    back = buffer("back", -(-n_back // 8), 0).view(np.int8)
     _viterbi_all(
         log_startprob, log_transmat, log_endprob, log_lik, bounds, log_prob, path, d_buf, back,
         t_lane,
     )  # fmt: skip
-    return log_prob, path
+    return ViterbiPath(log_prob, path)
 
 
 def viterbi_chunk(
@@ -600,12 +447,12 @@ def viterbi_chunk(
     scores: np.ndarray,
     offset: float,
     start: bool,
-) -> tuple[np.ndarray, float, np.ndarray]:
+) -> ChunkViterbi:
     """Viterbi over the next rows of one stream, carrying the scores from chunk to chunk.
 
     Running a sequence through this chunk by chunk gives exactly the scores and back
     pointers of :func:`viterbi` on the whole sequence: the same steps
-    (``_kernels_scaled.viterbi_steps``) and the same first-maximum predecessor search.
+    (``scaled.viterbi_steps``) and the same first-maximum predecessor search.
 
     Parameters
     ----------
@@ -656,7 +503,7 @@ def viterbi_chunk(
     _, offset = _viterbi_chunk(
         log_startprob, log_transmat, log_lik, d_buf, float(offset), bool(start), back
     )
-    return np.ascontiguousarray(d_buf[n, :k]), float(offset), back
+    return ChunkViterbi(np.ascontiguousarray(d_buf[n, :k]), float(offset), back)
 
 
 def sample_paths(
@@ -685,14 +532,14 @@ def sample_paths(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
-    uniforms = _float_array(uniforms, "uniforms")
+    uniforms = float_array(uniforms, "uniforms")
     if uniforms.ndim != 2 or uniforms.shape[1] != log_lik.shape[0]:
         raise ValueError(
             f"`uniforms` must have shape (n_draws, {log_lik.shape[0]}) to match the rows of "
             f"`log_lik`; got shape {uniforms.shape}"
         )
     paths = np.zeros(uniforms.shape, dtype=np.int64)
-    al_buf = _scratch("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
+    al_buf = buffer("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
     _sample_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, uniforms, paths, al_buf)
     return paths
 
@@ -701,7 +548,7 @@ def sample_paths(
 # streaming entry: the forward pass carried across chunks
 
 
-def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> tuple:
+def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) -> CarryParams:
     """Convert a model once for :func:`forward_carry` (reused for every chunk of a stream).
 
     Parameters
@@ -711,14 +558,14 @@ def forward_carry_params(log_startprob: np.ndarray, log_transmat: np.ndarray) ->
 
     Returns
     -------
-    params : tuple of arrays
-        Opaque; pass it unchanged to :func:`forward_carry`.
+    params : CarryParams
+        Pass it unchanged to :func:`forward_carry`.
     """
-    return carry_model(log_startprob, log_transmat)
+    return CarryParams(*carry_model(log_startprob, log_transmat))
 
 
 def forward_carry(
-    params: tuple,
+    params: CarryParams,
     log_lik: np.ndarray,
     carry: np.ndarray,
     started: bool,
@@ -732,7 +579,7 @@ def forward_carry(
 
     Parameters
     ----------
-    params : tuple
+    params : CarryParams
         From :func:`forward_carry_params`.
     log_lik : ndarray of shape (n, K)
         Emission log-likelihoods of the chunk (``n = 0`` changes nothing).
@@ -784,7 +631,7 @@ def forward_carry(
 
 def score_models_params(
     log_startprobs: np.ndarray, log_transmats: np.ndarray, log_endprobs: np.ndarray
-) -> tuple:
+) -> ModelBank:
     """Convert M models with the same state count once for :func:`score_models`.
 
     Parameters
@@ -795,15 +642,15 @@ def score_models_params(
 
     Returns
     -------
-    params : tuple of arrays
-        Opaque; pass it unchanged to :func:`score_models`.
+    params : ModelBank
+        Pass it unchanged to :func:`score_models`.
     """
     vecs, a_ps, sparse, la_ts = models_model(log_startprobs, log_transmats, log_endprobs)
-    return vecs, a_ps, sparse, la_ts, log_startprobs, log_endprobs
+    return ModelBank(vecs, a_ps, sparse, la_ts, log_startprobs, log_endprobs)
 
 
 def score_models(
-    params: tuple, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
+    params: ModelBank, log_lik: np.ndarray, bounds: np.ndarray, group: np.ndarray
 ) -> np.ndarray:
     """Log probability of every sequence under every model, in one call.
 
@@ -814,7 +661,7 @@ def score_models(
 
     Parameters
     ----------
-    params : tuple
+    params : ModelBank
         From :func:`score_models_params`.
     log_lik : ndarray of shape (G, N, K)
         G emission matrices over the same concatenated sequences (G = 1 when all models
@@ -830,7 +677,7 @@ def score_models(
     """
     vecs, a_ps, sparse, la_ts, lpis, lends = params
     # the compiled pass indexes rows with `bounds` and matrices with `group` unchecked
-    ll = _float_array(log_lik, "log_lik")
+    ll = float_array(log_lik, "log_lik")
     if ll.ndim != 3 or ll.shape[2] != la_ts.shape[1]:
         raise ValueError(
             f"`log_lik` must have shape (n_groups, n_rows, {la_ts.shape[1]}); got {ll.shape}"
