@@ -20,8 +20,13 @@ __all__ = [
     "check_probability",
     "check_positive_array",
     "check_scale",
+    "check_covariance_type",
+    "COVARIANCE_TYPES",
     "SCALE_LIMITS",
 ]
+
+COVARIANCE_TYPES = ("diag", "full")
+"""Gaussian covariance shapes every estimator and builder accepts."""
 
 
 def check_random_state(random_state: Any, name: str = "random_state") -> np.random.Generator:
@@ -364,6 +369,22 @@ def check_finite_float(value: Any, name: str) -> float:
     if not np.isfinite(number):
         raise ValueError(f"`{name}` must be a finite number; got {value!r}")
     return number
+
+
+def check_covariance_type(value: Any) -> str:
+    """`value` if it names a covariance shape of `COVARIANCE_TYPES`; ValueError otherwise.
+
+    Examples
+    --------
+    >>> check_covariance_type("full")
+    'full'
+    """
+    if not isinstance(value, str) or value not in COVARIANCE_TYPES:
+        raise ValueError(
+            f"`covariance_type` must be one of {list(COVARIANCE_TYPES)}; got {value!r}. Use "
+            "'diag' for a variance per feature or 'full' for a covariance matrix"
+        )
+    return value
 
 
 def check_positive_float(value: Any, name: str, *, allow_zero: bool = False) -> float:

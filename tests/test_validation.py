@@ -1,10 +1,15 @@
 """Shared validation helpers."""
 
+import warnings
+
 import numpy as np
 import pytest
 
+from bayes_intent._numeric import safe_log
 from bayes_intent._validation import (
+    COVARIANCE_TYPES,
     SCALE_LIMITS,
+    check_covariance_type,
     check_finite_float,
     check_positive_float,
     check_probability,
@@ -182,3 +187,20 @@ def test_kfold_random_state_message_names_the_argument():
 
     with pytest.raises(TypeError, match="`random_state` must be None, an int"):
         kfold_splits(4, 2, shuffle=True, random_state="x")
+
+
+@pytest.mark.parametrize("value", ["tied", "spherical", None, 3])
+def test_covariance_type_names_the_choices(value):
+    with pytest.raises(
+        ValueError, match=r"`covariance_type` must be one of \['diag', 'full'\]; got .*Use 'diag'"
+    ):
+        check_covariance_type(value)
+    assert [check_covariance_type(v) for v in COVARIANCE_TYPES] == ["diag", "full"]
+
+
+def test_safe_log_keeps_structural_zeros_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = safe_log(np.array([[1.0, 0.0], [np.e, 0.5]]))
+    np.testing.assert_array_equal(out[:, 1] == -np.inf, [True, False])
+    np.testing.assert_allclose(out[1], [1.0, np.log(0.5)])

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import check_positive_int, check_scale
+from bayes_intent._validation import check_covariance_type, check_positive_int, check_scale
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes._dp_kernels import KNOWN, NIG, NIW, gibbs_sweep, split_merge
 from bayes_intent.exceptions import ConvergenceWarning
@@ -174,8 +174,7 @@ def make_prior(
                 f"{np.asarray(base_mean).tolist()!r}"
             )
     s0 = np.diag(var) if base_cov is None else _as_cov(base_cov, "base_cov", d)
-    if covariance_type not in ("full", "diag"):
-        raise ValueError(f"`covariance_type` must be 'full' or 'diag'; got {covariance_type!r}")
+    check_covariance_type(covariance_type)
     cc = (
         np.diag(var / 10.0) if component_cov is None else _as_cov(component_cov, "component_cov", d)
     )

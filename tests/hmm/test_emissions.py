@@ -780,7 +780,7 @@ def test_gaussian_validation_messages():
     ):
         G(covars=indef, covariance_type="full")
     with pytest.raises(
-        ValueError, match=r"`covariance_type` must be one of \('diag', 'full'\); got 'spherical'"
+        ValueError, match=r"`covariance_type` must be one of \['diag', 'full'\]; got 'spherical'"
     ):
         G(covariance_type="spherical")
     with pytest.raises(ValueError, match=r"`var_floor` must be a positive finite number"):
