@@ -81,7 +81,8 @@ def load_part(kind: str, meta: dict[str, Any], arrays: dict[str, Any]) -> Any:
     """
     if kind not in _LOADERS:
         raise BundleError(
-            f"a part of kind {kind!r} cannot be loaded (known kinds: {sorted(_LOADERS)})"
+            f"`kind` must be a registered bundle kind; got {kind!r} (known kinds: "
+            f"{sorted(_LOADERS)})"
         )
     return _LOADERS[kind]({"meta": meta}, arrays)
 
