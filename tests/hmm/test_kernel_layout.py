@@ -167,3 +167,33 @@ def test_kernel_modules_import_only_downwards_and_at_module_level() -> None:
             ):
                 bad.append(f"{where} imports {module}")
     assert not bad, "\n".join(bad)
+
+
+def test_kernel_imports_form_no_cycle() -> None:
+    # the import graph among the kernel modules, from their source: a cycle would make some
+    # module's import depend on which of its modules is imported first
+    mods = set(_kernel_modules())
+    graph: dict[str, set[str]] = {}
+    for path in KERNEL_DIR.rglob("*.py"):
+        rel = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(rel[:-1] if rel[-1] == "__init__" else rel)
+        deps = set()
+        for _, module, names, _ in _imports(ast.parse(path.read_text())):
+            deps |= {module} & mods
+            deps |= {f"{module}.{n}" for n in names} & mods  # `from pkg import submodule`
+        graph[name] = deps - {name}
+    state: dict[str, int] = {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        if state.get(node) == 2:
+            return
+        assert state.get(node) != 1, "import cycle: " + " -> ".join([*trail, node])
+        state[node] = 1
+        for dep in sorted(graph[node]):
+            visit(dep, [*trail, node])
+        state[node] = 2
+
+    for node in sorted(graph):
+        visit(node, [])
+    # the dispatch sits on top: no kernel module imports it
+    assert not [m for m, deps in graph.items() if "bayes_intent.hmm.kernels" in deps]
