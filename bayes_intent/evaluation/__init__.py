@@ -1,5 +1,13 @@
-"""Scores and protocols: accuracy, %Corr/%Acc, confusion, boundaries, spotting, reaction time."""
+"""Scores and protocols: accuracy, %Corr/%Acc, confusion, boundaries, spotting, alarms."""
 
+from bayes_intent.evaluation.alarms import (
+    Alarm,
+    AlarmStatistics,
+    TradeoffCurve,
+    alarm_statistics,
+    alarm_tradeoff,
+    plot_alarm_tradeoff,
+)
 from bayes_intent.evaluation.metrics import (
     EditCounts,
     boundary_error,
@@ -19,6 +27,12 @@ from bayes_intent.evaluation.reaction import ReactionTimes, reaction_times
 from bayes_intent.evaluation.spotting import SpottingScores, as_events, spotting_scores
 
 __all__ = [
+    "Alarm",
+    "AlarmStatistics",
+    "TradeoffCurve",
+    "alarm_statistics",
+    "alarm_tradeoff",
+    "plot_alarm_tradeoff",
     "CVResult",
     "EditCounts",
     "ReactionTimes",
