@@ -7,6 +7,15 @@ chunked updates give the batch results.
 
 from bayes_intent.online.decoder import OnlineDecoder
 from bayes_intent.online.filter import OnlineFilter
+from bayes_intent.online.predictor import EarlyPredictor, Evidence, PredictorStep
 from bayes_intent.online.window import WindowClassifier, WindowDecision
 
-__all__: list[str] = ["OnlineDecoder", "OnlineFilter", "WindowClassifier", "WindowDecision"]
+__all__: list[str] = [
+    "EarlyPredictor",
+    "Evidence",
+    "OnlineDecoder",
+    "OnlineFilter",
+    "PredictorStep",
+    "WindowClassifier",
+    "WindowDecision",
+]

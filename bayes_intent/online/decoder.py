@@ -190,6 +190,32 @@ class OnlineDecoder:
         """Samples whose state is final."""
         return int(self._state["n_committed"])
 
+    @property
+    def prefix_log_prob_(self) -> float:
+        """Score of the best partial path over the samples so far (HMM estimators).
+
+        ``max_z log p(x_1..t, z_1..t)``: the Viterbi score of the stream's prefix, without
+        the model's end probabilities (the stream has not ended); ``-inf`` before the first
+        sample. With ``max_delay`` it is the best path among those that continue the
+        committed decisions. This is what Viterbi recall compares between models while a
+        movement is under way (`EarlyPredictor`).
+
+        Raises
+        ------
+        TypeError
+            For task networks and recognizers (their token scores carry grammar weights
+            and insertion penalties, not a prefix likelihood).
+        """
+        if not isinstance(self._engine, _HMMEngine):
+            raise TypeError(
+                "`prefix_log_prob_` is defined for HMM estimators only; decode a network's "
+                "units one by one to compare their prefix scores"
+            )
+        st = self._state
+        if st["n_seen"] == 0:
+            return -np.inf
+        return float(st["offset"] + np.max(st["scores"]))
+
     def state_dict(self) -> dict[str, np.ndarray]:
         """The decoder's state as plain arrays (for `from_state`; save them with np.savez).
 

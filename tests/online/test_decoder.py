@@ -613,3 +613,27 @@ def test_long_network_stream_in_small_and_large_chunks_equals_batch():
     _assert_segments_equal(segs, want.segments)
     np.testing.assert_array_equal(np.concatenate(nodes), want.state_path)
     assert dec.log_prob_ == want.log_prob
+
+
+def test_prefix_log_prob_is_the_best_partial_path_score():
+    # brute force over every partial path (no end weights), after every sample
+    model = GaussianHMM.from_params(
+        startprob=[1.0, 0.0, 0.0],
+        transmat=[[0.6, 0.4, 0.0], [0.0, 0.7, 0.3], [0.0, 0.0, 1.0]],
+        means=[[0.0], [1.0], [2.5]],
+        covars=[[0.5], [0.3], [0.8]],
+    )
+    X = np.random.default_rng(SEED).normal(1.0, 1.2, size=(6, 1))
+    lpi, la, _ = model._log_params()
+    ll = model.emission_.log_likelihood(X)
+    dec = OnlineDecoder(model)
+    assert dec.prefix_log_prob_ == -np.inf
+    for t in range(len(X)):
+        dec.update(X[t])
+        best, _ = _brute_force_path(lpi, la, np.zeros(3), ll[: t + 1])
+        assert dec.prefix_log_prob_ == pytest.approx(best, abs=1e-10)
+
+
+def test_prefix_log_prob_is_refused_for_networks(task):
+    with pytest.raises(TypeError, match="`prefix_log_prob_` is defined for HMM estimators only"):
+        _ = OnlineDecoder(task[0]).prefix_log_prob_

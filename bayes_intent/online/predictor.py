@@ -1,0 +1,436 @@
+"""Early prediction of a movement's target while it is under way: recall policies and alarms.
+
+One phase model per target (e.g. a left-right HMM of the reach towards each hand rail) runs
+on the stream through the streaming layer: an `OnlineDecoder` per model gives the Viterbi
+score of the prefix (``prefix_log_prob_``), an `OnlineFilter` per model its prefix
+log-likelihood and filtered state posteriors. A policy turns those per-sample numbers into a
+confidence per target and raises an alarm when its condition starts to hold:
+
+* ``"viterbi"``: the target whose model has the best prefix Viterbi score wins the sample;
+  its confidence is ``tanh(gap / 2)`` of the gap to the runner-up (for two targets this is
+  the difference of their posterior probabilities under a uniform prior), 0 for the others.
+  An alarm needs `votes` consecutive wins and a confidence above `confidence`.
+* ``"posterior"``: the confidence of a target is the largest joint posterior
+  ``p(target, z_t = k | x_1..t)`` over its states (uniform prior over targets); an alarm
+  when it exceeds `threshold`.
+* ``"progress"``: the left-right condition: the target's model has left its initial state
+  (``p(z_t > 0) > 1/2``) while every other model is still in it (``p(z_t = 0) >= 1/2``), and
+  its posterior ``p(target | x_1..t)`` exceeds `threshold`.
+
+A target may be given several models (parameter draws of a Bayesian fit): their likelihoods
+are averaged (the scores become ``log mean exp`` over draws, the state posteriors the
+likelihood-weighted mixture), which carries parameter uncertainty into the alarm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+
+from bayes_intent._validation import check_positive_float
+from bayes_intent.evaluation.alarms import Alarm, alarm_statistics
+from bayes_intent.online._chunks import check_chunk
+from bayes_intent.online.decoder import OnlineDecoder
+from bayes_intent.online.filter import OnlineFilter
+
+__all__ = ["EarlyPredictor", "Evidence", "PredictorStep"]
+
+METHODS = ("viterbi", "posterior", "progress")
+#: Thresholds tried by ``"auto"``: 0 and 1 - 10^-x for x up to 12 (confidences saturate).
+AUTO_GRID = np.unique(np.r_[0.0, 1.0 - 10.0 ** -np.linspace(0.05, 12.0, 120)])
+
+
+@dataclass(frozen=True, eq=False)
+class PredictorStep:
+    """What one `EarlyPredictor.update` produced.
+
+    Attributes
+    ----------
+    alarms : list of Alarm
+        Alarms raised in the chunk (a target's condition started to hold), in time order.
+    confidence : ndarray of shape (n, n_targets)
+        The policy's confidence per target at every sample of the chunk, in [0, 1] (what
+        an operator interface would colour), columns in ``targets`` order.
+    index : ndarray of int64, shape (n,)
+        Stream index of every row.
+    """
+
+    alarms: list[Alarm]
+    confidence: np.ndarray
+    index: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Evidence:
+    """Per-sample quantities of a stream that every policy reads (for fast threshold sweeps).
+
+    Attributes
+    ----------
+    viterbi : ndarray of shape (n, n_targets)
+        Prefix Viterbi score of each target's model(s).
+    log_likelihood : ndarray of shape (n, n_targets)
+        Prefix log-likelihood of each target's model(s).
+    state_max : ndarray of shape (n, n_targets)
+        Largest filtered state posterior of each target's model(s).
+    initial : ndarray of shape (n, n_targets)
+        Filtered posterior of each model's initial state (state 0).
+    index : ndarray of int64, shape (n,)
+        Stream indices.
+    """
+
+    viterbi: np.ndarray
+    log_likelihood: np.ndarray
+    state_max: np.ndarray
+    initial: np.ndarray
+    index: np.ndarray
+
+
+def _check_method(method: Any) -> str:
+    if not isinstance(method, str) or method not in METHODS:
+        raise ValueError(f"`method` must be one of {list(METHODS)}; got {method!r}")
+    return method
+
+
+def _check_level(value: Any, name: str) -> float | str:
+    if isinstance(value, str) and value == "auto":
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(
+            f"`{name}` must be a number in [0, 1) or 'auto' (chosen on training trials by "
+            f"`tune`); got {value!r}"
+        )
+    if not 0.0 <= float(value) < 1.0:
+        raise ValueError(
+            f"`{name}` must be in [0, 1) (an alarm needs a confidence above it) or 'auto'; "
+            f"got {value!r}"
+        )
+    return float(value)
+
+
+def _check_votes(votes: Any) -> int:
+    if isinstance(votes, bool) or not isinstance(votes, int | np.integer) or votes < 1:
+        raise ValueError(
+            f"`votes` must be an integer >= 1 (consecutive Viterbi decisions an alarm needs); "
+            f"got {votes!r}"
+        )
+    return int(votes)
+
+
+def _draws(targets: Any) -> dict[Any, list[Any]]:
+    if not isinstance(targets, Mapping) or len(targets) < 2:
+        raise ValueError(
+            "`models` must map at least two targets to their fitted phase model (or a list of "
+            f"parameter draws); got {targets!r}"
+        )
+    out: dict[Any, list[Any]] = {}
+    for name, value in targets.items():
+        draws = list(value) if isinstance(value, Sequence) else [value]
+        if not draws:
+            raise ValueError(f"`models[{name!r}]` is an empty list of draws; give at least one")
+        out[name] = draws
+    return out
+
+
+def _softmax(scores: np.ndarray) -> np.ndarray:
+    top = scores.max(axis=1, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    w = np.exp(scores - top)
+    total = w.sum(axis=1, keepdims=True)
+    return np.divide(w, total, out=np.zeros_like(w), where=total > 0)
+
+
+class EarlyPredictor:
+    """Predict which target a movement goes for, sample by sample, and raise alarms.
+
+    Parameters
+    ----------
+    models : dict of target to fitted HMM, or to a list of fitted HMMs (parameter draws)
+        One phase model per target (at least two), all with the same feature count; any
+        fitted estimator of the package (`GaussianHMM`, `GMMHMM`, ``HMM(emission)``).
+        ``"progress"`` reads state 0 as the initial state (left-right models).
+    method : {"viterbi", "posterior", "progress"}, default "viterbi"
+        The recall policy (see the module docstring).
+    votes : int, default 3
+        ``"viterbi"``: consecutive wins an alarm needs.
+    confidence : float in [0, 1) or "auto", default "auto"
+        ``"viterbi"``: the confidence an alarm must exceed.
+    threshold : float in [0, 1) or "auto", default "auto"
+        ``"posterior"`` and ``"progress"``: the confidence an alarm must exceed.
+    rate : float, default 1.0
+        Samples per second of the stream; alarm times are ``index / rate`` (s).
+
+    Attributes
+    ----------
+    targets : list
+        Target names, in the order of the confidence columns.
+    n_features : int
+    level_ : float
+        The confidence/threshold in use (set at once when given, by `tune` for "auto").
+    tuning_ : TradeoffCurve or None
+        The training-trial sweep `tune` chose from.
+    n_seen_ : int
+
+    Notes
+    -----
+    Every sample is fed to every model's online objects one by one, so an `update` with a
+    chunk equals updates with any split of it; the cost per sample is one forward and one
+    Viterbi step per model (and draw). Chunks are checked whole (width, NaN, inf) before
+    anything changes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from bayes_intent.hmm import GaussianHMM
+    >>> def one_state(mean):
+    ...     return GaussianHMM.from_params([1.0], [[1.0]], [[mean]], [[1.0]])
+    >>> pred = EarlyPredictor({"a": one_state(0.0), "b": one_state(1.0)}, votes=2,
+    ...                       confidence=0.9, rate=10.0)
+    >>> step = pred.update(np.full((8, 1), 1.5))  # the gap grows by 1 per sample
+    >>> [(a.target, a.index) for a in step.alarms]
+    [('b', 2)]
+    """
+
+    def __init__(
+        self,
+        models: Any,
+        method: str = "viterbi",
+        *,
+        votes: int = 3,
+        confidence: float | str = "auto",
+        threshold: float | str = "auto",
+        rate: float = 1.0,
+    ) -> None:
+        self.models = models
+        self.method = _check_method(method)
+        self.votes = _check_votes(votes)
+        self.confidence = _check_level(confidence, "confidence")
+        self.threshold = _check_level(threshold, "threshold")
+        self.rate = check_positive_float(rate, "rate")
+        self._targets = _draws(models)
+        self.targets = list(self._targets)
+        widths = {}
+        for name, draws in self._targets.items():
+            for d in draws:
+                widths[name] = OnlineFilter(d).n_features
+                if widths[name] != widths[self.targets[0]]:
+                    raise ValueError(
+                        f"`models` must share one feature count; {self.targets[0]!r} has "
+                        f"{widths[self.targets[0]]} and {name!r} has {widths[name]}"
+                    )
+        self.n_features = widths[self.targets[0]]
+        level = self.confidence if self.method == "viterbi" else self.threshold
+        self.level_: float | None = None if level == "auto" else float(level)
+        self.tuning_: Any = None
+        self.reset()
+
+    # ------------------------------------------------------------------ stream
+    def reset(self) -> None:
+        """Forget the stream: the next sample is the first one (index 0)."""
+        self._filters = [[OnlineFilter(d) for d in ds] for ds in self._targets.values()]
+        self._decoders = [[OnlineDecoder(d) for d in ds] for ds in self._targets.values()]
+        self.n_seen_ = 0
+        self._policy = _PolicyState(len(self.targets))
+
+    def _evidence_rows(self, rows: np.ndarray) -> Evidence:
+        n, m = rows.shape[0], len(self.targets)
+        vit, ll = np.empty((n, m)), np.empty((n, m))
+        smax, init = np.empty((n, m)), np.empty((n, m))
+        for t in range(n):
+            row = rows[t : t + 1]
+            for j in range(m):
+                v = np.empty(len(self._decoders[j]))
+                lk = np.empty(len(self._filters[j]))
+                posts = []
+                for d, (dec, filt) in enumerate(
+                    zip(self._decoders[j], self._filters[j], strict=True)
+                ):
+                    dec.update(row)
+                    v[d] = dec.prefix_log_prob_
+                    posts.append(filt.update(row)[0])
+                    lk[d] = filt.log_likelihood_
+                # average the likelihood over parameter draws (one draw: unchanged)
+                vit[t, j] = logsumexp(v) - np.log(v.size)
+                ll[t, j] = logsumexp(lk) - np.log(lk.size)
+                w = _softmax(lk[None, :])[0]
+                post = np.sum([wi * p for wi, p in zip(w, posts, strict=True)], axis=0)
+                smax[t, j] = post.max()
+                init[t, j] = post[0]
+        index = self.n_seen_ + np.arange(n, dtype=np.int64)
+        return Evidence(vit, ll, smax, init, index)
+
+    def _level(self) -> float:
+        if self.level_ is None:
+            name = "confidence" if self.method == "viterbi" else "threshold"
+            raise ValueError(
+                f"`{name}` is 'auto' and not chosen yet; call tune(streams, events) on "
+                f"training trials first, or pass a number"
+            )
+        return self.level_
+
+    def update(self, X: Any) -> PredictorStep:
+        """Take the next chunk of the stream; return its alarms and confidences.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, n_features), or (n_features,) for one sample
+
+        Returns
+        -------
+        PredictorStep
+            Alarms raised in the chunk and the confidence per target at every sample.
+
+        Raises
+        ------
+        ValueError
+            Wrong feature count or a NaN/inf sample (nothing changes), or an "auto"
+            threshold not yet tuned.
+        """
+        level = self._level()
+        rows, _ = check_chunk(X, self.n_features, n_seen=self.n_seen_, on_invalid="raise")
+        ev = self._evidence_rows(rows)
+        self.n_seen_ += rows.shape[0]
+        alarms, conf = self._decide(ev, self._policy, level)
+        return PredictorStep(alarms, conf, ev.index)
+
+    # ------------------------------------------------------------------ policies
+    def _decide(
+        self, ev: Evidence, state: _PolicyState, level: float
+    ) -> tuple[list[Alarm], np.ndarray]:
+        n, m = ev.index.shape[0], len(self.targets)
+        if self.method == "viterbi":
+            conf = np.zeros((n, m))
+            s = ev.viterbi
+            winner = np.argmax(s, axis=1)
+            if n:
+                rest = s.copy()
+                rest[np.arange(n), winner] = -np.inf
+                with np.errstate(invalid="ignore"):
+                    gap = s[np.arange(n), winner] - rest.max(axis=1)
+                gap = np.where(np.isnan(gap), 0.0, gap)
+                conf[np.arange(n), winner] = np.tanh(gap / 2.0)
+        else:
+            post = _softmax(ev.log_likelihood)
+            conf = post * ev.state_max if self.method == "posterior" else post
+        alarms: list[Alarm] = []
+        for t in range(n):
+            if self.method == "viterbi":
+                w = int(winner[t])
+                state.streak = state.streak + 1 if w == state.winner else 1
+                state.winner = w
+                cond = np.zeros(m, dtype=bool)
+                cond[w] = state.streak >= self.votes and conf[t, w] > level
+            elif self.method == "posterior":
+                cond = conf[t] > level
+            else:
+                left = ev.initial[t] < 0.5
+                still = ~left
+                others_still = np.array([still[np.arange(m) != j].all() for j in range(m)])
+                cond = left & others_still & (conf[t] > level)
+            for j in np.flatnonzero(cond & ~state.on):
+                i = int(ev.index[t])
+                alarms.append(Alarm(i / self.rate, self.targets[j], float(conf[t, j]), i))
+            state.on = cond
+        return alarms, conf
+
+    # ------------------------------------------------------------------ trials
+    def evidence(self, X: Any) -> Evidence:
+        """Run one whole trial from a fresh stream and keep what the policies read.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        Evidence
+            Replay it with `replay` under any threshold; the stream is reset afterwards.
+        """
+        self.reset()
+        rows, _ = check_chunk(X, self.n_features, n_seen=0, on_invalid="raise")
+        ev = self._evidence_rows(rows)
+        self.reset()
+        return ev
+
+    def replay(self, evidence: Sequence[Evidence], level: float | None = None) -> list[list[Alarm]]:
+        """The alarms of whole trials under a confidence/threshold (default: ``level_``).
+
+        Parameters
+        ----------
+        evidence : list of Evidence
+            From `evidence`, one per trial.
+        level : float in [0, 1), optional
+            The `confidence` (``"viterbi"``) or `threshold` to apply.
+
+        Returns
+        -------
+        list of list of Alarm
+            Equal to running each trial through `update` with that level.
+        """
+        if level is None:
+            use = self._level()
+        else:
+            checked = _check_level(level, "level")
+            if isinstance(checked, str):
+                raise ValueError("`level` must be a number in [0, 1); got 'auto'")
+            use = checked
+        return [self._decide(ev, _PolicyState(len(self.targets)), use)[0] for ev in evidence]
+
+    def tune(self, streams: Sequence[Any], events: Sequence[Any]) -> EarlyPredictor:
+        """Choose an "auto" confidence/threshold on training trials.
+
+        Every value of a grid (0 and ``1 - 10^-x``, x up to 12) is scored with
+        `alarm_statistics`; the values with the fewest false alarms, then the fewest misses,
+        form a plateau, and its middle value (in grid order) is kept: the plateau's lowest
+        value gives the longest leads on the training trials but sits at the edge where
+        the first false alarm appears.
+
+        Parameters
+        ----------
+        streams : list of array-like of shape (n_i, n_features)
+            Training trials, each from its start.
+        events : list of (time, target) or None
+            Each trial's event (e.g. grasp time in s and the rail grasped).
+
+        Returns
+        -------
+        self
+        """
+        from bayes_intent.evaluation.alarms import alarm_tradeoff
+
+        evs = [self.evidence(X) for X in streams]
+        durations = [(ev.index.shape[0]) / self.rate for ev in evs]
+        curve = alarm_tradeoff(lambda c: self.replay(evs, c), AUTO_GRID, events, durations)
+        key = curve.n_false * (len(evs) + 1) + curve.n_missed
+        plateau = np.flatnonzero(key == key.min())
+        self.level_ = float(curve.thresholds[plateau[len(plateau) // 2]])
+        self.tuning_ = curve
+        return self
+
+    def statistics(self, streams: Sequence[Any], events: Sequence[Any]) -> Any:
+        """`alarm_statistics` of whole trials, each run from a fresh stream.
+
+        Parameters
+        ----------
+        streams, events
+            As in `tune`.
+
+        Returns
+        -------
+        AlarmStatistics
+        """
+        evs = [self.evidence(X) for X in streams]
+        durations = [(ev.index.shape[0]) / self.rate for ev in evs]
+        return alarm_statistics(self.replay(evs), events, durations)
+
+
+class _PolicyState:
+    """What a policy carries between samples: the Viterbi winner's streak, active alarms."""
+
+    def __init__(self, n_targets: int) -> None:
+        self.winner = -1
+        self.streak = 0
+        self.on = np.zeros(n_targets, dtype=bool)

@@ -1,0 +1,241 @@
+"""EarlyPredictor on hand-made likelihood streams whose alarm times are known exactly."""
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.special import expit, logsumexp
+
+from bayes_intent.evaluation import alarm_statistics
+from bayes_intent.hmm import GaussianHMM
+from bayes_intent.online import EarlyPredictor
+
+SEED = 20261218
+
+
+def one_state(mean, d=1):
+    return GaussianHMM.from_params([1.0], [[1.0]], [[mean] * d], [[1.0] * d])
+
+
+def two_state(mean2):
+    return GaussianHMM.from_params(
+        [1.0, 0.0], [[0.8, 0.2], [0.0, 1.0]], [[0.0], [mean2]], [[1.0], [1.0]]
+    )
+
+
+# Unit-variance one-state models at 0 ("a") and 1 ("b"): each sample x adds x - 1/2 to the
+# log-likelihood gap G = log p(x | b) - log p(x | a). Three samples at -0.5 (G: -1, -2, -3),
+# then samples at 2.5 (G: -1, 1, 3, 5, 7, ...).
+STREAM = np.r_[np.full(3, -0.5), np.full(7, 2.5)][:, None]
+GAP = np.cumsum(STREAM[:, 0] - 0.5)
+
+
+@pytest.fixture(scope="module")
+def ab():
+    return {"a": one_state(0.0), "b": one_state(1.0)}
+
+
+def test_gap_is_what_the_stream_was_made_for():
+    np.testing.assert_allclose(GAP, [-1, -2, -3, -1, 1, 3, 5, 7, 9, 11])
+
+
+@pytest.mark.parametrize(("votes", "expected"), [(2, 6), (4, 7), (1, 6)])
+def test_viterbi_alarm_needs_votes_and_confidence(ab, votes, expected):
+    # tanh(|G| / 2) > 0.95 needs |G| >= 4: first at index 6 (G = 5, b's third win); a's
+    # early lead reaches only tanh(1.5) = 0.905. Four votes wait for b's fourth win.
+    pred = EarlyPredictor(ab, "viterbi", votes=votes, confidence=0.95, rate=10.0)
+    step = pred.update(STREAM)
+    assert [(a.target, a.index) for a in step.alarms] == [("b", expected)]
+    assert step.alarms[0].time == pytest.approx(expected / 10.0)
+    # confidence: tanh(|G|/2) for the winner, 0 for the other
+    want = np.zeros((10, 2))
+    want[np.arange(10), (GAP > 0).astype(int)] = np.tanh(np.abs(GAP) / 2)
+    np.testing.assert_allclose(step.confidence, want, atol=1e-12)
+
+
+def test_viterbi_low_confidence_alarms_for_the_early_leader_then_switches(ab):
+    # at 0.7, a is confident at index 1 (tanh(1) = 0.76) with 2 votes; b takes over at
+    # index 5 (G = 3, tanh(1.5) = 0.905, its second win)
+    pred = EarlyPredictor(ab, "viterbi", votes=2, confidence=0.7)
+    got = [(a.target, a.index) for a in pred.update(STREAM).alarms]
+    assert got == [("a", 1), ("b", 5)]
+
+
+def test_posterior_alarm_is_the_first_posterior_above_threshold(ab):
+    # one state each: p(b, z | x) = expit(G); expit(G) > 0.99 needs G > 4.6: index 6
+    pred = EarlyPredictor(ab, "posterior", threshold=0.99)
+    step = pred.update(STREAM)
+    assert [(a.target, a.index) for a in step.alarms] == [("b", 6)]
+    np.testing.assert_allclose(step.confidence[:, 1], expit(GAP), rtol=1e-10)
+    np.testing.assert_allclose(step.confidence[:, 0], expit(-GAP), rtol=1e-10)
+
+
+def _brute_force(model, X):
+    """Prefix log-likelihood and p(z_t = 0 | x_1..t) by enumerating every path."""
+    lpi, la, _ = model._log_params()
+    ll = model.emission_.log_likelihood(X)
+    k = lpi.shape[0]
+    out_ll, out_p0 = [], []
+    for t in range(1, len(X) + 1):
+        scores = {}
+        for z in itertools.product(range(k), repeat=t):
+            s = lpi[z[0]] + ll[0, z[0]] + sum(la[z[i - 1], z[i]] + ll[i, z[i]] for i in range(1, t))
+            scores[z] = s
+        vals = np.array(list(scores.values()))
+        total = logsumexp(vals)
+        p0 = np.exp(logsumexp([s for z, s in scores.items() if z[-1] == 0]) - total)
+        out_ll.append(total)
+        out_p0.append(p0)
+    return np.array(out_ll), np.array(out_p0)
+
+
+def test_progress_alarm_when_one_model_leaves_its_initial_state():
+    # Both models start in a state at 0; "up" moves to a state at +3, "down" to one at -3.
+    # Samples at +3 after zeros: "up" leaves its initial state, "down" stays in it.
+    models = {"up": two_state(3.0), "down": two_state(-3.0)}
+    X = np.r_[np.zeros(4), np.full(3, 3.0)][:, None]
+    ll_up, p0_up = _brute_force(models["up"], X)
+    ll_down, p0_down = _brute_force(models["down"], X)
+    post_up = expit(ll_up - ll_down)
+    cond = (p0_up < 0.5) & (p0_down >= 0.5) & (post_up > 0.9)
+    expected = int(np.flatnonzero(cond)[0])
+    assert expected == 4  # the first sample at +3
+    step = EarlyPredictor(models, "progress", threshold=0.9).update(X)
+    assert [(a.target, a.index) for a in step.alarms] == [("up", expected)]
+    np.testing.assert_allclose(step.confidence[:, 0], post_up, rtol=1e-9)
+
+
+def test_chunks_equal_one_big_chunk():
+    rng = np.random.default_rng(SEED)
+    models = {
+        "x": GaussianHMM.from_params(
+            [1.0, 0.0, 0.0],
+            [[0.7, 0.3, 0.0], [0.0, 0.7, 0.3], [0.0, 0.0, 1.0]],
+            [[0.0, 0.0], [1.0, 0.5], [2.0, 1.0]],
+            [[1.0, 1.0]] * 3,
+        ),
+        "y": GaussianHMM.from_params(
+            [1.0, 0.0, 0.0],
+            [[0.7, 0.3, 0.0], [0.0, 0.7, 0.3], [0.0, 0.0, 1.0]],
+            [[0.0, 0.0], [0.5, 1.0], [1.0, 2.0]],
+            [[1.0, 1.0]] * 3,
+        ),
+    }
+    X = rng.normal(0.8, 1.0, (40, 2))
+    for method, kw in [("viterbi", {"confidence": 0.3}), ("posterior", {"threshold": 0.4}),
+                       ("progress", {"threshold": 0.3})]:  # fmt: skip
+        pred = EarlyPredictor(models, method, rate=15.0, **kw)
+        whole = pred.update(X)
+        pred.reset()
+        cuts = np.r_[0, np.sort(rng.integers(0, 41, 6)), 40]
+        parts = [pred.update(X[a:b]) for a, b in itertools.pairwise(cuts)]
+        assert [a for p in parts for a in p.alarms] == whole.alarms
+        np.testing.assert_array_equal(
+            np.concatenate([p.confidence for p in parts]), whole.confidence
+        )
+        np.testing.assert_array_equal(np.concatenate([p.index for p in parts]), np.arange(40))
+        # a replay of the recorded evidence gives the same alarms
+        assert pred.replay([pred.evidence(X)]) == [whole.alarms]
+
+
+def test_draws_average_the_likelihood(ab):
+    # two draws for "b" (means 1 and 2): its score is log mean exp of the two
+    draws = {"a": ab["a"], "b": [one_state(1.0), one_state(2.0)]}
+    ev = EarlyPredictor(draws, "posterior", threshold=0.5).evidence(STREAM)
+    ev1 = EarlyPredictor({"a": ab["a"], "b": one_state(1.0)}, threshold=0.5).evidence(STREAM)
+    ev2 = EarlyPredictor({"a": ab["a"], "b": one_state(2.0)}, threshold=0.5).evidence(STREAM)
+    both = np.stack([ev1.log_likelihood[:, 1], ev2.log_likelihood[:, 1]])
+    np.testing.assert_allclose(ev.log_likelihood[:, 1], logsumexp(both, axis=0) - np.log(2))
+    np.testing.assert_allclose(ev.viterbi[:, 1], logsumexp(both, axis=0) - np.log(2))
+    same = EarlyPredictor({"a": ab["a"], "b": [ab["b"], ab["b"]]}, threshold=0.5).evidence(STREAM)
+    np.testing.assert_allclose(same.log_likelihood, ev1.log_likelihood)
+
+
+def test_tune_picks_a_level_without_training_false_alarms(ab):
+    # trials towards b (x = 1.5: G grows by 1) and a (x = -0.5), with a misleading start
+    rng = np.random.default_rng(SEED)
+    streams, events = [], []
+    for k in range(6):
+        target = "b" if k % 2 else "a"
+        lead_in = rng.normal(0.5, 1.0, (5, 1))  # uninformative on average
+        body = np.full((10, 1), 1.5 if target == "b" else -0.5)
+        streams.append(np.r_[lead_in, body])
+        events.append((14 / 10.0, target))
+    pred = EarlyPredictor(ab, "viterbi", votes=2, rate=10.0).tune(streams, events)
+    s = pred.statistics(streams, events)
+    assert s.n_false == pred.tuning_.n_false.min() == 0
+    assert s.n_missed == 0
+    # the chosen level lies on the plateau: its statistics are those of the sweep there
+    i = int(np.flatnonzero(pred.tuning_.thresholds == pred.level_)[0])
+    assert pred.tuning_.n_missed[i] == s.n_missed
+    assert alarm_statistics(pred.replay([pred.evidence(x) for x in streams]), events).n_hits == 6
+
+
+# ---------------------------------------------------------------------- bad input
+
+
+def test_method_is_checked(ab):
+    with pytest.raises(
+        ValueError,
+        match=r"`method` must be one of \['viterbi', 'posterior', 'progress'\]; got 'map'",
+    ):
+        EarlyPredictor(ab, "map")
+
+
+@pytest.mark.parametrize("bad", [0, 1.5, True])
+def test_votes_are_checked(ab, bad):
+    with pytest.raises(ValueError, match="`votes` must be an integer >= 1"):
+        EarlyPredictor(ab, votes=bad)
+
+
+@pytest.mark.parametrize("bad", [1.0, -0.1])
+def test_confidence_range_is_named(ab, bad):
+    with pytest.raises(ValueError, match=r"`confidence` must be in \[0, 1\)"):
+        EarlyPredictor(ab, confidence=bad)
+    with pytest.raises(ValueError, match=r"`threshold` must be in \[0, 1\)"):
+        EarlyPredictor(ab, "posterior", threshold=bad)
+
+
+def test_threshold_type_is_checked(ab):
+    with pytest.raises(TypeError, match=r"`threshold` must be a number in \[0, 1\) or 'auto'"):
+        EarlyPredictor(ab, threshold="high")
+
+
+def test_rate_is_checked(ab):
+    with pytest.raises(ValueError, match="`rate` must be a finite number > 0"):
+        EarlyPredictor(ab, rate=0.0)
+
+
+def test_at_least_two_targets(ab):
+    with pytest.raises(ValueError, match="`models` must map at least two targets"):
+        EarlyPredictor({"a": ab["a"]})
+
+
+def test_empty_draws_are_refused(ab):
+    with pytest.raises(ValueError, match=r"`models\['b'\]` is an empty list of draws"):
+        EarlyPredictor({"a": ab["a"], "b": []})
+
+
+def test_models_must_share_the_feature_count(ab):
+    with pytest.raises(
+        ValueError, match="`models` must share one feature count; 'a' has 1 and 'c' has 2"
+    ):
+        EarlyPredictor({"a": ab["a"], "c": one_state(0.0, d=2)})
+
+
+def test_wrong_width_changes_nothing(ab):
+    pred = EarlyPredictor(ab, confidence=0.95, votes=2)
+    pred.update(STREAM[:4])
+    with pytest.raises(ValueError, match="feature"):
+        pred.update(np.zeros((3, 2)))
+    assert pred.n_seen_ == 4
+    rest = pred.update(STREAM[4:])
+    assert [(a.target, a.index) for a in rest.alarms] == [("b", 6)]
+
+
+def test_auto_level_must_be_tuned_first(ab):
+    pred = EarlyPredictor(ab, "posterior")
+    with pytest.raises(ValueError, match="`threshold` is 'auto' and not chosen yet; call tune"):
+        pred.update(STREAM)
+    with pytest.raises(ValueError, match=r"`level` must be a number in \[0, 1\); got 'auto'"):
+        pred.replay([], level="auto")
