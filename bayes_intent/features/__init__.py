@@ -3,7 +3,8 @@
 `core` holds the channel, increment, quiescence and stacking helpers and the two standard
 feature vectors of the cooperative-manipulation studies; `skeleton` the tracker features
 (torso frame, online shoulder-width scale), `anticipation` the hand-only features that see
-the target object at the start only, and `pressure` the glove's relevant segments.
+the target object at the start only, `pressure` the glove's relevant segments, and
+`selection` the ranking of features by class separation (symmetric KL).
 """
 
 from bayes_intent.features.anticipation import ANTICIPATION_NAMES, anticipation_features
@@ -25,17 +26,20 @@ from bayes_intent.features.pressure import (
     pressure_segments,
     relevant_segments,
 )
+from bayes_intent.features.selection import KLRanking, gaussian_kl, select_by_kl, symmetric_kl
 from bayes_intent.features.skeleton import SKELETON_JOINTS, SkeletonFeatures, skeleton_features
 
 __all__ = [
     "ANTICIPATION_NAMES",
     "FORCE_TRANSLATION_NAMES",
+    "KLRanking",
     "POSITION_FORCE_NAMES",
     "PRESSURE_CHANNELS",
     "SKELETON_JOINTS",
     "SkeletonFeatures",
     "anticipation_features",
     "force_translation",
+    "gaussian_kl",
     "holding_mask",
     "pressure_segments",
     "relevant_segments",
@@ -43,8 +47,10 @@ __all__ = [
     "increments",
     "position_force",
     "quiescence",
+    "select_by_kl",
     "select_channels",
     "stack",
     "stack_recordings",
+    "symmetric_kl",
     "translation_magnitude",
 ]
