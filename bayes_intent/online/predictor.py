@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
 from bayes_intent._validation import check_positive_float
 from bayes_intent.evaluation.alarms import Alarm, alarm_statistics
@@ -133,6 +132,13 @@ def _draws(targets: Any) -> dict[Any, list[Any]]:
             raise ValueError(f"`models[{name!r}]` is an empty list of draws; give at least one")
         out[name] = draws
     return out
+
+
+def _log_mean_exp(values: np.ndarray) -> float:
+    top = float(values.max())
+    if not np.isfinite(top):
+        return top
+    return top + float(np.log(np.mean(np.exp(values - top))))
 
 
 def _softmax(scores: np.ndarray) -> np.ndarray:
@@ -252,11 +258,13 @@ class EarlyPredictor:
                     v[d] = dec.prefix_log_prob_
                     posts.append(filt.update(row)[0])
                     lk[d] = filt.log_likelihood_
-                # average the likelihood over parameter draws (one draw: unchanged)
-                vit[t, j] = logsumexp(v) - np.log(v.size)
-                ll[t, j] = logsumexp(lk) - np.log(lk.size)
-                w = _softmax(lk[None, :])[0]
-                post = np.sum([wi * p for wi, p in zip(w, posts, strict=True)], axis=0)
+                if v.size == 1:
+                    vit[t, j], ll[t, j], post = v[0], lk[0], posts[0]
+                else:  # average the likelihood over parameter draws
+                    vit[t, j] = _log_mean_exp(v)
+                    ll[t, j] = _log_mean_exp(lk)
+                    w = _softmax(lk[None, :])[0]
+                    post = np.sum([wi * p for wi, p in zip(w, posts, strict=True)], axis=0)
                 smax[t, j] = post.max()
                 init[t, j] = post[0]
         index = self.n_seen_ + np.arange(n, dtype=np.int64)
@@ -355,6 +363,16 @@ class EarlyPredictor:
         self.reset()
         return ev
 
+    def _evidences(self, streams: Sequence[Any]) -> list[Evidence]:
+        out = [X if isinstance(X, Evidence) else self.evidence(X) for X in streams]
+        for i, ev in enumerate(out):
+            if ev.viterbi.shape[1:] != (len(self.targets),):
+                raise ValueError(
+                    f"`streams[{i}]` is Evidence of {ev.viterbi.shape[1]} targets; this "
+                    f"predictor has {len(self.targets)}. Use the evidence of the same models"
+                )
+        return out
+
     def replay(self, evidence: Sequence[Evidence], level: float | None = None) -> list[list[Alarm]]:
         """The alarms of whole trials under a confidence/threshold (default: ``level_``).
 
@@ -390,8 +408,9 @@ class EarlyPredictor:
 
         Parameters
         ----------
-        streams : list of array-like of shape (n_i, n_features)
-            Training trials, each from its start.
+        streams : list of array-like of shape (n_i, n_features), or of Evidence
+            Training trials, each from its start (or their `evidence`, computed once for
+            several policies over the same models).
         events : list of (time, target) or None
             Each trial's event (e.g. grasp time in s and the rail grasped).
 
@@ -401,7 +420,7 @@ class EarlyPredictor:
         """
         from bayes_intent.evaluation.alarms import alarm_tradeoff
 
-        evs = [self.evidence(X) for X in streams]
+        evs = self._evidences(streams)
         durations = [(ev.index.shape[0]) / self.rate for ev in evs]
         curve = alarm_tradeoff(lambda c: self.replay(evs, c), AUTO_GRID, events, durations)
         key = curve.n_false * (len(evs) + 1) + curve.n_missed
@@ -422,7 +441,7 @@ class EarlyPredictor:
         -------
         AlarmStatistics
         """
-        evs = [self.evidence(X) for X in streams]
+        evs = self._evidences(streams)
         durations = [(ev.index.shape[0]) / self.rate for ev in evs]
         return alarm_statistics(self.replay(evs), events, durations)
 

@@ -1,0 +1,290 @@
+"""Predictive tele-operation: which hand rail is the operator reaching for, and how early?
+
+Data: ``sim.datasets.teleop_reach(n_operators=4, n_days=4, n_trials=14, seed=12)``: four
+operators (0 and 2 inexperienced, 1 and 3 experienced), 56 trials each over four days with
+day-to-day drift. The seed and both splits were fixed before any test trial was scored.
+
+Protocols
+
+* **single operator** (as published): per operator, the first 36 trials in time order
+  (days 0-1 and 8 trials of day 2) train, the last 20 (the rest of day 2 and day 3) test.
+  Run for each of the four operators; the totals are over their 80 test trials.
+* **leave one operator out**: the phase models are trained on the first 36 trials of each
+  of the other three operators (108 trials) and tested on the held-out operator's same 20
+  test trials.
+
+Pipeline (everything chosen on training trials only)
+
+1. The state machine's start/look -> reach transition: the reach phase begins when the
+   commanded hand is more than 6 cm from where the trial started (the glance at the hand
+   moves it 2-4 cm). It is causal: it sees only the samples so far.
+2. Features from the reach onset on, referenced to their value at the onset (the day's
+   shifted initial conditions drop out): the published y/yaw and distance-to-rail pairs,
+   and the pair that `select_by_kl` ranks best on the training reach samples (groups:
+   days for one operator, operators for leave-one-out).
+3. Phase models per rail: left-right HMMs, 3 states, one tied codebook of 6 diagonal
+   Gaussians per rail (`HMM(TiedMixtureEmission)`), trained on the training trials'
+   reach segments (onset to grasp).
+4. `EarlyPredictor` with Viterbi recall (3 votes), posterior recall and the progress
+   condition; each policy's confidence/threshold is "auto", chosen by `tune` on the
+   training trials.
+5. `alarm_statistics` on the test trials: the event is the grasp (fingers closing, the
+   simulation's ``grasp_time``); lead = grasp time - first alarm time.
+
+Samples after the grasp are not fed: alarms raised after the event do not count, so the
+statistics are those of the full stream.
+
+Run ``python -m benchmarks.teleop [--quick] [--out DIR]``; writes DIR/teleop_results.json,
+DIR/teleop_tradeoff.png and prints Markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bayes_intent.evaluation import alarm_tradeoff, plot_alarm_tradeoff
+from bayes_intent.features import select_by_kl
+from bayes_intent.hmm import HMM, TiedMixtureEmission
+from bayes_intent.online import EarlyPredictor
+
+SEED = 12
+N_OPERATORS, N_DAYS, N_TRIALS = 4, 4, 14
+N_TRAIN, N_TEST = 36, 20
+RATE = 15.0
+ONSET_M = 0.06
+N_STATES, N_MIX = 3, 6
+VOTES = 3
+TARGETS = ("vertical", "horizontal")
+METHODS = ("viterbi", "posterior", "progress")
+FEATURES = {
+    "y/yaw": ("ee_y", "ee_yaw"),
+    "distance": ("dist_rail_vertical", "dist_rail_horizontal"),
+}
+# Candidates for the KL selection: pose and distances (finger flexion is the same for both
+# rails until the grasp: everyone pre-flattens the hand).
+CANDIDATES = (
+    "ee_x",
+    "ee_y",
+    "ee_z",
+    "ee_roll",
+    "ee_pitch",
+    "ee_yaw",
+    "dist_rail_vertical",
+    "dist_rail_horizontal",
+)
+PUBLISHED = {  # Table 1 of the paper: false alarms / missed / mean lead (s)
+    ("posterior", "y/yaw"): (15, 0, 11.44),
+    ("viterbi", "y/yaw"): (0, 1, 6.4),
+    ("posterior", "distance"): (7, 7, 7.5),
+    ("viterbi", "distance"): (0, 0, 4.1),
+}
+
+
+def onset(rec: Any) -> int:
+    """First sample of the reach: the hand is more than ONSET_M from the trial's start."""
+    pos = rec.data[:, :3]
+    far = np.linalg.norm(pos - pos[0], axis=1) > ONSET_M
+    return int(np.argmax(far)) if far.any() else rec.n_samples - 1
+
+
+def segment(rec: Any, cols: tuple[str, ...]) -> np.ndarray:
+    """Features from the reach onset to the grasp, referenced to the onset."""
+    idx = [rec.channels.index(c) for c in cols]
+    a = onset(rec)
+    stop = max(int(np.searchsorted(rec.time, rec.meta["grasp_time"])), a + 1)
+    X = rec.data[a:stop, idx]
+    return X - X[0]
+
+
+def event(rec: Any) -> tuple[float, str]:
+    """The grasp, in seconds from the reach onset, and the rail."""
+    return float(rec.meta["grasp_time"] - rec.time[onset(rec)]), str(rec.meta["target"])
+
+
+def fit_models(recs: list[Any], cols: tuple[str, ...], seed: int) -> dict[str, HMM]:
+    models = {}
+    for k, target in enumerate(TARGETS):
+        seqs = [segment(r, cols) for r in recs if r.meta["target"] == target]
+        d = len(cols)
+        em = TiedMixtureEmission(
+            np.full((N_STATES, N_MIX), 1.0 / N_MIX), np.zeros((N_MIX, d)), np.ones((N_MIX, d))
+        )
+        model = HMM(em, topology="left-right", n_iter=50, random_state=seed + k)
+        models[target] = model.fit(np.concatenate(seqs), [len(s) for s in seqs])
+    return models
+
+
+def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
+    X = np.concatenate([segment(r, CANDIDATES) for r in recs])
+    y = np.concatenate([[r.meta["target"]] * len(segment(r, CANDIDATES)) for r in recs])
+    g = np.concatenate([[r.meta[group_key]] * len(segment(r, CANDIDATES)) for r in recs])
+    ranking = select_by_kl(X, y, g, feature_names=CANDIDATES, max_size=2)
+    return ranking.best(2), ranking
+
+
+def run_split(train: list[Any], test: list[Any], feature_sets: dict, seed: int) -> dict:
+    """Every policy on every feature set: tuned on `train`, scored on `test`."""
+    out: dict[str, Any] = {}
+    e_train, e_test = [event(r) for r in train], [event(r) for r in test]
+    for fname, cols in feature_sets.items():
+        t0 = time.process_time()
+        models = fit_models(train, cols, seed)
+        probe = EarlyPredictor(models, rate=RATE, confidence=0.5)
+        ev_train = [probe.evidence(segment(r, cols)) for r in train]
+        ev_test = [probe.evidence(segment(r, cols)) for r in test]
+        rows = {}
+        for method in METHODS:
+            pred = EarlyPredictor(models, method, votes=VOTES, rate=RATE).tune(ev_train, e_train)
+            s = pred.statistics(ev_test, e_test)
+            s_train = pred.statistics(ev_train, e_train)
+            rows[method] = {
+                "level": pred.level_,
+                "test": s.to_dict(),
+                "train": s_train.to_dict(),
+                "curve": _curve(pred, ev_test, e_test),
+            }
+        out[fname] = {"features": list(cols), "cpu_s": time.process_time() - t0, **rows}
+    return out
+
+
+def _curve(pred: EarlyPredictor, evs: list[Any], events: list[Any]) -> dict[str, list]:
+    c = alarm_tradeoff(lambda v: pred.replay(evs, v), pred.tuning_.thresholds, events)
+    return {
+        "thresholds": c.thresholds.tolist(),
+        "false": c.n_false.tolist(),
+        "missed": c.n_missed.tolist(),
+        "lead": [None if np.isnan(v) else float(v) for v in c.mean_lead],
+    }
+
+
+def main() -> None:
+    import sim.datasets
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="development run: operator 1, trained on its first 24 trials and scored on "
+        "trials 24-35 (training trials of the full run; the test trials are not touched)",
+    )
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")  # EM convergence notes of the 50-iteration fits
+    recs = sim.datasets.teleop_reach(
+        N_OPERATORS, N_DAYS, N_TRIALS, seed=SEED, rate=RATE, progress=False
+    )
+    by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
+    ops = [1] if args.quick else list(range(N_OPERATORS))
+    res: dict[str, Any] = {"seed": SEED, "single": {}, "loo": {}, "kl": {}}
+    for k in ops:
+        train, test = by_op[k][:N_TRAIN], by_op[k][N_TRAIN : N_TRAIN + N_TEST]
+        if args.quick:
+            train, test = by_op[k][:24], by_op[k][24:N_TRAIN]
+        pair, ranking = kl_pair(train, "day")
+        res["kl"][f"single_{k}"] = _ranking(ranking)
+        sets = {**FEATURES, "KL-selected": pair}
+        res["single"][k] = {
+            "experience": by_op[k][0].meta["experience"],
+            "onset_before_grasp_s": float(np.mean([event(r)[0] for r in test])),
+            "grasp_after_trial_start_s": float(np.mean([r.meta["grasp_time"] for r in test])),
+            **run_split(train, test, sets, SEED + k),
+        }
+        print(f"single operator {k} done", flush=True)
+    if not args.quick:
+        for k in ops:
+            train = [r for j in ops if j != k for r in by_op[j][:N_TRAIN]]
+            test = by_op[k][N_TRAIN : N_TRAIN + N_TEST]
+            pair, ranking = kl_pair(train, "operator")
+            res["kl"][f"loo_{k}"] = _ranking(ranking)
+            res["loo"][k] = run_split(train, test, {**FEATURES, "KL-selected": pair}, SEED + k)
+            print(f"leave-out operator {k} done", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "teleop_results.json").write_text(json.dumps(res, indent=2, default=str))
+    _figure(res, args.out)
+    print(markdown(res))
+
+
+def _ranking(r: Any, n: int = 8) -> list[dict[str, Any]]:
+    return [
+        {"features": list(s), "score": float(sc), "divergence": float(dv), "variability": float(v)}
+        for s, sc, dv, v in zip(r.subsets, r.score, r.divergence, r.variability, strict=True)
+    ][:n]
+
+
+def _total(split: dict, fname: str, method: str, part: str = "test") -> tuple[int, int, float]:
+    stats = [split[k][fname][method][part] for k in split]
+    fa = sum(s["false_alarms"] for s in stats)
+    miss = sum(s["missed"] for s in stats)
+    hits = sum(s["hits"] for s in stats)
+    lead = sum((s["mean_lead_s"] or 0.0) * s["hits"] for s in stats) / max(hits, 1)
+    return fa, miss, lead
+
+
+def _figure(res: dict, out: Path) -> None:
+    from bayes_intent.evaluation.alarms import TradeoffCurve
+
+    split = res["single"]
+    curves = {}
+    for method in ("viterbi", "posterior"):
+        for fname in ("distance", "KL-selected"):
+            parts = [split[k][fname][method]["curve"] for k in split]
+            false = np.array([p["false"] for p in parts])
+            missed = np.array([p["missed"] for p in parts])
+            n_events = np.array([[split[k][fname][method]["test"]["n_events"]] for k in split])
+            hits = n_events - false - missed  # per operator and threshold
+            leads = np.array([[np.nan if v is None else v for v in p["lead"]] for p in parts])
+            n_hit = hits.sum(axis=0)
+            # the hit-weighted mean lead over the operators
+            total = np.nansum(np.where(hits > 0, leads, 0.0) * hits, axis=0)
+            lead = np.where(n_hit > 0, total / np.maximum(n_hit, 1), np.nan)
+            n_ev = int(n_events.sum())
+            fa, miss = false.sum(axis=0), missed.sum(axis=0)
+            curves[f"{method}, {fname}"] = TradeoffCurve(
+                np.asarray(parts[0]["thresholds"]), fa, miss, n_hit, lead, n_ev
+            )
+    fig = plot_alarm_tradeoff(curves)
+    fig.axes[0].set_title(f"single operator: test trials of {len(split)} operator(s)")
+    fig.set_size_inches(7.0, 4.6)
+    fig.tight_layout()
+    fig.savefig(out / "teleop_tradeoff.png", dpi=120)
+
+
+def markdown(res: dict) -> str:
+    lines = []
+    for proto, title in (("single", "Single operator"), ("loo", "Leave one operator out")):
+        split = res[proto]
+        if not split:
+            continue
+        n_test = sum(row["distance"]["viterbi"]["test"]["n_events"] for row in split.values())
+        lines += [f"### {title} (test trials: {n_test})", ""]
+        lines += ["| recall | features | published FA / miss / lead | ours FA / miss / lead (s) |"]
+        lines += ["|---|---|---|---|"]
+        for method in METHODS:
+            for fname in (*FEATURES, "KL-selected"):
+                fa, miss, lead = _total(split, fname, method)
+                pub = PUBLISHED.get((method, fname))
+                p = f"{pub[0]} / {pub[1]} / {pub[2]}" if pub else "-"
+                lines.append(f"| {method} | {fname} | {p} | {fa} / {miss} / {lead:.2f} |")
+        lines += ["", "Per operator (FA / miss / lead s), Viterbi recall:", ""]
+        lines += ["| operator | y/yaw | distance | KL-selected (pair) |", "|---|---|---|---|"]
+        for k, row in split.items():
+            cells = []
+            for fname in (*FEATURES, "KL-selected"):
+                s = row[fname]["viterbi"]["test"]
+                lead = s["mean_lead_s"]
+                cells.append(f"{s['false_alarms']} / {s['missed']} / {lead or 0:.2f}")
+            pair = "+".join(row["KL-selected"]["features"])
+            lines.append(f"| {k} | {cells[0]} | {cells[1]} | {cells[2]} ({pair}) |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
