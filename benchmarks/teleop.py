@@ -233,7 +233,7 @@ def _figure(res: dict, out: Path) -> None:
     split = res["single"]
     curves = {}
     for method in ("viterbi", "posterior"):
-        for fname in ("distance", "KL-selected"):
+        for fname in ("distance",):
             parts = [split[k][fname][method]["curve"] for k in split]
             false = np.array([p["false"] for p in parts])
             missed = np.array([p["missed"] for p in parts])

@@ -1,0 +1,50 @@
+"""Helpers of the tele-operation benchmark (``benchmarks/teleop.py``) on a few simulated trials."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sim.datasets
+from benchmarks.teleop import ONSET_M, _total, event, onset, segment
+
+
+@pytest.fixture(scope="module")
+def trials():
+    return sim.datasets.teleop_reach(1, 1, 4, seed=3, progress=False)
+
+
+def test_onset_is_the_first_sample_six_centimetres_out(trials):
+    for rec in trials:
+        a = onset(rec)
+        moved = np.linalg.norm(rec.data[:, :3] - rec.data[0, :3], axis=1)
+        assert moved[a] > ONSET_M >= moved[:a].max()
+        # the look glance stays inside; the reach crosses before the grasp
+        assert rec.meta["reach_start"] <= rec.time[a] < rec.meta["grasp_time"]
+
+
+def test_segment_runs_from_the_onset_to_the_grasp(trials):
+    rec = trials[0]
+    X = segment(rec, ("ee_y", "dist_rail_vertical"))
+    a = onset(rec)
+    assert X.shape == (int(np.searchsorted(rec.time, rec.meta["grasp_time"])) - a, 2)
+    np.testing.assert_array_equal(X[0], 0.0)
+    t, target = event(rec)
+    assert t == pytest.approx(rec.meta["grasp_time"] - rec.time[a])
+    assert target == rec.meta["target"]
+
+
+def test_totals_weight_leads_by_hits():
+    row = {
+        "y/yaw": {
+            "viterbi": {"test": {"false_alarms": 1, "missed": 0, "hits": 3, "mean_lead_s": 1.0}}
+        }
+    }
+    other = {
+        "y/yaw": {
+            "viterbi": {"test": {"false_alarms": 0, "missed": 2, "hits": 1, "mean_lead_s": 0.2}}
+        }
+    }
+    fa, miss, lead = _total({0: row, 1: other}, "y/yaw", "viterbi")
+    assert (fa, miss) == (1, 2)
+    assert lead == pytest.approx((3 * 1.0 + 0.2) / 4)
