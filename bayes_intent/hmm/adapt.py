@@ -74,6 +74,7 @@ def adapt_means(
         )
     out = copy.deepcopy(model)
     em = out.emission_
+    assert isinstance(em, GaussianEmission | TiedMixtureEmission)  # checked above
     prior = np.array(em.means, dtype=np.float64, copy=True)
     for _ in range(n_iter):
         gamma = out.predict_proba(data, lens)
