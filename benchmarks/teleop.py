@@ -35,7 +35,9 @@ Samples after the grasp are not fed: alarms raised after the event do not count,
 statistics are those of the full stream.
 
 Run ``python -m benchmarks.teleop [--quick] [--out DIR]``; writes DIR/teleop_results.json,
-DIR/teleop_tradeoff.png and prints Markdown tables.
+DIR/teleop_tradeoff.png and prints Markdown tables. ``--adapt`` runs only the drift study:
+day 0 trains, `adapt_means` moves the means to day 1's first 4 trials, day 1's other trials
+score (DIR/teleop_adaptation.json).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ import numpy as np
 from bayes_intent.evaluation import alarm_tradeoff, plot_alarm_tradeoff
 from bayes_intent.features import select_by_kl
 from bayes_intent.hmm import HMM, TiedMixtureEmission
+from bayes_intent.hmm.adapt import adapt_means
 from bayes_intent.online import EarlyPredictor
 
 SEED = 12
@@ -164,6 +167,36 @@ def _curve(pred: EarlyPredictor, evs: list[Any], events: list[Any]) -> dict[str,
     }
 
 
+def run_adaptation(by_op: dict[int, list[Any]], n_adapt: int = 4, tau: float = 10.0) -> dict:
+    """Day 0 trains; day 1's first trials adapt the means; day 1's other trials score.
+
+    Viterbi recall on the distance features, its level tuned on day 0 and kept for the
+    adapted models (only the means move). Days 0 and 1 are training trials of the main
+    protocols, so no test trial is used.
+    """
+    cols = FEATURES["distance"]
+    out = {}
+    for k, recs in by_op.items():
+        day0 = [r for r in recs if r.meta["day"] == 0]
+        day1 = [r for r in recs if r.meta["day"] == 1]
+        adapt, score = day1[:n_adapt], day1[n_adapt:]
+        models = fit_models(day0, cols, SEED + k)
+        pred = EarlyPredictor(models, votes=VOTES, rate=RATE).tune(
+            [segment(r, cols) for r in day0], [event(r) for r in day0]
+        )
+        adapted = {}
+        for target, model in models.items():
+            seqs = [segment(r, cols) for r in adapt if r.meta["target"] == target]
+            adapted[target] = adapt_means(model, seqs, tau=tau) if seqs else model
+        pred_a = EarlyPredictor(adapted, votes=VOTES, rate=RATE, confidence=pred.level_)
+        streams, events = [segment(r, cols) for r in score], [event(r) for r in score]
+        out[k] = {
+            "unadapted": pred.statistics(streams, events).to_dict(),
+            "adapted": pred_a.statistics(streams, events).to_dict(),
+        }
+    return out
+
+
 def main() -> None:
     import sim.datasets
 
@@ -175,12 +208,28 @@ def main() -> None:
         "trials 24-35 (training trials of the full run; the test trials are not touched)",
     )
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    ap.add_argument(
+        "--adapt",
+        action="store_true",
+        help="only the day-2 adaptation study (day 0 trains, day 1 adapts and scores)",
+    )
     args = ap.parse_args()
     warnings.simplefilter("ignore")  # EM convergence notes of the 50-iteration fits
     recs = sim.datasets.teleop_reach(
         N_OPERATORS, N_DAYS, N_TRIALS, seed=SEED, rate=RATE, progress=False
     )
     by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
+    if args.adapt:
+        study = run_adaptation(by_op)
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "teleop_adaptation.json").write_text(json.dumps(study, indent=2))
+        for k, row in study.items():
+            a, b = row["unadapted"], row["adapted"]
+            print(
+                f"| {k} | {a['false_alarms']} / {a['missed']} / {a['mean_lead_s'] or 0:.2f} | "
+                f"{b['false_alarms']} / {b['missed']} / {b['mean_lead_s'] or 0:.2f} |"
+            )
+        return
     ops = [1] if args.quick else list(range(N_OPERATORS))
     res: dict[str, Any] = {"seed": SEED, "single": {}, "loo": {}, "kl": {}}
     for k in ops:
