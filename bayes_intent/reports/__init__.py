@@ -6,14 +6,22 @@ from bayes_intent.reports.files import (
     posterior_digest,
     save_posterior,
 )
-from bayes_intent.reports.posterior import SECTIONS, PosteriorReport, posterior_report
+from bayes_intent.reports.posterior import (
+    SECTIONS,
+    PosteriorReport,
+    default_ci_prob,
+    posterior_report,
+    sampler_name,
+)
 
 __all__ = [
     "SECTIONS",
     "PosteriorFileError",
     "PosteriorReport",
+    "default_ci_prob",
     "load_posterior",
     "posterior_digest",
     "posterior_report",
+    "sampler_name",
     "save_posterior",
 ]

@@ -7,6 +7,10 @@ mixture, or PSIS-LOO/WAIC of an HMM beside other numbers of states), ``transitio
 (heatmap with intervals), ``segmentation`` (phase bands over one recording) and ``ppc``
 (posterior-predictive checks). Figures are embedded as base64 PNG and also written beside
 the HTML file.
+
+Credible intervals are equal-tailed with ArviZ's default probability (``stats.ci_prob`` of
+``arviz.rcParams``, 0.89), so the tables agree with ``arviz.summary`` of the same draws;
+the report states the width it used.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import check_random_state
+from bayes_intent._validation import check_probability, check_random_state
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.posterior import _free_names, convergence_report
 from bayes_intent.bayes.predictive import (
@@ -38,7 +42,14 @@ from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.reports import _figures
 from bayes_intent.reports.files import load_posterior
 
-__all__ = ["PosteriorReport", "posterior_report", "load_posterior", "SECTIONS"]
+__all__ = [
+    "SECTIONS",
+    "PosteriorReport",
+    "default_ci_prob",
+    "load_posterior",
+    "posterior_report",
+    "sampler_name",
+]
 
 SECTIONS = (
     "verdict",
@@ -86,8 +97,58 @@ def _is_hmm(idata: xr.DataTree) -> bool:
     return "transmat" in post and "constant_data" in idata.children
 
 
-def _scalars(idata: xr.DataTree, names: list[str]) -> list[dict[str, Any]]:
+def default_ci_prob() -> float:
+    """ArviZ's default credible-interval probability (``arviz.rcParams["stats.ci_prob"]``)."""
+    import arviz as az
+
+    return float(az.rcParams["stats.ci_prob"])
+
+
+def _tails(ci_prob: float) -> tuple[float, float]:
+    """Lower and upper quantile levels of the equal-tailed interval of ``ci_prob``."""
+    return (1.0 - ci_prob) / 2.0, (1.0 + ci_prob) / 2.0
+
+
+def _percent(q: float) -> str:
+    return f"{100 * q:.4g}%"
+
+
+def sampler_name(idata: xr.DataTree) -> str:
+    """Which sampler drew a posterior, from the attributes the samplers leave.
+
+    `bayes_intent.bayes.sample_posterior` records ``sampler`` on the posterior group (nutpie
+    or pymc); ``pm.sample`` records ``inference_library`` there; other producers may set
+    either on the root.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+
+    Returns
+    -------
+    str
+        The name, or ``"unknown"`` when no attribute says.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr
+    >>> draws = {"mu": (("chain", "draw"), np.zeros((1, 3)))}
+    >>> post = xr.Dataset(draws, attrs={"sampler": "nutpie"})
+    >>> sampler_name(xr.DataTree.from_dict({"posterior": post}))
+    'nutpie'
+    """
+    post = idata["posterior"].attrs if "posterior" in idata.children else {}
+    for attrs in (post, idata.attrs):
+        for key in ("sampler", "inference_library"):
+            value = attrs.get(key)
+            if isinstance(value, str) and value:
+                return value
+    return "unknown"
+
+
+def _scalars(idata: xr.DataTree, names: list[str], ci_prob: float) -> list[dict[str, Any]]:
     """One row per scalar component: label, draws (chain, draw) and diagnostics."""
+    lo, hi = _tails(ci_prob)
     post = _arviz.posterior_dataset(idata)
     rh = _arviz.rhat(idata, names)
     eb = _arviz.ess(idata, names, method="bulk")
@@ -109,8 +170,8 @@ def _scalars(idata: xr.DataTree, names: list[str]) -> list[dict[str, Any]]:
                     "draws": v,
                     "mean": float(v.mean()),
                     "sd": float(v.std()),
-                    "q03": float(np.quantile(v, 0.03)),
-                    "q97": float(np.quantile(v, 0.97)),
+                    "lo": float(np.quantile(v, lo)),
+                    "hi": float(np.quantile(v, hi)),
                     "rhat": float(stats[0][j]),
                     "ess_bulk": float(stats[1][j]),
                     "ess_tail": float(stats[2][j]),
@@ -175,6 +236,7 @@ def posterior_report(
     max_plots: int = 12,
     n_draws: int = 200,
     prob: float = 0.9,
+    ci_prob: float | None = None,
     random_state: Any = 0,
     title: str | None = None,
 ) -> PosteriorReport:
@@ -202,6 +264,10 @@ def posterior_report(
         Posterior draws used for segmentations and posterior-predictive replicates.
     prob : float
         Probability of the phase bands.
+    ci_prob : float in (0, 1), optional
+        Probability of the equal-tailed credible intervals of the diagnostics table and the
+        transition heatmap; default ArviZ's ``rcParams["stats.ci_prob"]`` (0.89), as in
+        ``arviz.summary``.
     random_state : None, int, SeedSequence or Generator
     title : str, optional
 
@@ -230,22 +296,36 @@ def posterior_report(
             f"{sorted(map(str, post.data_vars))}"
         )
     rng = check_random_state(random_state)
+    if ci_prob is None:
+        ci_prob = default_ci_prob()
+    ci_prob = check_probability(ci_prob, "ci_prob", open_low=True, open_high=True)
+    lo, hi = _tails(ci_prob)
     diag = convergence_report(
         idata, rhat_max=rhat_max, ess_min=ess_min, bfmi_min=bfmi_min, var_names=var_names
     )
     w = _Writer(html_path.parent, html_path.stem)
     notes: list[str] = []
 
-    rows = _scalars(idata, var_names)
+    rows = _scalars(idata, var_names, ci_prob)
     rows.sort(key=lambda r: -r["rhat"] if np.isfinite(r["rhat"]) else 0.0)
     w.text(
         "diagnostics",
         _table(
-            ["parameter", "mean", "sd", "3%", "97%", "R-hat", "ESS bulk", "ESS tail", "MCSE"],
+            [
+                "parameter",
+                "mean",
+                "sd",
+                _percent(lo),
+                _percent(hi),
+                "R-hat",
+                "ESS bulk",
+                "ESS tail",
+                "MCSE",
+            ],  # fmt: skip
             [
                 [
                     r["label"],
-                    *(_fmt(r[k]) for k in ("mean", "sd", "q03", "q97")),
+                    *(_fmt(r[k]) for k in ("mean", "sd", "lo", "hi")),
                     _fmt(r["rhat"], 4),
                     _fmt(r["ess_bulk"], 4),
                     _fmt(r["ess_tail"], 4),
@@ -261,7 +341,7 @@ def posterior_report(
     w.figure("trace", "trace", _figures.trace_figure(shown), "Trace and per-chain marginals")
     w.figure("rank", "rank", _figures.rank_figure(shown), "Rank histograms (flat = chains agree)")
     if hmm:
-        notes += _hmm_sections(w, idata, compare, sequence, n_draws, prob, rng)
+        notes += _hmm_sections(w, idata, compare, sequence, n_draws, prob, ci_prob, rng)
     else:
         _dp_sections(w, idata)
 
@@ -273,10 +353,18 @@ def posterior_report(
         f"R-hat ≤ {rhat_max}, bulk and tail ESS ≥ {ess_min:.0f}, no divergences, "
         f"E-BFMI ≥ {bfmi_min}; checked on {', '.join(var_names)}"
     )
+    width = (
+        f"Intervals: {_percent(ci_prob)} equal-tailed ({_percent(lo)} to {_percent(hi)} "
+        "quantiles of the draws), ArviZ's default credible-interval probability"
+        if np.isclose(ci_prob, default_ci_prob())
+        else f"Intervals: {_percent(ci_prob)} equal-tailed ({_percent(lo)} to {_percent(hi)} "
+        f"quantiles of the draws), as asked (ArviZ's default is {_percent(default_ci_prob())})"
+    )
     w.text(
         "verdict",
         f'<p class="verdict {verdict.lower()}">{verdict}</p><ul>{reasons}</ul>'
         f"<p>Gates: {html.escape(gates)}.</p>"
+        f"<p class='intervals'>{html.escape(width)}.</p>"
         + "".join(f"<p class='note'>{html.escape(n)}</p>" for n in notes),
     )
     html_path.write_text(_page(title or "Posterior report", w.sections, idata), encoding="utf-8")
@@ -345,6 +433,7 @@ def _hmm_sections(
     sequence: int,
     n_draws: int,
     prob: float,
+    ci_prob: float,
     rng: np.random.Generator,
 ) -> list[str]:
     notes: list[str] = []
@@ -375,10 +464,8 @@ def _hmm_sections(
     w.figure(
         "transitions",
         "transmat",
-        _figures.transition_figure(
-            tm.mean(0), np.quantile(tm, 0.03, axis=0), np.quantile(tm, 0.97, axis=0)
-        ),
-        "Posterior mean transition matrix with 94% intervals",
+        _figures.transition_figure(tm.mean(0), *np.quantile(tm, _tails(ci_prob), axis=0)),
+        f"Posterior mean transition matrix with {_percent(ci_prob)} equal-tailed intervals",
     )
     # segmentation band over one recording
     paths = segmentation_draws(idata, sequence, n_draws=n_draws, random_state=rng)
@@ -471,7 +558,7 @@ def _page(title: str, sections: Mapping[str, list[str]], idata: xr.DataTree) -> 
     post = _arviz.posterior_dataset(idata)
     meta = (
         f"{post.sizes.get('chain', 0)} chains × {post.sizes.get('draw', 0)} draws; "
-        f"sampler: {idata.attrs.get('sampler', post.attrs.get('inference_library', 'unknown'))}"
+        f"sampler: {sampler_name(idata)}"
     )
     body = "".join(
         f'<section id="{s}"><h2>{_TITLES[s]}</h2>{"".join(parts)}</section>'

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import html
 from html.parser import HTMLParser
 
 import numpy as np
@@ -12,7 +13,14 @@ from bayes_intent.bayes import _arviz, dp_mixture
 from bayes_intent.bayes.predictive import ModelData, attach_model_data
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GaussianHMM
-from bayes_intent.reports import SECTIONS, posterior_report
+from bayes_intent.reports import (
+    SECTIONS,
+    default_ci_prob,
+    load_posterior,
+    posterior_report,
+    sampler_name,
+    save_posterior,
+)
 
 PI = np.array([1.0, 0.0, 0.0])
 A = np.array([[0.9, 0.1, 0.0], [0.0, 0.9, 0.1], [0.0, 0.0, 1.0]])
@@ -142,3 +150,89 @@ def test_report_errors(tmp_path):
         posterior_report(tmp_path / "missing.nc", tmp_path)
     with pytest.raises(ValueError, match="`var_names` must name posterior variables"):
         posterior_report(_hmm_idata(draws=10), tmp_path, var_names=["nope"])
+
+
+# ---------------------------------------------------------------- sampler name, interval width
+def _page_meta(rep):
+    text = rep.html.read_text(encoding="utf-8")
+    return text.split("</h1><p>", 1)[1].split("</p>", 1)[0]
+
+
+def _without_sampler(idata):
+    for attrs in (idata.attrs, idata["posterior"].attrs):
+        attrs.pop("sampler", None)
+        attrs.pop("inference_library", None)
+    return idata
+
+
+@pytest.mark.parametrize(
+    ("where", "key", "value", "shown"),
+    [
+        ("posterior", "sampler", "nutpie", "nutpie"),  # what sample_posterior records
+        ("posterior", "inference_library", "pymc", "pymc"),  # what pm.sample records
+        ("root", "sampler", "gibbs", "gibbs"),
+        (None, None, None, "unknown"),
+    ],
+)
+def test_sampler_name_reads_what_samplers_record(tmp_path, where, key, value, shown):
+    idata = _without_sampler(_hmm_idata(draws=10))
+    if where == "posterior":
+        idata["posterior"].attrs[key] = value
+    elif where == "root":
+        idata.attrs[key] = value
+    assert sampler_name(idata) == shown
+    nc = tmp_path / "post.nc"  # netCDF keeps group and root attributes
+    save_posterior(idata, nc)
+    assert sampler_name(load_posterior(nc)) == shown
+
+
+def _diag_row(text, label):
+    """Header and the row of ``label`` of the diagnostics table, as strings."""
+    table = text.split('<section id="diagnostics">', 1)[1].split("</table>", 1)[0]
+    header = [h.split("</th>")[0] for h in table.split("<th>")[1:]]
+    for row in table.split("<tr>")[2:]:
+        cells = [c.split("</td>")[0] for c in row.split("<td>")[1:]]
+        if cells and cells[0] == label:
+            return header, cells
+    raise AssertionError(f"no row {label!r}")
+
+
+def test_report_of_a_nutpie_file_names_it_and_uses_arviz_default_intervals(tmp_path):
+    import arviz as az
+
+    idata = _without_sampler(_hmm_idata(draws=200))
+    idata["posterior"].attrs["sampler"] = "nutpie"  # as sample_posterior leaves it
+    nc = tmp_path / "post.nc"
+    save_posterior(idata, nc)
+    rep = posterior_report(nc, tmp_path / "r.html", ess_min=10, rhat_max=1.2, n_draws=10)
+    text = html.unescape(rep.html.read_text(encoding="utf-8"))
+    assert _page_meta(rep).endswith("sampler: nutpie")
+    assert default_ci_prob() == az.rcParams["stats.ci_prob"] == 0.89
+    header, cells = _diag_row(text, "means[1,0]")
+    assert header[3:5] == ["5.5%", "94.5%"]
+    # the peer: ArviZ's own summary of the same draws (equal-tailed, its default width);
+    # the table shows 3 significant digits
+    row = az.summary(idata, var_names=["means"]).loc["means[1, 0]"]
+    assert float(cells[3]) == pytest.approx(float(row["eti89_lb"]), rel=2e-3)
+    assert float(cells[4]) == pytest.approx(float(row["eti89_ub"]), rel=2e-3)
+    assert "Intervals: 89% equal-tailed" in text and "ArviZ's default" in text
+    assert "with 89% equal-tailed intervals" in text
+    assert "94%" not in text
+
+
+def test_report_states_a_requested_interval_width(tmp_path):
+    idata = _hmm_idata(draws=200)
+    rep = posterior_report(
+        idata, tmp_path / "r.html", ess_min=10, rhat_max=1.2, n_draws=10, ci_prob=0.5
+    )
+    text = html.unescape(rep.html.read_text(encoding="utf-8"))
+    header, cells = _diag_row(text, "means[1,0]")
+    draws = np.asarray(idata["posterior"]["means"].values)[..., 1, 0].ravel()
+    assert header[3:5] == ["25%", "75%"]
+    assert float(cells[3]) == pytest.approx(np.quantile(draws, 0.25), rel=2e-3)
+    assert "Intervals: 50% equal-tailed" in text and "as asked (ArviZ's default is 89%)" in text
+
+
+def test_report_refuses_an_interval_width_outside_0_1(tmp_path):
+    with pytest.raises(ValueError, match=r"`ci_prob` must be a probability in \(0, 1\); got 1.5"):
+        posterior_report(_hmm_idata(draws=20), tmp_path, ci_prob=1.5)
