@@ -1,4 +1,10 @@
-"""Command line: ``bayes-intent demo``, ``simulate SCENARIO`` and ``report POSTERIOR.nc``.
+"""Command line: one verb per step of the pipeline.
+
+``simulate`` (a data-set folder of DART recordings), ``train`` (a recognizer or the
+affordance network from a data set and a config), ``recognize`` (offline, or ``--stream``
+for live replay), ``evaluate`` (leave-one-user-out / leave-one-trial-out tables),
+``decompose`` (DP-mixture states of a task), ``posterior`` (sample and save a Bayesian HMM),
+``report`` (HTML diagnostics of a saved posterior) and ``demo`` (the main job).
 
 Exit codes: 0 success (``report``: the posterior passed), 1 a runtime error (or a failed
 report), 2 a usage error. Errors are one line on stderr naming the command-line flag; the
@@ -12,7 +18,16 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+
+from bayes_intent.cli._common import (
+    Parser,
+    UsageError,
+    at_least,
+    free_file,
+    free_folder,
+    one_line,
+)
+from bayes_intent.cli._verbs import VERBS
 
 __all__ = ["main"]
 
@@ -79,17 +94,6 @@ _COMMON_FLAGS = {
 }
 
 
-class _UsageError(Exception):
-    """A bad command-line argument found after parsing (reported like argparse's own)."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argparse with one-line errors: ``PROG: error: MESSAGE`` and exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def _flag_map(scenario: str | None) -> dict[str, str]:
     flags = dict(_COMMON_FLAGS)
     if scenario in _SCENARIOS:
@@ -116,10 +120,6 @@ def _in_flag_names(message: str, scenario: str | None) -> tuple[str, bool]:
     return message, names_argument
 
 
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
 def _scenario_help() -> str:
     lines = ["what --users and --trials count in each scenario:"]
     for name in sorted(_SCENARIOS):
@@ -130,23 +130,38 @@ def _scenario_help() -> str:
     return "\n".join(lines)
 
 
-def _parser() -> tuple[_Parser, dict[str, _Parser]]:
-    parser = _Parser(prog="bayes-intent", description=__doc__.splitlines()[0])
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _parser() -> tuple[Parser, dict[str, argparse.ArgumentParser]]:
+    parser = Parser(
+        prog="bayes-intent",
+        description=(
+            "One verb per step of the pipeline: simulate a data set, train a model, "
+            "recognize (offline or live), evaluate (leave one user or trial out), decompose "
+            "a task, sample a posterior, report on it; demo runs the main job."
+        ),
+        epilog="run `bayes-intent VERB --help` for a verb's flags and examples",
+    )
     parser.add_argument(
         "--debug", action="store_true", help="show the full traceback when an error occurs"
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     overwrite = "replace what is there instead of refusing a non-empty output"
-    demo = sub.add_parser("demo", help="run the main job on built-in simulated data")
-    demo.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
-    demo.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    demo.add_argument("--quiet", action="store_true", help="print nothing")
-    demo.add_argument("--overwrite", action="store_true", help=overwrite)
+    raw = argparse.RawDescriptionHelpFormatter
     sim = sub.add_parser(
         "simulate",
         help="generate a simulated data set into a folder",
-        epilog=_scenario_help(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Simulate recordings of a scenario (DART) into a data-set folder.",
+        epilog=_scenario_help()
+        + "\n\n"
+        + _examples(
+            "bayes-intent simulate peg-in-hole --users 5 --trials 10 --out data/peg",
+            "bayes-intent simulate affordances --users 2 --trials 18 --out data/aff",
+            "bayes-intent simulate assembly --trials 20 --seed 3 --out data/assembly",
+        ),
+        formatter_class=raw,
     )
     sim.add_argument("scenario", choices=sorted(_SCENARIOS))
     sim.add_argument("--users", type=int, default=3, help="people in the scenario (see below)")
@@ -155,7 +170,19 @@ def _parser() -> tuple[_Parser, dict[str, _Parser]]:
     sim.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     sim.add_argument("--out", required=True, help="data-set folder to write")
     sim.add_argument("--overwrite", action="store_true", help=overwrite)
-    rep = sub.add_parser("report", help="HTML diagnostic report of a saved posterior (netCDF)")
+    parsers: dict[str, argparse.ArgumentParser] = {"simulate": sim}
+    for name, (add, _) in VERBS.items():
+        parsers[name] = add(sub)
+    rep = sub.add_parser(
+        "report",
+        help="HTML diagnostic report of a saved posterior (netCDF)",
+        description="Write the HTML diagnostic report of a saved posterior; exit 1 if it fails.",
+        epilog=_examples(
+            "bayes-intent report insert.nc --out insert.html",
+            "bayes-intent report dp/position/posterior.nc --out dp.html --ess-min 200",
+        ),
+        formatter_class=raw,
+    )
     rep.add_argument(
         "idata", help="posterior saved with reports.save_posterior (or idata.to_netcdf)"
     )
@@ -164,57 +191,41 @@ def _parser() -> tuple[_Parser, dict[str, _Parser]]:
     rep.add_argument("--rhat-max", type=float, default=1.01)
     rep.add_argument("--ess-min", type=float, default=400.0)
     rep.add_argument("--overwrite", action="store_true", help=overwrite)
-    for p in (demo, sim, rep):  # `--debug` is accepted after the command as well
+    demo = sub.add_parser(
+        "demo",
+        help="run the main job on built-in simulated data",
+        epilog=_examples("bayes-intent demo", "bayes-intent demo --out /tmp/demo --overwrite"),
+        formatter_class=raw,
+    )
+    demo.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
+    demo.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    demo.add_argument("--quiet", action="store_true", help="print nothing")
+    demo.add_argument("--overwrite", action="store_true", help=overwrite)
+    parsers.update({"report": rep, "demo": demo})
+    for p in parsers.values():  # `--debug` is accepted after the command as well
         p.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
         )
-    return parser, {"demo": demo, "simulate": sim, "report": rep}
+    return parser, parsers
 
 
 # ---------------------------------------------------------------------- checks before any work
-def _at_least(flag: str, value: float, minimum: float) -> None:
-    if not value >= minimum:  # also refuses NaN
-        raise _UsageError(f"{flag} must be >= {minimum:g}; got {value:g}")
-
-
-def _free_folder(path: str, overwrite: bool) -> None:
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise _UsageError(f"--out {path!r} is a file, not a folder; choose another --out")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise _UsageError(
-            f"--out {path!r} already exists and is not empty; pass --overwrite to write into "
-            "it anyway, or choose another --out"
-        )
-
-
-def _free_file(path: str, overwrite: bool) -> None:
-    out = Path(path)
-    if out.is_dir():
-        raise _UsageError(f"--out {path!r} is a folder; give the HTML file to write")
-    if out.exists() and not overwrite:
-        raise _UsageError(
-            f"--out {path!r} already exists; pass --overwrite to replace it, or choose "
-            "another --out"
-        )
-
-
 def _check(args: argparse.Namespace) -> None:
     if args.command in ("demo", "simulate"):
-        _at_least("--seed", args.seed, 0)
-        _free_folder(args.out, args.overwrite)
+        at_least("--seed", args.seed, 0)
+        free_folder(args.out, args.overwrite)
     if args.command == "simulate":
         flags = {flag for flag, _ in _SCENARIOS[args.scenario][1].values()}
         for flag in ("--users", "--trials"):
             if flag in flags:
-                _at_least(flag, getattr(args, flag[2:]), 1)
+                at_least(flag, getattr(args, flag[2:]), 1)
     if args.command == "report":
         if not Path(args.idata).is_file():
-            raise _UsageError(f"IDATA {args.idata!r} is not a file; give a saved posterior (.nc)")
-        _at_least("--sequence", args.sequence, 0)
-        _at_least("--rhat-max", args.rhat_max, 1)
-        _at_least("--ess-min", args.ess_min, 0)
-        _free_file(args.out, args.overwrite)
+            raise UsageError(f"IDATA {args.idata!r} is not a file; give a saved posterior (.nc)")
+        at_least("--sequence", args.sequence, 0)
+        at_least("--rhat-max", args.rhat_max, 1)
+        at_least("--ess-min", args.ess_min, 0)
+        free_file(args.out, args.overwrite)
 
 
 # ---------------------------------------------------------------------- the commands
@@ -268,6 +279,7 @@ _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "demo": _demo,
     "simulate": _simulate,
     "report": _report,
+    **{name: run for name, (_, run) in VERBS.items()},
 }
 
 
@@ -297,18 +309,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _check(args)
         return _COMMANDS[args.command](args)
-    except _UsageError as exc:
+    except UsageError as exc:
         sub.error(str(exc))
     except Exception as exc:
         if getattr(args, "debug", False):
             raise
         message, names_argument = _in_flag_names(str(exc), scenario)
         if names_argument and isinstance(exc, ValueError | TypeError):
-            sub.error(_one_line(message))
+            sub.error(one_line(message))
         if not isinstance(exc, ValueError | TypeError | OSError):
             message = f"{type(exc).__name__}: {message}"
         print(
-            f"{sub.prog}: error: {_one_line(message)} (run with --debug for the traceback)",
+            f"{sub.prog}: error: {one_line(message)} (run with --debug for the traceback)",
             file=sys.stderr,
         )
         return 1
