@@ -444,3 +444,15 @@ def test_decompose_and_posterior_errors(capsys, data, tmp_path, verb, extra, mes
     if verb == "posterior" and "--states" not in extra:
         argv += ["--states", "2"]
     assert message in _usage_error(capsys, argv)
+
+
+def test_evaluate_folds_in_worker_processes_give_the_same_table(tmp_path, capsys, data):
+    config = tmp_path / "clf.toml"
+    config.write_text('features = "channels"\nlabel = "gesture"\n[hmm]\nn_states = 2\n')
+    docs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}.json"
+        argv = ["evaluate", "classifier", str(data / "gestures"), "--config", str(config)]
+        assert main([*argv, "--workers", workers, "--out", str(out), "--no-progress"]) == 0
+        docs.append(json.loads(out.read_text()))
+    assert docs[0] == docs[1] and len(docs[0]["folds"]) == 2
