@@ -31,7 +31,7 @@ $(STAMP): pyproject.toml
 	  echo "removing $(VENV): it was made with Python < 3.12"; rm -rf "$(VENV)"; fi
 	@[ -x "$(VPY)" ] || "$(PYTHON)" -m venv "$(VENV)"
 	"$(VPY)" -m pip install --quiet --upgrade pip
-	"$(VPY)" -m pip install --quiet -e ".[test]"
+	"$(VPY)" -m pip install --quiet -e ".[test,distributed]"
 	@touch "$(STAMP)"
 
 demo: $(STAMP)

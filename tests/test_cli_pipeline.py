@@ -456,3 +456,18 @@ def test_evaluate_folds_in_worker_processes_give_the_same_table(tmp_path, capsys
         assert main([*argv, "--workers", workers, "--out", str(out), "--no-progress"]) == 0
         docs.append(json.loads(out.read_text()))
     assert docs[0] == docs[1] and len(docs[0]["folds"]) == 2
+
+
+def test_evaluate_workers_and_scheduler_exclude_each_other(capsys, data):
+    argv = ["evaluate", "task", str(data / "task"), "--workers", "2", "--scheduler", "x:1"]
+    assert _usage_error(capsys, argv).endswith("give --workers or --scheduler, not both")
+
+
+def test_evaluate_scheduler_without_dask(capsys, data, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if it were not installed
+    argv = ["evaluate", "task", str(data / "task"), "--scheduler", "tcp://nowhere:8786"]
+    assert "--scheduler needs Dask's distributed package; install bayes-intent[distributed]" in (
+        _usage_error(capsys, argv)
+    )

@@ -77,10 +77,22 @@ def _config_complaint(exc: Exception, pipe: Pipeline, config_path: str | None) -
             raise UsageError(f"{where} [{section}]: {exc}") from exc
 
 
-def _executor(workers: int) -> Any:
+def _executor(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+    """(executor, what to close): a Dask client's executor, a process pool, or none."""
+    if scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise UsageError(
+                "--scheduler needs Dask's distributed package; install "
+                "bayes-intent[distributed] (pip install 'bayes-intent[distributed]')"
+            ) from exc
+        client = Client(scheduler)
+        return client.get_executor(), client
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(workers) if workers > 1 else None
+    pool = ProcessPoolExecutor(workers) if workers > 1 else None
+    return pool, pool
 
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
@@ -249,6 +261,7 @@ def add_evaluate(sub: Any) -> argparse.ArgumentParser:
             "bayes-intent evaluate task data/peg --config task.toml",
             "bayes-intent evaluate task data/peg --protocol leave-one-trial-out --out loto.json",
             "bayes-intent evaluate affordance data/affordances --workers 2",
+            "bayes-intent evaluate task data/peg --scheduler tcp://scheduler:8786",
         ),
         formatter_class=_RAW,
     )
@@ -260,6 +273,11 @@ def add_evaluate(sub: Any) -> argparse.ArgumentParser:
         default="leave-one-user-out", help="folds (default: %(default)s)",
     )  # fmt: skip
     p.add_argument("--workers", type=int, default=1, help="folds run in this many processes")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the folds on a Dask cluster (e.g. tcp://host:8786; needs the distributed extra)",
+    )
     p.add_argument("--out", help="JSON file for the per-fold results")
     p.add_argument("--overwrite", action="store_true", help=_OVERWRITE)
     _progress_flag(p)
@@ -280,7 +298,9 @@ def evaluate(args: argparse.Namespace) -> int:
         _run.splits_for(args.protocol, recordings)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
-    executor = _executor(args.workers)
+    if args.scheduler is not None and args.workers > 1:
+        raise UsageError("give --workers or --scheduler, not both")
+    executor, closing = _executor(args.workers, args.scheduler)
     try:
         result = _run.evaluate(
             pipe, recordings, args.protocol, executor=executor,
@@ -290,8 +310,10 @@ def evaluate(args: argparse.Namespace) -> int:
         _config_complaint(exc, pipe, args.config)
         raise
     finally:
-        if executor is not None:
-            executor.shutdown()
+        if hasattr(closing, "close"):  # a Dask client: disconnect, leave the cluster up
+            closing.close()
+        elif closing is not None:
+            closing.shutdown()
     print(f"{args.kind} model, {args.protocol}, {len(recordings)} recordings")
     for line in _run.table(result):
         print(line)
