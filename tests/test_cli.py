@@ -274,3 +274,15 @@ def test_simulate_affordances_writes_recordings_and_the_trial_table(tmp_path, ca
     assert [r.meta["affordance"]["Effect"] for r in recordings] == list(table["Effect"])
     assert all(r.meta["seed"] == 3 for r in recordings)  # --seed is the random_state
     assert "wrote 2 recordings" in capsys.readouterr().out
+
+
+def test_teleop_days_is_its_own_flag(tmp_path, capsys, no_simulation):
+    line = _usage_error(capsys, ["simulate", "teleop-reach", "--days", "0", "--out",
+                                 str(tmp_path / "o")])  # fmt: skip
+    assert line == "bayes-intent simulate: error: --days must be >= 1; got 0"
+    assert not no_simulation
+    # passed on as n_days; other scenarios ignore it
+    assert main(["simulate", "teleop-reach", "--days", "3", "--out", str(tmp_path / "o")]) == 1
+    assert no_simulation[-1]["n_days"] == 3
+    assert main(["simulate", "gestures", "--days", "0", "--out", str(tmp_path / "g")]) == 1
+    assert "n_days" not in no_simulation[-1]

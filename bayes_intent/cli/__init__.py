@@ -74,10 +74,14 @@ _SCENARIOS: dict[str, tuple[str, dict[str, tuple[str, str]]]] = {
         {
             "n_operators": ("--users", "tele-operators"),
             "n_trials": ("--trials", "reaching trials per operator and day"),
+            "n_days": ("--days", "sessions per operator, on different days"),
         },
     ),
     "assembly": ("assembly", {"n_positive": ("--trials", "correctly performed assemblies")}),
 }
+
+# Flags every scenario has; the others (--days) belong to one scenario.
+_SHARED_FLAGS = ("--users", "--trials")
 
 # API argument -> flag, for the arguments every command shares (scenarios add theirs).
 _COMMON_FLAGS = {
@@ -121,12 +125,13 @@ def _in_flag_names(message: str, scenario: str | None) -> tuple[str, bool]:
 
 
 def _scenario_help() -> str:
-    lines = ["what --users and --trials count in each scenario:"]
+    lines = ["what --users and --trials (and a scenario's own flags) count in each scenario:"]
     for name in sorted(_SCENARIOS):
         meaning = {flag: what for flag, what in _SCENARIOS[name][1].values()}
         users = meaning.get("--users", "not used")
         trials = meaning.get("--trials", "not used")
-        lines.append(f"  {name:<18} --users: {users}; --trials: {trials}")
+        extra = "".join(f"; {f}: {w}" for f, w in meaning.items() if f not in _SHARED_FLAGS)
+        lines.append(f"  {name:<18} --users: {users}; --trials: {trials}{extra}")
     return "\n".join(lines)
 
 
@@ -166,6 +171,7 @@ def _parser() -> tuple[Parser, dict[str, argparse.ArgumentParser]]:
     sim.add_argument("scenario", choices=sorted(_SCENARIOS))
     sim.add_argument("--users", type=int, default=3, help="people in the scenario (see below)")
     sim.add_argument("--trials", type=int, default=2, help="recordings per person (see below)")
+    sim.add_argument("--days", type=int, default=2, help="teleop-reach: sessions per operator")
     sim.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sim.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
     sim.add_argument("--out", required=True, help="data-set folder to write")
@@ -216,7 +222,7 @@ def _check(args: argparse.Namespace) -> None:
         free_folder(args.out, args.overwrite)
     if args.command == "simulate":
         flags = {flag for flag, _ in _SCENARIOS[args.scenario][1].values()}
-        for flag in ("--users", "--trials"):
+        for flag in ("--users", "--trials", "--days"):
             if flag in flags:
                 at_least(flag, getattr(args, flag[2:]), 1)
     if args.command == "report":

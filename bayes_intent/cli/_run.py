@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import Executor
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 from bayes_intent.cli._pipeline import Pipeline, group_of
 from bayes_intent.data import Recording, segments
 
-__all__ = ["evaluate", "progress", "recognize", "splits_for", "stream"]
+__all__ = ["evaluate", "progress", "recognize", "splits_for", "status", "stream"]
 
 PROTOCOLS = ("leave-one-user-out", "leave-one-trial-out")
 
@@ -29,6 +30,18 @@ def progress[T](items: Sequence[T], description: str, show: bool) -> Iterator[T]
         console=Console(stderr=True),
         transient=True,
     )
+
+
+@contextlib.contextmanager
+def status(text: str, show: bool) -> Iterator[None]:
+    """A spinner with ``text`` on stderr while the block runs (nothing when ``show`` is off)."""
+    if not show:
+        yield
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status(text):
+        yield
 
 
 def _segments(labels: np.ndarray) -> list[list[Any]]:

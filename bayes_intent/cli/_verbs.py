@@ -137,8 +137,11 @@ def train(args: argparse.Namespace) -> int:
     free_folder(args.out, args.overwrite)
     recordings, _ = _load_data(args.data)
     pipe = _pipeline(args.kind, args.config, recordings)
+    from bayes_intent.cli._run import status
+
     try:
-        model = pipe.fit(recordings)
+        with status(f"training a {args.kind} model", not args.no_progress):
+            model = pipe.fit(recordings)
     except Exception as exc:
         _config_complaint(exc, pipe, args.config)
         raise
@@ -387,15 +390,18 @@ def decompose(args: argparse.Namespace) -> int:
 
     _check_rows(args)
     free_folder(args.out, args.overwrite)
+    from bayes_intent.cli._run import status
+
     seqs = _sequences(args)
-    dec = decompose_task(
-        seqs,
-        covariance_type=args.covariance,
-        random_seed=args.seed,
-        draws=args.draws,
-        tune=args.tune,
-        chains=args.chains,
-    )
+    with status("sampling the Dirichlet-process mixture", not args.no_progress):
+        dec = decompose_task(
+            seqs,
+            covariance_type=args.covariance,
+            random_seed=args.seed,
+            draws=args.draws,
+            tune=args.tune,
+            chains=args.chains,
+        )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     dec.to_hmm().save(out / "hmm")
