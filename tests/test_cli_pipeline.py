@@ -471,3 +471,18 @@ def test_evaluate_scheduler_without_dask(capsys, data, monkeypatch):
     assert "--scheduler needs Dask's distributed package; install bayes-intent[distributed]" in (
         _usage_error(capsys, argv)
     )
+
+
+def test_recognize_in_worker_processes_gives_the_same_results(tmp_path, task_model, data):
+    docs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}.json"
+        argv = ["recognize", str(task_model), str(data / "task"), "--workers", workers]
+        assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+        docs.append(json.loads(out.read_text()))
+    assert docs[0] == docs[1] and len(docs[0]["recordings"]) == 6
+
+
+def test_stream_is_one_recording_after_another(capsys, task_model, data):
+    argv = ["recognize", str(task_model), str(data / "task"), "--stream", "--workers", "2"]
+    assert "--stream replays one recording after another" in _usage_error(capsys, argv)

@@ -85,3 +85,28 @@ def test_command_line_evaluate_on_a_scheduler(cluster, tmp_path):
         assert main(argv) == 0
         docs.append(json.loads(out.read_text()))
     assert docs[0] == docs[1] and docs[0]["pooled"]["accuracy"] == 100.0
+
+
+def test_command_line_recognize_on_a_scheduler(cluster, tmp_path):
+    from bayes_intent.data import Recording, save_dataset
+
+    local_cluster, _ = cluster
+    xs, ys, groups = _data()
+    recs = [
+        Recording(np.arange(len(x)) / 10.0, x, ["a", "b"], ["1", "1"], 10.0,
+                  meta={"user": g, "trial": i, "kind": y})
+        for i, (x, y, g) in enumerate(zip(xs, ys, groups, strict=True))
+    ]  # fmt: skip
+    save_dataset(recs, tmp_path / "data")
+    (tmp_path / "c.toml").write_text('label = "kind"\n[hmm]\nn_states = 2\n')
+    model = tmp_path / "m"
+    assert main(["train", "classifier", str(tmp_path / "data"), "--config",
+                 str(tmp_path / "c.toml"), "--out", str(model)]) == 0  # fmt: skip
+    docs = []
+    for extra in ([], ["--scheduler", local_cluster.scheduler_address]):
+        out = tmp_path / f"r{len(extra)}.json"
+        argv = ["recognize", str(model), str(tmp_path / "data"), "--out", str(out), *extra]
+        assert main(argv) == 0
+        docs.append(json.loads(out.read_text()))
+    assert docs[0] == docs[1]
+    assert [r["label"] for r in docs[0]["recordings"]] == ys

@@ -12,7 +12,15 @@ import numpy as np
 from bayes_intent.cli._pipeline import Pipeline, group_of
 from bayes_intent.data import Recording, segments
 
-__all__ = ["evaluate", "progress", "recognize", "splits_for", "status", "stream"]
+__all__ = [
+    "evaluate",
+    "progress",
+    "recognize",
+    "recognize_all",
+    "splits_for",
+    "status",
+    "stream",
+]
 
 PROTOCOLS = ("leave-one-user-out", "leave-one-trial-out")
 
@@ -68,6 +76,33 @@ def recognize(model: Any, pipe: Pipeline, rec: Recording) -> dict[str, Any]:
         proba = {str(c): float(v) for c, v in zip(model.classes_, proba_row, strict=True)}
         return {"label": label, "proba": proba}
     return {"segments": _segments(model.predict(x))}
+
+
+class _Recognition:
+    """A model with its pipeline, as one picklable object with a per-recording method."""
+
+    def __init__(self, model: Any, pipe: Pipeline) -> None:
+        self.model, self.pipe = model, pipe
+
+    def one(self, rec: Recording) -> dict[str, Any]:
+        return recognize(self.model, self.pipe, rec)
+
+
+def recognize_all(
+    model: Any,
+    pipe: Pipeline,
+    recordings: Sequence[Recording],
+    executor: Executor | None,
+    show_progress: bool,
+) -> list[dict[str, Any]]:
+    """`recognize` for every recording: in order here, or as jobs on ``executor``."""
+    from bayes_intent.recognize import recognize_batch
+
+    if executor is None:
+        return [recognize(model, pipe, r) for r in progress(recordings, "recognizing",
+                                                             show_progress)]  # fmt: skip
+    return recognize_batch(_Recognition(model, pipe), recordings, method="one",
+                           executor=executor)  # fmt: skip
 
 
 # ---------------------------------------------------------------------- live replay

@@ -38,6 +38,16 @@ def _config_help() -> str:
     )
 
 
+def _parallel_flags(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--workers", type=int, default=1, help=f"{what} run in this many processes")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help=f"run the {what} on a Dask cluster (e.g. tcp://host:8786; needs the distributed "
+        "extra)",
+    )
+
+
 def _progress_flag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
@@ -95,6 +105,13 @@ def _executor(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     return pool, pool
 
 
+def _close(closing: Any) -> None:
+    if hasattr(closing, "close"):  # a Dask client: disconnect, leave the cluster up
+        closing.close()
+    elif closing is not None:
+        closing.shutdown()
+
+
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
     from bayes_intent._atomic import atomic_write
     from bayes_intent._json import to_json
@@ -147,7 +164,8 @@ def train(args: argparse.Namespace) -> int:
         raise
     info = {"data": str(Path(args.data).resolve()), "n_recordings": len(recordings)}
     save_model(model, pipe, Path(args.out), info)
-    print(f"trained a {args.kind} model on {len(recordings)} recordings; wrote {args.out}")
+    what = "the affordance network" if args.kind == "affordance" else f"a {args.kind} model"
+    print(f"trained {what} on {len(recordings)} recordings; wrote {args.out}")
     return 0
 
 
@@ -168,6 +186,7 @@ def add_recognize(sub: Any) -> argparse.ArgumentParser:
             "bayes-intent recognize models/peg data/peg-test --out peg-test.json",
             "bayes-intent recognize models/peg data/peg-test --stream --chunk 10 --out live.json",
             "bayes-intent recognize models/gestures data/new --stream --window 40 --hop 5",
+            "bayes-intent recognize models/peg data/peg-all --workers 2 --out all.json",
         ),
         formatter_class=_RAW,
     )
@@ -184,6 +203,7 @@ def add_recognize(sub: Any) -> argparse.ArgumentParser:
         help="task models with --stream: commit every frame at most this many seconds late "
         "(default: when every surviving path agrees, so the segments equal the offline ones)",
     )
+    _parallel_flags(p, "recordings")
     p.add_argument("--overwrite", action="store_true", help=_OVERWRITE)
     _progress_flag(p)
     return p
@@ -198,7 +218,7 @@ def recognize(args: argparse.Namespace) -> int:
     if not Path(args.model).is_dir():
         raise UsageError(f"MODEL {args.model!r} is not a folder; give one written by train")
     data_folder(args.data)
-    for flag in ("--chunk", "--window", "--hop"):
+    for flag in ("--chunk", "--window", "--hop", "--workers"):
         at_least(flag, getattr(args, flag[2:]), 1)
     if args.max_delay is not None:
         at_least("--max-delay", args.max_delay, 0)
@@ -212,30 +232,43 @@ def recognize(args: argparse.Namespace) -> int:
         raise UsageError(
             "--stream replays recordings through a recognizer; MODEL is an affordance network"
         )
+    if args.stream and (args.workers > 1 or args.scheduler is not None):
+        raise UsageError(
+            "--stream replays one recording after another; drop --workers / --scheduler"
+        )
+    if args.scheduler is not None and args.workers > 1:
+        raise UsageError("give --workers or --scheduler, not both")
     recordings, files = _load_data(args.data)
+    if args.stream:
+        outs = []
+        for name, rec in zip(files, recordings, strict=True):
+            print(f"{name}:")
+            delay = None if args.max_delay is None else round(args.max_delay * rec.rate)
+            outs.append(_run.stream(
+                model, pipe, rec, args.chunk, args.window, args.hop,
+                lambda line: print("  " + line), max_delay=delay,
+            ))  # fmt: skip
+    else:
+        executor, closing = _executor(args.workers, args.scheduler)
+        try:
+            outs = _run.recognize_all(
+                model, pipe, recordings, executor, not args.no_progress and executor is None
+            )
+        finally:
+            _close(closing)
+        for name, out in zip(files, outs, strict=True):
+            shown = out.get("label", out.get("effect"))
+            if shown is None:
+                shown = " ".join(s[0] for s in out["segments"])
+            print(f"{name}: {shown}")
     results = []
-    items = list(zip(files, recordings, strict=True))
-    show = not args.no_progress and not args.stream
-    for name, rec in _run.progress(items, "recognizing", show):
+    for name, rec, out in zip(files, recordings, outs, strict=True):
         entry: dict[str, Any] = {"file": name}
         for key in ("user", "trial"):
             try:
                 entry[key] = _group(rec, key)
             except ValueError:
                 pass
-        if args.stream:
-            print(f"{name}:")
-            delay = None if args.max_delay is None else round(args.max_delay * rec.rate)
-            out = _run.stream(
-                model, pipe, rec, args.chunk, args.window, args.hop,
-                lambda line: print("  " + line), max_delay=delay,
-            )  # fmt: skip
-        else:
-            out = _run.recognize(model, pipe, rec)
-            shown = out.get("label", out.get("effect"))
-            if shown is None:
-                shown = " ".join(s[0] for s in out["segments"])
-            print(f"{name}: {shown}")
         results.append({**entry, **out})
     if args.out is not None:
         doc = {"model": str(args.model), "kind": pipe.kind, "stream": bool(args.stream)}
@@ -275,12 +308,7 @@ def add_evaluate(sub: Any) -> argparse.ArgumentParser:
         "--protocol", choices=("leave-one-user-out", "leave-one-trial-out"),
         default="leave-one-user-out", help="folds (default: %(default)s)",
     )  # fmt: skip
-    p.add_argument("--workers", type=int, default=1, help="folds run in this many processes")
-    p.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run the folds on a Dask cluster (e.g. tcp://host:8786; needs the distributed extra)",
-    )
+    _parallel_flags(p, "folds")
     p.add_argument("--out", help="JSON file for the per-fold results")
     p.add_argument("--overwrite", action="store_true", help=_OVERWRITE)
     _progress_flag(p)
@@ -313,10 +341,7 @@ def evaluate(args: argparse.Namespace) -> int:
         _config_complaint(exc, pipe, args.config)
         raise
     finally:
-        if hasattr(closing, "close"):  # a Dask client: disconnect, leave the cluster up
-            closing.close()
-        elif closing is not None:
-            closing.shutdown()
+        _close(closing)
     print(f"{args.kind} model, {args.protocol}, {len(recordings)} recordings")
     for line in _run.table(result):
         print(line)
