@@ -3,9 +3,16 @@
 A recognized gesture enters as virtual evidence (a likelihood vector) on the ``Action`` node;
 exact inference then anticipates the effect on the object, with the CPTs' posterior
 uncertainty when asked. `AffordanceNetwork` holds the network, its Dirichlet CPT posteriors and
-the queries; `learn_structure` finds a structure from data by greedy hill climbing.
+the queries; `learn_structure` finds a structure from data by greedy hill climbing;
+`AffordanceAnticipator` feeds a gesture recognizer's posterior over the prefix of a trial
+into the network frame by frame.
 """
 
+from bayes_intent.affordance.anticipation import (
+    AffordanceAnticipator,
+    Anticipation,
+    intention_table,
+)
 from bayes_intent.affordance.network import (
     DEFAULT_STATES,
     DEFAULT_STRUCTURE,
@@ -16,6 +23,8 @@ from bayes_intent.affordance.network import (
 from bayes_intent.affordance.structure import LearnedStructure, learn_structure, structure_score
 
 __all__ = [
+    "AffordanceAnticipator",
+    "Anticipation",
     "DEFAULT_STATES",
     "DEFAULT_STRUCTURE",
     "ActionChoice",
@@ -23,5 +32,6 @@ __all__ = [
     "CompiledQuery",
     "LearnedStructure",
     "learn_structure",
+    "intention_table",
     "structure_score",
 ]
