@@ -23,6 +23,12 @@ A sequence counts as correct when its decoded gesture sequence (every gesture oc
 in order) equals the performed one. The wrong strategy check parses the required order
 ``push tap grasp`` as a grammar and flags every decoded sequence the grammar rejects.
 
+Two feature sets (``--features``): ``object`` (the default, `gesture_features`) watches what
+the objects do near the hand (their lift and slide since the start), so it partly observes
+an action's effect; ``hand`` keeps the objects' starting positions only, the set an
+anticipation claim must use (the affordance benchmark's own recognizer uses the hand-only
+`bayes_intent.features.anticipation_features`).
+
 Run ``python -m benchmarks.gestures`` (1-2 minutes on two cores for 5 people, 3-4 for 8,
 plus 2-3 minutes to simulate the data the first time; they are cached under
 ``benchmarks/results/cache``).
@@ -84,7 +90,7 @@ def _cols(rec: Recording, names: Sequence[str]) -> np.ndarray:
     return rec.data[:, [rec.channels.index(n) for n in names]]
 
 
-def gesture_features(rec: Recording) -> np.ndarray:
+def gesture_features(rec: Recording, object_motion: bool = True) -> np.ndarray:
     """Right-arm skeleton features plus what the tracked objects do near the hand.
 
     Columns: torso-centred, shoulder-scaled elbow/wrist/hand positions and velocities (18),
@@ -96,18 +102,28 @@ def gesture_features(rec: Recording) -> np.ndarray:
     shoulder widths, tanh-compressed beyond about 0.3), so the approach and the contact
     look alike wherever the person sits and whichever object is acted on.
 
+    With ``object_motion=False`` (the hand-only set, for anticipating an effect rather than
+    observing it), every object is where it stood at the first frame: the nearest object,
+    the distance, the rest path and the relative position use those starting positions, and
+    the lift and slide columns are left out (25 columns), so nothing the objects do after
+    the start enters.
+
     Parameters
     ----------
     rec : Recording
         A tracker recording with object channels (``physics=True``).
+    object_motion : bool, default True
+        Whether the objects' motion enters (False: the hand-only set).
 
     Returns
     -------
-    ndarray of shape (n_frames, 27)
+    ndarray of shape (n_frames, 27), or (n_frames, 25) with ``object_motion=False``
     """
     arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
     hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
     pos = np.stack([_cols(rec, [f"object_{o}_{a}" for a in "xyz"]) for o in OBJECTS], 1)
+    if not object_motion:
+        pos = np.broadcast_to(pos[:1], pos.shape)
     up = _cols(rec, ["neck_x", "neck_y", "neck_z"]) - _cols(rec, ["spine_x", "spine_y", "spine_z"])
     up = up[:10].mean(0)
     up /= np.linalg.norm(up)
@@ -125,6 +141,8 @@ def gesture_features(rec: Recording) -> np.ndarray:
         ],
         1,
     )
+    if not object_motion:
+        extra = extra[:, :1]
     rel = (hand - pos[rows, near]) @ _body_axes(rec, up).T
     width = _shoulder_width(rec)
     rel = 0.3 * np.tanh(rel / (0.3 * width))
@@ -412,6 +430,7 @@ def run(
     extra: tuple[int, int, int] | None = None,
     phases: Sequence[str] = (),
     n_phase: int = N_PHASE,
+    object_motion: bool = True,
 ) -> dict[str, Any]:
     """Leave-one-person-out continuous recognition with each model type.
 
@@ -433,6 +452,9 @@ def run(
         (`phase_labels`, `gesture_loop`); empty: whole-gesture units.
     n_phase : int, default `N_PHASE`
         States of the shared phase units.
+    object_motion : bool, default True
+        The feature set: with the objects' lift and slide (`gesture_features`), or the
+        hand-only set (``False``: the objects' starting positions only).
 
     Returns
     -------
@@ -462,7 +484,7 @@ def run(
         recs = recs + more
         # negative ids: training-only people, never held out
         person = np.concatenate([person, [-1 - r.meta["person_info"]["person_id"] for r in more]])
-    X = [gesture_features(r) for r in recs]
+    X = [gesture_features(r, object_motion) for r in recs]
     labels = [phase_labels(r, phases) if phases else action_labels(r) for r in recs]
     truth = [performed(r) for r in recs]
     scene = np.array([r.meta["scene"] for r in recs[:n_tested]])
@@ -496,6 +518,7 @@ def run(
     out["person"] = person[:n_tested].tolist()
     out["extra"] = extra
     out["scene"] = scene.tolist()
+    out["features"] = "object motion" if object_motion else "hand only"
     return out
 
 
@@ -575,6 +598,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         help=f"other simulated people added to the training data of every fold, e.g. "
         f"{' '.join(map(str, EXTRA))} (the development people)",
     )
+    ap.add_argument(
+        "--features",
+        default="object",
+        choices=("object", "hand"),
+        help="object: with the objects' lift and slide; hand: objects' starting positions only",
+    )
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
@@ -589,7 +618,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         extra=extra,
         phases=tuple(args.phases),
         n_phase=args.phase_states,
+        object_motion=args.features == "object",
     )
+    print(f"features: {res['features']}\n")
     print(table(res))
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 

@@ -160,6 +160,21 @@ def test_features_and_phases_of_a_simulated_sequence():
     )
     X = gesture_features(rec)
     assert X.shape == (rec.n_samples, 27) and np.all(np.isfinite(X))
+    # the hand-only set: the same columns without lift and slide, and blind to what the
+    # objects do after the first frame (here: every object lifted by 5 cm from frame 1 on)
+    H = gesture_features(rec, object_motion=False)
+    assert H.shape == (rec.n_samples, 25) and np.all(np.isfinite(H))
+    moved = rec.data.copy()
+    for o in ("mug", "bottle", "box"):
+        moved[1:, rec.channels.index(f"object_{o}_z")] += 0.05
+    other = Recording(
+        rec.time, moved, rec.channels, rec.units, rec.rate, labels=rec.labels, meta=rec.meta
+    )
+    np.testing.assert_array_equal(gesture_features(other, object_motion=False), H)
+    assert not np.allclose(gesture_features(other), X)
+    # at the first frame nothing has moved yet: both sets agree on the shared columns
+    shared = [*range(19), *range(21, 27)]
+    np.testing.assert_allclose(H[0], X[0, shared], atol=1e-12)
     # the rest-path columns start at rest: on average no progress and no height (exactly,
     # up to the object's tracker noise), and the hand far less sideways than during the reach
     rest, path = X[:10, 21:24], X[:, 21:24]
