@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import as_real_array
+from bayes_intent._validation import as_real_array, check_positive_float
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.network.compile import CompiledNetwork
 from bayes_intent.network.graph import free_network
@@ -164,6 +164,11 @@ class AffordanceAnticipator:
         A fitted network with the variables ``action`` and ``effect``.
     action, effect : str, default "Action", "Effect"
         Names of the action and effect variables of ``network``.
+    evidence_scale : float, default 1.0
+        Exponent on the prefix likelihoods (``lambda_t[a] = p(x_1..t | a) ** evidence_scale``).
+        HMM likelihoods treat successive frames as independent given the state, so they grow
+        overconfident over a long prefix; a scale below 1 tempers them (choose it on
+        development data).
 
     Attributes
     ----------
@@ -182,12 +187,13 @@ class AffordanceAnticipator:
     -----
     The prefix likelihood of each action hypothesis comes from its own streaming forward
     filter (`bayes_intent.online.OnlineFilter`): the likelihood of a prefix, so end
-    probabilities are not applied. The vector ``lambda_t[a] = p(x_1..t | a)`` is Pearl's
-    virtual evidence on the action node: ``action``, ``effect`` and ``intention`` at frame
-    ``t`` are the network's exact answers ``query(..., evidence=features,
-    virtual_evidence={action: lambda_t})``. The intention is a separate effect variable that
-    the person is after, uniform a priori, with ``p(a | intention, features)`` from
-    `intention_table`; so ``p(Intention = e | prefix) ∝ sum_a lambda_t[a] p(a | e, features)``.
+    probabilities are not applied. The vector ``lambda_t[a] = p(x_1..t | a)`` (raised to
+    ``evidence_scale``) is Pearl's virtual evidence on the action node: ``action``,
+    ``effect`` and ``intention`` at frame ``t`` are the network's exact answers ``query(...,
+    evidence=features, virtual_evidence={action: lambda_t})``. The intention is a separate
+    effect variable that the person is after, uniform a priori, with ``p(a | intention,
+    features)`` from `intention_table`; so ``p(Intention = e | prefix) ∝ sum_a lambda_t[a]
+    p(a | e, features)``.
     Frames are handed to the filters one at a time, so chunked updates give the same numbers
     as one big chunk.
 
@@ -216,11 +222,13 @@ class AffordanceAnticipator:
         *,
         action: str = "Action",
         effect: str = "Effect",
+        evidence_scale: float = 1.0,
     ) -> None:
         self.gesture_recognizer = gesture_recognizer
         self.network = network
         self.action = action
         self.effect = effect
+        self.evidence_scale = check_positive_float(evidence_scale, "evidence_scale")
         network._check_fitted()
         for arg, name in (("action", action), ("effect", effect)):
             network._var(name, arg)
@@ -357,7 +365,7 @@ class AffordanceAnticipator:
                 f"{start + int(dead[0])} (every prefix likelihood is zero); the frames do not "
                 "match the recognizer's models. Call reset() to start a new trial"
             )
-        lam = np.exp(log_lik - top)
+        lam = np.exp(self.evidence_scale * (log_lik - top))
         lam /= lam.sum(axis=1, keepdims=True)
         time = np.arange(start, start + n)
         if n:

@@ -100,6 +100,20 @@ def test_two_state_models_match_batch_scores_of_every_prefix(net, frames):
     np.testing.assert_allclose(out.effect.values, eff, rtol=0, atol=1e-12)
 
 
+def test_evidence_scale_tempers_the_prefix_likelihoods(net, frames):
+    models = two_state_models()
+    out = AffordanceAnticipator(models, net, evidence_scale=0.1).update(frames, {"Shape": "box"})
+    ll = np.array([[models[a].score(frames[: t + 1]) for a in ACTIONS] for t in range(12)])
+    np.testing.assert_allclose(out.gesture.values, normalized(0.1 * ll), rtol=1e-9, atol=1e-13)
+    _, eff = expected(net, out.gesture.values, {"Shape": "box"})
+    np.testing.assert_allclose(out.effect.values, eff, rtol=0, atol=1e-12)
+
+
+def test_evidence_scale_must_be_positive(net):
+    with pytest.raises(ValueError, match="evidence_scale"):
+        AffordanceAnticipator(one_state_models(), net, evidence_scale=0.0)
+
+
 def test_unobserved_features_are_summed_out(net, frames):
     out = AffordanceAnticipator(one_state_models(), net).update(frames)
     _, eff = expected(net, out.gesture.values, {})
