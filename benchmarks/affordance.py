@@ -301,7 +301,7 @@ def plot_network(net: AffordanceNetwork, path: Path) -> None:
     g.axis("off")
     pos = {"Action": (0.1, 0.8), "Shape": (0.4, 0.95), "Size": (0.7, 0.8), "Colour": (0.9, 0.55)}
     for name, (x, y) in pos.items():
-        g.annotate("", (0.5, 0.15), (x, y), arrowprops={"arrowstyle": "->", "color": "0.4"})
+        g.annotate("", (0.5, 0.2), (x, y - 0.05), arrowprops={"arrowstyle": "-|>", "color": "0.4"})
         g.text(x, y, name, ha="center", va="center", bbox={"boxstyle": "round", "fc": "w"})
     g.text(0.5, 0.15, "Effect", ha="center", va="center", bbox={"boxstyle": "round", "fc": "w"})
     g.set_xlim(0, 1)
@@ -317,13 +317,15 @@ def plot_network(net: AffordanceNetwork, path: Path) -> None:
         ax.set_title(root, fontsize=7)
         ax.tick_params(labelsize=6)
     for k, a in enumerate(net.states_["Action"]):
-        ax = fig.add_axes((0.28 + 0.24 * k, 0.1, 0.22, 0.8))
+        ax = fig.add_axes((0.36 + 0.2 * k, 0.1, 0.18, 0.8))
         table = cpt.sel(Action=a).values.reshape(cpt.shape[0], -1)
-        ax.imshow(table, aspect="auto", vmin=0, vmax=1, cmap="viridis")
+        im = ax.imshow(table, aspect="auto", vmin=0, vmax=1, cmap="viridis")
         ax.set_title(f"p(Effect | Action={a}, features)", fontsize=8)
-        ax.set_yticks(range(cpt.shape[0]), [str(e) for e in net.states_["Effect"]], fontsize=6)
+        labels = [str(e) for e in net.states_["Effect"]] if k == 0 else []
+        ax.set_yticks(range(cpt.shape[0]) if k == 0 else [], labels, fontsize=7)
         ax.set_xlabel("Shape x Size x Colour (24 kinds)", fontsize=7)
         ax.set_xticks([])
+    fig.colorbar(im, cax=fig.add_axes((0.96, 0.1, 0.01, 0.8)))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
