@@ -159,7 +159,11 @@ class AffordanceAnticipator:
         `TaskRecognizer`'s or `GestureSpotter`'s ``network_``, or the merged gesture network
         itself) a free loop over that gesture's unit and every unit that is not an action
         (rest, other motion, garbage); or a mapping of action label to a fitted HMM or
-        `CompiledNetwork`. Every model must take the same features.
+        `CompiledNetwork`. Every model must take the same features. (A `GestureSpotter` with
+        Lee & Kim's threshold filler is accepted, but that filler is built from every
+        gesture's states, so each hypothesis can explain the other gestures through it and
+        the evidence comes out flatter; trained rest and garbage units are the intended
+        fillers.)
     network : AffordanceNetwork
         A fitted network with the variables ``action`` and ``effect``.
     action, effect : str, default "Action", "Effect"
