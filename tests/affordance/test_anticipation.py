@@ -240,6 +240,19 @@ def test_merged_network_gives_one_hypothesis_loop_per_gesture(net, frames):
     np.testing.assert_allclose(out.gesture.values, normalized(ll), rtol=1e-9, atol=1e-13)
 
 
+def test_a_recognizer_is_read_through_its_network(net, frames):
+    # TaskRecognizer and GestureSpotter hold their decoding network in `network_`
+    units = {g: _unit(g, [m]) for g, m in (*MEANS.items(), ("rest", 0.2))}
+    merged = CompiledNetwork(free_network(sorted(units)), units)
+
+    class Fitted:
+        network_ = merged
+
+    a = AffordanceAnticipator(Fitted(), net).update(frames).gesture.values
+    b = AffordanceAnticipator(merged, net).update(frames).gesture.values
+    np.testing.assert_array_equal(a, b)
+
+
 # ---------------------------------------------------------------------- bad input
 def test_frames_of_the_wrong_width(net):
     ant = AffordanceAnticipator(one_state_models(), net)
