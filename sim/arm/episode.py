@@ -39,7 +39,7 @@ __all__ = [
     "simulate_trial",
 ]
 
-GENERATOR_VERSION = "arm-2"
+GENERATOR_VERSION = "arm-3"
 PHYSICS_DT = 0.001
 CONTROL_RATE = 200.0
 CONTACT = "contact_force"

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.arm.controller import MODES
 from sim.arm.operator import OperatorStyle, Plan, PlanBuilder
 
 __all__ = [
@@ -46,6 +47,9 @@ MODE_OF: dict[str, str] = {
 }
 
 DOWN = np.array([0.0, 0.0, -1.0])
+
+#: Fraction of the precise mode's speed limit a pointing move may ask for at its peak.
+PACE = 0.8
 
 
 @dataclass
@@ -248,21 +252,37 @@ def _wander(b: PlanBuilder, rng: np.random.Generator, sp: float) -> None:
         b.move("WANDERING", p, rng.uniform(0.9, 1.6) * sp)
 
 
+def _paced(b: PlanBuilder, target: np.ndarray, duration: float) -> float:
+    """Duration of a precise-mode move: at least long enough to stay under the speed limit.
+
+    Pointing runs in the precise mode, whose admittance caps the tip speed
+    (`sim.arm.controller.MODES`); a minimum-jerk move of length ``d`` peaks at
+    ``1.875 d / T``. An operator who knows the robot slows down to what it allows instead of
+    straining against the limit (asked to go faster, the tool lags the intended path by
+    centimetres and the hand presses at its strength limit for seconds).
+    """
+    dist = float(np.linalg.norm(np.asarray(target, float) - b.position))
+    return max(float(duration), 1.875 * dist / (PACE * MODES["precise"].max_speed))
+
+
 def _point(
     b: PlanBuilder, target: np.ndarray, style: OperatorStyle, rng: np.random.Generator, sp: float
 ) -> None:
     center = np.array(PHANTOM[:3])
     normal = (target - center) / np.linalg.norm(target - center)
-    b.move("POINTING", target + 0.02 * normal + rng.normal(0, 0.002, 3), rng.uniform(1.2, 1.8) * sp)
+    above = target + 0.02 * normal + rng.normal(0, 0.002, 3)
+    b.move("POINTING", above, _paced(b, above, rng.uniform(1.2, 1.8) * sp))
     _maybe_hesitate(b, "POINTING", style, rng, sp)
+    touch = target - 0.001 * normal
     b.move(
         "POINTING",
-        target - 0.001 * normal,
-        rng.uniform(1.0, 1.6) * sp,
+        touch,
+        _paced(b, touch, rng.uniform(1.0, 1.6) * sp),
         push=-0.3 * style.force * normal,
     )
     b.hold("POINTING", rng.uniform(0.4, 1.0) * sp)
-    b.move("POINTING", target + 0.025 * normal, rng.uniform(0.8, 1.2) * sp, push=np.zeros(3))
+    back = target + 0.025 * normal
+    b.move("POINTING", back, _paced(b, back, rng.uniform(0.8, 1.2) * sp), push=np.zeros(3))
 
 
 def _target_start(rng: np.random.Generator) -> np.ndarray:

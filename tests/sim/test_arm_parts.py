@@ -56,3 +56,26 @@ def test_pedal_pause_freezes_hand():
     for lab in ("B", "C"):
         k = int(np.flatnonzero(paused.operator_labels == lab)[0])
         assert np.all(paused.v_des[k : k + 25] == 0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pointing_moves_stay_under_the_precise_speed_limit(seed):
+    # Pointing runs in the precise mode: an intended path faster than its speed limit makes
+    # the tool lag by centimetres and the hand press at its strength limit for seconds.
+    from sim.arm.controller import MODES
+    from sim.arm.datasets import EXPERT_STYLE
+    from sim.arm.tasks import single_activity_plan, targeting_plan
+
+    rng = np.random.default_rng(seed)
+    fast = sample_population(20, rng)
+    styles = [EXPERT_STYLE, min(fast, key=lambda s: s.speed)]
+    limit = MODES["precise"].max_speed
+    for style in styles:
+        for trial in range(5):
+            for setup in (
+                targeting_plan(style, rng, trial),
+                single_activity_plan("POINTING", style, rng, trial),
+            ):
+                r = setup.plan.render(200.0, style, rng)
+                speed = np.linalg.norm(r.v_des[r.labels == "POINTING"], axis=1)
+                assert 0.5 * limit < speed.max() <= limit
