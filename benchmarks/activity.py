@@ -15,12 +15,14 @@ its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no
 below 0.85, median reaction time <= 300 ms.
 
 Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
-0 is the test seed; the users of seeds 1, 2 and 3 are development data). ``--quick``
+2026 is the test seed, chosen before any result on it was seen; seed 0, the first test
+seed, has been looked at twice and is no longer a test; the users of seeds 1, 2 and 3 are
+development data). ``--quick``
 trains on 3 expert trials per activity with ``--max-components 30`` and tests 2 users x 1
 trial; the full run uses the 30 expert trials per activity and 5 users x 3 trials
 (``--expert-trials`` overrides the training size). Trials are simulated once and cached
-under ``--cache``. The adaptive-window variant will plug in at `recognize_stream`, once
-`bayes_intent.online.WindowClassifier` exists.
+under ``--cache``. The same fitted models are also run with adaptive windows
+(`bayes_intent.online.WindowClassifier` with ``window="adaptive"``, see `recognize_stream`).
 
 Run ``python -m benchmarks.activity --quick``.
 """
@@ -39,6 +41,8 @@ import numpy as np
 
 from bayes_intent.evaluation import confusion_matrix, reaction_times, sample_accuracy
 from bayes_intent.exceptions import ConvergenceWarning
+from bayes_intent.features import position_force
+from bayes_intent.online import WindowClassifier
 from bayes_intent.recognize import ActivityRecognizer
 from sim.arm import targeting, targeting_expert
 
@@ -51,9 +55,46 @@ PAPER = {
 }
 
 
-def recognize_stream(recognizer: ActivityRecognizer, recording: Any) -> np.ndarray:
-    """Frame labels of one test recording (the hook for the adaptive-window variant)."""
-    return recognizer.predict(recording)
+def recognize_stream(
+    recognizer: ActivityRecognizer, recording: Any, adaptive: bool = False
+) -> np.ndarray:
+    """Frame labels of one test recording, fixed windows or adaptive ones.
+
+    The adaptive variant streams the increments through a `WindowClassifier` with
+    ``window="adaptive"`` (its defaults: from 20 increments, doubling up to 200, until the
+    winner leads by 5 nats) and gives every frame the latest decision, as `predict` does.
+    """
+    if not adaptive:
+        return recognizer.predict(recording)
+    stream = WindowClassifier(recognizer.classifier_, window="adaptive", hop=recognizer.hop)
+    decisions = stream.update(np.diff(position_force(recording), axis=0))
+    # increment i (x_{i+1} - x_i) belongs to frame i + 1
+    frames = np.array([d.index + 1 for d in decisions])
+    labels = np.array([d.label for d in decisions])
+    which = np.searchsorted(frames, np.arange(recording.n_samples), side="right") - 1
+    return labels[np.maximum(which, 0)]
+
+
+def _scores(test: list[Any], preds: list[np.ndarray]) -> dict[str, Any]:
+    """Per-user accuracy, row-normalized confusion and reaction times of one variant."""
+    truth = [r.labels for r in test]
+    users = sorted({int(r.meta["user"]) for r in test})
+    per_user = {
+        u: sample_accuracy(
+            [t for t, r in zip(truth, test, strict=True) if r.meta["user"] == u],
+            [p for p, r in zip(preds, test, strict=True) if r.meta["user"] == u],
+        )
+        for u in users
+    }
+    counts, names = confusion_matrix(truth, preds, labels=list(ACTIVITIES))
+    rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
+    rt = reaction_times(truth, preds, rate=float(test[0].rate))
+    return {
+        "per_user_accuracy": per_user,
+        "mean_user_accuracy": float(np.mean(list(per_user.values()))),
+        "confusion": {"labels": names, "rows": rows.round(3).tolist()},
+        "reaction": {"median_s": rt.median, "n_changes": rt.n_changes, "missed": rt.missed},
+    }
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -74,20 +115,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     t_fit = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    truth = [r.labels for r in test]
-    preds = [recognize_stream(rec, r) for r in test]
+    fixed = _scores(test, [recognize_stream(rec, r) for r in test])
     t_pred = time.perf_counter() - t0
-    users = sorted({int(r.meta["user"]) for r in test})
-    per_user = {
-        u: sample_accuracy(
-            [t for t, r in zip(truth, test, strict=True) if r.meta["user"] == u],
-            [p for p, r in zip(preds, test, strict=True) if r.meta["user"] == u],
-        )
-        for u in users
-    }
-    counts, names = confusion_matrix(truth, preds, labels=list(ACTIVITIES))
-    rows = counts / np.maximum(counts.sum(axis=1, keepdims=True), 1)
-    rt = reaction_times(truth, preds, rate=float(test[0].rate))
+    adaptive = _scores(test, [recognize_stream(rec, r, adaptive=True) for r in test])
     return {
         "sizes": {
             "expert_trials_per_activity": n_expert,
@@ -99,14 +129,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "max_components": args.max_components,
         },
         "components": rec.n_components_,
-        "per_user_accuracy": per_user,
-        "mean_user_accuracy": float(np.mean(list(per_user.values()))),
-        "confusion": {"labels": names, "rows": rows.round(3).tolist()},
-        "reaction": {
-            "median_s": rt.median,
-            "n_changes": rt.n_changes,
-            "missed": rt.missed,
-        },
+        **fixed,
+        "adaptive": adaptive,
         "seconds": {"simulate": t_sim, "fit": t_fit, "predict": t_pred},
     }
 
@@ -131,13 +155,32 @@ def report(res: dict[str, Any]) -> str:
         f"| median reaction time | {med_text} ({res['reaction']['missed']} of "
         f"{res['reaction']['n_changes']} changes missed) | ~300 ms |"
     )
+    if "adaptive" not in res:
+        return "\n".join(lines)
+    ada = res["adaptive"]
+    accs = ", ".join(f"{a:.3f}" for a in ada["per_user_accuracy"].values())
+    lines.append(
+        f"| adaptive windows: per-user accuracy | {accs} (mean {ada['mean_user_accuracy']:.3f}) "
+        "| (future work) |"
+    )
+    rows = "; ".join(
+        f"{n} " + " / ".join(f"{v:.2f}" for v in row)
+        for n, row in zip(ada["confusion"]["labels"], ada["confusion"]["rows"], strict=True)
+    )
+    lines.append(f"| adaptive windows: confusion rows | {rows} | |")
+    amed = ada["reaction"]["median_s"]
+    amed_text = "none recognized" if amed is None else f"{1000 * amed:.0f} ms"
+    lines.append(
+        f"| adaptive windows: median reaction time | {amed_text} ({ada['reaction']['missed']} "
+        f"of {ada['reaction']['n_changes']} changes missed) | |"
+    )
     return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small training and test sets")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the tested users")
+    ap.add_argument("--seed", type=int, default=2026, help="seed of the tested users")
     ap.add_argument("--max-components", type=int, default=None)
     ap.add_argument(
         "--expert-trials", type=int, default=None, help="expert trials per activity (training)"
