@@ -107,7 +107,8 @@ class ActivityRecognizer:
         on the 6 position and force features and ``(1,)`` (no copies) otherwise: on the
         simulated targeting study (development users of seeds 1-3; the expert's resting
         force increments are 2-3x smaller than theirs) it raised the mean per-user accuracy
-        from 0.61 to 0.66 and the worst user from 0.38 to 0.58; gains up to 4 did worse.
+        from 0.61 to 0.66 and the worst user from 0.38 to 0.58 (simulator arm-2; on arm-3
+        from 0.57 to 0.65); gains up to 4, or copies scaling the force alone, did worse.
     reg_covar : float, default=1e-3
         Relative covariance floor of the shared mixture
         (`bayes_intent.mixture.GaussianMixture`).
