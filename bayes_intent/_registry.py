@@ -21,7 +21,7 @@ _PROVIDERS = (
     "bayes_intent.recognize.classifier",
     "bayes_intent.recognize.task",
     "bayes_intent.recognize.activity",
-    "bayes_intent.network.spotting",
+    "bayes_intent.recognize.spotting",
     "bayes_intent.data",
     "bayes_intent.affordance.network",
 )

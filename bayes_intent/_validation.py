@@ -12,6 +12,8 @@ __all__ = [
     "check_random_state",
     "check_positive_int",
     "check_sequences",
+    "split_sequences",
+    "split_frame_labels",
     "check_stochastic",
     "bounds_from_lengths",
     "as_real_array",
@@ -289,6 +291,86 @@ def check_sequences(
             f"`{name}` has {arr.shape[1]} features but the model was fitted with {n_features}"
         )
     return arr, bounds_from_lengths(lens)
+
+
+def split_sequences(
+    X: Any,
+    lengths: Any = None,
+    *,
+    n_features: int | None = None,
+    name: str = "X",
+) -> tuple[list[np.ndarray], bool]:
+    """Validate sequences given as ``(X, lengths)`` or as a list, and return them one by one.
+
+    The input forms of `check_sequences`, for callers that work recording by recording
+    (recognizers, classifiers).
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+    lengths : array-like of int, optional
+        Length of each sequence in a concatenated `X` (None: one sequence).
+    n_features : int, optional
+        Expected number of features.
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    sequences : list of ndarray of shape (n_samples_i, n_features), float64
+    single : bool
+        True when `X` was one sequence given without `lengths`: a recognizer then returns
+        one result rather than a list of them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> seqs, single = split_sequences(np.zeros((5, 2)), [3, 2])
+    >>> [s.shape for s in seqs], single
+    ([(3, 2), (2, 2)], False)
+    >>> split_sequences(np.zeros((4, 1)))[1]
+    True
+    """
+    single = lengths is None and not _is_list_of_sequences(X)
+    arr, bounds = check_sequences(X, lengths, n_features=n_features, name=name)
+    return [arr[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], single
+
+
+def split_frame_labels(
+    frame_labels: Any, sequences: Sequence[np.ndarray], concatenated: bool
+) -> list[Any]:
+    """Frame labels one array per sequence, also when given concatenated like ``(X, lengths)``.
+
+    Parameters
+    ----------
+    frame_labels : list of array-like of shape (n_frames_i,), or array-like of shape (n_frames,)
+    sequences : list of ndarray
+        The sequences the labels belong to (from `split_sequences`).
+    concatenated : bool
+        The sequences came as one array (with or without ``lengths``): one label array of
+        their total length is then split like them; a list of label arrays is kept as is.
+
+    Returns
+    -------
+    list
+        One label array per sequence when split; else ``frame_labels`` as a list (the
+        caller checks each item's shape).
+    """
+    if concatenated and np.ndim(frame_labels) == 1:
+        labels = np.asarray(frame_labels)
+        total = sum(x.shape[0] for x in sequences)
+        if labels.shape != (total,):
+            raise ValueError(
+                f"`frame_labels` must have one label per frame ({total}); got shape {labels.shape}"
+            )
+        cuts = np.cumsum([x.shape[0] for x in sequences])[:-1]
+        return list(np.split(labels, cuts))
+    if isinstance(frame_labels, str) or not isinstance(frame_labels, Sequence | np.ndarray):
+        raise TypeError(
+            "`frame_labels` must be a list with one label array per sequence; got "
+            f"{type(frame_labels).__name__}"
+        )
+    return list(frame_labels)
 
 
 def check_stochastic(

@@ -13,17 +13,17 @@ EM). The numerics live in `bayes_intent._mixture_em`.
 from __future__ import annotations
 
 import numbers
-import os
 import warnings
 from typing import Any, Self
 
 import numpy as np
 
 from bayes_intent import _mixture_em as mx
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._io import BundleError
 from bayes_intent._registry import register
 from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
-from bayes_intent.exceptions import ConvergenceWarning, NotFittedError
+from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm.emissions import _gaussian as g
 from bayes_intent.hmm.emissions.base import logsumexp
 from bayes_intent.hmm.initialization import kmeans_assignments
@@ -44,7 +44,7 @@ def _check_positive_number(value: Any, name: str, example: str) -> float:
 
 
 @register("GaussianMixture")
-class GaussianMixture:
+class GaussianMixture(Estimator):
     """Mixture of Gaussians with the number of components chosen by MML or BIC.
 
     Parameters
@@ -152,25 +152,8 @@ class GaussianMixture:
         self.random_state = random_state
 
     # ------------------------------------------------------------------ parameters
-    _PARAMS = (
-        "n_components",
-        "max_components",
-        "min_components",
-        "covariance_type",
-        "method",
-        "reg_covar",
-        "tol",
-        "max_iter",
-        "n_init",
-        "weights_init",
-        "means_init",
-        "covariances_init",
-        "random_state",
-    )
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Constructor arguments as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in self._PARAMS}
+    _fitted_attr = "means_"
+    _fit_call = "fit(X)"
 
     def __repr__(self) -> str:
         args = ", ".join(
@@ -202,11 +185,12 @@ class GaussianMixture:
         _check_positive_number(self.tol, "tol", "Use e.g. 1e-5")
         check_positive_int(self.max_iter, "max_iter")
         check_positive_int(self.n_init, "n_init")
-        given = [x is not None for x in (self.weights_init, self.means_init, self.covariances_init)]
+        inits = ("weights_init", "means_init", "covariances_init")
+        given = [getattr(self, n) is not None for n in inits]
         if any(given) and not all(given):
             raise ValueError(
                 "`weights_init`, `means_init` and `covariances_init` must be given together; "
-                f"got only {[n for n, x in zip(self._PARAMS[9:12], given, strict=True) if x]}"
+                f"got only {[n for n, x in zip(inits, given, strict=True) if x]}"
             )
         if all(given) and fixed is None:
             raise ValueError(
@@ -235,10 +219,6 @@ class GaussianMixture:
             )
         g.validate_covariances(c, ct, lambda i: f"component {i}", name="covariances_init")
         return w, m, c
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "means_"):
-            raise NotFittedError("this GaussianMixture is not fitted yet; call fit(X) first")
 
     def _check_X(self, X: Any, fitting: bool = False) -> np.ndarray:
         n_features = None if fitting else self.n_features_in_
@@ -467,11 +447,9 @@ class GaussianMixture:
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The JSON metadata and arrays that `save` writes (also used by containers)."""
         self._check_fitted()
-        params = self.get_params()
+        params = json_params(self)
         for name in ("weights_init", "means_init", "covariances_init"):
             params[name] = None
-        if not isinstance(params["random_state"], int | None):
-            params["random_state"] = None
         meta = {
             "params": params,
             "n_features": self.n_features_in_,
@@ -485,24 +463,6 @@ class GaussianMixture:
             "covariances": self.covariances_,
         }
         return meta, arrays
-
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save the fitted mixture as versioned JSON + .npz; load with `bayes_intent.load`.
-
-        Parameters
-        ----------
-        path : str or path-like
-            File stem; ``path.json`` and ``path.npz`` are written.
-
-        Returns
-        -------
-        Path
-            The JSON header's path.
-        """
-        meta, arrays = self._bundle_parts()
-        return write_bundle(
-            path, kind="GaussianMixture", version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

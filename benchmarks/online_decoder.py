@@ -27,8 +27,9 @@ import numpy as np
 
 from bayes_intent.features import force_translation
 from bayes_intent.hmm.emissions import GaussianEmission
-from bayes_intent.network import GestureSpotter, UnitHMM, compile_network, free_network
+from bayes_intent.network import UnitHMM, compile_network, free_network
 from bayes_intent.online.decoder import OnlineDecoder
+from bayes_intent.recognize import GestureSpotter
 from bayes_intent.recognize.task import TaskRecognizer
 
 GARBAGE = "__garbage__"

@@ -247,7 +247,7 @@ def spotting(
 ) -> dict[str, Any]:
     """Gesture spotting on synthetic streams with each filler (and none)."""
     from bayes_intent.evaluation import spotting_scores
-    from bayes_intent.network import GestureSpotter
+    from bayes_intent.recognize import GestureSpotter
 
     rng = np.random.default_rng(1)
     units = {}

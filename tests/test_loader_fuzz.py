@@ -20,8 +20,8 @@ import bayes_intent
 from bayes_intent._io import BundleError, read_bundle
 from bayes_intent.data import Recording, load_dataset, save_dataset
 from bayes_intent.hmm import GMMHMM, CategoricalHMM, GaussianHMM
-from bayes_intent.network.spotting import GestureSpotter
 from bayes_intent.recognize.classifier import HMMClassifier
+from bayes_intent.recognize.spotting import GestureSpotter
 from bayes_intent.recognize.task import TaskRecognizer
 from bayes_intent.reports import (
     PosteriorFileError,

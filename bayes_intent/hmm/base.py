@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import inspect
 import numbers
-import os
 import warnings
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -18,7 +16,8 @@ from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._io import BundleError
 from bayes_intent._validation import (
     check_positive_float,
     check_positive_int,
@@ -27,7 +26,7 @@ from bayes_intent._validation import (
     check_sequences,
     check_stochastic,
 )
-from bayes_intent.exceptions import ConvergenceWarning, NotFittedError, NumericalWarning
+from bayes_intent.exceptions import ConvergenceWarning, NumericalWarning
 from bayes_intent.hmm.emissions import Emission, emission_from_arrays
 from bayes_intent.hmm.initialization import (
     changepoint_segmentation,
@@ -103,7 +102,7 @@ def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]
     return blocks
 
 
-class BaseHMM:
+class BaseHMM(Estimator):
     """Common base of the HMM estimators; not used directly.
 
     Parameters
@@ -194,39 +193,6 @@ class BaseHMM:
         self.random_state = random_state
         self.verbose = verbose
 
-    # ------------------------------------------------------------------ parameters (sklearn style)
-    @classmethod
-    def _param_names(cls) -> list[str]:
-        names: list[str] = []
-        for klass in cls.__mro__:
-            if klass is object or "__init__" not in klass.__dict__:
-                continue
-            for p in inspect.signature(klass.__dict__["__init__"]).parameters.values():
-                if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
-                    if p.name not in names:
-                        names.append(p.name)
-            break
-        return names
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Constructor arguments as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in self._param_names()}
-
-    def set_params(self, **params: Any) -> Self:
-        """Set constructor arguments; returns the estimator for chaining."""
-        valid = self._param_names()
-        for name, value in params.items():
-            if name not in valid:
-                raise ValueError(
-                    f"{type(self).__name__} has no parameter {name!r}; valid ones are {valid}"
-                )
-            setattr(self, name, value)
-        return self
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({args})"
-
     # ------------------------------------------------------------------ hooks for subclasses
     def _make_emission(self, n_features: int) -> Emission:
         raise NotImplementedError
@@ -236,15 +202,14 @@ class BaseHMM:
         return check_sequences(X, lengths, n_features=n_features)
 
     # ------------------------------------------------------------------ checks
-    def _is_fitted(self) -> bool:
-        return hasattr(self, "emission_")
+    _fitted_attr = "emission_"
 
-    def _check_fitted(self) -> None:
-        if not self._is_fitted():
-            raise NotFittedError(
-                f"this {type(self).__name__} has no parameters yet; call fit(X, lengths) or "
-                f"build it with {type(self).__name__}.from_params(...)"
-            )
+    def _not_fitted_message(self) -> str:
+        name = type(self).__name__
+        return (
+            f"this {name} is not fitted yet; call fit(X, lengths) or build it with "
+            f"{name}.from_params(...)"
+        )
 
     def _kernels(self) -> ModuleType:
         if self.implementation not in _KERNEL_MODULES:
@@ -881,17 +846,11 @@ class BaseHMM:
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The JSON metadata and arrays that `save` writes (also used by containers)."""
         self._check_fitted()
-        params = self.get_params()
+        params = json_params(self)
         topo = self._topology
         params["topology"] = params["topology"] if isinstance(params["topology"], str) else None
         if "emission" in params:  # the generic HMM: its emission is saved as arrays below
             params["emission"] = None
-        seed = params["random_state"]
-        # Integer seeds, NumPy ones included, are kept; a Generator or SeedSequence has no JSON
-        # form (its state is not the seed it was made from) and is saved as None.
-        params["random_state"] = (
-            int(seed) if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) else None
-        )
         meta = {
             "params": params,
             "topology": topo.to_dict(),
@@ -903,25 +862,6 @@ class BaseHMM:
         for name, arr in self.emission_.to_arrays().items():
             arrays[f"emission.{name}"] = arr
         return meta, arrays
-
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save the fitted model as versioned JSON + .npz (no pickle).
-
-        Parameters
-        ----------
-        path : str or path-like
-            File stem; ``path.json`` and the array file it names (``path.<id>.npz``) are
-            written (see `bayes_intent._io` for the layout).
-
-        Returns
-        -------
-        Path
-            The JSON header's path. Load it with `bayes_intent.load`.
-        """
-        meta, arrays = self._bundle_parts()
-        return write_bundle(
-            path, kind=type(self).__name__, version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

@@ -11,6 +11,9 @@ Examples
 ['sil', 'PLACE', 'POSITION', 'INSERT', 'WITHDRAW', 'REMOVE']
 """
 
+import warnings
+from typing import Any
+
 from bayes_intent.network.compile import CompiledNetwork, DecodeResult, Segment, compile_network
 from bayes_intent.network.garbage import MergedHMM, gmm_garbage, hmm_garbage, merge_units
 from bayes_intent.network.grammar import Grammar, GrammarError, parse
@@ -30,7 +33,7 @@ from bayes_intent.network.silence import (
     quiescent_segments,
     train_quiescence,
 )
-from bayes_intent.network.spotting import GestureSpotter, spotting_network
+from bayes_intent.network.spotting import spotting_network
 from bayes_intent.network.threshold import ThresholdModel, reject_by_threshold
 from bayes_intent.network.training import embedded_reestimate, train_unit
 from bayes_intent.network.units import UnitHMM, linear_unit_params
@@ -38,7 +41,6 @@ from bayes_intent.network.units import UnitHMM, linear_unit_params
 __all__ = [
     "CompiledNetwork",
     "DecodeResult",
-    "GestureSpotter",
     "Grammar",
     "GrammarError",
     "Hypothesis",
@@ -71,3 +73,19 @@ __all__ = [
     "train_quiescence",
     "train_unit",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # GestureSpotter is a recognizer and moved to `bayes_intent.recognize`; the old name
+    # keeps working for a while (imported on use: this layer does not depend on recognize)
+    if name == "GestureSpotter":
+        warnings.warn(
+            "bayes_intent.network.GestureSpotter moved to bayes_intent.recognize.GestureSpotter; "
+            "import it from there",
+            FutureWarning,
+            stacklevel=2,
+        )
+        from bayes_intent.recognize.spotting import GestureSpotter
+
+        return GestureSpotter
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

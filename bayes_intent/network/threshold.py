@@ -71,18 +71,24 @@ class ThresholdModel:
             np.concatenate([e.log_likelihood(X) for e in self.emissions], 1)
         )
 
-    def score_sequences(self, sequences: Sequence[np.ndarray]) -> np.ndarray:
+    def score_sequences(self, X: Any, lengths: Any = None) -> np.ndarray:
         """Log-likelihood of each sequence under the threshold model.
+
+        The signature of the estimators' `score_sequences`
+        (`bayes_intent.hmm.GaussianHMM.score_sequences`).
 
         Parameters
         ----------
-        sequences : list of ndarray of shape (n_frames_i, n_features)
+        X : array-like of shape (n_samples, n_features), or list of such arrays
+        lengths : array-like of int, optional
+            Length of each sequence in a concatenated `X` (None: one sequence, or the
+            lengths of the list's items).
 
         Returns
         -------
         ndarray of shape (n_sequences,)
         """
-        X, bounds = check_sequences(list(sequences), name="sequences")
+        X, bounds = check_sequences(X, lengths)
         with np.errstate(divide="ignore"):
             ls, lt = np.log(self.startprob_), np.log(self.transmat_)
         le = np.zeros(self.n_states)

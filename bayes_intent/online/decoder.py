@@ -16,6 +16,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._estimator import StreamEstimator
 from bayes_intent.hmm.emissions import GaussianEmission, GaussianMixtureEmission
 from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions._gaussian import (
@@ -39,9 +40,8 @@ _I64 = np.int64
 
 def _as_network(obj: Any) -> tuple[CompiledNetwork, dict[str, Any]] | None:
     """The compiled network of a recognizer and how its decode reports segments."""
-    from bayes_intent.exceptions import NotFittedError
     from bayes_intent.network.garbage import GARBAGE
-    from bayes_intent.network.spotting import GestureSpotter
+    from bayes_intent.recognize.spotting import GestureSpotter
     from bayes_intent.recognize.task import PAUSE, TaskRecognizer
 
     if isinstance(obj, CompiledNetwork):
@@ -58,8 +58,7 @@ def _as_network(obj: Any) -> tuple[CompiledNetwork, dict[str, Any]] | None:
         }
         return obj.network_, opts
     if isinstance(obj, GestureSpotter):
-        if not hasattr(obj, "network_"):
-            raise NotFittedError("this GestureSpotter is not fitted; call fit first")
+        obj._check_fitted()
         opts = {
             "penalty": obj.insertion_penalty,
             "scale": 1.0,
@@ -71,7 +70,7 @@ def _as_network(obj: Any) -> tuple[CompiledNetwork, dict[str, Any]] | None:
     return None
 
 
-class OnlineDecoder:
+class OnlineDecoder(StreamEstimator):
     """Online Viterbi with partial trace-back and an optional latency bound.
 
     Parameters

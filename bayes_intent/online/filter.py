@@ -16,6 +16,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._estimator import StreamEstimator
 from bayes_intent.hmm import _kernels
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.network.compile import CompiledNetwork
@@ -77,7 +78,7 @@ def _model_parts(
     )
 
 
-class OnlineFilter:
+class OnlineFilter(StreamEstimator):
     """Filtered (or fixed-lag smoothed) state posteriors of a stream, updated chunk by chunk.
 
     Parameters

@@ -19,7 +19,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent.exceptions import NotFittedError
+from bayes_intent._estimator import StreamEstimator
 from bayes_intent.network.threshold import reject_by_threshold
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 from bayes_intent.recognize.classifier import HMMClassifier
@@ -102,7 +102,7 @@ def _log(p: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(np.log(p), dtype=np.float64)
 
 
-class WindowClassifier:
+class WindowClassifier(StreamEstimator):
     """Classify the recent past of a stream every few samples.
 
     Parameters
@@ -162,10 +162,7 @@ class WindowClassifier:
             raise TypeError(
                 f"`classifier` must be a fitted HMMClassifier; got {type(classifier).__name__}"
             )
-        if not hasattr(classifier, "models_"):
-            raise NotFittedError(
-                "the HMMClassifier is not fitted yet; call fit(sequences, labels) first"
-            )
+        classifier._check_fitted()
         self.classifier = classifier
         self.hop = _check_int(hop, "hop", 1)
         self.on_invalid = check_on_invalid(on_invalid)

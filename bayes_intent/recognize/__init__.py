@@ -1,7 +1,13 @@
-"""Recognizers on the HMM core: sequence classifiers, task language and activity recognizers."""
+"""Recognizers on the HMM core: sequences, task language, gestures and activities.
+
+`HMMClassifier` labels whole sequences, `TaskRecognizer` segments a task into units under a
+grammar, `GestureSpotter` finds gestures in a stream, `ActivityRecognizer` labels activities
+causally.
+"""
 
 from bayes_intent.recognize.activity import ActivityRecognizer
 from bayes_intent.recognize.classifier import HMMClassifier
+from bayes_intent.recognize.spotting import GestureSpotter
 from bayes_intent.recognize.task import TaskRecognizer
 
-__all__ = ["ActivityRecognizer", "HMMClassifier", "TaskRecognizer"]
+__all__ = ["ActivityRecognizer", "GestureSpotter", "HMMClassifier", "TaskRecognizer"]

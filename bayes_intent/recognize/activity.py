@@ -13,17 +13,21 @@ activity model and the best one labels the frames until the next decision.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._io import BundleError
 from bayes_intent._registry import _LOADERS, register
-from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
+from bayes_intent._validation import (
+    check_positive_int,
+    check_random_state,
+    check_sequences,
+    split_sequences,
+)
 from bayes_intent.data.recording import Recording
-from bayes_intent.exceptions import NotFittedError
 from bayes_intent.features.core import position_force
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
@@ -80,7 +84,7 @@ def decision_ends(n_samples: int, window: int, hop: int) -> np.ndarray:
     return np.arange(first, n_samples + 1, hop, dtype=np.int64)
 
 
-class ActivityRecognizer:
+class ActivityRecognizer(Estimator):
     """Frame-by-frame activity recognition with a shared, MML-sized Gaussian mixture.
 
     Parameters
@@ -169,26 +173,9 @@ class ActivityRecognizer:
         self.reg_covar = reg_covar
         self.random_state = random_state
 
-    _PARAMS = (
-        "n_components",
-        "window",
-        "hop",
-        "increments",
-        "max_components",
-        "covariance_type",
-        "n_iter",
-        "operator_gains",
-        "reg_covar",
-        "random_state",
-    )
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Constructor arguments as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in self._PARAMS}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"ActivityRecognizer({args})"
+    _fitted_attr = "classifier_"
+    _fit_call = "fit(sequences, frame_labels)"
+    _bundle_version = SCHEMA_VERSION
 
     # ------------------------------------------------------------------ inputs
     def _check_settings(self) -> None:
@@ -339,12 +326,6 @@ class ActivityRecognizer:
         return self
 
     # ------------------------------------------------------------------ fitted views
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "classifier_"):
-            raise NotFittedError(
-                "this ActivityRecognizer is not fitted yet; call fit(sequences, frame_labels)"
-            )
-
     @property
     def classes_(self) -> np.ndarray:
         """Activity labels, in the order of the class models."""
@@ -413,19 +394,33 @@ class ActivityRecognizer:
         frames = ends - 1 + (1 if self.increments else 0)
         return frames, ll
 
-    def predict(self, X: Any) -> np.ndarray:
+    def predict(self, X: Any, lengths: Any = None) -> np.ndarray | list[np.ndarray]:
         """Activity of every frame, decided causally window by window.
 
         Parameters
         ----------
-        X : Recording or array-like of shape (n_frames, n_features)
+        X : Recording or array-like of shape (n_frames, n_features), or list of them
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `X`.
 
         Returns
         -------
-        ndarray of shape (n_frames,)
+        ndarray of shape (n_frames,), or list of them
             Frame ``t`` gets the decision of the last window ending at or before ``t``;
-            earlier frames get the first decision.
+            earlier frames get the first decision. One array for one recording given
+            without `lengths`, else one per recording.
         """
+        self._check_fitted()
+        if isinstance(X, Recording):
+            return self._predict_one(X)
+        if isinstance(X, list | tuple) and X and all(isinstance(x, Recording) for x in X):
+            return [self._predict_one(x) for x in X]
+        seqs, single = split_sequences(X, lengths)
+        out = [self._predict_one(x) for x in seqs]
+        return out[0] if single else out
+
+    def _predict_one(self, X: Any) -> np.ndarray:
         frames, ll = self.window_log_likelihoods(X)
         decisions = self.classes_[np.argmax(ll + self.classifier_.log_prior_, axis=1)]
         n_frames = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
@@ -447,23 +442,8 @@ class ActivityRecognizer:
         return WindowClassifier(self.classifier_, window=self.window, hop=self.hop)
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save as versioned JSON + .npz; load with `bayes_intent.load`.
-
-        Parameters
-        ----------
-        path : str or path-like
-            File stem.
-
-        Returns
-        -------
-        Path
-            The JSON header's path.
-        """
-        self._check_fitted()
-        params = self.get_params()
-        if not isinstance(params["random_state"], int | None):
-            params["random_state"] = None
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        params = json_params(self)
         mix_meta, mix_arrays = self.mixture_._bundle_parts()
         arrays = {f"mixture.{k}": v for k, v in mix_arrays.items()}
         models_meta = []
@@ -478,9 +458,7 @@ class ActivityRecognizer:
             "mixture": mix_meta,
             "models": models_meta,
         }
-        return write_bundle(
-            path, kind="ActivityRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
+        return meta, arrays
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 from collections.abc import Sequence
 from concurrent.futures import Executor
@@ -11,10 +10,11 @@ from typing import Any, Self
 import numpy as np
 from scipy.special import logsumexp
 
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator
+from bayes_intent._io import BundleError
 from bayes_intent._registry import _LOADERS, register
-from bayes_intent._validation import check_finite_float, check_probability, check_sequences
-from bayes_intent.exceptions import CalibrationWarning, NotFittedError
+from bayes_intent._validation import check_finite_float, check_probability, split_sequences
+from bayes_intent.exceptions import CalibrationWarning
 from bayes_intent.hmm.base import BaseHMM
 
 __all__ = ["HMMClassifier"]
@@ -27,7 +27,7 @@ N_FOLDS = 5
 
 
 def _clone(estimator: BaseHMM) -> BaseHMM:
-    return type(estimator)(**estimator.get_params())
+    return type(estimator)(**estimator.get_params(deep=False))
 
 
 def _fit_one(estimator: BaseHMM, sequences: list[np.ndarray]) -> BaseHMM:
@@ -88,7 +88,7 @@ def margin_from_gaps(gaps: np.ndarray, accept_rate: float) -> float:
     return float(np.nextafter(q, -np.inf))
 
 
-class HMMClassifier:
+class HMMClassifier(Estimator):
     """Classify whole sequences with one HMM per class, trained on that class's sequences.
 
     Parameters
@@ -174,25 +174,29 @@ class HMMClassifier:
         self.margin = margin
         self.accept_rate = accept_rate
 
-    @staticmethod
-    def _check_list(sequences: Any, name: str = "sequences") -> list[np.ndarray]:
-        if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
-            raise TypeError(
-                f"`{name}` must be a list of (n_samples_i, n_features) arrays, one per sequence; "
-                f"got {type(sequences).__name__}"
-            )
-        if len(sequences) == 0:
-            raise ValueError(f"`{name}` must hold at least one sequence; got an empty list")
-        return [check_sequences(x, name=f"{name}[{i}]")[0] for i, x in enumerate(sequences)]
+    _fitted_attr = "models_"
+    _fit_call = "fit(sequences, labels)"
+    _estimator_type_tag = "classifier"
 
-    def fit(self, sequences: Sequence[Any], labels: Sequence[Any]) -> Self:
+    @staticmethod
+    def _check_list(
+        sequences: Any, lengths: Any = None, name: str = "sequences"
+    ) -> list[np.ndarray]:
+        if isinstance(sequences, Sequence) and not isinstance(sequences, str) and not sequences:
+            raise ValueError(f"`{name}` must hold at least one sequence; got an empty list")
+        return split_sequences(sequences, lengths, name=name)[0]
+
+    def fit(self, sequences: Any, labels: Sequence[Any], lengths: Any = None) -> Self:
         """Fit one model per class.
 
         Parameters
         ----------
-        sequences : list of array-like of shape (n_samples_i, n_features)
+        sequences : list of array-like of shape (n_samples_i, n_features), or array-like of
+            shape (n_samples, n_features) with `lengths`
         labels : array-like of shape (n_sequences,)
             Class of each sequence (strings or integers).
+        lengths : array-like of int, optional
+            Length of each sequence when `sequences` is one concatenated array.
 
         Returns
         -------
@@ -216,7 +220,7 @@ class HMMClassifier:
                 f"{type(self.estimator).__name__}"
             )
         self.estimator._check_settings()
-        seqs = self._check_list(sequences)
+        seqs = self._check_list(sequences, lengths)
         labels_arr = np.asarray(labels)
         if labels_arr.ndim != 1 or labels_arr.shape[0] != len(seqs):
             raise ValueError(
@@ -332,18 +336,15 @@ class HMMClassifier:
         with np.errstate(divide="ignore"):
             return np.log(prior)
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "models_"):
-            raise NotFittedError(
-                "this HMMClassifier is not fitted yet; call fit(sequences, labels)"
-            )
-
-    def log_likelihoods(self, sequences: Sequence[Any]) -> np.ndarray:
+    def log_likelihoods(self, sequences: Any, lengths: Any = None) -> np.ndarray:
         """Log-likelihood of each sequence under each class model.
 
         Parameters
         ----------
-        sequences : list of array-like of shape (n_samples_i, n_features)
+        sequences : list of array-like of shape (n_samples_i, n_features), or array-like of
+            shape (n_samples, n_features)
+            One concatenated array holds one sequence unless `lengths` splits it.
+        lengths : array-like of int, optional
 
         Returns
         -------
@@ -351,23 +352,25 @@ class HMMClassifier:
             ``-inf`` where a class model cannot emit the sequence.
         """
         self._check_fitted()
-        seqs = self._check_list(sequences)
+        seqs = self._check_list(sequences, lengths)
         out = np.empty((len(seqs), len(self.models_)))
         for j, model in enumerate(self.models_):
             out[:, j] = model.score_sequences(seqs)
         return out
 
-    def predict_proba(self, sequences: Sequence[Any]) -> np.ndarray:
+    def predict_proba(self, sequences: Any, lengths: Any = None) -> np.ndarray:
         """Posterior class probabilities, shape (n_sequences, n_classes).
+
+        `sequences` and `lengths` as in `log_likelihoods`.
 
         Raises
         ------
         ValueError
             If no class model can emit some sequence.
         """
-        return self._proba(self.log_likelihoods(sequences))
+        return self._proba(self.log_likelihoods(sequences, lengths))
 
-    def predict_log_proba(self, sequences: Sequence[Any]) -> np.ndarray:
+    def predict_log_proba(self, sequences: Any, lengths: Any = None) -> np.ndarray:
         """Log posterior class probabilities, shape (n_sequences, n_classes).
 
         The log of `predict_proba`, computed without its rounding to 0 for very unlikely
@@ -378,7 +381,7 @@ class HMMClassifier:
         ValueError
             If no class model can emit some sequence.
         """
-        ll = self.log_likelihoods(sequences)
+        ll = self.log_likelihoods(sequences, lengths)
         joint = ll + self.log_prior_
         self._proba(ll)  # the same check (and message) for sequences no class can emit
         return joint - logsumexp(joint, axis=1, keepdims=True)
@@ -394,31 +397,35 @@ class HMMClassifier:
             )
         return np.exp(joint - norm)
 
-    def rejected(self, sequences: Sequence[Any]) -> np.ndarray:
+    def rejected(self, sequences: Any, lengths: Any = None) -> np.ndarray:
         """Which sequences the threshold model rejects, shape (n_sequences,), bool.
 
-        All False when ``rejection`` is None.
+        All False when ``rejection`` is None. `sequences` and `lengths` as in
+        `log_likelihoods`.
         """
-        ll = self.log_likelihoods(sequences)
-        return self._rejected(sequences, ll)
+        seqs = self._check_list(sequences, lengths)
+        return self._rejected(seqs, self.log_likelihoods(seqs))
 
-    def _rejected(self, sequences: Sequence[Any], ll: np.ndarray) -> np.ndarray:
+    def _rejected(self, seqs: list[np.ndarray], ll: np.ndarray) -> np.ndarray:
         if self.rejection is None:
             return np.zeros(ll.shape[0], dtype=bool)
         from bayes_intent.network.threshold import reject_by_threshold
 
-        seqs = self._check_list(sequences)
         return reject_by_threshold(ll, self.threshold_.score_sequences(seqs), self.margin_)
 
-    def predict(self, sequences: Sequence[Any]) -> np.ndarray:
+    def predict(self, sequences: Any, lengths: Any = None) -> np.ndarray:
         """Most probable class of each sequence, shape (n_sequences,).
 
-        Rejected inputs (``rejection="threshold"``) are predicted as ``reject_label``; the
-        result then has dtype object if that label's type differs from the classes'.
+        `sequences` and `lengths` as in `log_likelihoods` (one array without `lengths` is
+        one sequence, and gets one label). Rejected inputs (``rejection="threshold"``) are
+        predicted as ``reject_label``; the result then has dtype object if that label's
+        type differs from the classes'.
         """
-        ll = self.log_likelihoods(sequences)
+        self._check_fitted()
+        seqs = self._check_list(sequences, lengths)
+        ll = self.log_likelihoods(seqs)
         labels = self.classes_[np.argmax(self._proba(ll), axis=1)]
-        mask = self._rejected(sequences, ll)
+        mask = self._rejected(seqs, ll)
         if not mask.any():
             return labels
         out = labels.astype(object)
@@ -429,9 +436,29 @@ class HMMClassifier:
             return out.astype(labels.dtype)
         return out
 
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save as versioned JSON + .npz; load with `bayes_intent.load`."""
-        self._check_fitted()
+    def score(self, sequences: Any, labels: Sequence[Any], lengths: Any = None) -> float:
+        """Share of sequences whose `predict` label is ``labels`` (scikit-learn's accuracy).
+
+        Parameters
+        ----------
+        sequences, lengths
+            As in `log_likelihoods`.
+        labels : array-like of shape (n_sequences,)
+
+        Returns
+        -------
+        float in [0, 1]
+        """
+        predicted = self.predict(sequences, lengths)
+        truth = np.asarray(labels)
+        if truth.shape != predicted.shape:
+            raise ValueError(
+                f"`labels` must give one label per sequence ({predicted.shape[0]}); got shape "
+                f"{truth.shape}"
+            )
+        return float(np.mean(predicted == truth))
+
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         models_meta = []
         arrays: dict[str, np.ndarray] = {"log_prior": self.log_prior_}
         for i, model in enumerate(self.models_):
@@ -448,9 +475,7 @@ class HMMClassifier:
             "margin_": float(self.margin_),
             "models": models_meta,
         }
-        return write_bundle(
-            path, kind="HMMClassifier", version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
+        return meta, arrays
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import replace
@@ -11,16 +10,18 @@ from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator
+from bayes_intent._io import BundleError
 from bayes_intent._registry import register
 from bayes_intent._validation import (
     check_finite_float,
     check_positive_float,
     check_positive_int,
     check_random_state,
-    check_sequences,
+    split_frame_labels,
+    split_sequences,
 )
-from bayes_intent.exceptions import NotFittedError
+from bayes_intent.evaluation.metrics import sample_accuracy
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.grammar import Alt, Grammar, Rep, Seq, Unit
 from bayes_intent.network.graph import (
@@ -43,7 +44,7 @@ SCHEMA_VERSION = 1
 PAUSE = "__sp__"
 
 
-class TaskRecognizer:
+class TaskRecognizer(Estimator):
     """Segment and recognize a task as a sentence of units (HTK-style).
 
     Parameters
@@ -160,6 +161,10 @@ class TaskRecognizer:
         self.random_state = random_state
         self.executor = executor
 
+    _fitted_attr = "units_"
+    _fit_call = "fit(sequences, frame_labels)"
+    _bundle_version = SCHEMA_VERSION
+
     # ------------------------------------------------------------------ training
     def _check_settings(self) -> np.random.Generator:
         """Check every constructor argument before any work; return the seeded generator."""
@@ -199,36 +204,38 @@ class TaskRecognizer:
         return check_random_state(self.random_state)
 
     @staticmethod
-    def _check_sequences(sequences: Any) -> list[np.ndarray]:
-        if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
-            raise TypeError(
-                "`sequences` must be a list of (n_frames_i, n_features) arrays; got "
-                f"{type(sequences).__name__}"
-            )
-        if not sequences:
-            raise ValueError("`sequences` must hold at least one recording; got an empty list")
-        return [check_sequences(x, name=f"sequences[{i}]")[0] for i, x in enumerate(sequences)]
+    def _check_sequences(
+        sequences: Any, lengths: Any = None, name: str = "sequences"
+    ) -> tuple[list[np.ndarray], bool]:
+        if isinstance(sequences, Sequence) and not isinstance(sequences, str) and not sequences:
+            raise ValueError(f"`{name}` must hold at least one recording; got an empty list")
+        return split_sequences(sequences, lengths, name=name)
 
     def _unit_states(self, label: str) -> int:
         return (
             self.silence_states if self.silence and label == self.silence_label else self.n_states
         )
 
-    def fit(self, sequences: Sequence[Any], frame_labels: Sequence[Any]) -> Self:
+    def fit(self, sequences: Any, frame_labels: Any, lengths: Any = None) -> Self:
         """Train the units from labelled frames, then re-estimate them on whole recordings.
 
         Parameters
         ----------
-        sequences : list of array-like of shape (n_frames_i, n_features)
-        frame_labels : list of array-like of shape (n_frames_i,)
+        sequences : list of array-like of shape (n_frames_i, n_features), or array-like of
+            shape (n_frames, n_features) with `lengths`
+        frame_labels : list of array-like of shape (n_frames_i,), or array-like of shape
+            (n_frames,) for concatenated `sequences`
             The unit label of every frame.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `sequences`.
 
         Returns
         -------
         self
         """
         rng = self._check_settings()
-        seqs = self._check_sequences(sequences)
+        seqs, single = self._check_sequences(sequences, lengths)
+        frame_labels = split_frame_labels(frame_labels, seqs, single or lengths is not None)
         auto = isinstance(self.insertion_penalty, str)
         raw_labels = list(frame_labels)
         if self.quiescence_channels is not None:
@@ -310,7 +317,7 @@ class TaskRecognizer:
         self._build()
         if auto:
             # the inner recognizers train exactly like this one, on the recordings they get
-            settings = self._params() | {"insertion_penalty": 0.0, "executor": None}
+            settings = self.get_params(deep=False) | {"insertion_penalty": 0.0, "executor": None}
             settings["random_state"] = int(rng.integers(2**32))
             self.penalty_scores_ = penalty_scores(
                 partial(TaskRecognizer, **settings),
@@ -323,12 +330,6 @@ class TaskRecognizer:
         else:
             self.insertion_penalty_ = float(self.insertion_penalty)
         return self
-
-    def _params(self) -> dict[str, Any]:
-        import inspect
-
-        names = list(inspect.signature(TaskRecognizer.__init__).parameters)[1:]
-        return {n: getattr(self, n) for n in names}
 
     def _penalty(self) -> float:
         """The decoding penalty: a float setting (even one set after fit), else the fitted."""
@@ -409,33 +410,42 @@ class TaskRecognizer:
         loop = Rep(Alt(tuple(Unit(u) for u in self.classes_)), 1)
         return WordNetwork.from_expr(Seq((Unit(sil), loop, Unit(sil))))
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "units_"):
-            raise NotFittedError(
-                "this TaskRecognizer has no units yet; call fit(sequences, frame_labels)"
-            )
-
     # ------------------------------------------------------------------ inference
     def _one(self, X: Any) -> np.ndarray:
-        return check_n_features(self._check_sequences([X])[0], next(iter(self.units_.values())))
+        seqs, _ = self._check_sequences(X, name="X")
+        if len(seqs) != 1:
+            raise ValueError(f"`X` must be one recording; got a list of {len(seqs)}")
+        return check_n_features(seqs[0], next(iter(self.units_.values())))
 
-    def decode(self, X: Any) -> list[Segment]:
-        """Recognized segments ``(label, start, end, score, log_likelihood)`` of one recording.
+    def _recordings(self, X: Any, lengths: Any) -> tuple[list[np.ndarray], bool]:
+        self._check_fitted()
+        seqs, single = self._check_sequences(X, lengths, name="X")
+        unit = next(iter(self.units_.values()))
+        return [check_n_features(x, unit) for x in seqs], single
+
+    def _decode_one(self, x: np.ndarray) -> list[Segment]:
+        segs = self.network_.viterbi(x, self._penalty(), self.grammar_scale, self.beam).segments
+        return [replace(s, label=self.silence_label) if s.label == PAUSE else s for s in segs]
+
+    def decode(self, X: Any, lengths: Any = None) -> list[Segment] | list[list[Segment]]:
+        """Recognized segments ``(label, start, end, score, log_likelihood)``.
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features)
+        X : array-like of shape (n_frames, n_features), or list of such arrays
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `X`.
 
         Returns
         -------
-        list of Segment
-            Empty if the network cannot explain ``X`` (too short for any path).
+        list of Segment, or list of list of Segment
+            For one recording given without `lengths`, its segments (empty if the network
+            cannot explain it: too short for any path); else one such list per recording.
         """
-        self._check_fitted()
-        segs = self.network_.viterbi(
-            self._one(X), self._penalty(), self.grammar_scale, self.beam
-        ).segments
-        return [replace(s, label=self.silence_label) if s.label == PAUSE else s for s in segs]
+        seqs, single = self._recordings(X, lengths)
+        out = [self._decode_one(x) for x in seqs]
+        return out[0] if single else out
 
     def decode_nbest(self, X: Any, n_best: int = 5) -> list[Hypothesis]:
         """The ``n_best`` best distinct label sequences of one recording, with scores.
@@ -464,22 +474,48 @@ class TaskRecognizer:
             out.setdefault(labels, Hypothesis(labels, h.score))
         return list(out.values())
 
-    def predict(self, X: Any) -> np.ndarray:
-        """Per-frame unit labels of one recording (None where no path exists).
+    def predict(self, X: Any, lengths: Any = None) -> np.ndarray | list[np.ndarray]:
+        """Per-frame unit labels (None where no path exists).
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features)
+        X : array-like of shape (n_frames, n_features), or list of such arrays
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
 
         Returns
         -------
-        ndarray of object, shape (n_frames,)
+        ndarray of object, shape (n_frames,), or list of them
+            For one recording given without `lengths`, its labels; else one array per
+            recording.
         """
-        self._check_fitted()
-        res = self.network_.viterbi(self._one(X), self._penalty(), self.grammar_scale, self.beam)
-        labels = res.frame_labels
-        labels[labels == PAUSE] = self.silence_label
-        return labels
+        seqs, single = self._recordings(X, lengths)
+        out = []
+        for x in seqs:
+            labels = self.network_.viterbi(
+                x, self._penalty(), self.grammar_scale, self.beam
+            ).frame_labels
+            labels[labels == PAUSE] = self.silence_label
+            out.append(labels)
+        return out[0] if single else out
+
+    def score(self, X: Any, frame_labels: Any, lengths: Any = None) -> float:
+        """Share of frames `predict` labels as ``frame_labels`` (sample accuracy).
+
+        Parameters
+        ----------
+        X, lengths
+            As in `predict`.
+        frame_labels : array-like of shape (n_frames,), or list of them
+            The true unit of every frame, one array per recording.
+
+        Returns
+        -------
+        float in [0, 1]
+        """
+        seqs, single = self._recordings(X, lengths)
+        truth = split_frame_labels(frame_labels, seqs, single or lengths is not None)
+        return sample_accuracy(truth, self.predict(seqs))
 
     def align(self, X: Any, transcript: Sequence[str]) -> np.ndarray:
         """Forced alignment: per-frame labels for a given unit sequence.
@@ -513,9 +549,7 @@ class TaskRecognizer:
         "quiescence_threshold", "quiescence_channels", "quiescence_min_duration",
     )  # fmt: skip
 
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save as versioned JSON + .npz; load with `bayes_intent.load`."""
-        self._check_fitted()
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         if not isinstance(self.grammar, str):
             net = self.network_.network
             grammar: Any = {
@@ -539,9 +573,7 @@ class TaskRecognizer:
             "pause": None if self.pause_unit_ is None else self.pause_unit_.config(),
             "insertion_penalty_": self._penalty(),
         }
-        return write_bundle(
-            path, kind="TaskRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
+        return meta, arrays
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

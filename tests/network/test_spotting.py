@@ -7,7 +7,6 @@ from bayes_intent.evaluation import as_events, spotting_scores
 from bayes_intent.hmm import _kernels_ref
 from bayes_intent.hmm.emissions import GaussianEmission
 from bayes_intent.network import (
-    GestureSpotter,
     UnitHMM,
     compile_network,
     free_network,
@@ -16,6 +15,7 @@ from bayes_intent.network import (
     merge_units,
     spotting_network,
 )
+from bayes_intent.recognize import GestureSpotter
 
 from .conftest import random_unit
 from .test_decode import brute_force, sample_units

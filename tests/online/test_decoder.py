@@ -7,9 +7,10 @@ from bayes_intent.hmm import GaussianHMM, left_right
 from bayes_intent.hmm import _kernels as fast
 from bayes_intent.hmm import _kernels_ref as ref
 from bayes_intent.hmm.emissions import GaussianEmission
-from bayes_intent.network import GestureSpotter, UnitHMM, compile_network, free_network
+from bayes_intent.network import UnitHMM, compile_network, free_network
 from bayes_intent.network._decode import network_viterbi
 from bayes_intent.online.decoder import OnlineDecoder
+from bayes_intent.recognize import GestureSpotter
 from bayes_intent.recognize.task import TaskRecognizer
 
 from ..network.test_decode import sample_units

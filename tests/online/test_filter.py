@@ -322,7 +322,7 @@ def test_skip_ignores_and_counts_invalid_samples() -> None:
 
 
 def test_unfitted_model_is_refused() -> None:
-    with pytest.raises(NotFittedError, match="has no parameters yet"):
+    with pytest.raises(NotFittedError, match="is not fitted yet"):
         OnlineFilter(GaussianHMM(3))
 
 

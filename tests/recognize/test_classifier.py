@@ -88,8 +88,8 @@ def test_save_load_round_trip(tmp_path):
 def test_errors():
     rng = np.random.default_rng(3)
     seqs, labels = _data(rng, 2)
-    with pytest.raises(TypeError, match="`sequences` must be a list of"):
-        HMMClassifier(GaussianHMM(2)).fit(np.zeros((10, 2)), ["a"])
+    with pytest.raises(ValueError, match="`labels` must give one label per sequence \\(1\\)"):
+        HMMClassifier(GaussianHMM(2)).fit(np.zeros((10, 2)), ["a", "b"])
     with pytest.raises(ValueError, match="`labels` must give one label per sequence \\(6\\)"):
         HMMClassifier(GaussianHMM(2)).fit(seqs, labels[:3])
     with pytest.raises(TypeError, match="`estimator` must be a bayes_intent HMM"):

@@ -88,8 +88,8 @@ def test_errors(task_data):
     rec = TaskRecognizer(n_states=3)
     with pytest.raises(NotFittedError, match="call fit"):
         rec.predict(data[0][0])
-    with pytest.raises(TypeError, match="`sequences` must be a list"):
-        rec.fit(data[0][0], [data[0][1]])
+    with pytest.raises(ValueError, match=r"`frame_labels` must have one label per frame"):
+        rec.fit(data[0][0], data[0][1][:-1])
     with pytest.raises(ValueError, match="one label array per sequence"):
         rec.fit([data[0][0]], [])
     with pytest.raises(ValueError, match=r"`frame_labels\[0\]` must have shape"):
