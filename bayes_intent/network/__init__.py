@@ -25,7 +25,7 @@ from bayes_intent.network.graph import (
     label_runs,
     linear_network,
 )
-from bayes_intent.network.machine import MachineDecoder, MachineSegment, StateMachine
+from bayes_intent.network.machine import MachineDecoder, StateMachine
 from bayes_intent.network.nbest import Hypothesis, nbest
 from bayes_intent.network.silence import (
     insert_optional,
@@ -45,7 +45,6 @@ __all__ = [
     "GrammarError",
     "Hypothesis",
     "MachineDecoder",
-    "MachineSegment",
     "MergedHMM",
     "Segment",
     "StateMachine",

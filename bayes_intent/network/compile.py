@@ -29,14 +29,29 @@ INTERNAL, ENTRY, GRAMMAR = 0, 1, 2
 class Segment:
     """One recognized unit: frames ``start:end`` (end exclusive).
 
+    The result type of every recognizer's and network's ``decode`` (`TaskRecognizer`,
+    `GestureSpotter`, `MachineDecoder`, `MergedHMM`) and of `OnlineDecoder` on them. The
+    segments of one best path are consecutive (each ``end`` is the next ``start``) and their
+    scores sum to the path's score.
+
     Attributes
     ----------
     label : str
+        The unit (gesture, task unit, activity) of the segment.
     start, end : int
+        Frames ``start:end``.
     score : float
         Path score of the segment (acoustic, transition, entry penalty and grammar terms).
     log_likelihood : float
         Emission log-likelihood of its frames alone.
+    path : tuple of str
+        For hierarchical state machines (`MachineDecoder`), the state names from the
+        outermost machine to the state running the unit; empty otherwise.
+
+    Examples
+    --------
+    >>> Segment("REACH", 0, 12, -40.5, -38.0)
+    Segment(label='REACH', start=0, end=12, score=-40.5, log_likelihood=-38.0, path=())
     """
 
     label: str
@@ -44,6 +59,12 @@ class Segment:
     end: int
     score: float
     log_likelihood: float
+    path: tuple[str, ...] = ()
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames in the segment."""
+        return self.end - self.start
 
 
 @dataclass

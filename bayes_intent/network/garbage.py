@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_random_state, check_sequences
+from bayes_intent._validation import check_random_state, check_sequences, split_sequences
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GMMHMM
 from bayes_intent.hmm.emissions import Emission
+from bayes_intent.network.compile import Segment
 from bayes_intent.network.composite import ConcatenatedEmission
 from bayes_intent.network.units import UnitHMM
 
@@ -192,30 +193,54 @@ class MergedHMM:
         with np.errstate(divide="ignore"):
             return np.log(self.startprob), np.log(self.transmat), np.log(self.endprob)
 
-    def decode(self, X: np.ndarray) -> tuple[float, np.ndarray]:
-        """Viterbi path of one sequence.
+    def decode(self, X: Any, lengths: Any = None) -> list[Segment] | list[list[Segment]]:
+        """Viterbi path as unit segments.
 
         Parameters
         ----------
-        X : ndarray of shape (n_frames, n_features)
+        X : array-like of shape (n_frames, n_features), or list of such arrays
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
 
         Returns
         -------
-        log_prob : float
-        labels : ndarray of object, shape (n_frames,)
-            Name of the unit of each frame (None if no path).
+        list of Segment, or list of list of Segment
+            The runs of frames in one unit's states (a unit left and entered again at once
+            is one segment: the merged transitions do not tell re-entry from staying); their
+            scores sum to the path's log probability. Empty if no path exists. One list
+            for one recording given without `lengths`, else one per recording.
         """
+        seqs, single = split_sequences(X, lengths)
+        out = [self._decode_one(x) for x in seqs]
+        return out[0] if single else out
+
+    def _decode_one(self, X: np.ndarray) -> list[Segment]:
         from bayes_intent.hmm import _kernels
 
-        X = check_sequences(X)[0]
         ls, lt, le = self.log_params()
         ll = np.ascontiguousarray(self.emission.log_likelihood(X))
         lp, path = _kernels.viterbi(ls, lt, le, ll, np.array([0, X.shape[0]], dtype=np.int64))
-        names = np.array(self.names, dtype=object)
-        labels = np.full(path.shape[0], None, dtype=object)
-        ok = path >= 0
-        labels[ok] = names[self.state_unit[path[ok]]]
-        return float(lp[0]), labels
+        if not np.isfinite(lp[0]):
+            return []
+        # each frame's share of the path score: entry or transition, emission, and the end
+        frame_ll = ll[np.arange(path.size), path]
+        frame_score = frame_ll.copy()
+        frame_score[0] += ls[path[0]]
+        frame_score[1:] += lt[path[:-1], path[1:]]
+        frame_score[-1] += le[path[-1]]
+        unit = self.state_unit[path]
+        starts = np.r_[0, np.flatnonzero(unit[1:] != unit[:-1]) + 1]
+        ends = np.r_[starts[1:], path.size]
+        return [
+            Segment(
+                self.names[unit[a]],
+                int(a),
+                int(b),
+                float(frame_score[a:b].sum()),
+                float(frame_ll[a:b].sum()),
+            )
+            for a, b in zip(starts, ends, strict=True)
+        ]
 
 
 def merge_units(

@@ -5,22 +5,23 @@ or a nested machine; probabilistic transitions between states, an initial distri
 final states. Flattening it gives a :class:`~bayes_intent.network.WordNetwork` whose arcs carry
 the transition log probabilities (grammar weights), so the whole hierarchy decodes with the
 ordinary token passer; :class:`MachineDecoder` maps the best path back to hierarchical state
-paths such as ``("assemble", "insert")``.
+paths such as ``("assemble", "insert")`` (the ``path`` of its segments).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Union
 
 import numpy as np
 
-from bayes_intent.network.compile import CompiledNetwork
+from bayes_intent._validation import split_sequences
+from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.graph import WordNetwork
 from bayes_intent.network.units import UnitHMM
 
-__all__ = ["MachineDecoder", "MachineSegment", "StateMachine"]
+__all__ = ["MachineDecoder", "StateMachine"]
 
 Child = Union[str, "StateMachine"]
 
@@ -143,25 +144,6 @@ class StateMachine:
         return list(out)
 
 
-@dataclass(frozen=True)
-class MachineSegment:
-    """A run of frames in one hierarchical state.
-
-    Attributes
-    ----------
-    path : tuple of str
-        State names from the outermost machine to the state running the unit.
-    unit : str
-    start, end : int
-        Frames ``start:end``.
-    """
-
-    path: tuple[str, ...]
-    unit: str
-    start: int
-    end: int
-
-
 class MachineDecoder:
     """Decode recordings with a state machine whose leaves are unit HMMs.
 
@@ -176,28 +158,33 @@ class MachineDecoder:
         net, self.node_path = machine.to_network()
         self.network = CompiledNetwork(net, dict(units))
 
-    def decode(self, X: Any, beam: float | None = None) -> tuple[float, list[MachineSegment]]:
+    def _decode_one(self, x: np.ndarray, beam: float | None) -> list[Segment]:
+        res = self.network.viterbi(x, beam=beam)
+        return [
+            replace(s, path=self.node_path[int(self.network.state_word[res.state_path[s.start]])])
+            for s in res.segments
+        ]
+
+    def decode(
+        self, X: Any, lengths: Any = None, *, beam: float | None = None
+    ) -> list[Segment] | list[list[Segment]]:
         """Best path as hierarchical segments.
 
         Parameters
         ----------
-        X : ndarray of shape (n_frames, n_features)
+        X : array-like of shape (n_frames, n_features), or list of such arrays
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
         beam : float, optional
 
         Returns
         -------
-        log_prob : float
-            ``-inf`` (and no segments) if the machine cannot explain ``X``.
-        segments : list of MachineSegment
+        list of Segment, or list of list of Segment
+            Each segment's ``label`` is the unit and ``path`` the state names from the
+            outermost machine down; their scores sum to the best path's score. Empty if the
+            machine cannot explain the recording. One list for one recording given without
+            `lengths`, else one per recording.
         """
-        res = self.network.viterbi(np.asarray(X, dtype=np.float64), beam=beam)
-        segs = [
-            MachineSegment(
-                self.node_path[int(self.network.state_word[res.state_path[s.start]])],
-                s.label,
-                s.start,
-                s.end,
-            )
-            for s in res.segments
-        ]
-        return res.log_prob, segs
+        seqs, single = split_sequences(X, lengths)
+        out = [self._decode_one(x, beam) for x in seqs]
+        return out[0] if single else out

@@ -19,8 +19,13 @@ def test_threshold_model_refuses_an_empty_sequence(rng):
     model = ThresholdModel(list(_units(rng).values()))
     X = rng.normal(size=(6, 2))
     assert np.all(np.isfinite(model.score_sequences([X, X[:3]])))
-    with pytest.raises(ValueError, match=r"`sequences\[1\]` must contain at least one sample"):
+    with pytest.raises(ValueError, match=r"`X\[1\]` must contain at least one sample"):
         model.score_sequences([X, X[:0]])
+    # the estimators' signature: (X, lengths) gives the list's scores
+    np.testing.assert_array_equal(
+        model.score_sequences(np.concatenate([X, X[:3]]), [6, 3]),
+        model.score_sequences([X, X[:3]]),
+    )
 
 
 def test_merged_model_decode_refuses_an_empty_input(rng):

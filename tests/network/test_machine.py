@@ -86,7 +86,8 @@ def test_decoder_matches_brute_force_and_recovers_paths():
     units = {n: random_unit(n, 2, rng, spread=5.0) for n in "RGP"}
     dec = MachineDecoder(machine(), units)
     X = rng.normal(scale=2.0, size=(7, 2))
-    lp, segs = dec.decode(X)
+    segs = dec.decode(X)
+    lp = sum(s.score for s in segs)
     scores, _ = brute_force(dec.network, dec.network.log_likelihood(X), dec.network.arc_weights())
     assert np.isclose(lp, scores.max())
     # a second oracle: the same network compiled directly gives the same best score
@@ -95,8 +96,8 @@ def test_decoder_matches_brute_force_and_recovers_paths():
     # recovered hierarchy on sampled data
     seq = ["R", "G", "P", "G", "R"]
     X, _ = sample_units(units, seq, rng)
-    lp, segs = dec.decode(X)
-    assert [s.unit for s in segs] == seq
+    segs = dec.decode(X)
+    assert [s.label for s in segs] == seq
     assert [s.path for s in segs] == [
         ("reach",),
         ("work", "grasp"),
@@ -105,7 +106,8 @@ def test_decoder_matches_brute_force_and_recovers_paths():
         ("retreat",),
     ]
     assert segs[0].start == 0 and segs[-1].end == len(X)
-    assert dec.decode(X[:2])[0] == -np.inf
+    assert all(b.start == a.end for a, b in zip(segs, segs[1:], strict=False))
+    assert dec.decode([X, X[:2]]) == [segs, []]  # a list: one result per recording
 
 
 def test_machine_errors():

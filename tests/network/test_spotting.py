@@ -84,10 +84,16 @@ def test_merged_hmm_equals_compiled_loop_network(rng):
     # oracle 2: token passing over the network and brute-force path enumeration
     for n_frames in (4, 6):
         X = rng.normal(scale=2.0, size=(n_frames, 2))
-        lp, labels = merged.decode(X)
+        segs = merged.decode(X)
+        lp = sum(s.score for s in segs)
+        labels = np.concatenate([[s.label] * s.n_frames for s in segs])
         res = net.viterbi(X, insertion_penalty=pen)
         assert np.isclose(lp, res.log_prob)
         np.testing.assert_array_equal(labels, res.frame_labels)
+        # the emission terms of the segments add up to those of the network's path
+        assert np.isclose(
+            sum(s.log_likelihood for s in segs), sum(s.log_likelihood for s in res.segments)
+        )
         scores, _ = brute_force(net, net.log_likelihood(X), net.arc_weights(pen))
         assert np.isclose(lp, scores.max())
         ll = np.ascontiguousarray(merged.emission.log_likelihood(X))
