@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import numbers
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "UNSET",
     "check_random_state",
+    "renamed_argument",
     "check_positive_int",
     "check_sequences",
     "split_sequences",
@@ -53,6 +56,48 @@ def check_random_state(random_state: Any, name: str = "random_state") -> np.rand
         f"{type(random_state).__name__} {random_state!r}. The global numpy random state is never "
         "used: pass a seed for reproducible results"
     )
+
+
+class _Unset:
+    def __repr__(self) -> str:
+        return "<unset>"
+
+
+UNSET: Any = _Unset()
+"""Default of a deprecated keyword: not given."""
+
+
+def renamed_argument(
+    new_value: Any, old_value: Any, old: str, new: str, func: str, stacklevel: int = 3
+) -> Any:
+    """The value in force when keyword ``old`` of ``func`` was renamed ``new``.
+
+    The old keyword still works (it wins over the new one) but warns `FutureWarning`.
+
+    Parameters
+    ----------
+    new_value : object
+        The value of the new keyword.
+    old_value : object
+        The value of the old keyword, `UNSET` when not given.
+    old, new, func : str
+        The keywords' and the function's names, for the warning.
+    stacklevel : int, default 3
+        Of the warning: 3 points at the caller of the function that calls this one.
+
+    Returns
+    -------
+    object
+    """
+    if old_value is UNSET:
+        return new_value
+    warnings.warn(
+        f"`{old}` of {func} is renamed `{new}` (the name the whole package uses); pass "
+        f"{new}={old_value!r}. `{old}=` will stop working in a later version",
+        FutureWarning,
+        stacklevel=stacklevel,
+    )
+    return old_value
 
 
 def check_positive_int(value: Any, name: str, minimum: int = 1) -> int:

@@ -62,8 +62,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.expert_trials is not None:
         n_expert = args.expert_trials
     t0 = time.perf_counter()
-    train = targeting_expert(n_trials=n_expert, seed=0, cache_dir=cache, progress=False)
-    test = targeting(n_users, n_trials, seed=args.seed, cache_dir=cache, progress=False)
+    train = targeting_expert(n_trials=n_expert, random_state=0, cache_dir=cache, progress=False)
+    test = targeting(n_users, n_trials, random_state=args.seed, cache_dir=cache, progress=False)
     t_sim = time.perf_counter() - t0
 
     t0 = time.perf_counter()

@@ -76,7 +76,7 @@ def run(
     """
     from sim.human import assembly
 
-    recs = assembly(seed=seed, progress=False, cache_dir=cache_dir)
+    recs = assembly(random_state=seed, progress=False, cache_dir=cache_dir)
     X = [assembly_features(r) for r in recs]
     wf = np.array([r.meta["workflow"] for r in recs])
     kind = np.array([r.meta["kind"] for r in recs])

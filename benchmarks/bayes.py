@@ -48,7 +48,7 @@ def bench_dp(sizes: list[int], draws: int, tune: int, chains: int) -> list[dict]
     """Sweeps per second and convergence of K for each N."""
     from bayes_intent.bayes import _arviz, dp_mixture
 
-    dp_mixture(_dp_data(50), draws=5, tune=5, chains=1, random_seed=0)  # compile the kernels
+    dp_mixture(_dp_data(50), draws=5, tune=5, chains=1, random_state=0)  # compile the kernels
     out = []
     for n in sizes:
         X = _dp_data(n)
@@ -59,7 +59,7 @@ def bench_dp(sizes: list[int], draws: int, tune: int, chains: int) -> list[dict]
             draws=draws,
             tune=tune,
             chains=chains,
-            random_seed=1,
+            random_state=1,
             store_assignments=False,
         )
         wall = time.perf_counter() - t0

@@ -443,7 +443,11 @@ def run(
     from sim.human import gesture_sequences
 
     recs = gesture_sequences(
-        n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, cache_dir=cache_dir
+        n_people=n_people,
+        n_sequences=n_sequences,
+        random_state=seed,
+        progress=False,
+        cache_dir=cache_dir,
     )
     n_tested = len(recs)
     person = np.array([r.meta["person_info"]["person_id"] for r in recs])
@@ -455,7 +459,7 @@ def run(
         more = gesture_sequences(
             n_people=extra[1],
             n_sequences=extra[2],
-            seed=extra[0],
+            random_state=extra[0],
             progress=False,
             cache_dir=cache_dir,
         )

@@ -120,7 +120,7 @@ def gesture_delays(
     recs = gesture_sequences(
         n_people=n_people,
         n_sequences=n_sequences,
-        seed=seed,
+        random_state=seed,
         scenes=("random",),
         rate=rate,
         progress=False,

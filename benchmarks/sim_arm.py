@@ -97,10 +97,10 @@ def main() -> None:
             args.users, args.trials, args.seed, executor=ex, cache_dir=args.cache, progress=True
         )
         results["painting_default_wall_s"] = _timed(
-            lambda: painting(seed=args.seed, executor=ex, progress=False)
+            lambda: painting(random_state=args.seed, executor=ex, progress=False)
         )
         results["targeting_default_wall_s"] = _timed(
-            lambda: targeting(seed=args.seed, executor=ex, progress=False)
+            lambda: targeting(random_state=args.seed, executor=ex, progress=False)
         )
     results["peg_generation_wall_s"] = time.perf_counter() - t0
     durations = np.array([r.duration for r in recs])

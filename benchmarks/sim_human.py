@@ -31,7 +31,11 @@ def gesture_frame_accuracy(
     n_people: int, n_sequences: int, seed: int = 0, executor: Executor | None = None
 ) -> float:
     recs = gesture_sequences(
-        n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, executor=executor
+        n_people=n_people,
+        n_sequences=n_sequences,
+        random_state=seed,
+        progress=False,
+        executor=executor,
     )
     xs = [skeleton_features(r, velocities=True) for r in recs]
     ys = [r.labels for r in recs]
@@ -52,7 +56,7 @@ def gesture_frame_accuracy(
 
 def reach_target_accuracy(n_operators: int, n_days: int, n_trials: int, seed: int = 0) -> float:
     recs = teleop_reach(
-        n_operators=n_operators, n_days=n_days, n_trials=n_trials, seed=seed, progress=False
+        n_operators=n_operators, n_days=n_days, n_trials=n_trials, random_state=seed, progress=False
     )
     xs, ys, ops = [], [], []
     for r in recs:

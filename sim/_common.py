@@ -12,22 +12,36 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from bayes_intent._validation import UNSET, check_random_state, renamed_argument
 from bayes_intent.data import Recording
 
-__all__ = ["check_count", "map_trials", "seed_sequence", "spec_key"]
+__all__ = ["SEED_UNSET", "check_count", "map_trials", "renamed_seed", "seed_sequence", "spec_key"]
 
 T = TypeVar("T")
 
 
-def seed_sequence(
-    seed: int | np.random.SeedSequence | None, name: str = "seed"
-) -> np.random.SeedSequence:
+SEED_UNSET: Any = UNSET
+"""Default of the deprecated ``seed`` keyword: not given."""
+
+
+def renamed_seed(random_state: Any, seed: Any, func: str) -> Any:
+    """The ``random_state`` in force, honouring the deprecated ``seed`` keyword of ``func``.
+
+    ``seed=`` still works (it wins over ``random_state``) but warns `FutureWarning`: the
+    scenario functions take ``random_state``, like the rest of the package.
+    """
+    return renamed_argument(random_state, seed, "seed", "random_state", func, stacklevel=4)
+
+
+def seed_sequence(seed: Any, name: str = "random_state") -> np.random.SeedSequence:
     """Turn a user seed into a `numpy.random.SeedSequence`.
 
     Parameters
     ----------
-    seed : int, SeedSequence or None
-        ``None`` draws fresh entropy (the run is then not reproducible).
+    seed : int, SeedSequence, Generator or None
+        The types `bayes_intent._validation.check_random_state` accepts. ``None`` draws fresh
+        entropy (the run is then not reproducible); a Generator gives a seed drawn from it
+        (which advances it).
     name : str
         Argument name for error messages.
 
@@ -35,12 +49,18 @@ def seed_sequence(
     -------
     numpy.random.SeedSequence
     """
+    if isinstance(seed, np.random.Generator):
+        check_random_state(seed, name)
+        return np.random.SeedSequence(int(seed.integers(2**63)))
     if isinstance(seed, np.random.SeedSequence):
         return seed
     if seed is None:
         return np.random.SeedSequence()
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise TypeError(f"`{name}` must be a non-negative int or a SeedSequence; got {seed!r}")
+        raise TypeError(
+            f"`{name}` must be a non-negative int, a SeedSequence, a Generator or None; got "
+            f"{seed!r}"
+        )
     return np.random.SeedSequence(int(seed))
 
 

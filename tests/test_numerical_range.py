@@ -84,7 +84,7 @@ def test_dp_mixture_fits_any_safe_scale_or_names_it():
     X = _data()
 
     def run(Y):
-        return dp_mixture(Y, draws=15, tune=5, chains=1, random_seed=3, split_merge_moves=1)
+        return dp_mixture(Y, draws=15, tune=5, chains=1, random_state=3, split_merge_moves=1)
 
     ref = run(X).posterior
     outcomes = []

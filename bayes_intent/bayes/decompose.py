@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import check_positive_int, check_sequences
+from bayes_intent._validation import UNSET, check_positive_int, check_sequences, renamed_argument
 from bayes_intent.bayes._dp_kernels import binder_losses
 from bayes_intent.bayes._dp_kernels import coassignment as _coassignment_kernel
-from bayes_intent.bayes.dp import dp_mixture
+from bayes_intent.bayes.dp import _chain_seeds, dp_mixture
 
 __all__ = [
     "cluster_count_pmf",
@@ -162,7 +162,13 @@ def _count_peaks(values: np.ndarray, weights: np.ndarray, threshold: float) -> t
 
 
 def peaks_baseline(
-    X: Any, *, threshold: float = 0.05, random_seed: Any = None, **dp_kwargs: Any
+    X: Any,
+    lengths: Any = None,
+    *,
+    threshold: float = 0.05,
+    random_state: Any = None,
+    random_seed: Any = UNSET,
+    **dp_kwargs: Any,
 ) -> PeaksResult:
     """The original per-dimension procedure: one 1-D DP mixture per feature, count the peaks.
 
@@ -172,10 +178,14 @@ def peaks_baseline(
 
     Parameters
     ----------
-    X : array-like of shape (n_samples, n_features)
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+    lengths : array-like of int, optional
+        Sequence lengths when ``X`` is concatenated (the rows are pooled).
     threshold : float
         Minimum peak height relative to the highest peak, in (0, 1).
+    random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator
     random_seed : None, int or numpy.random.SeedSequence
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     **dp_kwargs
         Passed to `dp_mixture` (``draws``, ``chains``, ``alpha``, ``obs_cov`` of one feature...).
 
@@ -183,13 +193,16 @@ def peaks_baseline(
     -------
     PeaksResult
     """
-    X, _ = check_sequences(X)
+    random_state = renamed_argument(
+        random_state, random_seed, "random_seed", "random_state", "peaks_baseline"
+    )
+    X, _ = check_sequences(X, lengths)
     if not 0 < threshold < 1:
         raise ValueError(f"`threshold` must be in (0, 1); got {threshold!r}")
-    seeds = np.random.SeedSequence(random_seed).spawn(X.shape[1])
+    seeds = _chain_seeds(random_state, X.shape[1])
     n_peaks, peaks, grids, dens = [], [], [], []
     for d in range(X.shape[1]):
-        idata = dp_mixture(X[:, [d]], random_seed=seeds[d], store_assignments=False, **dp_kwargs)
+        idata = dp_mixture(X[:, [d]], random_state=seeds[d], store_assignments=False, **dp_kwargs)
         post = idata["posterior"]
         sizes = np.asarray(post["counts"]).reshape(-1)
         means = np.asarray(post["means"]).reshape(-1)
@@ -252,7 +265,8 @@ def decompose_task(
     covariance_type: str = "full",
     min_size: float = 0.01,
     var_floor: float = 1e-3,
-    random_seed: Any = None,
+    random_state: Any = None,
+    random_seed: Any = UNSET,
     **dp_kwargs: Any,
 ) -> TaskDecomposition:
     """Propose the states of a task from its recordings with a DP mixture.
@@ -269,7 +283,9 @@ def decompose_task(
         Clusters smaller than this (fraction of rows, or a count) are not states.
     var_floor : float
         Lower bound on proposed variances.
+    random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator
     random_seed : None, int or numpy.random.SeedSequence
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     **dp_kwargs
         Passed to `dp_mixture` (``draws``, ``tune``, ``chains``, ``alpha``, ``obs_cov``...).
 
@@ -277,13 +293,20 @@ def decompose_task(
     -------
     TaskDecomposition
     """
+    random_state = renamed_argument(
+        random_state, random_seed, "random_seed", "random_state", "decompose_task"
+    )
     X, bounds = check_sequences(X, lengths)
     if covariance_type not in ("full", "diag"):
         raise ValueError(f"`covariance_type` must be 'full' or 'diag'; got {covariance_type!r}")
     if not var_floor > 0:
         raise ValueError(f"`var_floor` must be positive; got {var_floor!r}")
     idata = dp_mixture(
-        X, covariance_type=covariance_type, min_size=min_size, random_seed=random_seed, **dp_kwargs
+        X,
+        covariance_type=covariance_type,
+        min_size=min_size,
+        random_state=random_state,
+        **dp_kwargs,
     )
     pmf = cluster_count_pmf(idata, "n_occupied_min")
     labels = point_partition(idata)

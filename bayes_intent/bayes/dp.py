@@ -20,7 +20,15 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import check_positive_int, check_scale
+from bayes_intent._validation import (
+    UNSET,
+    _as_2d_float,
+    _is_list_of_sequences,
+    check_positive_int,
+    check_scale,
+    check_sequences,
+    renamed_argument,
+)
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes._dp_kernels import KNOWN, NIG, NIW, gibbs_sweep, split_merge
 from bayes_intent.exceptions import ConvergenceWarning
@@ -386,11 +394,13 @@ def dp_mixture(
     draws: int = 1000,
     tune: int = 500,
     chains: int = 4,
-    random_seed: Any = None,
+    random_state: Any = None,
     min_size: float = 0.01,
     store_assignments: bool = True,
     executor: Executor | None = None,
     split_merge_moves: int = 3,
+    lengths: Any = None,
+    random_seed: Any = UNSET,
     **sampler_kwargs: Any,
 ) -> xr.DataTree:
     """Sample the posterior of a Dirichlet-process mixture of Gaussians.
@@ -402,8 +412,9 @@ def dp_mixture(
 
     Parameters
     ----------
-    X : array-like of shape (n_samples, n_features)
-        Finite data whose magnitude and spread lie within
+    X : array-like of shape (n_samples, n_features), or list of such arrays
+        The rows of one or several recordings (a mixture pools them). Finite data whose
+        magnitude and spread lie within
         ``bayes_intent._validation.SCALE_LIMITS`` (1e-150 to 1e150; see `check_scale`).
         The default priors follow the data's scale, so within that range the posterior is
         the same at any scale, rescaled.
@@ -420,8 +431,9 @@ def dp_mixture(
         follow the sticks, not cluster sizes.
     draws, tune, chains : int
         Kept sweeps, burn-in sweeps and independent chains.
-    random_seed : None, int or numpy.random.SeedSequence
-        One seed; each chain gets an independent child stream.
+    random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator
+        One seed; each chain gets an independent child stream (a Generator gives a seed
+        drawn from it).
     min_size : float
         Clusters counted in ``n_occupied_min``: a fraction of the points if < 1, else a count.
     store_assignments : bool
@@ -431,6 +443,10 @@ def dp_mixture(
     split_merge_moves : int
         Split-merge Metropolis-Hastings proposals (Dahl 2003) before every Gibbs sweep;
         single-site Gibbs alone gets trapped with one true cluster split in two.
+    lengths : array-like of int, optional
+        Sequence lengths of a concatenated `X` (checked, then pooled like a list).
+    random_seed : None, int or numpy.random.SeedSequence
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     **sampler_kwargs
         Passed to `pymc.sample` for ``sampler="nuts"``.
 
@@ -450,12 +466,15 @@ def dp_mixture(
     >>> from bayes_intent.bayes import dp_mixture
     >>> rng = np.random.default_rng(0)
     >>> X = np.concatenate([rng.normal(m, 0.3, (50, 2)) for m in (-3, 0, 3)])
-    >>> idata = dp_mixture(X, draws=200, tune=100, chains=2, random_seed=1)
+    >>> idata = dp_mixture(X, draws=200, tune=100, chains=2, random_state=1)
     >>> int(np.median(idata.posterior["n_occupied_min"]))
     3
     """
-    from bayes_intent._validation import _as_2d_float
-
+    random_state = renamed_argument(
+        random_state, random_seed, "random_seed", "random_state", "dp_mixture"
+    )
+    if lengths is not None or _is_list_of_sequences(X):
+        X = check_sequences(X, lengths)[0]
     X = _as_2d_float(X, "X")
     if X.shape[0] == 0 or X.shape[1] == 0:
         raise ValueError(f"`X` must have at least one row and one column; got shape {X.shape}")
@@ -487,7 +506,7 @@ def dp_mixture(
         component_cov=component_cov,
         prior_df=prior_df,
     )
-    seeds = _chain_seeds(random_seed, chains)
+    seeds = _chain_seeds(random_state, chains)
     if sampler == "nuts":
         from bayes_intent.bayes._dp_pymc import sample_nuts
 
@@ -545,19 +564,21 @@ def dp_mixture(
     )
 
 
-def _chain_seeds(random_seed: Any, chains: int) -> list[np.random.SeedSequence]:
-    if isinstance(random_seed, np.random.SeedSequence):
-        root = random_seed
-    elif random_seed is None or (
-        isinstance(random_seed, numbers.Integral)
-        and not isinstance(random_seed, bool)
-        and int(random_seed) >= 0
+def _chain_seeds(random_state: Any, chains: int) -> list[np.random.SeedSequence]:
+    if isinstance(random_state, np.random.Generator):
+        random_state = np.random.SeedSequence(int(random_state.integers(2**63)))
+    if isinstance(random_state, np.random.SeedSequence):
+        root = random_state
+    elif random_state is None or (
+        isinstance(random_state, numbers.Integral)
+        and not isinstance(random_state, bool)
+        and int(random_state) >= 0
     ):
-        root = np.random.SeedSequence(None if random_seed is None else int(random_seed))
+        root = np.random.SeedSequence(None if random_state is None else int(random_state))
     else:
         raise TypeError(
-            "`random_seed` must be None, a non-negative int or a numpy SeedSequence; got "
-            f"{random_seed!r}"
+            "`random_state` must be None, a non-negative int, a numpy SeedSequence or a numpy "
+            f"Generator; got {random_state!r}"
         )
     return root.spawn(chains)
 

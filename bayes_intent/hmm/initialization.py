@@ -46,7 +46,7 @@ def _check_lengths(lengths: Any) -> np.ndarray:
 def kmeans_assignments(
     X: Any,
     n_states: int,
-    rng: Any = None,
+    random_state: Any = None,
     *,
     n_init: int = 1,
     max_samples: int = 20_000,
@@ -68,7 +68,7 @@ def kmeans_assignments(
         Pooled observations.
     n_states : int
         Number of clusters, at most ``n_samples``.
-    rng : None, int, SeedSequence or Generator
+    random_state : None, int, SeedSequence or Generator
         Seeds the subsample and the k-means++ draws.
     n_init : int, default=1
         Restarts; the one with the smallest within-cluster distortion is kept.
@@ -91,7 +91,7 @@ def kmeans_assignments(
     --------
     >>> import numpy as np
     >>> X = np.r_[np.zeros((5, 1)), np.full((5, 1), 10.0)]
-    >>> labels = kmeans_assignments(X, 2, rng=0)
+    >>> labels = kmeans_assignments(X, 2, random_state=0)
     >>> len(set(labels[:5].tolist())), len(set(labels[5:].tolist())), labels[0] != labels[5]
     (1, 1, np.True_)
     """
@@ -106,7 +106,7 @@ def kmeans_assignments(
     max_samples = check_positive_int(max_samples, "max_samples")
     n_iter = check_positive_int(n_iter, "n_iter")
     check_positive_float(tol, "tol", allow_zero=True)
-    gen = check_random_state(rng, "rng")
+    gen = check_random_state(random_state)
     if k == 1:
         return np.zeros(z.shape[0], dtype=np.intp)
     fit = z

@@ -1,21 +1,22 @@
 """Scenario functions: seeded data sets of simulated cooperative-manipulation trials.
 
 Every function returns a list of `bayes_intent.data.Recording` ordered by user then trial.
-Generation is deterministic for a given ``seed`` (bit-identical arrays, whatever the executor),
-user ``u``'s style does not depend on how many users are drawn, trials can run in parallel
-through any `concurrent.futures.Executor`, finished trials are cached in ``cache_dir``, and a
-progress bar shows while they run.
+Generation is deterministic for a given ``random_state`` (bit-identical arrays, whatever the
+executor), user ``u``'s style does not depend on how many users are drawn, trials can run in
+parallel through any `concurrent.futures.Executor`, finished trials are cached in
+``cache_dir``, and a progress bar shows while they run.
 """
 
 from __future__ import annotations
 
 import os
 from concurrent.futures import Executor
+from typing import Any
 
 import numpy as np
 
 from bayes_intent.data import Recording
-from sim._common import check_count, map_trials, seed_sequence, spec_key
+from sim._common import SEED_UNSET, check_count, map_trials, renamed_seed, seed_sequence, spec_key
 from sim.arm.episode import GENERATOR_VERSION, TrialSpec, simulate_trial
 from sim.arm.operator import OperatorStyle, sample_population
 
@@ -61,7 +62,7 @@ def _specs(
     scenario: str,
     n_users: int,
     n_trials: int,
-    seed: int | np.random.SeedSequence | None,
+    random_state: Any,
     rate: float,
     pedal_pause: bool,
 ) -> list[TrialSpec]:
@@ -70,7 +71,7 @@ def _specs(
     rate = _check_rate(rate)
     if not isinstance(pedal_pause, bool):
         raise TypeError(f"`pedal_pause` must be True or False; got {pedal_pause!r}")
-    root = seed_sequence(seed)
+    root = seed_sequence(random_state)
     sid = _SCENARIO_IDS[scenario]
     prefix = tuple(root.spawn_key)
     entropy = int(root.entropy)  # type: ignore[arg-type]
@@ -114,8 +115,9 @@ def _run(
 def peg_in_hole(
     n_users: int = 5,
     n_trials: int = 10,
-    seed: int | np.random.SeedSequence | None = 0,
+    random_state: Any = 0,
     *,
+    seed: Any = SEED_UNSET,
     executor: Executor | None = None,
     cache_dir: str | os.PathLike[str] | None = None,
     progress: bool = True,
@@ -133,8 +135,10 @@ def peg_in_hole(
         Simulated users, each with a style drawn from the seeded population.
     n_trials : int, default 10
         Trials per user (the hole moves by a few mm, the speed varies).
-    seed : int, SeedSequence or None, default 0
-        Root seed; ``None`` is not reproducible.
+    random_state : int, SeedSequence, Generator or None, default 0
+        Root seed; ``None`` is not reproducible (a Generator gives a seed drawn from it).
+    seed : int, SeedSequence or None
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     executor : concurrent.futures.Executor, optional
         Runs trials in parallel (e.g. a ``ProcessPoolExecutor``); sequential when omitted.
     cache_dir : str or path-like, optional
@@ -151,15 +155,17 @@ def peg_in_hole(
     list of Recording
         ``n_users * n_trials`` recordings, user-major.
     """
-    specs = _specs("peg_in_hole", n_users, n_trials, seed, rate, pedal_pause)
+    random_state = renamed_seed(random_state, seed, "peg_in_hole")
+    specs = _specs("peg_in_hole", n_users, n_trials, random_state, rate, pedal_pause)
     return _run(specs, executor, cache_dir, progress, "peg-in-hole")
 
 
 def painting(
     n_users: int = 3,
     n_trials: int = 5,
-    seed: int | np.random.SeedSequence | None = 0,
+    random_state: Any = 0,
     *,
+    seed: Any = SEED_UNSET,
     executor: Executor | None = None,
     cache_dir: str | os.PathLike[str] | None = None,
     progress: bool = True,
@@ -175,15 +181,17 @@ def painting(
     -------
     list of Recording
     """
-    specs = _specs("painting", n_users, n_trials, seed, rate, pedal_pause)
+    random_state = renamed_seed(random_state, seed, "painting")
+    specs = _specs("painting", n_users, n_trials, random_state, rate, pedal_pause)
     return _run(specs, executor, cache_dir, progress, "painting")
 
 
 def targeting(
     n_users: int = 5,
     n_trials: int = 3,
-    seed: int | np.random.SeedSequence | None = 0,
+    random_state: Any = 0,
     *,
+    seed: Any = SEED_UNSET,
     executor: Executor | None = None,
     cache_dir: str | os.PathLike[str] | None = None,
     progress: bool = True,
@@ -199,14 +207,16 @@ def targeting(
     -------
     list of Recording
     """
-    specs = _specs("targeting", n_users, n_trials, seed, rate, pedal_pause)
+    random_state = renamed_seed(random_state, seed, "targeting")
+    specs = _specs("targeting", n_users, n_trials, random_state, rate, pedal_pause)
     return _run(specs, executor, cache_dir, progress, "targeting")
 
 
 def targeting_expert(
     n_trials: int = 30,
-    seed: int | np.random.SeedSequence | None = 0,
+    random_state: Any = 0,
     *,
+    seed: Any = SEED_UNSET,
     executor: Executor | None = None,
     cache_dir: str | os.PathLike[str] | None = None,
     progress: bool = True,
@@ -218,7 +228,7 @@ def targeting_expert(
     ----------
     n_trials : int, default 30
         Trials per activity.
-    seed, executor, cache_dir, progress, rate
+    random_state, seed, executor, cache_dir, progress, rate
         As in `peg_in_hole`.
 
     Returns
@@ -229,7 +239,7 @@ def targeting_expert(
     """
     n_trials = check_count(n_trials, "n_trials")
     rate = _check_rate(rate)
-    root = seed_sequence(seed)
+    root = seed_sequence(renamed_seed(random_state, seed, "targeting_expert"))
     prefix = tuple(root.spawn_key)
     entropy = int(root.entropy)  # type: ignore[arg-type]
     sid = _SCENARIO_IDS["targeting_expert"]

@@ -36,11 +36,38 @@ def check_count(value: Any, name: str, minimum: int = 1) -> int:
     return int(value)
 
 
-def check_seed(seed: Any) -> int:
+def check_seed(seed: Any, name: str = "random_state") -> int:
     """Validate a seed: a non-negative integer (kept so caches and metadata can name it)."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"`seed` must be a non-negative integer; got {seed!r}")
+        raise ValueError(f"`{name}` must be a non-negative integer; got {seed!r}")
     return int(seed)
+
+
+def scenario_seeds(
+    random_state: Any, stream: str, n: int
+) -> tuple[list[np.random.SeedSequence], Any]:
+    """``n`` seed sequences of one named stream from ``random_state``, and its JSON name.
+
+    An int gives `seed_sequences` (the data of the integer seeds stay what they always
+    were); a SeedSequence or Generator gives `stream_sequences` from `random_state_seed`.
+
+    Parameters
+    ----------
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator
+    stream : str
+    n : int
+
+    Returns
+    -------
+    seqs : list of numpy.random.SeedSequence
+    name : int or list
+        For caches and the recordings' ``meta["seed"]``.
+    """
+    if isinstance(random_state, int | np.integer) and not isinstance(random_state, bool):
+        seed = check_seed(random_state)
+        return seed_sequences(seed, stream, n), seed
+    root, name = random_state_seed(random_state)
+    return stream_sequences(root, stream, n), name
 
 
 def random_state_seed(random_state: Any) -> tuple[np.random.SeedSequence, Any]:

@@ -13,14 +13,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from bayes_intent.data import Recording
+from sim._common import SEED_UNSET, renamed_seed
 from sim.human._runner import (
     cached,
     check_count,
-    check_seed,
     chunked,
     random_state_seed,
     run_tasks,
-    seed_sequences,
+    scenario_seeds,
     stream_sequences,
 )
 from sim.human.gesture_plans import AMPLITUDES, DIRECTIONS, GESTURES, NON_GESTURES, SPEEDS
@@ -58,7 +58,8 @@ def gestures(
     n_people: int = 4,
     n_repetitions: int = 1,
     *,
-    seed: int = 0,
+    random_state: Any = 0,
+    seed: Any = SEED_UNSET,
     gestures: Sequence[str] = GESTURES,
     directions: Sequence[str] = DIRECTIONS,
     speeds: Sequence[str] = tuple(SPEEDS),
@@ -91,8 +92,10 @@ def gestures(
         Number of people (they differ in body size and habits).
     n_repetitions : int, default 1
         Repetitions of the whole design per person.
-    seed : int, default 0
-        Seed of everything.
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, default 0
+        Seed of everything (a Generator gives a seed drawn from it).
+    seed : int
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     gestures, directions, speeds, amplitudes, objects, non_gestures : sequence of str
         The factors to include (defaults: all).
     physics : bool, default True
@@ -120,7 +123,7 @@ def gestures(
     n_people = check_count(n_people, "n_people")
     config: dict[str, Any] = {
         "n_repetitions": check_count(n_repetitions, "n_repetitions"),
-        "seed": check_seed(seed),
+        "seed": None,
         "gestures": _choices(gestures, GESTURES, "gestures"),
         "directions": _choices(directions, DIRECTIONS, "directions"),
         "speeds": _choices(speeds, tuple(SPEEDS), "speeds"),
@@ -133,7 +136,9 @@ def gestures(
     }
     if not config["objects"] and config["gestures"]:
         raise ValueError("`objects` must name at least one object when gestures are requested")
-    seqs = seed_sequences(config["seed"], "gestures", n_people)
+    seqs, config["seed"] = scenario_seeds(
+        renamed_seed(random_state, seed, "gestures"), "gestures", n_people
+    )
     tasks = chunked(seqs, config, n_gesture_trials(config), _GESTURE_CHUNK)
     return cached(
         "gestures",
@@ -149,7 +154,8 @@ def gesture_sequences(
     n_people: int = 3,
     n_sequences: int = 4,
     *,
-    seed: int = 0,
+    random_state: Any = 0,
+    seed: Any = SEED_UNSET,
     scenes: Sequence[str] = ("push_tap_grasp", "tap_push_grasp", "random"),
     p_non_gesture: float = 0.3,
     physics: bool = True,
@@ -174,8 +180,10 @@ def gesture_sequences(
         Number of people.
     n_sequences : int, default 4
         Sequences per person and scene.
-    seed : int, default 0
-        Seed of everything.
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, default 0
+        Seed of everything (a Generator gives a seed drawn from it).
+    seed : int
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     scenes : sequence of str
         Any of ``"push_tap_grasp"``, ``"tap_push_grasp"``, ``"random"``.
     p_non_gesture : float, default 0.3
@@ -199,14 +207,16 @@ def gesture_sequences(
         raise ValueError(f"`p_non_gesture` must be a probability in [0, 1]; got {p_non_gesture!r}")
     config: dict[str, Any] = {
         "n_sequences": check_count(n_sequences, "n_sequences"),
-        "seed": check_seed(seed),
+        "seed": None,
         "scenes": _choices(scenes, (*SCENES, "random"), "scenes"),
         "p_non_gesture": float(p_non_gesture),
         "physics": bool(physics),
         "noise": bool(noise),
         "rate": float(rate),
     }
-    seqs = seed_sequences(config["seed"], "gesture_sequences", n_people)
+    seqs, config["seed"] = scenario_seeds(
+        renamed_seed(random_state, seed, "gesture_sequences"), "gesture_sequences", n_people
+    )
     tasks = chunked(seqs, config, n_sequence_trials(config), _SEQUENCE_CHUNK)
     return cached(
         "gesture_sequences",
@@ -337,7 +347,8 @@ def teleop_reach(
     n_days: int = 2,
     n_trials: int = 10,
     *,
-    seed: int = 0,
+    random_state: Any = 0,
+    seed: Any = SEED_UNSET,
     rate: float = 15.0,
     executor: Executor | None = None,
     cache_dir: str | Path | None = None,
@@ -355,8 +366,10 @@ def teleop_reach(
         Sessions on different days (shifted initial conditions, slowly changing habits).
     n_trials : int, default 10
         Trials per operator and day; the target rail alternates randomly.
-    seed : int, default 0
-        Seed of everything.
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, default 0
+        Seed of everything (a Generator gives a seed drawn from it).
+    seed : int
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     rate : float, default 15.0
         Command rate, Hz.
     executor, cache_dir, progress
@@ -373,10 +386,12 @@ def teleop_reach(
     config: dict[str, Any] = {
         "n_days": check_count(n_days, "n_days"),
         "n_trials": check_count(n_trials, "n_trials"),
-        "seed": check_seed(seed),
+        "seed": None,
         "rate": float(rate),
     }
-    seqs = seed_sequences(config["seed"], "teleop_reach", n_operators)
+    seqs, config["seed"] = scenario_seeds(
+        renamed_seed(random_state, seed, "teleop_reach"), "teleop_reach", n_operators
+    )
     tasks = [(seqs[k], k, config) for k in range(n_operators)]
     return cached(
         "teleop_reach",
@@ -398,7 +413,8 @@ def assembly(
     n_differing: int = 10,
     n_random: int = 10,
     *,
-    seed: int = 0,
+    random_state: Any = 0,
+    seed: Any = SEED_UNSET,
     rate: float = 30.0,
     cache_dir: str | Path | None = None,
     progress: bool = True,
@@ -414,8 +430,10 @@ def assembly(
     ----------
     n_positive, n_imprecise, n_differing, n_random : int
         Counts (``n_positive`` >= 1, the others >= 0).
-    seed : int, default 0
-        Seed of everything.
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, default 0
+        Seed of everything (a Generator gives a seed drawn from it).
+    seed : int
+        Deprecated name of ``random_state`` (warns `FutureWarning`).
     rate : float, default 30.0
         Sample rate, Hz.
     cache_dir, progress
@@ -433,10 +451,12 @@ def assembly(
         "n_imprecise": check_count(n_imprecise, "n_imprecise", 0),
         "n_differing": check_count(n_differing, "n_differing", 0),
         "n_random": check_count(n_random, "n_random", 0),
-        "seed": check_seed(seed),
+        "seed": None,
         "rate": float(rate),
     }
-    seqs = seed_sequences(config["seed"], "assembly", 1)
+    seqs, config["seed"] = scenario_seeds(
+        renamed_seed(random_state, seed, "assembly"), "assembly", 1
+    )
     return cached(
         "assembly",
         config,

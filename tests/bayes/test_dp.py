@@ -195,7 +195,7 @@ def test_gibbs_matches_enumeration_fixed_alpha():
         draws=2500,
         tune=100,
         chains=4,
-        random_seed=3,
+        random_state=3,
     )
     assert exact[2:5].sum() > 0.5  # non-trivial posterior over K
     _check_pmf(idata, exact)
@@ -219,7 +219,7 @@ def test_gibbs_matches_enumeration_gamma_alpha():
         draws=2500,
         tune=100,
         chains=4,
-        random_seed=4,
+        random_state=4,
     )
     _check_pmf(idata, exact)
     assert idata.posterior["alpha"].shape == (4, 2500)
@@ -240,7 +240,7 @@ def test_nuts_stick_breaking_matches_enumeration():
         draws=1000,
         tune=1000,
         chains=2,
-        random_seed=3,
+        random_state=3,
         compile_kwargs={},
     )
     assert idata.attrs["sampler"] == "nuts"
@@ -271,7 +271,7 @@ def test_recovers_three_clusters(covariance_type):
         draws=300,
         tune=100,
         chains=4,
-        random_seed=6,
+        random_state=6,
         min_size=0.05,
     )
     pmf = cluster_count_pmf(idata, "n_occupied_min")
@@ -302,29 +302,44 @@ def test_chains_reproducible_and_executor():
     from concurrent.futures import ThreadPoolExecutor
 
     X, _ = _three_blobs(np.random.default_rng(7), n_per=30)
-    a = dp_mixture(X, draws=20, tune=5, chains=2, random_seed=11)
+    a = dp_mixture(X, draws=20, tune=5, chains=2, random_state=11)
     with ThreadPoolExecutor(2) as ex:
-        b = dp_mixture(X, draws=20, tune=5, chains=2, random_seed=11, executor=ex)
+        b = dp_mixture(X, draws=20, tune=5, chains=2, random_state=11, executor=ex)
     np.testing.assert_array_equal(a.posterior["assignments"], b.posterior["assignments"])
-    c = dp_mixture(X, draws=20, tune=5, chains=2, random_seed=12)
+    c = dp_mixture(X, draws=20, tune=5, chains=2, random_state=12)
     assert not np.array_equal(a.posterior["means"], c.posterior["means"])
+
+
+def test_random_seed_is_a_deprecated_alias_and_a_generator_seeds():
+    X = np.random.default_rng(1).normal(size=(30, 1))
+    a = dp_mixture(X, draws=10, tune=2, chains=2, random_state=11)
+    with pytest.warns(FutureWarning, match="`random_seed` of dp_mixture is renamed `random_state`"):
+        b = dp_mixture(X, draws=10, tune=2, chains=2, random_seed=11)
+    np.testing.assert_array_equal(a.posterior["n_occupied"], b.posterior["n_occupied"])
+    seed = int(np.random.default_rng(5).integers(2**63))
+    c = dp_mixture(X, draws=10, tune=2, chains=2, random_state=np.random.default_rng(5))
+    d = dp_mixture(X, draws=10, tune=2, chains=2, random_state=np.random.SeedSequence(seed))
+    np.testing.assert_array_equal(c.posterior["means"], d.posterior["means"])
+    # a list of recordings is pooled: the same posterior as the concatenated rows
+    e = dp_mixture([X[:10], X[10:]], draws=10, tune=2, chains=2, random_state=11)
+    np.testing.assert_array_equal(a.posterior["means"], e.posterior["means"])
 
 
 def test_truncation_warning():
     X = np.linspace(0, 100, 30)[:, None]
     with pytest.warns(ConvergenceWarning, match="raise `truncation`"):
         dp_mixture(
-            X, truncation=2, obs_cov=0.01, base_cov=1e4, draws=5, tune=0, chains=1, random_seed=0
+            X, truncation=2, obs_cov=0.01, base_cov=1e4, draws=5, tune=0, chains=1, random_state=0
         )
 
 
 def test_peaks_baseline_fails_where_multivariate_dp_succeeds():
     # three clusters on three corners of a square: each feature shows only two peaks
     X, _ = _three_blobs(np.random.default_rng(8), n_per=80, spread=0.1)
-    peaks = peaks_baseline(X, draws=150, tune=50, chains=2, random_seed=9)
+    peaks = peaks_baseline(X, draws=150, tune=50, chains=2, random_state=9)
     assert peaks.n_peaks.tolist() == [2, 2]
     assert peaks.n_states == 2
-    idata = dp_mixture(X, draws=150, tune=50, chains=2, random_seed=9)
+    idata = dp_mixture(X, draws=150, tune=50, chains=2, random_state=9)
     assert np.argmax(cluster_count_pmf(idata, "n_occupied_min")) == 3
 
 
@@ -338,7 +353,7 @@ def test_decompose_task_proposes_left_right_states():
         covars=[[0.3, 0.3]] * 3,
     )
     seqs = [truth.sample(80, random_state=i)[0] for i in range(4)]
-    dec = decompose_task(seqs, draws=150, tune=50, chains=2, random_seed=1)
+    dec = decompose_task(seqs, draws=150, tune=50, chains=2, random_state=1)
     assert dec.n_states == 3
     np.testing.assert_allclose(dec.means, [[0, 0], [4, 1], [8, -1]], atol=0.3)
     assert np.allclose(dec.transmat.sum(1), 1.0) and dec.startprob[0] > 0.9
@@ -383,7 +398,7 @@ def test_make_prior_defaults():
             ValueError,
             "`prior_df` must be a positive",
         ),
-        ({"random_seed": "x"}, TypeError, "`random_seed` must be None"),
+        ({"random_state": "x"}, TypeError, "`random_state` must be None"),
         ({"target_accept": 0.9}, TypeError, "need sampler=.nuts."),
         ({"split_merge_moves": -1}, ValueError, "`split_merge_moves` must be an integer >= 0"),
     ],
@@ -405,7 +420,7 @@ def test_input_errors():
         tune=0,
         chains=1,
         store_assignments=False,
-        random_seed=0,
+        random_state=0,
     )
     with pytest.raises(ValueError, match="store_assignments=True"):
         coassignment(idata)

@@ -156,7 +156,7 @@ def test_features_and_phases_of_a_simulated_sequence():
     from sim.human import gesture_sequences
 
     (rec,) = gesture_sequences(
-        n_people=1, n_sequences=1, seed=5, scenes=["tap_push_grasp"], progress=False
+        n_people=1, n_sequences=1, random_state=5, scenes=["tap_push_grasp"], progress=False
     )
     X = gesture_features(rec)
     assert X.shape == (rec.n_samples, 27) and np.all(np.isfinite(X))

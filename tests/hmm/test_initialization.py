@@ -31,7 +31,7 @@ def blobs(rng, n=150):
 def test_kmeans_recovers_separated_clusters_like_sklearn():
     rng = np.random.default_rng(1)
     X, truth = blobs(rng)
-    labels = kmeans_assignments(X, 3, rng=0)
+    labels = kmeans_assignments(X, 3, random_state=0)
     assert labels.shape == truth.shape and labels.dtype == np.intp
     assert adjusted_rand_score(truth, labels) > 0.95
     z = (X - X.mean(0)) / X.std(0)
@@ -42,31 +42,31 @@ def test_kmeans_recovers_separated_clusters_like_sklearn():
 def test_kmeans_is_seeded_and_subsamples():
     rng = np.random.default_rng(2)
     X, truth = blobs(rng, n=400)
-    a = kmeans_assignments(X, 3, rng=5, max_samples=100, n_init=2)
-    b = kmeans_assignments(X, 3, rng=np.random.default_rng(5), max_samples=100, n_init=2)
+    a = kmeans_assignments(X, 3, random_state=5, max_samples=100, n_init=2)
+    b = kmeans_assignments(X, 3, random_state=np.random.default_rng(5), max_samples=100, n_init=2)
     np.testing.assert_array_equal(a, b)
     assert adjusted_rand_score(truth, a) > 0.9
-    assert np.all(kmeans_assignments(X, 1, rng=0) == 0)
+    assert np.all(kmeans_assignments(X, 1, random_state=0) == 0)
 
 
 def test_kmeans_constant_feature_and_messages():
     X = np.c_[np.r_[np.zeros(10), np.ones(10)], np.full(20, 3.0)]
-    labels = kmeans_assignments(X, 2, rng=0)
+    labels = kmeans_assignments(X, 2, random_state=0)
     assert len(set(labels[:10])) == 1 and labels[0] != labels[-1]
     with pytest.raises(
         ValueError, match=r"`n_states` \(5\) must not exceed the number of samples \(3\)"
     ):
-        kmeans_assignments(np.zeros((3, 1)), 5, rng=0)
+        kmeans_assignments(np.zeros((3, 1)), 5, random_state=0)
     with pytest.raises(ValueError, match=r"`X` must be 2-D of shape \(n_samples, n_features\)"):
-        kmeans_assignments(np.zeros(5), 2, rng=0)
+        kmeans_assignments(np.zeros(5), 2, random_state=0)
     with pytest.raises(ValueError, match=r"`X` must be finite for k-means"):
-        kmeans_assignments(np.array([[0.0], [np.nan]]), 1, rng=0)
+        kmeans_assignments(np.array([[0.0], [np.nan]]), 1, random_state=0)
     with pytest.raises(TypeError, match=r"`X` must be a numeric array"):
-        kmeans_assignments([["a"], ["b"]], 1, rng=0)
+        kmeans_assignments([["a"], ["b"]], 1, random_state=0)
     with pytest.raises(ValueError, match=r"`n_states` must be an integer >= 1; got 0"):
-        kmeans_assignments(np.zeros((3, 1)), 0, rng=0)
-    with pytest.raises(TypeError, match=r"`rng` must be None, an int"):
-        kmeans_assignments(np.zeros((3, 1)), 2, rng="x")
+        kmeans_assignments(np.zeros((3, 1)), 0, random_state=0)
+    with pytest.raises(TypeError, match=r"`random_state` must be None, an int"):
+        kmeans_assignments(np.zeros((3, 1)), 2, random_state="x")
 
 
 def test_uniform_segmentation():
@@ -120,7 +120,7 @@ def test_kmeans_with_fewer_distinct_rows_than_clusters_is_quiet():
     X = np.r_[np.ones((10, 2)), np.zeros((2, 2))]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        labels = kmeans_assignments(X, 3, rng=0)
+        labels = kmeans_assignments(X, 3, random_state=0)
     assert labels.shape == (12,) and labels.min() >= 0 and labels.max() < 3
     assert len(set(labels[:10])) == 1 and labels[0] != labels[-1]
 
@@ -190,9 +190,9 @@ def test_kmeans_tol_message():
     bad: Any
     for bad in (-1.0, np.inf):
         with pytest.raises(ValueError, match=r"`tol` must be a finite number >= 0; got"):
-            kmeans_assignments(np.zeros((3, 1)), 2, rng=0, tol=bad)
+            kmeans_assignments(np.zeros((3, 1)), 2, random_state=0, tol=bad)
     with pytest.raises(TypeError, match=r"`tol` must be a finite number >= 0; got str 'x'"):
-        kmeans_assignments(np.zeros((3, 1)), 2, rng=0, tol="x")
+        kmeans_assignments(np.zeros((3, 1)), 2, random_state=0, tol="x")
 
 
 def test_compiled_kmeans_plus_plus_draws_rows_by_squared_distance():

@@ -128,7 +128,7 @@ def test_report_from_netcdf_file_and_model_comparison(tmp_path):
 def test_dp_report_shows_cluster_count(tmp_path):
     rng = np.random.default_rng(0)
     X = np.concatenate([rng.normal(m, 0.3, size=(30, 2)) for m in (0.0, 4.0)])
-    idata = dp_mixture(X, draws=150, tune=50, chains=2, random_seed=1)
+    idata = dp_mixture(X, draws=150, tune=50, chains=2, random_state=1)
     rep = posterior_report(idata, tmp_path, ess_min=10, rhat_max=1.1)
     p = _check_rendered(rep)
     assert "count_n_occupied" in rep.figures and ("n_states" in {s for s, _ in p.images})

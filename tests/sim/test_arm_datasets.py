@@ -133,7 +133,7 @@ def test_cache_is_reused(peg_small, monkeypatch):
         raise AssertionError("should have come from the cache")
 
     monkeypatch.setattr("sim.arm.datasets.simulate_trial", boom)
-    again = peg_in_hole(n_users=3, n_trials=2, seed=3, progress=False, cache_dir=cache)
+    again = peg_in_hole(n_users=3, n_trials=2, random_state=3, progress=False, cache_dir=cache)
     assert again == recs
 
 
@@ -146,13 +146,13 @@ def test_save_load_round_trip(peg_small, tmp_path):
 
 
 def test_targeting_protocol_and_expert_set():
-    recs = targeting(n_users=1, n_trials=1, seed=5, progress=False)
+    recs = targeting(n_users=1, n_trials=1, random_state=5, progress=False)
     r = recs[0]
     assert r.rate == 200.0 and phase_order(r) == TARGET_PROTOCOL
     ci = CHANNELS.index("contact_force")
     assert r.data[r.labels == "POINTING", ci].max() > 0.5
     assert r.data[r.labels == "WANDERING", ci].max() == 0.0
-    expert = targeting_expert(n_trials=1, seed=5, progress=False)
+    expert = targeting_expert(n_trials=1, random_state=5, progress=False)
     assert [e.meta["activity"] for e in expert] == ["IDLE", "WANDERING", "POINTING"]
     assert all(set(e.labels.tolist()) == {e.meta["activity"]} for e in expert)
 
@@ -171,8 +171,8 @@ def test_pedal_pause_lengthens_trials():
     [
         (dict(n_users=0), ValueError, "`n_users` must be an integer >= 1"),
         (dict(n_trials=1.5), ValueError, "`n_trials` must be an integer"),
-        (dict(seed=-1), TypeError, "`seed` must be a non-negative int"),
-        (dict(seed="a"), TypeError, "`seed` must be a non-negative int"),
+        (dict(random_state=-1), TypeError, "`random_state` must be a non-negative int"),
+        (dict(random_state="a"), TypeError, "`random_state` must be a non-negative int"),
         (dict(rate=123), ValueError, "`rate` must be 50, 100 or 200"),
         (dict(pedal_pause="yes"), TypeError, "`pedal_pause` must be True or False"),
         (dict(executor="pool"), TypeError, "`executor` must be a concurrent.futures.Executor"),
@@ -183,3 +183,19 @@ def test_argument_errors(kw, exc, match):
     args.update(kw)
     with pytest.raises(exc, match=match):
         painting(**args)
+
+
+def test_seed_is_a_deprecated_alias_of_random_state(paint_small):
+    # the same data as random_state=4 (the fixture), with a FutureWarning naming the new name
+    with pytest.warns(FutureWarning, match="`seed` of painting is renamed `random_state`"):
+        again = painting(n_users=1, n_trials=1, seed=4, progress=False)
+    assert again == paint_small
+    with pytest.warns(FutureWarning), pytest.raises(TypeError, match="`random_state` must be"):
+        painting(n_users=1, n_trials=1, seed=-1, progress=False)
+
+
+def test_a_generator_seeds_like_the_seed_drawn_from_it():
+    a = _specs("painting", 2, 1, np.random.default_rng(3), 100.0, False)
+    seed = int(np.random.default_rng(3).integers(2**63))
+    b = _specs("painting", 2, 1, np.random.SeedSequence(seed), 100.0, False)
+    assert a == b

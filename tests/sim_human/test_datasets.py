@@ -19,7 +19,7 @@ SMALL = dict(
 
 @pytest.fixture(scope="module")
 def small_gestures():
-    return gestures(n_people=2, seed=7, **SMALL)
+    return gestures(n_people=2, random_state=7, **SMALL)
 
 
 def test_gestures_shape_labels_and_order(small_gestures):
@@ -38,12 +38,12 @@ def test_gestures_shape_labels_and_order(small_gestures):
 
 
 def test_gestures_deterministic_and_executor_independent(small_gestures):
-    again = gestures(n_people=2, seed=7, **SMALL)
+    again = gestures(n_people=2, random_state=7, **SMALL)
     assert again == small_gestures
     with ThreadPoolExecutor(2) as ex:
-        par = gestures(n_people=2, seed=7, executor=ex, **SMALL)
+        par = gestures(n_people=2, random_state=7, executor=ex, **SMALL)
     assert par == small_gestures
-    other = gestures(n_people=1, seed=8, **SMALL)
+    other = gestures(n_people=1, random_state=8, **SMALL)
     assert other[0] != small_gestures[0]
 
 
@@ -63,14 +63,14 @@ def test_people_differ_measurably(small_gestures):
 def test_save_load_round_trip_and_cache(small_gestures, tmp_path):
     save_dataset(small_gestures, tmp_path / "g")
     assert load_dataset(tmp_path / "g") == small_gestures
-    first = gestures(n_people=1, seed=7, cache_dir=tmp_path / "cache", **SMALL)
+    first = gestures(n_people=1, random_state=7, cache_dir=tmp_path / "cache", **SMALL)
     assert len(list((tmp_path / "cache").iterdir())) == 1
-    assert gestures(n_people=1, seed=7, cache_dir=tmp_path / "cache", **SMALL) == first
+    assert gestures(n_people=1, random_state=7, cache_dir=tmp_path / "cache", **SMALL) == first
 
 
 def test_tracker_noise_and_drops():
-    exact = gestures(n_people=1, seed=2, noise=False, physics=False, **SMALL)
-    noisy = gestures(n_people=1, seed=2, physics=False, **SMALL)
+    exact = gestures(n_people=1, random_state=2, noise=False, physics=False, **SMALL)
+    noisy = gestures(n_people=1, random_state=2, physics=False, **SMALL)
     assert all(r.meta["n_dropped"] == 0 for r in exact)
     r0, r1 = exact[0], noisy[0]
     common = np.isin(r0.time, r1.time)
@@ -82,7 +82,7 @@ def test_sequences_scripted_scenes():
     recs = gesture_sequences(
         n_people=1,
         n_sequences=2,
-        seed=0,
+        random_state=0,
         scenes=["push_tap_grasp", "tap_push_grasp"],
         progress=False,
     )
@@ -98,7 +98,7 @@ def test_sequences_scripted_scenes():
 
 
 def test_teleop_grasp_time_matches_finger_closure():
-    recs = teleop_reach(n_operators=2, n_days=2, n_trials=3, seed=1, progress=False)
+    recs = teleop_reach(n_operators=2, n_days=2, n_trials=3, random_state=1, progress=False)
     assert len(recs) == 12 and all(r.rate == 15.0 and r.n_channels == 14 for r in recs)
     for r in recs:
         fingers = r.data[:, [r.channels.index(c) for c in r.channels if c.startswith("finger")]]
@@ -116,7 +116,7 @@ def test_teleop_grasp_time_matches_finger_closure():
 
 
 def test_teleop_operators_differ_and_drift():
-    recs = teleop_reach(n_operators=2, n_days=2, n_trials=8, seed=3, progress=False)
+    recs = teleop_reach(n_operators=2, n_days=2, n_trials=8, random_state=3, progress=False)
     spread = {}
     for exp in ("inexperienced", "experienced"):
         ends = []
@@ -128,11 +128,16 @@ def test_teleop_operators_differ_and_drift():
     assert spread["inexperienced"] > 2 * spread["experienced"]
     starts = {(r.meta["operator"], r.meta["day"]): tuple(r.meta["habit"]["start"]) for r in recs}
     assert starts[(0, 0)] != starts[(0, 1)]
-    assert teleop_reach(n_operators=1, n_days=1, n_trials=2, seed=3, progress=False) == recs[:2]
+    assert (
+        teleop_reach(n_operators=1, n_days=1, n_trials=2, random_state=3, progress=False)
+        == recs[:2]
+    )
 
 
 def test_assembly_channels_and_kinds():
-    recs = assembly(n_positive=3, n_imprecise=2, n_differing=2, n_random=2, seed=0, progress=False)
+    recs = assembly(
+        n_positive=3, n_imprecise=2, n_differing=2, n_random=2, random_state=0, progress=False
+    )
     assert len(recs) == 2 * 3 + 2 * 2 + 2 + 2
     assert all(r.n_channels == 8 for r in recs)
     kinds = [r.meta["kind"] for r in recs]
@@ -142,7 +147,9 @@ def test_assembly_channels_and_kinds():
         "side_by_side",
     }
     assert (
-        assembly(n_positive=3, n_imprecise=2, n_differing=2, n_random=2, seed=0, progress=False)
+        assembly(
+            n_positive=3, n_imprecise=2, n_differing=2, n_random=2, random_state=0, progress=False
+        )
         == recs
     )
 
@@ -153,7 +160,7 @@ def test_assembly_channels_and_kinds():
         (lambda: gestures(n_people=0), "`n_people` must be an integer >= 1"),
         (lambda: gestures(gestures=["wave"]), "`gestures` holds unknown names"),
         (lambda: gestures(speeds="slow"), "`speeds` must be a sequence"),
-        (lambda: gestures(seed=-1), "`seed` must be a non-negative integer"),
+        (lambda: gestures(random_state=-1), "`seed` must be a non-negative integer"),
         (lambda: gesture_sequences(scenes=["dance"]), "`scenes` holds unknown names"),
         (lambda: gesture_sequences(p_non_gesture=2), "`p_non_gesture` must be a probability"),
         (lambda: teleop_reach(n_days=0), "`n_days` must be an integer >= 1"),
@@ -190,3 +197,29 @@ def test_any_range_of_trials_is_made_the_same_way():
     assert len(whole) == 3
     assert gesture_person(seq, 0, config, 1, 3) == whole[1:]
     assert gesture_person(seq, 0, config, 2, 3) == whole[2:]
+
+
+def test_integer_seeds_keep_their_data_and_other_seeds_are_accepted():
+    from sim.human._runner import scenario_seeds, seed_sequences, stream_sequences
+
+    seqs, name = scenario_seeds(7, "gestures", 3)
+    assert name == 7
+    assert [s.entropy for s in seqs] == [s.entropy for s in seed_sequences(7, "gestures", 3)]
+    root = np.random.SeedSequence(11)
+    seqs, name = scenario_seeds(root, "gestures", 2)
+    assert [s.spawn_key for s in seqs] == [
+        s.spawn_key for s in stream_sequences(root, "gestures", 2)
+    ]
+    assert name == [[11], []]
+    drawn = scenario_seeds(np.random.default_rng(0), "gestures", 2)[1]
+    assert drawn == scenario_seeds(np.random.default_rng(0), "gestures", 2)[1]
+
+
+def test_seed_is_a_deprecated_alias_of_random_state():
+    with (
+        pytest.warns(FutureWarning, match="`seed` of gestures is renamed `random_state`"),
+        pytest.raises(ValueError, match="`random_state` must be a non-negative integer; got -1"),
+    ):
+        gestures(n_people=1, seed=-1, **SMALL)
+    with pytest.raises(ValueError, match="`random_state` must be a non-negative integer"):
+        teleop_reach(n_operators=1, random_state=-2, progress=False)

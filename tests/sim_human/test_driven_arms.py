@@ -73,7 +73,7 @@ def test_assembly_marker_comes_from_the_skeleton(workflow, kind):
 def test_datasets_log_the_ik_residual():
     from sim.human import assembly, teleop_reach
 
-    recs = teleop_reach(n_operators=2, n_days=1, n_trials=2, seed=4, progress=False)
+    recs = teleop_reach(n_operators=2, n_days=1, n_trials=2, random_state=4, progress=False)
     recs += assembly(n_positive=1, n_imprecise=1, n_differing=1, n_random=1, progress=False)
     for r in recs:
         assert 0.0 <= r.meta["ik_residual_mean"] <= r.meta["ik_residual_max"] < 1e-3
@@ -94,6 +94,6 @@ def test_assembly_labels_in_plan_order_and_round_trip(tmp_path):
     assert len(set(workers.values())) == len(workers) > 1  # workers differ in body and seat
     save_dataset(recs, tmp_path / "a")
     assert load_dataset(tmp_path / "a") == recs
-    tele = teleop_reach(n_operators=1, n_days=1, n_trials=2, seed=0, progress=False)
+    tele = teleop_reach(n_operators=1, n_days=1, n_trials=2, random_state=0, progress=False)
     save_dataset(tele, tmp_path / "t")
     assert load_dataset(tmp_path / "t") == tele

@@ -23,7 +23,7 @@ def _world(rec, name):
 def box_actions():
     return gestures(
         n_people=1,
-        seed=11,
+        random_state=11,
         gestures=["push", "grasp"],
         directions=["left"],
         speeds=["medium"],
@@ -97,7 +97,7 @@ def test_non_gestures_have_the_same_channels_and_static_objects(box_actions):
 
 def test_sequence_channels_survive_save_load(tmp_path):
     recs = gesture_sequences(
-        n_people=1, n_sequences=1, seed=2, scenes=["tap_push_grasp"], progress=False
+        n_people=1, n_sequences=1, random_state=2, scenes=["tap_push_grasp"], progress=False
     )
     r = recs[0]
     assert "object_mug_contact" in r.channels
@@ -112,7 +112,7 @@ def test_sequence_channels_survive_save_load(tmp_path):
 def test_left_hand_non_gesture_has_object_channels_for_every_frame():
     recs = gestures(
         n_people=1,
-        seed=0,
+        random_state=0,
         gestures=[],
         non_gestures=["scratch", "adjust"],
         speeds=["fast", "medium", "slow"],

@@ -275,18 +275,20 @@ class GaussianMixtureEmission(Emission):
                 )
         return notes
 
-    def split_heaviest(self, rng: Any = None, perturbation: float = 0.2) -> GaussianMixtureEmission:
+    def split_heaviest(
+        self, random_state: Any = None, perturbation: float = 0.2
+    ) -> GaussianMixtureEmission:
         """Return a new emission with one more component per state (HTK ``HHEd MU``).
 
         In each state the heaviest component (the first one on ties) is split in two with
         half its weight each; their means move by ``+perturbation`` and ``-perturbation``
         standard deviations per feature (square roots of the covariance diagonal), and both
-        keep its covariance. The split is deterministic; ``rng`` is accepted so every
+        keep its covariance. The split is deterministic; ``random_state`` is accepted so every
         model-growing step has the same signature.
 
         Parameters
         ----------
-        rng : None, int, SeedSequence or Generator, optional
+        random_state : None, int, SeedSequence or Generator, optional
             Unused.
         perturbation : float, default=0.2
             Mean offset in standard deviations; 0 gives a model with the same likelihood.
@@ -296,7 +298,7 @@ class GaussianMixtureEmission(Emission):
         GaussianMixtureEmission
             With ``n_mix + 1`` components; this emission is unchanged.
         """
-        del rng
+        del random_state
         k, m = self.n_states, self.n_mix
         heavy = np.argmax(self.weights, axis=1)
         states = np.arange(k)
