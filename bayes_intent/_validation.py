@@ -388,7 +388,7 @@ def split_frame_labels(
 
     Parameters
     ----------
-    frame_labels : list of array-like of shape (n_frames_i,), or array-like of shape (n_frames,)
+    frame_labels : list of array-like of shape (n_samples_i,), or array-like of shape (n_samples,)
     sequences : list of ndarray
         The sequences the labels belong to (from `split_sequences`).
     concatenated : bool

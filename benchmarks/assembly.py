@@ -44,7 +44,7 @@ def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
 
 
 def assembly_features(rec: Recording) -> np.ndarray:
-    """Smoothed marker position and its velocity, shape (n_frames, 6)."""
+    """Smoothed marker position and its velocity, shape (n_samples, 6)."""
     m = _smooth(rec.data[:, [rec.channels.index(f"marker_{a}") for a in "xyz"]])
     return np.concatenate([m, np.gradient(m, rec.time, axis=0)], 1)
 

@@ -103,7 +103,7 @@ def gesture_features(rec: Recording) -> np.ndarray:
 
     Returns
     -------
-    ndarray of shape (n_frames, 27)
+    ndarray of shape (n_samples, 27)
     """
     arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
     hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
@@ -147,9 +147,9 @@ def rest_path_features(
 
     Parameters
     ----------
-    hand : ndarray of shape (n_frames, 3)
+    hand : ndarray of shape (n_samples, 3)
         Hand positions.
-    target : ndarray of shape (n_frames, 3)
+    target : ndarray of shape (n_samples, 3)
         The object of each frame (e.g. the nearest one).
     up : ndarray of shape (3,)
         Unit vertical axis.
@@ -160,13 +160,13 @@ def rest_path_features(
 
     Returns
     -------
-    ndarray of shape (n_frames, 3)
+    ndarray of shape (n_samples, 3)
     """
     hand = np.asarray(hand, dtype=float)
     target = np.asarray(target, dtype=float)
     if hand.ndim != 2 or hand.shape[1] != 3 or target.shape != hand.shape:
         raise ValueError(
-            f"`hand` and `target` must both have shape (n_frames, 3); got {hand.shape} and "
+            f"`hand` and `target` must both have shape (n_samples, 3); got {hand.shape} and "
             f"{target.shape}"
         )
     if not (np.isfinite(scale) and scale > 0):
@@ -239,7 +239,7 @@ def phase_labels(rec: Recording, split: Sequence[str] = PHASES) -> np.ndarray:
 
     Returns
     -------
-    ndarray of str, shape (n_frames,)
+    ndarray of str, shape (n_samples,)
         ``reach``, ``retract``, ``name#k`` for the gesture proper of the k-th gesture, and
         the recording's own labels elsewhere.
     """

@@ -152,13 +152,13 @@ class CompiledQuery:
         ----------
         evidence : mapping of str to label
             A state for each compiled evidence variable (the same for every frame).
-        virtual_evidence : mapping of str to array-like of shape (n_frames, r)
+        virtual_evidence : mapping of str to array-like of shape (n_samples, r)
             One likelihood vector per frame for each compiled virtual-evidence variable (e.g.
-            a recognizer's (T, K) posterior over actions); the same ``n_frames`` for all.
+            a recognizer's (T, K) posterior over actions); the same ``n_samples`` for all.
 
         Returns
         -------
-        ndarray of shape (n_frames, *query_cards)
+        ndarray of shape (n_samples, *query_cards)
             Row ``t`` equals ``self(evidence, {name: lik[t], ...})``.
 
         Examples
@@ -220,8 +220,8 @@ class CompiledQuery:
             raise TypeError(f"`virtual_evidence[{name!r}]` must be numeric; got dtype {arr.dtype}")
         if arr.ndim != 2 or arr.shape[1] != r or arr.shape[0] == 0:
             raise ValueError(
-                f"`virtual_evidence[{name!r}]` must have shape (n_frames, {r}) with n_frames >= 1; "
-                f"got shape {arr.shape}"
+                f"`virtual_evidence[{name!r}]` must have shape (n_samples, {r}) with "
+                f"n_samples >= 1; got shape {arr.shape}"
             )
         arr = arr.astype(np.float64, copy=False)
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):

@@ -54,7 +54,7 @@ def sample_accuracy(y_true: Any, y_pred: Any) -> float:
 
     Parameters
     ----------
-    y_true, y_pred : array-like of shape (n_frames,) or list of such arrays
+    y_true, y_pred : array-like of shape (n_samples,) or list of such arrays
 
     Returns
     -------
@@ -245,7 +245,7 @@ def boundary_error(
 
     Parameters
     ----------
-    y_true, y_pred : array-like of shape (n_frames,) or list of such arrays
+    y_true, y_pred : array-like of shape (n_samples,) or list of such arrays
     sample_rate : float
         Frames per second.
     reduce : bool, default True

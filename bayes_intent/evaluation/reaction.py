@@ -66,7 +66,7 @@ def reaction_times(
 
     Parameters
     ----------
-    y_true, y_pred : array-like of shape (n_frames,) or list of such arrays
+    y_true, y_pred : array-like of shape (n_samples,) or list of such arrays
         True and predicted label of every frame, sequence by sequence.
     rate : float
         Frames per second.

@@ -55,7 +55,7 @@ def as_events(frame_labels: Any, ignore: Any = None) -> list[tuple[Any, int, int
 
     Parameters
     ----------
-    frame_labels : array-like of shape (n_frames,)
+    frame_labels : array-like of shape (n_samples,)
     ignore : object, optional
         Label of non-gesture frames.
 

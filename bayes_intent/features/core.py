@@ -175,9 +175,9 @@ def stack_recordings(
 
     Returns
     -------
-    X : ndarray of shape (n_frames, n_features)
+    X : ndarray of shape (n_samples, n_features)
     lengths : ndarray of int64, shape (n_recordings,)
-    frame_labels : ndarray of str, shape (n_frames,)
+    frame_labels : ndarray of str, shape (n_samples,)
     """
     if labels not in ("labels", "operator_labels"):
         raise ValueError(f"`labels` must be 'labels' or 'operator_labels'; got {labels!r}")

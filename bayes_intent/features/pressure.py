@@ -117,7 +117,7 @@ def pressure_segments(
 
     Returns
     -------
-    segments : list of ndarray of shape (n_frames_i, n_features)
+    segments : list of ndarray of shape (n_samples_i, n_features)
     ranges : list of (int, int)
         Frame ranges of the segments.
     """

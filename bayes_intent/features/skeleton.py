@@ -203,17 +203,17 @@ class SkeletonFeatures:
 
         Parameters
         ----------
-        frames : array-like of shape (n_frames, n_channels)
-        times : array-like of shape (n_frames,), optional
+        frames : array-like of shape (n_samples, n_channels)
+        times : array-like of shape (n_samples,), optional
             Time stamps (s).
 
         Returns
         -------
-        ndarray of shape (n_frames, n_features)
+        ndarray of shape (n_samples, n_features)
         """
         x = np.asarray(frames, dtype=float)
         if x.ndim != 2:
-            raise ValueError(f"`frames` must be 2-D (n_frames, n_channels); got shape {x.shape}")
+            raise ValueError(f"`frames` must be 2-D (n_samples, n_channels); got shape {x.shape}")
         ts = np.arange(x.shape[0], dtype=float) if times is None else np.asarray(times, float)
         self.reset()
         return np.array(

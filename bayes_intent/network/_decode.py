@@ -178,34 +178,34 @@ def network_viterbi(log_lik, state_col, n_emit, ptr, src_of, dst, w, start, end,
     n_active : ndarray of int64, shape (T,)
         Emitting tokens alive after pruning in each frame.
     """
-    n_frames = log_lik.shape[0]
+    n_samples = log_lik.shape[0]
     n_nodes = ptr.shape[0] - 1
     s_n = n_emit
     neg = -np.inf
-    back = np.full((n_frames + 1, n_nodes), -1, dtype=np.int32)
+    back = np.full((n_samples + 1, n_nodes), -1, dtype=np.int32)
     cur = np.full(s_n, neg)
     nxt = np.empty(s_n)
     null_sc = np.full(n_nodes - s_n, neg)
-    n_active = np.zeros(n_frames, dtype=np.int64)
+    n_active = np.zeros(n_samples, dtype=np.int64)
 
     null_sc[start - s_n] = 0.0
     _settle(cur, null_sc, back[0], np.inf, s_n, n_nodes, ptr, dst, w)
-    for t in range(n_frames):
+    for t in range(n_samples):
         _emit(cur, null_sc, nxt, back[t + 1], log_lik[t], state_col, s_n, n_nodes, ptr, dst, w)
         cur, nxt = nxt, cur
         null_sc[:] = neg
         # the last frame keeps every token: any of them may be the one that reaches the end
-        b = beam if t < n_frames - 1 else np.inf
+        b = beam if t < n_samples - 1 else np.inf
         n_active[t] = _settle(cur, null_sc, back[t + 1], b, s_n, n_nodes, ptr, dst, w)
 
-    path = np.full(n_frames, -1, dtype=np.int64)
-    entered = np.zeros(n_frames, dtype=np.bool_)
-    frame_score = np.zeros(n_frames)
-    log_prob = null_sc[end - s_n] if n_frames > 0 else neg
+    path = np.full(n_samples, -1, dtype=np.int64)
+    entered = np.zeros(n_samples, dtype=np.bool_)
+    frame_score = np.zeros(n_samples)
+    log_prob = null_sc[end - s_n] if n_samples > 0 else neg
     if log_prob == neg:
         return log_prob, path, entered, frame_score, n_active
     network_trace(
-        back, 0, log_lik, 0, state_col, s_n, src_of, w, end, n_frames - 1, 0, path, entered,
+        back, 0, log_lik, 0, state_col, s_n, src_of, w, end, n_samples - 1, 0, path, entered,
         frame_score,
     )  # fmt: skip
     return log_prob, path, entered, frame_score, n_active
@@ -246,20 +246,20 @@ def network_viterbi_chunk(  # noqa: D417
         Tokens left after pruning the frame before each chunk frame (entry 0: the
         carried frame; 0 at the start of a stream).
     """
-    n_frames = log_lik.shape[0]
+    n_samples = log_lik.shape[0]
     n_nodes = ptr.shape[0] - 1
     s_n = n_emit
     cur = cur.copy()
     nxt = np.empty(s_n)
     null_sc = null_sc.copy()
-    n_active = np.zeros(n_frames, dtype=np.int64)
+    n_active = np.zeros(n_samples, dtype=np.int64)
     count = _settle(cur, null_sc, back[0], beam, s_n, n_nodes, ptr, dst, w)
     if settle_first:
         n_active[0] = count
-    for t in range(n_frames):
+    for t in range(n_samples):
         _emit(cur, null_sc, nxt, back[t + 1], log_lik[t], state_col, s_n, n_nodes, ptr, dst, w)
         cur, nxt = nxt, cur
-        if t < n_frames - 1:
+        if t < n_samples - 1:
             null_sc[:] = -np.inf
             n_active[t + 1] = _settle(cur, null_sc, back[t + 1], beam, s_n, n_nodes, ptr, dst, w)
     return cur, n_active

@@ -62,7 +62,7 @@ class Segment:
     path: tuple[str, ...] = ()
 
     @property
-    def n_frames(self) -> int:
+    def n_samples(self) -> int:
         """Number of frames in the segment."""
         return self.end - self.start
 
@@ -76,11 +76,11 @@ class DecodeResult:
     log_prob : float
         Score of the best path (``-inf`` if the network cannot explain the input).
     segments : list of Segment
-    state_path : ndarray of int64, shape (n_frames,)
+    state_path : ndarray of int64, shape (n_samples,)
         Emitting node of each frame.
-    frame_labels : ndarray of object, shape (n_frames,)
+    frame_labels : ndarray of object, shape (n_samples,)
         Unit label of each frame.
-    n_active : ndarray of int64, shape (n_frames,)
+    n_active : ndarray of int64, shape (n_samples,)
         Tokens alive after beam pruning per frame.
     """
 
@@ -228,11 +228,11 @@ class CompiledNetwork:
 
         Parameters
         ----------
-        X : ndarray of shape (n_frames, n_features)
+        X : ndarray of shape (n_samples, n_features)
 
         Returns
         -------
-        ndarray of shape (n_frames, n_columns)
+        ndarray of shape (n_samples, n_columns)
         """
         # zero frames are allowed here (an empty n-best list); the emissions check the rest
         X = np.ascontiguousarray(X, dtype=np.float64)
@@ -286,7 +286,7 @@ class CompiledNetwork:
         # the compiled decoder reads column state_col[s] of every frame unchecked
         if ll.ndim != 2 or ll.shape[0] == 0 or ll.shape[1] != n_cols:
             raise ValueError(
-                f"`log_lik` must have shape (n_frames, {n_cols}) with n_frames >= 1 "
+                f"`log_lik` must have shape (n_samples, {n_cols}) with n_samples >= 1 "
                 f"(see `log_likelihood`); got shape {ll.shape}"
             )
         log_prob, path, entered, frame_score, n_active = network_viterbi(
@@ -317,7 +317,7 @@ class CompiledNetwork:
 
         Parameters
         ----------
-        X : ndarray of shape (n_frames, n_features)
+        X : ndarray of shape (n_samples, n_features)
         insertion_penalty : float, default 0
             Log score added at every unit entry.
         grammar_scale : float, default 1
@@ -344,7 +344,7 @@ class CompiledNetwork:
 
         Parameters
         ----------
-        X : ndarray of shape (n_frames, n_features)
+        X : ndarray of shape (n_samples, n_features)
         n_best : int, default 5
         insertion_penalty, grammar_scale, beam
             As in :meth:`viterbi`.

@@ -33,7 +33,7 @@ GARBAGE = "__garbage__"
 
 def _segments(segments: Any, name: str = "segments") -> list[np.ndarray]:
     if isinstance(segments, np.ndarray) or not isinstance(segments, Sequence) or not segments:
-        raise ValueError(f"`{name}` must be a non-empty list of (n_frames_i, n_features) arrays")
+        raise ValueError(f"`{name}` must be a non-empty list of (n_samples_i, n_features) arrays")
     return [check_sequences(s, name=f"{name}[{i}]")[0] for i, s in enumerate(segments)]
 
 
@@ -99,7 +99,7 @@ def gmm_garbage(
 
     Parameters
     ----------
-    segments : list of ndarray of shape (n_frames_i, n_features)
+    segments : list of ndarray of shape (n_samples_i, n_features)
         Non-gesture motion.
     n_mix : int, default 4
         Mixture components.
@@ -140,7 +140,7 @@ def hmm_garbage(
 
     Parameters
     ----------
-    segments : list of ndarray of shape (n_frames_i, n_features)
+    segments : list of ndarray of shape (n_samples_i, n_features)
         Non-gesture motion, one array per stretch between gestures.
     n_states : int, default 3
     n_mix : int, default 1
@@ -198,7 +198,7 @@ class MergedHMM:
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features), or list of such arrays
+        X : array-like of shape (n_samples, n_features), or list of such arrays
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
 

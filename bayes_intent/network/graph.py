@@ -247,7 +247,7 @@ def label_runs(frame_labels: Any) -> tuple[list[Any], np.ndarray]:
 
     Parameters
     ----------
-    frame_labels : array-like of shape (n_frames,)
+    frame_labels : array-like of shape (n_samples,)
 
     Returns
     -------

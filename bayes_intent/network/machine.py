@@ -172,7 +172,7 @@ class MachineDecoder:
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features), or list of such arrays
+        X : array-like of shape (n_samples, n_features), or list of such arrays
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
         beam : float, optional

@@ -66,7 +66,7 @@ def nbest(
     Parameters
     ----------
     network : CompiledNetwork
-    log_lik : ndarray of shape (n_frames, n_columns)
+    log_lik : ndarray of shape (n_samples, n_columns)
         Emission log-likelihoods (`CompiledNetwork.log_likelihood`).
     n_best : int, default 5
         Number of sequences to return (fewer if the network allows fewer).
@@ -87,7 +87,7 @@ def nbest(
     ll = np.asarray(log_lik, dtype=np.float64)
     if ll.ndim != 2 or ll.shape[1] != int(network.col_offsets[-1]):
         raise ValueError(
-            f"`log_lik` must have shape (n_frames, {int(network.col_offsets[-1])}); got {ll.shape}"
+            f"`log_lik` must have shape (n_samples, {int(network.col_offsets[-1])}); got {ll.shape}"
         )
     if beam is None:
         width = np.inf
@@ -136,8 +136,8 @@ def nbest(
     null[network.start - s_n][0] = 0.0
     spread_nulls(null)
     cur: list[dict[int, float]] = [{} for _ in range(s_n)]
-    n_frames = ll.shape[0]
-    for t in range(n_frames):
+    n_samples = ll.shape[0]
+    for t in range(n_samples):
         nxt: list[dict[int, float]] = [{} for _ in range(s_n)]
         for src, toks in enumerate(cur):
             for e in range(ptr[src], ptr[src + 1]):
@@ -160,7 +160,7 @@ def nbest(
                 nxt[d] = {h: v + col for h, v in nxt[d].items()}
                 best = max(best, max(nxt[d].values()))
         # the last frame keeps every token (as the one-best decoder does)
-        floor = best - width if t < n_frames - 1 else -np.inf
+        floor = best - width if t < n_samples - 1 else -np.inf
         cur = [_keep(toks, n, floor) if toks else toks for toks in nxt]
         null = [{} for _ in range(network.n_null)]
         for src, toks in enumerate(cur):
@@ -170,7 +170,7 @@ def nbest(
                     for h, v in toks.items():
                         relax(null[d - s_n], h, v + w[e])
         spread_nulls(null)
-    if n_frames == 0:
+    if n_samples == 0:
         return []
     final = sorted(null[network.end - s_n].items(), key=lambda kv: -kv[1])[:n]
     names = [u.name for u in network.units]

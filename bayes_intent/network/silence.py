@@ -29,7 +29,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def _check_lists(sequences: Any, motion: Any) -> tuple[list[np.ndarray], list[np.ndarray]]:
     if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence) or not sequences:
-        raise ValueError("`sequences` must be a non-empty list of (n_frames_i, n_features) arrays")
+        raise ValueError("`sequences` must be a non-empty list of (n_samples_i, n_features) arrays")
     seqs = [np.asarray(s, dtype=np.float64) for s in sequences]
     mot = seqs if motion is None else [np.asarray(m, dtype=np.float64) for m in motion]
     if len(mot) != len(seqs) or any(
@@ -50,18 +50,18 @@ def quiescent_segments(
 
     Parameters
     ----------
-    sequences : list of ndarray of shape (n_frames_i, n_features)
+    sequences : list of ndarray of shape (n_samples_i, n_features)
         Features the quiescence unit will model.
     threshold : float
         Frames with ``||motion_t||_2 < threshold`` are quiescent.
-    motion : list of ndarray of shape (n_frames_i,) or (n_frames_i, n_channels), optional
+    motion : list of ndarray of shape (n_samples_i,) or (n_samples_i, n_channels), optional
         What the threshold is applied to; ``sequences`` themselves if None.
     min_duration : int, default 3
         Shorter quiet runs are ignored.
 
     Returns
     -------
-    list of ndarray of shape (n_frames_j, n_features)
+    list of ndarray of shape (n_samples_j, n_features)
     """
     seqs, mot = _check_lists(sequences, motion)
     out: list[np.ndarray] = []
@@ -83,15 +83,15 @@ def quiescence_labels(
 
     Parameters
     ----------
-    frame_labels : list of array-like of shape (n_frames_i,)
-    motion : list of ndarray of shape (n_frames_i,) or (n_frames_i, n_channels)
+    frame_labels : list of array-like of shape (n_samples_i,)
+    motion : list of ndarray of shape (n_samples_i,) or (n_samples_i, n_channels)
     threshold : float
     label : str, default "QUIESCENT"
     min_duration : int, default 3
 
     Returns
     -------
-    list of ndarray of object, shape (n_frames_i,)
+    list of ndarray of object, shape (n_samples_i,)
     """
     if len(frame_labels) != len(motion):
         raise ValueError(

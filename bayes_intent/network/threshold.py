@@ -65,7 +65,7 @@ class ThresholdModel:
         return int(self.self_loops.size)
 
     def log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        """Emission log-likelihoods of all copied states, shape (n_frames, n_states)."""
+        """Emission log-likelihoods of all copied states, shape (n_samples, n_states)."""
         X = np.ascontiguousarray(X, dtype=np.float64)
         return np.ascontiguousarray(
             np.concatenate([e.log_likelihood(X) for e in self.emissions], 1)

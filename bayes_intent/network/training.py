@@ -59,7 +59,7 @@ def train_unit(
     ----------
     name : str
         Unit label.
-    segments : list of ndarray of shape (n_frames_i, n_features)
+    segments : list of ndarray of shape (n_samples_i, n_features)
         Examples of the unit; those shorter than the topology allows are dropped.
     n_states : int, default 5
         Emitting states (linear left-right).
@@ -156,7 +156,7 @@ def embedded_reestimate(
     Parameters
     ----------
     units : mapping of str to UnitHMM
-    sequences : list of ndarray of shape (n_frames_i, n_features)
+    sequences : list of ndarray of shape (n_samples_i, n_features)
     transcripts : list of list of str
         Unit label sequence of each recording.
     n_iter : int, default 2

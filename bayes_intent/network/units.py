@@ -218,7 +218,7 @@ def check_n_features(X: np.ndarray, unit: UnitHMM, name: str = "X") -> np.ndarra
 
     Parameters
     ----------
-    X : ndarray of shape (n_frames, n_features)
+    X : ndarray of shape (n_samples, n_features)
         An input already checked to be a finite 2-D array.
     unit : UnitHMM
         Any of the models that will score it (they share their features).
@@ -227,7 +227,7 @@ def check_n_features(X: np.ndarray, unit: UnitHMM, name: str = "X") -> np.ndarra
 
     Returns
     -------
-    ndarray of shape (n_frames, n_features)
+    ndarray of shape (n_samples, n_features)
     """
     d = unit.emission.n_features
     if X.shape[1] != d:

@@ -224,7 +224,7 @@ class ActivityRecognizer(Estimator):
     def _check_list(sequences: Any) -> list[Any]:
         if isinstance(sequences, Recording | np.ndarray) or not isinstance(sequences, Sequence):
             raise TypeError(
-                "`sequences` must be a list of Recordings or (n_frames_i, n_features) arrays; "
+                "`sequences` must be a list of Recordings or (n_samples_i, n_features) arrays; "
                 f"got {type(sequences).__name__}"
             )
         if len(sequences) == 0:
@@ -257,9 +257,9 @@ class ActivityRecognizer(Estimator):
 
         Parameters
         ----------
-        sequences : list of Recording or array-like of shape (n_frames_i, n_features)
+        sequences : list of Recording or array-like of shape (n_samples_i, n_features)
             Recordings give their `bayes_intent.features.position_force` features.
-        frame_labels : list of array-like of shape (n_frames_i,), optional
+        frame_labels : list of array-like of shape (n_samples_i,), optional
             Activity of every frame; defaults to the recordings' ``labels``.
 
         Returns
@@ -272,10 +272,10 @@ class ActivityRecognizer(Estimator):
         streams, stream_labels = [], []
         for i, (x, lab) in enumerate(zip(seqs, labels, strict=True)):
             z = self._features(x, f"sequences[{i}]")
-            n_frames = z.shape[0] + (1 if self.increments else 0)
-            if lab.shape != (n_frames,):
+            n_samples = z.shape[0] + (1 if self.increments else 0)
+            if lab.shape != (n_samples,):
                 raise ValueError(
-                    f"`frame_labels[{i}]` must have shape ({n_frames},) (one label per frame); "
+                    f"`frame_labels[{i}]` must have shape ({n_samples},) (one label per frame); "
                     f"got {lab.shape}"
                 )
             streams.append(z)
@@ -362,7 +362,7 @@ class ActivityRecognizer(Estimator):
 
         Parameters
         ----------
-        X : Recording or array-like of shape (n_frames, n_features)
+        X : Recording or array-like of shape (n_samples, n_features)
 
         Returns
         -------
@@ -399,14 +399,14 @@ class ActivityRecognizer(Estimator):
 
         Parameters
         ----------
-        X : Recording or array-like of shape (n_frames, n_features), or list of them
+        X : Recording or array-like of shape (n_samples, n_features), or list of them
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
             Length of each recording in a concatenated `X`.
 
         Returns
         -------
-        ndarray of shape (n_frames,), or list of them
+        ndarray of shape (n_samples,), or list of them
             Frame ``t`` gets the decision of the last window ending at or before ``t``;
             earlier frames get the first decision. One array for one recording given
             without `lengths`, else one per recording.
@@ -423,8 +423,8 @@ class ActivityRecognizer(Estimator):
     def _predict_one(self, X: Any) -> np.ndarray:
         frames, ll = self.window_log_likelihoods(X)
         decisions = self.classes_[np.argmax(ll + self.classifier_.log_prior_, axis=1)]
-        n_frames = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
-        which = np.searchsorted(frames, np.arange(n_frames), side="right") - 1
+        n_samples = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
+        which = np.searchsorted(frames, np.arange(n_samples), side="right") - 1
         return decisions[np.maximum(which, 0)]
 
     def stream(self) -> Any:

@@ -101,8 +101,8 @@ def penalty_scores(
     make : callable
         Returns an unfitted recognizer with a fixed (float) insertion penalty; it must be
         picklable when ``executor`` runs in other processes.
-    sequences : list of ndarray of shape (n_frames_i, n_features)
-    frame_labels : list of array-like of shape (n_frames_i,)
+    sequences : list of ndarray of shape (n_samples_i, n_features)
+    frame_labels : list of array-like of shape (n_samples_i,)
     penalties : sequence of float
     executor : concurrent.futures.Executor, optional
         Runs the folds; sequentially if None.

@@ -123,10 +123,10 @@ class GestureSpotter(Estimator):
 
         Parameters
         ----------
-        sequences : list of array-like of shape (n_frames_i, n_features), or array-like of
-            shape (n_frames, n_features) with `lengths`
-        frame_labels : list of array-like of shape (n_frames_i,), or array-like of shape
-            (n_frames,) for concatenated `sequences`
+        sequences : list of array-like of shape (n_samples_i, n_features), or array-like of
+            shape (n_samples, n_features) with `lengths`
+        frame_labels : list of array-like of shape (n_samples_i,), or array-like of shape
+            (n_samples,) for concatenated `sequences`
             Gesture name of each frame, or ``garbage_label`` for non-gesture motion.
         lengths : array-like of int, optional
             Length of each recording in a concatenated `sequences`.
@@ -280,7 +280,7 @@ class GestureSpotter(Estimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features), or list of such arrays
+        X : array-like of shape (n_samples, n_features), or list of such arrays
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
 
@@ -321,7 +321,7 @@ class GestureSpotter(Estimator):
 
         Returns
         -------
-        ndarray of object, shape (n_frames,), or list of them
+        ndarray of object, shape (n_samples,), or list of them
             For one recording given without `lengths`, its labels; else one array per
             recording.
         """
@@ -340,7 +340,7 @@ class GestureSpotter(Estimator):
         ----------
         X, lengths
             As in `decode`.
-        frame_labels : array-like of shape (n_frames,), or list of them
+        frame_labels : array-like of shape (n_samples,), or list of them
 
         Returns
         -------

@@ -221,10 +221,10 @@ class TaskRecognizer(Estimator):
 
         Parameters
         ----------
-        sequences : list of array-like of shape (n_frames_i, n_features), or array-like of
-            shape (n_frames, n_features) with `lengths`
-        frame_labels : list of array-like of shape (n_frames_i,), or array-like of shape
-            (n_frames,) for concatenated `sequences`
+        sequences : list of array-like of shape (n_samples_i, n_features), or array-like of
+            shape (n_samples, n_features) with `lengths`
+        frame_labels : list of array-like of shape (n_samples_i,), or array-like of shape
+            (n_samples,) for concatenated `sequences`
             The unit label of every frame.
         lengths : array-like of int, optional
             Length of each recording in a concatenated `sequences`.
@@ -432,7 +432,7 @@ class TaskRecognizer(Estimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features), or list of such arrays
+        X : array-like of shape (n_samples, n_features), or list of such arrays
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
             Length of each recording in a concatenated `X`.
@@ -456,7 +456,7 @@ class TaskRecognizer(Estimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features)
+        X : array-like of shape (n_samples, n_features)
         n_best : int, default 5
 
         Returns
@@ -479,13 +479,13 @@ class TaskRecognizer(Estimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features), or list of such arrays
+        X : array-like of shape (n_samples, n_features), or list of such arrays
             One recording, several concatenated (with `lengths`), or a list of them.
         lengths : array-like of int, optional
 
         Returns
         -------
-        ndarray of object, shape (n_frames,), or list of them
+        ndarray of object, shape (n_samples,), or list of them
             For one recording given without `lengths`, its labels; else one array per
             recording.
         """
@@ -506,7 +506,7 @@ class TaskRecognizer(Estimator):
         ----------
         X, lengths
             As in `predict`.
-        frame_labels : array-like of shape (n_frames,), or list of them
+        frame_labels : array-like of shape (n_samples,), or list of them
             The true unit of every frame, one array per recording.
 
         Returns
@@ -522,12 +522,12 @@ class TaskRecognizer(Estimator):
 
         Parameters
         ----------
-        X : array-like of shape (n_frames, n_features)
+        X : array-like of shape (n_samples, n_features)
         transcript : sequence of str
 
         Returns
         -------
-        ndarray of object, shape (n_frames,)
+        ndarray of object, shape (n_samples,)
         """
         self._check_fitted()
         unknown = [u for u in transcript if u not in self.units_]

@@ -186,14 +186,14 @@ class HandPlan:
 
         Parameters
         ----------
-        times : array-like of shape (n_frames,)
+        times : array-like of shape (n_samples,)
             Times in s; before 0 the start is held, after the end the last position.
 
         Returns
         -------
-        position : ndarray of shape (n_frames, 3)
-        closure : ndarray of shape (n_frames,)
-        labels : ndarray of shape (n_frames,) of str
+        position : ndarray of shape (n_samples, 3)
+        closure : ndarray of shape (n_samples,)
+        labels : ndarray of shape (n_samples,) of str
         """
         t = np.asarray(times, dtype=float)
         pos = np.tile(self.position, (t.size, 1))

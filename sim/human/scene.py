@@ -127,11 +127,11 @@ class SceneResult:
 
     Attributes
     ----------
-    time : ndarray of shape (n_frames,)
+    time : ndarray of shape (n_samples,)
         Log times, s.
-    positions : ndarray of shape (n_frames, n_objects, 3)
+    positions : ndarray of shape (n_samples, n_objects, 3)
         Object centres, world, m.
-    tilt : ndarray of shape (n_frames, n_objects)
+    tilt : ndarray of shape (n_samples, n_objects)
         Angle between each object's vertical axis and world z, rad.
     names : tuple of str
         Object names, in column order.
@@ -141,7 +141,7 @@ class SceneResult:
         the hand touched during the action), t0, t1.
     contacts : dict of str to float
         First time of each contact pair ``"a|b"`` (hand, objects; not the table).
-    hand_contact : ndarray of shape (n_frames, n_objects) of bool
+    hand_contact : ndarray of shape (n_samples, n_objects) of bool
         Whether the hand touches (or holds) each object at each frame.
     n_capped : int
         How often an object's velocity was capped (0 in a well-behaved run).
@@ -168,7 +168,7 @@ class SceneResult:
         Returns
         -------
         channels, units : tuple of str
-        data : ndarray of shape (n_frames, 5 * n_objects)
+        data : ndarray of shape (n_samples, 5 * n_objects)
             Row ``k`` is frame ``k`` (time ``k / rate``).
         """
         pos = self.positions if to_frame is None else to_frame(self.positions)
@@ -352,8 +352,8 @@ class TableScene:
         target, closure, _ = plan.evaluate(t_steps)
         self._hand.setPositions(np.r_[0.0, 0.0, 0.0, target[0]])
         # Log frame k at the step nearest to k / rate, so frames line up with the tracker's.
-        n_frames = int(np.floor(n_steps * dt * rate)) + 1
-        log_steps = np.minimum(np.round(np.arange(n_frames) / (rate * dt)).astype(int), n_steps)
+        n_samples = int(np.floor(n_steps * dt * rate)) + 1
+        log_steps = np.minimum(np.round(np.arange(n_samples) / (rate * dt)).astype(int), n_steps)
         log_steps = log_steps[log_steps < n_steps]
         frame_of = np.searchsorted(log_steps, np.arange(n_steps), side="right") - 1
         is_log = np.zeros(n_steps, bool)

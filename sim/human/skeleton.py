@@ -380,14 +380,14 @@ class HumanSkeleton:
 
         Parameters
         ----------
-        left, right : ndarray of shape (n_frames, 3)
+        left, right : ndarray of shape (n_samples, 3)
             World targets of the palm centres.
 
         Returns
         -------
-        joints : ndarray of shape (n_frames, n_joints, 3)
+        joints : ndarray of shape (n_samples, n_joints, 3)
             World joint positions per frame (`JOINT_NAMES` order).
-        residual : ndarray of shape (n_frames, 2)
+        residual : ndarray of shape (n_samples, 2)
             IK residual per frame for the left and the right hand, m.
         """
         n = left.shape[0]
@@ -417,25 +417,25 @@ class HumanSkeleton:
         ----------
         side : {"left", "right"}
             Which hand.
-        targets : array-like of shape (n_frames, 3)
+        targets : array-like of shape (n_samples, 3)
             World targets of the palm centre, one per frame.
         settle : int, default 4
             IK solves on the first target before the first frame.
 
         Returns
         -------
-        hand : ndarray of shape (n_frames, 3)
+        hand : ndarray of shape (n_samples, 3)
             IK-solved world palm positions (what a marker on the hand reports).
-        residual : ndarray of shape (n_frames,)
+        residual : ndarray of shape (n_samples,)
             Distance between the solved palm and its target per frame, m.
-        positions : ndarray of shape (n_frames, 12)
+        positions : ndarray of shape (n_samples, 12)
             Joint angles per frame (see `positions`).
         """
         if side not in self._ik:
             raise ValueError(f"`side` must be 'left' or 'right'; got {side!r}")
         tgt = np.asarray(targets, dtype=float)
         if tgt.ndim != 2 or tgt.shape[1] != 3 or tgt.shape[0] == 0:
-            raise ValueError(f"`targets` must have shape (n_frames, 3); got {tgt.shape}")
+            raise ValueError(f"`targets` must have shape (n_samples, 3); got {tgt.shape}")
         self.rest()
         for _ in range(int(settle)):
             self.reach(side, tgt[0])

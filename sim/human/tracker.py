@@ -100,7 +100,7 @@ def observe(
 
     Parameters
     ----------
-    joints_world : ndarray of shape (n_frames, n_joints, 3)
+    joints_world : ndarray of shape (n_samples, n_joints, 3)
         Exact joint positions in the world frame.
     camera : Camera
         Camera pose.

@@ -205,7 +205,7 @@ def _frames_net():
         (
             {"A": [1.0, 1.0], "C": [[1.0, 1.0]]},
             ValueError,
-            r"`virtual_evidence\['A'\]` must have shape \(n_frames, 2\) with n_frames >= 1; got shape \(2,\)",
+            r"`virtual_evidence\['A'\]` must have shape \(n_samples, 2\) with n_samples >= 1; got shape \(2,\)",
         ),
         (
             {"A": [[1.0, 1.0], [1.0, -1.0]], "C": [[1.0, 1.0]] * 2},

@@ -10,18 +10,18 @@ from .conftest import random_unit
 
 def brute_force(net, log_lik, w, with_entries=False):
     """Every start-to-end path emitting exactly T frames, enumerated by depth-first search."""
-    n_frames = log_lik.shape[0]
+    n_samples = log_lik.shape[0]
     scores, paths, entries = [], [], []
 
     def walk(node, t, score, path, n_in):
-        if node == net.end and t == n_frames:
+        if node == net.end and t == n_samples:
             scores.append(score)
             paths.append(tuple(path))
             entries.append(n_in)
         for e in range(net.ptr[node], net.ptr[node + 1]):
             d = net.arc_dst[e]
             if d < net.n_emit:
-                if t < n_frames:
+                if t < n_samples:
                     # an arc from a null node into a unit state is a unit entry
                     n_new = n_in + int(node >= net.n_emit)
                     walk(d, t + 1, score + w[e] + log_lik[t, net.state_col[d]], [*path, d], n_new)
@@ -48,8 +48,8 @@ def test_viterbi_equals_brute_force_and_expanded_hmm(rng, grammar, skip):
     units = tiny_units(rng, skip)
     spec = free_network(["A", "B", "C"]) if grammar == "free" else grammar
     net = compile_network(spec, units)
-    for n_frames in (3, 5):
-        X = rng.normal(scale=2.0, size=(n_frames, 2))
+    for n_samples in (3, 5):
+        X = rng.normal(scale=2.0, size=(n_samples, 2))
         ll = net.log_likelihood(X)
         res = net.viterbi(X)
         w = net.arc_weights()
@@ -62,7 +62,7 @@ def test_viterbi_equals_brute_force_and_expanded_hmm(rng, grammar, skip):
         assert tuple(res.state_path) == paths[best]
         assert np.isclose(sum(s.score for s in res.segments), res.log_prob)
         # second oracle: null nodes eliminated, ordinary HMM viterbi / forward of the core kernels
-        bounds = np.array([0, n_frames], dtype=np.int64)
+        bounds = np.array([0, n_samples], dtype=np.int64)
         ls, lt, le = net.expand("max")
         lp, path = _kernels.viterbi(ls, lt, le, ll[:, net.state_col].copy(), bounds)
         assert np.isclose(lp[0], res.log_prob)

@@ -46,7 +46,7 @@ def test_network_decoder_refuses_log_likelihoods_of_the_wrong_width(rng):
     net = compile_network(linear_network(["A", "B"]), _units(rng))
     ll = net.log_likelihood(rng.normal(size=(5, 2)))
     assert net.viterbi_loglik(ll).state_path.shape == (5,)  # a valid call decodes
-    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_frames, 4\)"):
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_samples, 4\)"):
         net.viterbi_loglik(ll[:, :1])
-    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_frames, 4\)"):
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_samples, 4\)"):
         net.viterbi_loglik(ll[:0])

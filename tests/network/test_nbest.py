@@ -14,17 +14,17 @@ from .conftest import random_unit
 
 def brute_force_sequences(net, log_lik, w):
     """Best score of every distinct unit sequence, by enumerating all paths."""
-    n_frames = log_lik.shape[0]
+    n_samples = log_lik.shape[0]
     best: dict[tuple[str, ...], float] = {}
     names = [u.name for u in net.units]
 
     def walk(node, t, score, seq):
-        if node == net.end and t == n_frames:
+        if node == net.end and t == n_samples:
             best[seq] = max(best.get(seq, -np.inf), score)
         for e in range(net.ptr[node], net.ptr[node + 1]):
             d = net.arc_dst[e]
             if d < net.n_emit:
-                if t < n_frames:
+                if t < n_samples:
                     nxt = (*seq, names[net.state_unit[d]]) if node >= net.n_emit else seq
                     walk(d, t + 1, score + w[e] + log_lik[t, net.state_col[d]], nxt)
             else:
@@ -45,8 +45,8 @@ def test_nbest_equals_brute_force(rng, grammar, penalty):
     spec = free_network(["A", "B", "C"]) if grammar == "free" else grammar
     net = compile_network(spec, units)
     w = net.arc_weights(penalty)
-    for n_frames in (3, 5):
-        X = rng.normal(scale=2.0, size=(n_frames, 2))
+    for n_samples in (3, 5):
+        X = rng.normal(scale=2.0, size=(n_samples, 2))
         ll = net.log_likelihood(X)
         truth = brute_force_sequences(net, ll, w)
         got = nbest(net, ll, 4, penalty)
@@ -98,7 +98,7 @@ def test_nbest_errors(rng):
         nbest(net, ll, True)
     with pytest.raises(TypeError, match="`network` must be a CompiledNetwork; got dict"):
         nbest({}, ll)
-    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_frames, 3\)"):
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_samples, 3\)"):
         nbest(net, ll[:, :2])
     with pytest.raises(ValueError, match="`beam` must be a positive number or None; got -1"):
         nbest(net, ll, beam=-1)

@@ -68,8 +68,8 @@ def test_insert_optional_paths_and_scores():
     ]
     units = {n: random_unit(n, k, rng) for n, k in (("A", 2), ("S", 1), ("B", 2), ("sp", 1))}
     comp = compile_network(net, units)
-    for n_frames in (5, 7):
-        X = rng.normal(scale=2.0, size=(n_frames, 2))
+    for n_samples in (5, 7):
+        X = rng.normal(scale=2.0, size=(n_samples, 2))
         scores, _ = brute_force(comp, comp.log_likelihood(X), comp.arc_weights())
         assert np.isclose(comp.viterbi(X).log_prob, scores.max())
         # a pause that can never be entered leaves the plain network's result

@@ -82,11 +82,11 @@ def test_merged_hmm_equals_compiled_loop_network(rng):
     np.testing.assert_allclose(np.exp(mlt), np.exp(lt), atol=1e-12)
     np.testing.assert_allclose(np.exp(mle), np.exp(le), atol=1e-12)
     # oracle 2: token passing over the network and brute-force path enumeration
-    for n_frames in (4, 6):
-        X = rng.normal(scale=2.0, size=(n_frames, 2))
+    for n_samples in (4, 6):
+        X = rng.normal(scale=2.0, size=(n_samples, 2))
         segs = merged.decode(X)
         lp = sum(s.score for s in segs)
-        labels = np.concatenate([[s.label] * s.n_frames for s in segs])
+        labels = np.concatenate([[s.label] * s.n_samples for s in segs])
         res = net.viterbi(X, insertion_penalty=pen)
         assert np.isclose(lp, res.log_prob)
         np.testing.assert_array_equal(labels, res.frame_labels)
@@ -97,7 +97,7 @@ def test_merged_hmm_equals_compiled_loop_network(rng):
         scores, _ = brute_force(net, net.log_likelihood(X), net.arc_weights(pen))
         assert np.isclose(lp, scores.max())
         ll = np.ascontiguousarray(merged.emission.log_likelihood(X))
-        total = _kernels_ref.score(mls, mlt, mle, ll, np.array([0, n_frames], dtype=np.int64))
+        total = _kernels_ref.score(mls, mlt, mle, ll, np.array([0, n_samples], dtype=np.int64))
         assert np.isclose(total[0], logsumexp(scores))
 
 
