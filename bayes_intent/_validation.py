@@ -14,6 +14,8 @@ __all__ = [
     "check_random_state",
     "renamed_argument",
     "check_positive_int",
+    "COVARIANCE_TYPES",
+    "check_covariance_type",
     "check_sequences",
     "split_sequences",
     "split_frame_labels",
@@ -401,7 +403,13 @@ def split_frame_labels(
         One label array per sequence when split; else ``frame_labels`` as a list (the
         caller checks each item's shape).
     """
-    if concatenated and np.ndim(frame_labels) == 1:
+    flat = (isinstance(frame_labels, np.ndarray) and frame_labels.ndim == 1) or (
+        isinstance(frame_labels, Sequence)
+        and not isinstance(frame_labels, str)
+        and len(frame_labels) > 0
+        and np.ndim(frame_labels[0]) == 0
+    )
+    if concatenated and flat:
         labels = np.asarray(frame_labels)
         total = sum(x.shape[0] for x in sequences)
         if labels.shape != (total,):
@@ -416,6 +424,31 @@ def split_frame_labels(
             f"{type(frame_labels).__name__}"
         )
     return list(frame_labels)
+
+
+COVARIANCE_TYPES = ("diag", "full")
+"""The Gaussian covariance shapes every model, mixture and Bayesian builder supports."""
+
+
+def check_covariance_type(value: Any, name: str = "covariance_type") -> str:
+    """Return `value` if it is one of `COVARIANCE_TYPES` ("diag" or "full").
+
+    Parameters
+    ----------
+    value : object
+    name : str
+        Argument name used in the message.
+
+    Returns
+    -------
+    str
+    """
+    if not isinstance(value, str) or value not in COVARIANCE_TYPES:
+        raise ValueError(
+            f"`{name}` must be one of {list(COVARIANCE_TYPES)}; got {value!r}. Write spherical "
+            "models as 'diag' and tied ones as 'full'"
+        )
+    return str(value)
 
 
 def check_stochastic(

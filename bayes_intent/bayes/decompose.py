@@ -17,7 +17,13 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import UNSET, check_positive_int, check_sequences, renamed_argument
+from bayes_intent._validation import (
+    UNSET,
+    check_covariance_type,
+    check_positive_int,
+    check_sequences,
+    renamed_argument,
+)
 from bayes_intent.bayes._dp_kernels import binder_losses
 from bayes_intent.bayes._dp_kernels import coassignment as _coassignment_kernel
 from bayes_intent.bayes.dp import _chain_seeds, dp_mixture
@@ -297,8 +303,7 @@ def decompose_task(
         random_state, random_seed, "random_seed", "random_state", "decompose_task"
     )
     X, bounds = check_sequences(X, lengths)
-    if covariance_type not in ("full", "diag"):
-        raise ValueError(f"`covariance_type` must be 'full' or 'diag'; got {covariance_type!r}")
+    check_covariance_type(covariance_type)
     if not var_floor > 0:
         raise ValueError(f"`var_floor` must be positive; got {var_floor!r}")
     idata = dp_mixture(

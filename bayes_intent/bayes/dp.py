@@ -24,6 +24,7 @@ from bayes_intent._validation import (
     UNSET,
     _as_2d_float,
     _is_list_of_sequences,
+    check_covariance_type,
     check_positive_int,
     check_scale,
     check_sequences,
@@ -182,8 +183,7 @@ def make_prior(
                 f"{np.asarray(base_mean).tolist()!r}"
             )
     s0 = np.diag(var) if base_cov is None else _as_cov(base_cov, "base_cov", d)
-    if covariance_type not in ("full", "diag"):
-        raise ValueError(f"`covariance_type` must be 'full' or 'diag'; got {covariance_type!r}")
+    check_covariance_type(covariance_type)
     cc = (
         np.diag(var / 10.0) if component_cov is None else _as_cov(component_cov, "component_cov", d)
     )

@@ -23,6 +23,7 @@ import pymc as pm
 import pytensor.tensor as pt
 
 from bayes_intent._validation import (
+    check_covariance_type,
     check_positive_array,
     check_positive_float,
     check_positive_int,
@@ -298,8 +299,7 @@ def build_bayesian_hmm(
     _check_emittable(bounds, topo)
     if emission not in ("gaussian", "gmm"):
         raise ValueError(f"`emission` must be 'gaussian' or 'gmm'; got {emission!r}")
-    if covariance_type not in ("diag", "full"):
-        raise ValueError(f"`covariance_type` must be 'diag' or 'full'; got {covariance_type!r}")
+    check_covariance_type(covariance_type)
     if emission == "gmm" and covariance_type == "full":
         raise ValueError(
             "`emission='gmm'` supports covariance_type='diag' only; use emission='gaussian' "

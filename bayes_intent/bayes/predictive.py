@@ -24,6 +24,7 @@ import numpy as np
 import xarray as xr
 from scipy.special import logsumexp
 
+from bayes_intent._numeric import safe_log as _log
 from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
 from bayes_intent.bayes import _arviz
 from bayes_intent.hmm import _kernels
@@ -176,11 +177,6 @@ def emission_log_lik(
         r = np.linalg.solve(chol, (X - means[k]).T)
         cols.append(-0.5 * (r**2).sum(0) - np.log(np.diag(chol)).sum() - 0.5 * d * _LOG_2PI)
     return np.stack(cols, axis=1)
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.log(p)
 
 
 def _data(

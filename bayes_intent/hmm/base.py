@@ -18,6 +18,7 @@ import numpy as np
 
 from bayes_intent._estimator import Estimator, json_params
 from bayes_intent._io import BundleError
+from bayes_intent._numeric import safe_log as _log
 from bayes_intent._validation import (
     check_positive_float,
     check_positive_int,
@@ -46,12 +47,6 @@ _KERNEL_MODULES = {
 }
 _INIT_METHODS = ("auto", "kmeans", "changepoint", "uniform", "keep")
 SCHEMA_VERSION = 1
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    """Elementwise log with log(0) = -inf and no warning."""
-    with np.errstate(divide="ignore"):
-        return np.log(p)
 
 
 @dataclass

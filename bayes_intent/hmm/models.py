@@ -7,7 +7,12 @@ from typing import Any, Self, cast
 import numpy as np
 
 from bayes_intent._registry import register
-from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
+from bayes_intent._validation import (
+    check_covariance_type,
+    check_positive_int,
+    check_random_state,
+    check_sequences,
+)
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import (
     CategoricalEmission,
@@ -18,16 +23,6 @@ from bayes_intent.hmm.emissions import (
 from bayes_intent.hmm.topology import Topology
 
 __all__ = ["GaussianHMM", "GMMHMM", "CategoricalHMM", "HMM"]
-
-_COVARIANCE_TYPES = ("diag", "full")
-
-
-def _check_covariance_type(value: Any) -> str:
-    if value not in _COVARIANCE_TYPES:
-        raise ValueError(
-            f"`covariance_type` must be one of {list(_COVARIANCE_TYPES)}; got {value!r}"
-        )
-    return str(value)
 
 
 @register("GaussianHMM")
@@ -103,10 +98,10 @@ class GaussianHMM(BaseHMM):
 
     def _check_settings(self) -> None:
         super()._check_settings()
-        _check_covariance_type(self.covariance_type)
+        check_covariance_type(self.covariance_type)
 
     def _make_emission(self, n_features: int) -> Emission:
-        cov_type = _check_covariance_type(self.covariance_type)
+        cov_type = check_covariance_type(self.covariance_type)
         K, D = self.n_states, n_features
         covars = np.ones((K, D)) if cov_type == "diag" else np.tile(np.eye(D), (K, 1, 1))
         return GaussianEmission(np.zeros((K, D)), covars, cov_type, var_floor=self.var_floor)
@@ -146,7 +141,7 @@ class GaussianHMM(BaseHMM):
         GaussianHMM
             With ``init="keep"``, so `fit` continues from these parameters.
         """
-        cov_type = _check_covariance_type(covariance_type)
+        cov_type = check_covariance_type(covariance_type)
         model = cls(covariance_type=cov_type, init="keep", **kwargs)
         model._adopt_chain(startprob, transmat, topology)
         emission = GaussianEmission(
@@ -240,10 +235,10 @@ class GMMHMM(BaseHMM):
     def _check_settings(self) -> None:
         super()._check_settings()
         check_positive_int(self.n_mix, "n_mix")
-        _check_covariance_type(self.covariance_type)
+        check_covariance_type(self.covariance_type)
 
     def _make_emission(self, n_features: int) -> Emission:
-        cov_type = _check_covariance_type(self.covariance_type)
+        cov_type = check_covariance_type(self.covariance_type)
         K, M, D = self.n_states, check_positive_int(self.n_mix, "n_mix"), n_features
         covars = np.ones((K, M, D)) if cov_type == "diag" else np.tile(np.eye(D), (K, M, 1, 1))
         return GaussianMixtureEmission(
@@ -287,7 +282,7 @@ class GMMHMM(BaseHMM):
         -------
         GMMHMM
         """
-        cov_type = _check_covariance_type(covariance_type)
+        cov_type = check_covariance_type(covariance_type)
         weights = np.asarray(weights, dtype=float)
         if weights.ndim != 2:
             raise ValueError(f"`weights` must have shape (n_states, n_mix); got {weights.shape}")

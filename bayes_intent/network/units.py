@@ -13,15 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from bayes_intent._numeric import safe_log as _log
 from bayes_intent._validation import check_positive_int, check_probability
 from bayes_intent.hmm.emissions import Emission
 
 __all__ = ["UnitHMM", "check_n_features", "linear_unit_params"]
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.log(p)
 
 
 def linear_unit_params(

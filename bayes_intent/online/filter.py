@@ -17,6 +17,7 @@ from typing import Any, Self
 import numpy as np
 
 from bayes_intent._estimator import StreamEstimator
+from bayes_intent._numeric import safe_log as _log
 from bayes_intent.hmm import _kernels
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.network.compile import CompiledNetwork
@@ -34,11 +35,6 @@ def _check_lag(lag: Any) -> int:
             f"sample L steps back); got {lag!r}"
         )
     return int(lag)
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.ascontiguousarray(np.log(p), dtype=np.float64)
 
 
 def _model_parts(

@@ -20,6 +20,7 @@ from typing import Any, Self
 import numpy as np
 
 from bayes_intent._estimator import StreamEstimator
+from bayes_intent._numeric import safe_log as _log
 from bayes_intent.network.threshold import reject_by_threshold
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 from bayes_intent.recognize.classifier import HMMClassifier
@@ -95,11 +96,6 @@ def _margins(joint: np.ndarray, proba: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore"):  # rows no class can emit: -inf - -inf
         gap = joint[rows, best] - rest.max(axis=1)
     return np.where(np.isnan(gap), 0.0, gap)
-
-
-def _log(p: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return np.ascontiguousarray(np.log(p), dtype=np.float64)
 
 
 class WindowClassifier(StreamEstimator):

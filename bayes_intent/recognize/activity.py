@@ -25,6 +25,7 @@ from bayes_intent._validation import (
     check_positive_int,
     check_random_state,
     check_sequences,
+    split_frame_labels,
     split_sequences,
 )
 from bayes_intent.data.recording import Recording
@@ -252,22 +253,33 @@ class ActivityRecognizer(Estimator):
         return [np.asarray(lab) for lab in frame_labels]
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, sequences: Sequence[Any], frame_labels: Sequence[Any] | None = None) -> Self:
+    def fit(
+        self, sequences: Any, frame_labels: Sequence[Any] | None = None, lengths: Any = None
+    ) -> Self:
         """Fit the shared mixture, then one transition model per activity.
 
         Parameters
         ----------
-        sequences : list of Recording or array-like of shape (n_samples_i, n_features)
+        sequences : list of Recording or array-like of shape (n_samples_i, n_features), or
+            array-like of shape (n_samples, n_features) with `lengths`
             Recordings give their `bayes_intent.features.position_force` features.
         frame_labels : list of array-like of shape (n_samples_i,), optional
-            Activity of every frame; defaults to the recordings' ``labels``.
+            Activity of every frame (one array of shape (n_samples,) for concatenated
+            `sequences`); defaults to the recordings' ``labels``.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `sequences`.
 
         Returns
         -------
         self
         """
         self._check_settings()
-        seqs = self._check_list(sequences)
+        if lengths is not None or isinstance(sequences, np.ndarray):
+            seqs: list[Any] = split_sequences(sequences, lengths, name="sequences")[0]
+            if frame_labels is not None:
+                frame_labels = split_frame_labels(frame_labels, seqs, True)
+        else:
+            seqs = self._check_list(sequences)
         labels = self._frame_labels(seqs, frame_labels)
         streams, stream_labels = [], []
         for i, (x, lab) in enumerate(zip(seqs, labels, strict=True)):

@@ -383,7 +383,11 @@ def test_make_prior_defaults():
         ({"draws": 0}, ValueError, "`draws` must be an integer >= 1"),
         ({"sampler": "hmc"}, ValueError, "`sampler` must be 'gibbs' or 'nuts'"),
         ({"min_size": 0}, ValueError, "`min_size` must be a fraction"),
-        ({"covariance_type": "tied"}, ValueError, "`covariance_type` must be 'full' or 'diag'"),
+        (
+            {"covariance_type": "tied"},
+            ValueError,
+            r"`covariance_type` must be one of \['diag', 'full'\]",
+        ),
         ({"base_mean": [0.0]}, ValueError, "`base_mean` must be a finite vector of length 2"),
         ({"base_cov": np.ones((3, 3))}, ValueError, "`base_cov` must be a scalar, a vector"),
         ({"obs_cov": [[1.0, 2.0], [2.0, 1.0]]}, ValueError, "`obs_cov` must be positive definite"),
@@ -434,7 +438,7 @@ def test_input_errors():
         peaks_baseline(np.zeros((5, 1)), threshold=2.0)
     with pytest.raises(ValueError, match="`var_floor` must be positive"):
         decompose_task(np.zeros((5, 1)), var_floor=0.0)
-    with pytest.raises(ValueError, match="`covariance_type` must be 'full' or 'diag'"):
+    with pytest.raises(ValueError, match=r"`covariance_type` must be one of \['diag', 'full'\]"):
         decompose_task(np.zeros((5, 1)), covariance_type="x")
 
 

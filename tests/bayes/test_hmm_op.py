@@ -311,7 +311,11 @@ def test_numpy_integers_are_accepted():
     ("kwargs", "exc", "match"),
     [
         ({"emission": "poisson"}, ValueError, "`emission` must be 'gaussian' or 'gmm'"),
-        ({"covariance_type": "tied"}, ValueError, "`covariance_type` must be 'diag' or 'full'"),
+        (
+            {"covariance_type": "tied"},
+            ValueError,
+            r"`covariance_type` must be one of \['diag', 'full'\]",
+        ),
         (
             {"emission": "gmm", "covariance_type": "full"},
             ValueError,

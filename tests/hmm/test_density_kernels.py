@@ -10,6 +10,7 @@ from numba import njit
 from scipy.special import logsumexp as sp_logsumexp
 from scipy.stats import multivariate_normal as mvn
 
+from bayes_intent._numeric import safe_log
 from bayes_intent.hmm.emissions import (
     CategoricalEmission,
     FrozenEmission,
@@ -19,7 +20,6 @@ from bayes_intent.hmm.emissions import (
 )
 from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions import _gaussian as g
-from bayes_intent.hmm.emissions.base import safe_log
 
 SEED = 20261213
 

@@ -779,9 +779,7 @@ def test_gaussian_validation_messages():
         r"state 1 has eigenvalue -0.1\. Give",
     ):
         G(covars=indef, covariance_type="full")
-    with pytest.raises(
-        ValueError, match=r"`covariance_type` must be one of \('diag', 'full'\); got 'spherical'"
-    ):
+    with pytest.raises(ValueError, match=r"`covariance_type` must be one of \['diag', 'full'\]"):
         G(covariance_type="spherical")
     with pytest.raises(ValueError, match=r"`var_floor` must be a positive finite number"):
         G(var_floor=0.0)

@@ -191,7 +191,9 @@ def test_errors_name_the_argument():
     with pytest.raises(NotFittedError, match="not fitted yet"):
         ActivityRecognizer().predict(seqs[0])
     with pytest.raises(TypeError, match="`sequences` must be a list"):
-        ActivityRecognizer(3).fit(seqs[0], labs)
+        ActivityRecognizer(3).fit(42, labs)
+    with pytest.raises(ValueError, match=r"one label array per sequence \(1\); got 2"):
+        ActivityRecognizer(3).fit(seqs[0], labs)  # one array is one recording
     with pytest.raises(ValueError, match="`sequences` must hold at least one sequence"):
         ActivityRecognizer(3).fit([], [])
     with pytest.raises(ValueError, match="`frame_labels` must be given unless"):
@@ -277,3 +279,23 @@ def test_operator_gains_errors(gains):
     seqs, labs = _training(4, n_seq=2)
     with pytest.raises(ValueError, match="`operator_gains` must be 'auto' or a list of positive"):
         ActivityRecognizer(3, operator_gains=gains).fit(seqs, labs)
+
+
+def test_predict_takes_one_recording_a_list_or_x_and_lengths(fitted):
+    rng = np.random.default_rng(12)
+    xs = [_sequence(["slide", "hold"], rng, n=(60, 80))[0] for _ in range(2)]
+    one = [fitted.predict(x) for x in xs]
+    as_list = fitted.predict(xs)
+    concat = fitted.predict(np.concatenate(xs), [len(x) for x in xs])
+    for a, b, c in zip(one, as_list, concat, strict=True):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+
+
+def test_fit_on_x_and_lengths_is_fit_on_the_list():
+    seqs, labs = _training(n_seq=3)
+    a = ActivityRecognizer(3, window=40, hop=10, random_state=0).fit(seqs, labs)
+    b = ActivityRecognizer(3, window=40, hop=10, random_state=0).fit(
+        np.concatenate(seqs), np.concatenate(labs), lengths=[len(x) for x in seqs]
+    )
+    np.testing.assert_array_equal(a.predict(seqs[0]), b.predict(seqs[0]))

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bayes_intent._validation import COVARIANCE_TYPES, check_covariance_type
 from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions.base import row_blocks
 
@@ -44,17 +45,7 @@ __all__ = [
     "weighted_stats",
 ]
 
-COVARIANCE_TYPES = ("diag", "full")
 _LOG_2PI = float(np.log(2.0 * np.pi))
-
-
-def check_covariance_type(covariance_type: object) -> str:
-    """Return ``covariance_type`` if it is ``"diag"`` or ``"full"``."""
-    if covariance_type not in COVARIANCE_TYPES:
-        raise ValueError(
-            f"`covariance_type` must be one of {COVARIANCE_TYPES}; got {covariance_type!r}"
-        )
-    return str(covariance_type)
 
 
 def n_covariance_parameters(n_features: int, covariance_type: str) -> int:

@@ -399,12 +399,6 @@ def logsumexp_middle(a: np.ndarray) -> np.ndarray:
     return acc
 
 
-def safe_log(p: np.ndarray) -> np.ndarray:
-    """Elementwise log with ``log(0) = -inf`` and no warning."""
-    with np.errstate(divide="ignore"):
-        return np.log(p)
-
-
 def empty_threshold(total_weight: float) -> float:
     """Total posterior weight below which a state or component counts as empty."""
     return max(EMPTY_RELATIVE * float(total_weight), EMPTY_ABSOLUTE)

@@ -13,6 +13,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._numeric import safe_log
 from bayes_intent.hmm.emissions.base import (
     Emission,
     as_float_array,
@@ -22,7 +23,6 @@ from bayes_intent.hmm.emissions.base import (
     empty_threshold,
     format_indices,
     require_arrays,
-    safe_log,
 )
 
 __all__ = ["CategoricalEmission"]

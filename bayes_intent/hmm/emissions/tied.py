@@ -19,6 +19,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._numeric import safe_log
 from bayes_intent.hmm.emissions import _gaussian as g
 from bayes_intent.hmm.emissions.base import (
     Emission,
@@ -35,7 +36,6 @@ from bayes_intent.hmm.emissions.base import (
     logsumexp,
     require_arrays,
     row_blocks,
-    safe_log,
 )
 from bayes_intent.hmm.initialization import kmeans_assignments
 
