@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from sklearn.base import clone
 from sklearn.model_selection import GridSearchCV, KFold, StratifiedKFold
 
+from bayes_intent.affordance import AffordanceNetwork
 from bayes_intent.exceptions import NotFittedError
 from bayes_intent.hmm import GMMHMM, HMM, CategoricalHMM, GaussianHMM
 from bayes_intent.hmm.emissions import GaussianEmission
@@ -168,3 +170,23 @@ def test_one_recording_a_list_or_x_and_lengths_give_the_same_predictions(spot_da
         np.concatenate(xs[:4]), np.concatenate(labs[:4]), lengths=[len(x) for x in xs[:4]]
     )
     np.testing.assert_array_equal(again.predict(test[0]), one[0])
+
+
+def test_affordance_network_parameters_and_clone():
+    net = AffordanceNetwork(
+        [("Action", "Effect")], {"Action": ["tap", "push"], "Effect": ["moved", "still"]}
+    )
+    data = {"Action": ["tap", "push", "tap", "push"], "Effect": ["still", "moved"] * 2}
+    net.fit(pd.DataFrame(data))
+    copy = clone(net)
+    _same_params(copy, net)
+    with pytest.raises(NotFittedError, match="has no CPTs yet; call fit"):
+        copy._check_fitted()
+    # fitting settings keep the tables; a new prior declares a new, unfitted network
+    assert net.set_params(tol=1e-6, max_iter=5)._is_fitted()
+    assert not net.set_params(prior="k2")._is_fitted() and net.prior == "k2"
+    with pytest.raises(ValueError, match="`prior` must be one of"):
+        net.set_params(prior="flat")
+    assert net.prior == "k2"  # a refused value changes nothing
+    with pytest.raises(ValueError, match="AffordanceNetwork has no parameter 'priors'"):
+        net.set_params(priors="k2")

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from bayes_intent._estimator import Estimator
 from bayes_intent._registry import register
 from bayes_intent._validation import check_positive_int, check_random_state
 from bayes_intent.affordance._data import (
@@ -82,7 +83,7 @@ class ActionChoice(NamedTuple):
     probabilities: xr.DataArray
 
 
-class AffordanceNetwork(EvidenceChecks, NetworkFiles):
+class AffordanceNetwork(EvidenceChecks, NetworkFiles, Estimator):
     """A discrete Bayesian network with Dirichlet posteriors on its CPT columns.
 
     Parameters
@@ -262,6 +263,34 @@ class AffordanceNetwork(EvidenceChecks, NetworkFiles):
         tuple of str
         """
         return tuple(self._names[p] for p in self._par[self._var(node, "node")])
+
+    _fitted_attr = "_tables"
+
+    def set_params(self, **params: Any) -> Self:
+        """Set constructor arguments (scikit-learn convention).
+
+        ``tol`` and ``max_iter`` only affect the next `fit`; changing ``structure``,
+        ``states``, ``prior`` or ``equivalent_sample_size`` declares a new network, so the
+        fitted tables are dropped (call `fit` again).
+
+        Parameters
+        ----------
+        **params
+            New values by name.
+
+        Returns
+        -------
+        self
+        """
+        if not set(params) <= set(self._param_names()):
+            return super().set_params(**params)  # its message names the unknown one
+        # the constructor checks every setting (before anything changes) and derives the
+        # variables from them
+        fresh = type(self)(**(self.get_params(deep=False) | params))
+        super().set_params(**params)
+        if set(params) - {"tol", "max_iter"}:
+            self.__dict__ = fresh.__dict__
+        return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "_tables"):
