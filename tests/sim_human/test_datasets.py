@@ -160,7 +160,7 @@ def test_assembly_channels_and_kinds():
         (lambda: gestures(n_people=0), "`n_people` must be an integer >= 1"),
         (lambda: gestures(gestures=["wave"]), "`gestures` holds unknown names"),
         (lambda: gestures(speeds="slow"), "`speeds` must be a sequence"),
-        (lambda: gestures(random_state=-1), "`seed` must be a non-negative integer"),
+        (lambda: gestures(random_state=-1), "`random_state` must be a non-negative integer"),
         (lambda: gesture_sequences(scenes=["dance"]), "`scenes` holds unknown names"),
         (lambda: gesture_sequences(p_non_gesture=2), "`p_non_gesture` must be a probability"),
         (lambda: teleop_reach(n_days=0), "`n_days` must be an integer >= 1"),
