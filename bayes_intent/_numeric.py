@@ -1,32 +1,33 @@
-"""Small numeric helpers shared by the packages (no validation, arrays in and out)."""
+"""Small numerical helpers shared by every layer."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
 __all__ = ["safe_log"]
 
 
-def safe_log(p: np.ndarray) -> np.ndarray:
-    """Elementwise natural log with ``log(0) = -inf`` and no divide-by-zero warning.
+def safe_log(p: Any) -> np.ndarray:
+    """Elementwise log as a new float64 array, with ``log(0) = -inf`` and no warning.
 
-    Probabilities that are exactly 0 are structural zeros to the kernels, so their log is
-    meant to be -inf; a warning would only be noise.
+    Probabilities that are structurally zero (forbidden transitions, impossible starts) are
+    common, so their ``-inf`` is the answer, not a numerical accident.
 
     Parameters
     ----------
-    p : ndarray
-        Non-negative values (probabilities, weights).
+    p : array-like
+        Non-negative values.
 
     Returns
     -------
-    ndarray
-        ``np.log(p)``, of the same shape.
+    ndarray of float64, C-contiguous, the shape of `p`
 
     Examples
     --------
-    >>> safe_log(np.array([1.0, 0.0]))
-    array([  0., -inf])
+    >>> safe_log([1.0, 0.0]).tolist()
+    [0.0, -inf]
     """
     with np.errstate(divide="ignore"):
-        return np.log(p)
+        return np.ascontiguousarray(np.log(np.asarray(p, dtype=np.float64)))

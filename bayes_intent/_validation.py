@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 import numbers
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "UNSET",
     "check_random_state",
+    "renamed_argument",
     "check_positive_int",
+    "COVARIANCE_TYPES",
+    "check_covariance_type",
     "check_sequences",
+    "split_sequences",
+    "split_frame_labels",
     "check_stochastic",
     "bounds_from_lengths",
     "as_real_array",
@@ -20,8 +27,6 @@ __all__ = [
     "check_probability",
     "check_positive_array",
     "check_scale",
-    "check_covariance_type",
-    "COVARIANCE_TYPES",
     "SCALE_LIMITS",
 ]
 
@@ -56,6 +61,48 @@ def check_random_state(random_state: Any, name: str = "random_state") -> np.rand
         f"{type(random_state).__name__} {random_state!r}. The global numpy random state is never "
         "used: pass a seed for reproducible results"
     )
+
+
+class _Unset:
+    def __repr__(self) -> str:
+        return "<unset>"
+
+
+UNSET: Any = _Unset()
+"""Default of a deprecated keyword: not given."""
+
+
+def renamed_argument(
+    new_value: Any, old_value: Any, old: str, new: str, func: str, stacklevel: int = 3
+) -> Any:
+    """The value in force when keyword ``old`` of ``func`` was renamed ``new``.
+
+    The old keyword still works (it wins over the new one) but warns `FutureWarning`.
+
+    Parameters
+    ----------
+    new_value : object
+        The value of the new keyword.
+    old_value : object
+        The value of the old keyword, `UNSET` when not given.
+    old, new, func : str
+        The keywords' and the function's names, for the warning.
+    stacklevel : int, default 3
+        Of the warning: 3 points at the caller of the function that calls this one.
+
+    Returns
+    -------
+    object
+    """
+    if old_value is UNSET:
+        return new_value
+    warnings.warn(
+        f"`{old}` of {func} is renamed `{new}` (the name the whole package uses); pass "
+        f"{new}={old_value!r}. `{old}=` will stop working in a later version",
+        FutureWarning,
+        stacklevel=stacklevel,
+    )
+    return old_value
 
 
 def check_positive_int(value: Any, name: str, minimum: int = 1) -> int:
@@ -296,6 +343,113 @@ def check_sequences(
     return arr, bounds_from_lengths(lens)
 
 
+def split_sequences(
+    X: Any,
+    lengths: Any = None,
+    *,
+    n_features: int | None = None,
+    name: str = "X",
+) -> tuple[list[np.ndarray], bool]:
+    """Validate sequences given as ``(X, lengths)`` or as a list, and return them one by one.
+
+    The input forms of `check_sequences`, for callers that work recording by recording
+    (recognizers, classifiers).
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+    lengths : array-like of int, optional
+        Length of each sequence in a concatenated `X` (None: one sequence).
+    n_features : int, optional
+        Expected number of features.
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    sequences : list of ndarray of shape (n_samples_i, n_features), float64
+    single : bool
+        True when `X` was one sequence given without `lengths`: a recognizer then returns
+        one result rather than a list of them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> seqs, single = split_sequences(np.zeros((5, 2)), [3, 2])
+    >>> [s.shape for s in seqs], single
+    ([(3, 2), (2, 2)], False)
+    >>> split_sequences(np.zeros((4, 1)))[1]
+    True
+    """
+    single = lengths is None and not _is_list_of_sequences(X)
+    arr, bounds = check_sequences(X, lengths, n_features=n_features, name=name)
+    return [arr[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], single
+
+
+def split_frame_labels(
+    frame_labels: Any, sequences: Sequence[np.ndarray], concatenated: bool
+) -> list[Any]:
+    """Frame labels one array per sequence, also when given concatenated like ``(X, lengths)``.
+
+    Parameters
+    ----------
+    frame_labels : list of array-like of shape (n_samples_i,), or array-like of shape (n_samples,)
+    sequences : list of ndarray
+        The sequences the labels belong to (from `split_sequences`).
+    concatenated : bool
+        The sequences came as one array (with or without ``lengths``): one label array of
+        their total length is then split like them; a list of label arrays is kept as is.
+
+    Returns
+    -------
+    list
+        One label array per sequence when split; else ``frame_labels`` as a list (the
+        caller checks each item's shape).
+    """
+    flat = (isinstance(frame_labels, np.ndarray) and frame_labels.ndim == 1) or (
+        isinstance(frame_labels, Sequence)
+        and not isinstance(frame_labels, str)
+        and len(frame_labels) > 0
+        and np.ndim(frame_labels[0]) == 0
+    )
+    if concatenated and flat:
+        labels = np.asarray(frame_labels)
+        total = sum(x.shape[0] for x in sequences)
+        if labels.shape != (total,):
+            raise ValueError(
+                f"`frame_labels` must have one label per frame ({total}); got shape {labels.shape}"
+            )
+        cuts = np.cumsum([x.shape[0] for x in sequences])[:-1]
+        return list(np.split(labels, cuts))
+    if isinstance(frame_labels, str) or not isinstance(frame_labels, Sequence | np.ndarray):
+        raise TypeError(
+            "`frame_labels` must be a list with one label array per sequence; got "
+            f"{type(frame_labels).__name__}"
+        )
+    return list(frame_labels)
+
+
+def check_covariance_type(value: Any, name: str = "covariance_type") -> str:
+    """Return `value` if it is one of `COVARIANCE_TYPES` ("diag" or "full").
+
+    Parameters
+    ----------
+    value : object
+    name : str
+        Argument name used in the message.
+
+    Returns
+    -------
+    str
+    """
+    if not isinstance(value, str) or value not in COVARIANCE_TYPES:
+        raise ValueError(
+            f"`{name}` must be one of {list(COVARIANCE_TYPES)}; got {value!r}. Use "
+            "'diag' for a variance per feature or 'full' for a covariance matrix"
+        )
+    return str(value)
+
+
 def check_stochastic(
     value: Any, name: str, shape: tuple[int, ...], atol: float = 1e-8
 ) -> np.ndarray:
@@ -369,22 +523,6 @@ def check_finite_float(value: Any, name: str) -> float:
     if not np.isfinite(number):
         raise ValueError(f"`{name}` must be a finite number; got {value!r}")
     return number
-
-
-def check_covariance_type(value: Any) -> str:
-    """`value` if it names a covariance shape of `COVARIANCE_TYPES`; ValueError otherwise.
-
-    Examples
-    --------
-    >>> check_covariance_type("full")
-    'full'
-    """
-    if not isinstance(value, str) or value not in COVARIANCE_TYPES:
-        raise ValueError(
-            f"`covariance_type` must be one of {list(COVARIANCE_TYPES)}; got {value!r}. Use "
-            "'diag' for a variance per feature or 'full' for a covariance matrix"
-        )
-    return value
 
 
 def check_positive_float(value: Any, name: str, *, allow_zero: bool = False) -> float:

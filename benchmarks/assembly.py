@@ -44,7 +44,7 @@ def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
 
 
 def assembly_features(rec: Recording) -> np.ndarray:
-    """Smoothed marker position and its velocity, shape (n_frames, 6)."""
+    """Smoothed marker position and its velocity, shape (n_samples, 6)."""
     m = _smooth(rec.data[:, [rec.channels.index(f"marker_{a}") for a in "xyz"]])
     return np.concatenate([m, np.gradient(m, rec.time, axis=0)], 1)
 
@@ -76,7 +76,7 @@ def run(
     """
     from sim.human import assembly
 
-    recs = assembly(seed=seed, progress=False, cache_dir=cache_dir)
+    recs = assembly(random_state=seed, progress=False, cache_dir=cache_dir)
     X = [assembly_features(r) for r in recs]
     wf = np.array([r.meta["workflow"] for r in recs])
     kind = np.array([r.meta["kind"] for r in recs])

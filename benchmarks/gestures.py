@@ -117,7 +117,7 @@ def gesture_features(rec: Recording, object_motion: bool = True) -> np.ndarray:
 
     Returns
     -------
-    ndarray of shape (n_frames, 27), or (n_frames, 25) with ``object_motion=False``
+    ndarray of shape (n_samples, 27), or (n_samples, 25) with ``object_motion=False``
     """
     arm = skeleton_features(rec, ("elbow_right", "wrist_right", "hand_right"), velocities=True)
     hand = _cols(rec, ["hand_right_x", "hand_right_y", "hand_right_z"])
@@ -165,9 +165,9 @@ def rest_path_features(
 
     Parameters
     ----------
-    hand : ndarray of shape (n_frames, 3)
+    hand : ndarray of shape (n_samples, 3)
         Hand positions.
-    target : ndarray of shape (n_frames, 3)
+    target : ndarray of shape (n_samples, 3)
         The object of each frame (e.g. the nearest one).
     up : ndarray of shape (3,)
         Unit vertical axis.
@@ -178,13 +178,13 @@ def rest_path_features(
 
     Returns
     -------
-    ndarray of shape (n_frames, 3)
+    ndarray of shape (n_samples, 3)
     """
     hand = np.asarray(hand, dtype=float)
     target = np.asarray(target, dtype=float)
     if hand.ndim != 2 or hand.shape[1] != 3 or target.shape != hand.shape:
         raise ValueError(
-            f"`hand` and `target` must both have shape (n_frames, 3); got {hand.shape} and "
+            f"`hand` and `target` must both have shape (n_samples, 3); got {hand.shape} and "
             f"{target.shape}"
         )
     if not (np.isfinite(scale) and scale > 0):
@@ -257,7 +257,7 @@ def phase_labels(rec: Recording, split: Sequence[str] = PHASES) -> np.ndarray:
 
     Returns
     -------
-    ndarray of str, shape (n_frames,)
+    ndarray of str, shape (n_samples,)
         ``reach``, ``retract``, ``name#k`` for the gesture proper of the k-th gesture, and
         the recording's own labels elsewhere.
     """
@@ -465,7 +465,11 @@ def run(
     from sim.human import gesture_sequences
 
     recs = gesture_sequences(
-        n_people=n_people, n_sequences=n_sequences, seed=seed, progress=False, cache_dir=cache_dir
+        n_people=n_people,
+        n_sequences=n_sequences,
+        random_state=seed,
+        progress=False,
+        cache_dir=cache_dir,
     )
     n_tested = len(recs)
     person = np.array([r.meta["person_info"]["person_id"] for r in recs])
@@ -477,7 +481,7 @@ def run(
         more = gesture_sequences(
             n_people=extra[1],
             n_sequences=extra[2],
-            seed=extra[0],
+            random_state=extra[0],
             progress=False,
             cache_dir=cache_dir,
         )

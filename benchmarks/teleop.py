@@ -1,6 +1,6 @@
 """Predictive tele-operation: which hand rail is the operator reaching for, and how early?
 
-Data: ``sim.datasets.teleop_reach(n_operators=4, n_days=4, n_trials=14, seed=12)``: four
+Data: ``sim.datasets.teleop_reach(n_operators=4, n_days=4, n_trials=14, random_state=12)``: four
 operators (0 and 2 inexperienced, 1 and 3 experienced), 56 trials each over four days with
 day-to-day drift. The seed and both splits were fixed before any test trial was scored.
 
@@ -216,7 +216,7 @@ def main() -> None:
     args = ap.parse_args()
     warnings.simplefilter("ignore")  # EM convergence notes of the 50-iteration fits
     recs = sim.datasets.teleop_reach(
-        N_OPERATORS, N_DAYS, N_TRIALS, seed=SEED, rate=RATE, progress=False
+        N_OPERATORS, N_DAYS, N_TRIALS, random_state=SEED, rate=RATE, progress=False
     )
     by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
     if args.adapt:

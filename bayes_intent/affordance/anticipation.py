@@ -32,16 +32,16 @@ class Anticipation(NamedTuple):
 
     Attributes
     ----------
-    gesture : xarray.DataArray of shape (n_frames, n_actions)
+    gesture : xarray.DataArray of shape (n_samples, n_actions)
         The recognizer's posterior over actions given the prefix under a uniform prior (the
         normalized prefix likelihoods): the virtual evidence put on the action node. Dims
         ``("time", action)``; coordinate ``time`` is the frame's index in the stream.
-    action : xarray.DataArray of shape (n_frames, n_actions)
+    action : xarray.DataArray of shape (n_samples, n_actions)
         ``p(Action | prefix, features)`` from the network (the recognizer's evidence times the
         network's prior over actions).
-    effect : xarray.DataArray of shape (n_frames, n_effects)
+    effect : xarray.DataArray of shape (n_samples, n_effects)
         ``p(Effect | prefix, features)``: the anticipated effect on the object.
-    intention : xarray.DataArray of shape (n_frames, n_effects)
+    intention : xarray.DataArray of shape (n_samples, n_effects)
         ``p(Intention | prefix, features)``: which effect the person is after (see
         `intention_table`). Dims ``("time", "Intention")`` with the effect's states.
     """
@@ -288,7 +288,7 @@ class AffordanceAnticipator:
             arr = arr.reshape(1, d)
         if arr.ndim != 2 or arr.shape[1] != d:
             raise ValueError(
-                f"`frames` must have shape (n_frames, {d}) (the recognizer's feature count); "
+                f"`frames` must have shape (n_samples, {d}) (the recognizer's feature count); "
                 f"got shape {arr.shape}"
             )
         arr = np.ascontiguousarray(arr, dtype=np.float64)
@@ -327,7 +327,7 @@ class AffordanceAnticipator:
 
         Parameters
         ----------
-        frames : array-like of shape (n_frames, n_features), or (n_features,) for one frame
+        frames : array-like of shape (n_samples, n_features), or (n_features,) for one frame
             The recognizer's features of the next frames (zero frames allowed).
         object_features : mapping of str to label, optional
             Observed states of the target object's feature variables (e.g. ``{"Shape": "box",

@@ -69,7 +69,7 @@ class StrategyUpdate(NamedTuple):
 
     Attributes
     ----------
-    p_wrong : ndarray of shape (n_frames,)
+    p_wrong : ndarray of shape (n_samples,)
         Per frame, the probability that the current action misses its step's requirement.
     flag : StrategyFlag or None
         The flag raised in these frames, if any (at most one per action).
@@ -235,7 +235,7 @@ class StrategyMonitor:
 
         Parameters
         ----------
-        frames : array-like of shape (n_frames, n_features)
+        frames : array-like of shape (n_samples, n_features)
             The recognizer's features.
 
         Returns

@@ -106,11 +106,11 @@ def recognize_all(
 
 
 # ---------------------------------------------------------------------- live replay
-def _frames_from_decisions(n_frames: int, frames: list[int], labels: list[Any]) -> np.ndarray:
+def _frames_from_decisions(n_samples: int, frames: list[int], labels: list[Any]) -> np.ndarray:
     """Each frame takes the last decision at or before it (earlier frames the first)."""
     if not frames:
-        return np.full(n_frames, "", dtype=object)
-    which = np.searchsorted(np.asarray(frames), np.arange(n_frames), side="right") - 1
+        return np.full(n_samples, "", dtype=object)
+    which = np.searchsorted(np.asarray(frames), np.arange(n_samples), side="right") - 1
     return np.asarray(labels, dtype=object)[np.maximum(which, 0)]
 
 

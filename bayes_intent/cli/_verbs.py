@@ -422,7 +422,7 @@ def decompose(args: argparse.Namespace) -> int:
         dec = decompose_task(
             seqs,
             covariance_type=args.covariance,
-            random_seed=args.seed,
+            random_state=args.seed,
             draws=args.draws,
             tune=args.tune,
             chains=args.chains,

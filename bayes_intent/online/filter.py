@@ -15,6 +15,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._estimator import StreamEstimator
 from bayes_intent._numeric import safe_log
 from bayes_intent.hmm import kernels
 from bayes_intent.hmm.base import BaseHMM
@@ -73,7 +74,7 @@ def _model_parts(
     )
 
 
-class OnlineFilter:
+class OnlineFilter(StreamEstimator):
     """Filtered (or fixed-lag smoothed) state posteriors of a stream, updated chunk by chunk.
 
     Parameters

@@ -19,8 +19,8 @@ from typing import Any, Self
 
 import numpy as np
 
+from bayes_intent._estimator import StreamEstimator
 from bayes_intent._numeric import safe_log
-from bayes_intent.exceptions import NotFittedError
 from bayes_intent.network.threshold import reject_by_threshold
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
 from bayes_intent.recognize.classifier import HMMClassifier
@@ -98,7 +98,7 @@ def _margins(joint: np.ndarray, proba: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(gap), 0.0, gap)
 
 
-class WindowClassifier:
+class WindowClassifier(StreamEstimator):
     """Classify the recent past of a stream every few samples.
 
     Parameters
@@ -158,10 +158,7 @@ class WindowClassifier:
             raise TypeError(
                 f"`classifier` must be a fitted HMMClassifier; got {type(classifier).__name__}"
             )
-        if not hasattr(classifier, "models_"):
-            raise NotFittedError(
-                "the HMMClassifier is not fitted yet; call fit(sequences, labels) first"
-            )
+        classifier._check_fitted()
         self.classifier = classifier
         self.hop = _check_int(hop, "hop", 1)
         self.on_invalid = check_on_invalid(on_invalid)

@@ -13,17 +13,22 @@ activity model and the best one labels the frames until the next decision.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent._io import BundleError, write_bundle
+from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._io import BundleError
 from bayes_intent._registry import bundle_parts, load_part, register
-from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
+from bayes_intent._validation import (
+    check_positive_int,
+    check_random_state,
+    check_sequences,
+    split_frame_labels,
+    split_sequences,
+)
 from bayes_intent.data.recording import Recording
-from bayes_intent.exceptions import NotFittedError
 from bayes_intent.features.core import position_force
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
@@ -80,7 +85,7 @@ def decision_ends(n_samples: int, window: int, hop: int) -> np.ndarray:
     return np.arange(first, n_samples + 1, hop, dtype=np.int64)
 
 
-class ActivityRecognizer:
+class ActivityRecognizer(Estimator):
     """Frame-by-frame activity recognition with a shared, MML-sized Gaussian mixture.
 
     Parameters
@@ -170,26 +175,9 @@ class ActivityRecognizer:
         self.reg_covar = reg_covar
         self.random_state = random_state
 
-    _PARAMS = (
-        "n_components",
-        "window",
-        "hop",
-        "increments",
-        "max_components",
-        "covariance_type",
-        "n_iter",
-        "operator_gains",
-        "reg_covar",
-        "random_state",
-    )
-
-    def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Constructor arguments as a dict (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in self._PARAMS}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"ActivityRecognizer({args})"
+    _fitted_attr = "classifier_"
+    _fit_call = "fit(sequences, frame_labels)"
+    _bundle_version = SCHEMA_VERSION
 
     # ------------------------------------------------------------------ inputs
     def _check_settings(self) -> None:
@@ -238,7 +226,7 @@ class ActivityRecognizer:
     def _check_list(sequences: Any) -> list[Any]:
         if isinstance(sequences, Recording | np.ndarray) or not isinstance(sequences, Sequence):
             raise TypeError(
-                "`sequences` must be a list of Recordings or (n_frames_i, n_features) arrays; "
+                "`sequences` must be a list of Recordings or (n_samples_i, n_features) arrays; "
                 f"got {type(sequences).__name__}"
             )
         if len(sequences) == 0:
@@ -266,30 +254,41 @@ class ActivityRecognizer:
         return [np.asarray(lab) for lab in frame_labels]
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, sequences: Sequence[Any], frame_labels: Sequence[Any] | None = None) -> Self:
+    def fit(
+        self, sequences: Any, frame_labels: Sequence[Any] | None = None, lengths: Any = None
+    ) -> Self:
         """Fit the shared mixture, then one transition model per activity.
 
         Parameters
         ----------
-        sequences : list of Recording or array-like of shape (n_frames_i, n_features)
+        sequences : list of Recording or array-like of shape (n_samples_i, n_features), or
+            array-like of shape (n_samples, n_features) with `lengths`
             Recordings give their `bayes_intent.features.position_force` features.
-        frame_labels : list of array-like of shape (n_frames_i,), optional
-            Activity of every frame; defaults to the recordings' ``labels``.
+        frame_labels : list of array-like of shape (n_samples_i,), optional
+            Activity of every frame (one array of shape (n_samples,) for concatenated
+            `sequences`); defaults to the recordings' ``labels``.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `sequences`.
 
         Returns
         -------
         self
         """
         self._check_settings()
-        seqs = self._check_list(sequences)
+        if lengths is not None or isinstance(sequences, np.ndarray):
+            seqs: list[Any] = split_sequences(sequences, lengths, name="sequences")[0]
+            if frame_labels is not None:
+                frame_labels = split_frame_labels(frame_labels, seqs, True)
+        else:
+            seqs = self._check_list(sequences)
         labels = self._frame_labels(seqs, frame_labels)
         streams, stream_labels = [], []
         for i, (x, lab) in enumerate(zip(seqs, labels, strict=True)):
             z = self._features(x, f"sequences[{i}]")
-            n_frames = z.shape[0] + (1 if self.increments else 0)
-            if lab.shape != (n_frames,):
+            n_samples = z.shape[0] + (1 if self.increments else 0)
+            if lab.shape != (n_samples,):
                 raise ValueError(
-                    f"`frame_labels[{i}]` must have shape ({n_frames},) (one label per frame); "
+                    f"`frame_labels[{i}]` must have shape ({n_samples},) (one label per frame); "
                     f"got {lab.shape}"
                 )
             streams.append(z)
@@ -340,12 +339,6 @@ class ActivityRecognizer:
         return self
 
     # ------------------------------------------------------------------ fitted views
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "classifier_"):
-            raise NotFittedError(
-                "this ActivityRecognizer is not fitted yet; call fit(sequences, frame_labels)"
-            )
-
     @property
     def classes_(self) -> np.ndarray:
         """Activity labels, in the order of the class models."""
@@ -382,7 +375,7 @@ class ActivityRecognizer:
 
         Parameters
         ----------
-        X : Recording or array-like of shape (n_frames, n_features)
+        X : Recording or array-like of shape (n_samples, n_features)
 
         Returns
         -------
@@ -414,23 +407,37 @@ class ActivityRecognizer:
         frames = ends - 1 + (1 if self.increments else 0)
         return frames, ll
 
-    def predict(self, X: Any) -> np.ndarray:
+    def predict(self, X: Any, lengths: Any = None) -> np.ndarray | list[np.ndarray]:
         """Activity of every frame, decided causally window by window.
 
         Parameters
         ----------
-        X : Recording or array-like of shape (n_frames, n_features)
+        X : Recording or array-like of shape (n_samples, n_features), or list of them
+            One recording, several concatenated (with `lengths`), or a list of them.
+        lengths : array-like of int, optional
+            Length of each recording in a concatenated `X`.
 
         Returns
         -------
-        ndarray of shape (n_frames,)
+        ndarray of shape (n_samples,), or list of them
             Frame ``t`` gets the decision of the last window ending at or before ``t``;
-            earlier frames get the first decision.
+            earlier frames get the first decision. One array for one recording given
+            without `lengths`, else one per recording.
         """
+        self._check_fitted()
+        if isinstance(X, Recording):
+            return self._predict_one(X)
+        if isinstance(X, list | tuple) and X and all(isinstance(x, Recording) for x in X):
+            return [self._predict_one(x) for x in X]
+        seqs, single = split_sequences(X, lengths)
+        out = [self._predict_one(x) for x in seqs]
+        return out[0] if single else out
+
+    def _predict_one(self, X: Any) -> np.ndarray:
         frames, ll = self.window_log_likelihoods(X)
         decisions = self.classes_[np.argmax(ll + self.classifier_.log_prior_, axis=1)]
-        n_frames = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
-        which = np.searchsorted(frames, np.arange(n_frames), side="right") - 1
+        n_samples = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
+        which = np.searchsorted(frames, np.arange(n_samples), side="right") - 1
         return decisions[np.maximum(which, 0)]
 
     def stream(self) -> Any:
@@ -448,23 +455,8 @@ class ActivityRecognizer:
         return WindowClassifier(self.classifier_, window=self.window, hop=self.hop)
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | os.PathLike[str]) -> os.PathLike[str]:
-        """Save as versioned JSON + .npz; load with `bayes_intent.load`.
-
-        Parameters
-        ----------
-        path : str or path-like
-            File stem.
-
-        Returns
-        -------
-        Path
-            The JSON header's path.
-        """
-        self._check_fitted()
-        params = self.get_params()
-        if not isinstance(params["random_state"], int | None):
-            params["random_state"] = None
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        params = json_params(self)
         mix_meta, mix_arrays = bundle_parts(self.mixture_)
         arrays = {f"mixture.{k}": v for k, v in mix_arrays.items()}
         models_meta = []
@@ -479,9 +471,7 @@ class ActivityRecognizer:
             "mixture": mix_meta,
             "models": models_meta,
         }
-        return write_bundle(
-            path, kind="ActivityRecognizer", version=SCHEMA_VERSION, meta=meta, arrays=arrays
-        )
+        return meta, arrays
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

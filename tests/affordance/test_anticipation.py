@@ -256,11 +256,11 @@ def test_a_recognizer_is_read_through_its_network(net, frames):
 # ---------------------------------------------------------------------- bad input
 def test_frames_of_the_wrong_width(net):
     ant = AffordanceAnticipator(one_state_models(), net)
-    with pytest.raises(ValueError, match=r"`frames` must have shape \(n_frames, 2\)"):
+    with pytest.raises(ValueError, match=r"`frames` must have shape \(n_samples, 2\)"):
         ant.update(np.zeros((3, 3)))
 
 
-def test_nan_frames_change_nothing(net, frames):
+def test_nan_samples_change_nothing(net, frames):
     ant = AffordanceAnticipator(one_state_models(), net)
     ant.update(frames[:2])
     bad = frames[2:5].copy()

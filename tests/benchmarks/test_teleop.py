@@ -11,7 +11,7 @@ from benchmarks.teleop import ONSET_M, _total, event, onset, segment
 
 @pytest.fixture(scope="module")
 def trials():
-    return sim.datasets.teleop_reach(1, 1, 4, seed=3, progress=False)
+    return sim.datasets.teleop_reach(1, 1, 4, random_state=3, progress=False)
 
 
 def test_onset_is_the_first_sample_six_centimetres_out(trials):

@@ -19,8 +19,13 @@ def test_threshold_model_refuses_an_empty_sequence(rng):
     model = ThresholdModel(list(_units(rng).values()))
     X = rng.normal(size=(6, 2))
     assert np.all(np.isfinite(model.score_sequences([X, X[:3]])))
-    with pytest.raises(ValueError, match=r"`sequences\[1\]` must contain at least one sample"):
+    with pytest.raises(ValueError, match=r"`X\[1\]` must contain at least one sample"):
         model.score_sequences([X, X[:0]])
+    # the estimators' signature: (X, lengths) gives the list's scores
+    np.testing.assert_array_equal(
+        model.score_sequences(np.concatenate([X, X[:3]]), [6, 3]),
+        model.score_sequences([X, X[:3]]),
+    )
 
 
 def test_merged_model_decode_refuses_an_empty_input(rng):
@@ -41,7 +46,7 @@ def test_network_decoder_refuses_log_likelihoods_of_the_wrong_width(rng):
     net = compile_network(linear_network(["A", "B"]), _units(rng))
     ll = net.log_likelihood(rng.normal(size=(5, 2)))
     assert net.viterbi_loglik(ll).state_path.shape == (5,)  # a valid call decodes
-    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_frames, 4\)"):
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_samples, 4\)"):
         net.viterbi_loglik(ll[:, :1])
-    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_frames, 4\)"):
+    with pytest.raises(ValueError, match=r"`log_lik` must have shape \(n_samples, 4\)"):
         net.viterbi_loglik(ll[:0])

@@ -7,7 +7,6 @@ from bayes_intent.evaluation import as_events, spotting_scores
 from bayes_intent.hmm.emissions import GaussianEmission
 from bayes_intent.hmm.kernels import reference
 from bayes_intent.network import (
-    GestureSpotter,
     UnitHMM,
     compile_network,
     free_network,
@@ -16,6 +15,7 @@ from bayes_intent.network import (
     merge_units,
     spotting_network,
 )
+from bayes_intent.recognize import GestureSpotter
 
 from .conftest import random_unit
 from .test_decode import brute_force, sample_units
@@ -82,16 +82,22 @@ def test_merged_hmm_equals_compiled_loop_network(rng):
     np.testing.assert_allclose(np.exp(mlt), np.exp(lt), atol=1e-12)
     np.testing.assert_allclose(np.exp(mle), np.exp(le), atol=1e-12)
     # oracle 2: token passing over the network and brute-force path enumeration
-    for n_frames in (4, 6):
-        X = rng.normal(scale=2.0, size=(n_frames, 2))
-        lp, labels = merged.decode(X)
+    for n_samples in (4, 6):
+        X = rng.normal(scale=2.0, size=(n_samples, 2))
+        segs = merged.decode(X)
+        lp = sum(s.score for s in segs)
+        labels = np.concatenate([[s.label] * s.n_samples for s in segs])
         res = net.viterbi(X, insertion_penalty=pen)
         assert np.isclose(lp, res.log_prob)
         np.testing.assert_array_equal(labels, res.frame_labels)
+        # the emission terms of the segments add up to those of the network's path
+        assert np.isclose(
+            sum(s.log_likelihood for s in segs), sum(s.log_likelihood for s in res.segments)
+        )
         scores, _ = brute_force(net, net.log_likelihood(X), net.arc_weights(pen))
         assert np.isclose(lp, scores.max())
         ll = np.ascontiguousarray(merged.emission.log_likelihood(X))
-        total = reference.score(mls, mlt, mle, ll, np.array([0, n_frames], dtype=np.int64))
+        total = reference.score(mls, mlt, mle, ll, np.array([0, n_samples], dtype=np.int64))
         assert np.isclose(total[0], logsumexp(scores))
 
 
