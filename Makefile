@@ -44,8 +44,9 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	"$(VENV)/bin/mypy" bayes_intent sim
 
+# One worker per core, whole test files per worker, so module-scoped fixtures are built once.
 test: $(STAMP) lint typecheck
-	@set +e; "$(VPY)" -m pytest -q; rc=$$?; \
+	@set +e; "$(VPY)" -m pytest -q -n auto --dist loadfile; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests; the suite must not be empty" >&2; exit 1; fi; \
 	exit $$rc
 
