@@ -17,6 +17,7 @@ __all__ = [
     "COVARIANCE_TYPES",
     "check_covariance_type",
     "check_sequences",
+    "split_recordings",
     "split_sequences",
     "split_frame_labels",
     "check_stochastic",
@@ -384,6 +385,35 @@ def split_sequences(
     single = lengths is None and not _is_list_of_sequences(X)
     arr, bounds = check_sequences(X, lengths, n_features=n_features, name=name)
     return [arr[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)], single
+
+
+def split_recordings(
+    X: Any, lengths: Any = None, *, name: str = "X"
+) -> tuple[list[np.ndarray], bool]:
+    """`split_sequences` for recognizers: an empty list is refused as "no recording".
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or list of such arrays
+    lengths : array-like of int, optional
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    sequences : list of ndarray of shape (n_samples_i, n_features), float64
+    single : bool
+        As in `split_sequences`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> split_recordings([np.zeros((3, 2))])[1]
+    False
+    """
+    if isinstance(X, Sequence) and not isinstance(X, str) and not X:
+        raise ValueError(f"`{name}` must hold at least one recording; got an empty list")
+    return split_sequences(X, lengths, name=name)
 
 
 def split_frame_labels(

@@ -14,7 +14,7 @@ import numpy as np
 from bayes_intent._estimator import Estimator
 from bayes_intent._io import BundleError
 from bayes_intent._registry import register
-from bayes_intent._validation import check_random_state, split_frame_labels, split_sequences
+from bayes_intent._validation import check_random_state, split_frame_labels, split_recordings
 from bayes_intent.evaluation.metrics import sample_accuracy
 from bayes_intent.network.compile import CompiledNetwork, Segment
 from bayes_intent.network.garbage import GARBAGE, gmm_garbage, hmm_garbage
@@ -27,12 +27,6 @@ from bayes_intent.network.units import UnitHMM, check_n_features
 __all__ = ["GestureSpotter"]
 
 SCHEMA_VERSION = 1
-
-
-def _recordings(X: Any, lengths: Any, name: str) -> tuple[list[np.ndarray], bool]:
-    if isinstance(X, list | tuple) and not X:
-        raise ValueError(f"`{name}` must hold at least one recording; got an empty list")
-    return split_sequences(X, lengths, name=name)
 
 
 _GARBAGE_KINDS = ("threshold", "gmm", "hmm", None)
@@ -139,7 +133,7 @@ class GestureSpotter(Estimator):
             raise ValueError(
                 f"`garbage` must be one of 'threshold', 'gmm', 'hmm' or None; got {self.garbage!r}"
             )
-        seqs, single = _recordings(sequences, lengths, "sequences")
+        seqs, single = split_recordings(sequences, lengths, name="sequences")
         frame_labels = split_frame_labels(frame_labels, seqs, single or lengths is not None)
         if len(frame_labels) != len(seqs):
             raise ValueError(f"`frame_labels` must give one label array per sequence ({len(seqs)})")
@@ -261,7 +255,7 @@ class GestureSpotter(Estimator):
 
     def _recordings(self, X: Any, lengths: Any) -> tuple[list[np.ndarray], bool]:
         self._check_fitted()
-        seqs, single = _recordings(X, lengths, "X")
+        seqs, single = split_recordings(X, lengths)
         unit = self.units_[self.classes_[0]]
         return [check_n_features(x, unit) for x in seqs], single
 

@@ -19,7 +19,7 @@ from bayes_intent._validation import (
     check_positive_int,
     check_random_state,
     split_frame_labels,
-    split_sequences,
+    split_recordings,
 )
 from bayes_intent.evaluation.metrics import sample_accuracy
 from bayes_intent.network.compile import CompiledNetwork, Segment
@@ -203,14 +203,6 @@ class TaskRecognizer(Estimator):
             )
         return check_random_state(self.random_state)
 
-    @staticmethod
-    def _check_sequences(
-        sequences: Any, lengths: Any = None, name: str = "sequences"
-    ) -> tuple[list[np.ndarray], bool]:
-        if isinstance(sequences, Sequence) and not isinstance(sequences, str) and not sequences:
-            raise ValueError(f"`{name}` must hold at least one recording; got an empty list")
-        return split_sequences(sequences, lengths, name=name)
-
     def _unit_states(self, label: str) -> int:
         return (
             self.silence_states if self.silence and label == self.silence_label else self.n_states
@@ -234,7 +226,7 @@ class TaskRecognizer(Estimator):
         self
         """
         rng = self._check_settings()
-        seqs, single = self._check_sequences(sequences, lengths)
+        seqs, single = split_recordings(sequences, lengths, name="sequences")
         frame_labels = split_frame_labels(frame_labels, seqs, single or lengths is not None)
         auto = isinstance(self.insertion_penalty, str)
         raw_labels = list(frame_labels)
@@ -412,14 +404,14 @@ class TaskRecognizer(Estimator):
 
     # ------------------------------------------------------------------ inference
     def _one(self, X: Any) -> np.ndarray:
-        seqs, _ = self._check_sequences(X, name="X")
+        seqs, _ = split_recordings(X)
         if len(seqs) != 1:
             raise ValueError(f"`X` must be one recording; got a list of {len(seqs)}")
         return check_n_features(seqs[0], next(iter(self.units_.values())))
 
     def _recordings(self, X: Any, lengths: Any) -> tuple[list[np.ndarray], bool]:
         self._check_fitted()
-        seqs, single = self._check_sequences(X, lengths, name="X")
+        seqs, single = split_recordings(X, lengths)
         unit = next(iter(self.units_.values()))
         return [check_n_features(x, unit) for x in seqs], single
 
