@@ -46,7 +46,9 @@ def _dp_data(n: int, seed: int = 0) -> np.ndarray:
 
 def bench_dp(sizes: list[int], draws: int, tune: int, chains: int) -> list[dict]:
     """Sweeps per second and convergence of K for each N."""
-    from bayes_intent.bayes import _arviz, dp_mixture
+    import arviz as az
+
+    from bayes_intent.bayes import dp_mixture
 
     dp_mixture(_dp_data(50), draws=5, tune=5, chains=1, random_state=0)  # compile the kernels
     out = []
@@ -64,8 +66,11 @@ def bench_dp(sizes: list[int], draws: int, tune: int, chains: int) -> list[dict]
         )
         wall = time.perf_counter() - t0
         sweeps = chains * (draws + tune)
-        rh = _arviz.rhat(idata, ["n_occupied", "n_occupied_min"])
-        es = _arviz.ess(idata, ["n_occupied", "n_occupied_min"])
+        counts = idata["posterior"].to_dataset()[["n_occupied", "n_occupied_min"]]
+        with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+            # a constant chain (K never changes) gives R-hat 0/0 = NaN, reported as such
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rh, es = az.rhat(counts), az.ess(counts)
         k_min = np.asarray(idata.posterior["n_occupied_min"]).ravel()
         row = {
             "n": n,

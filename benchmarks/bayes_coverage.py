@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.hmm_model import build_bayesian_hmm
 from bayes_intent.bayes.posterior import convergence_report, sample_posterior
 from bayes_intent.hmm import GaussianHMM
@@ -184,7 +183,7 @@ def run_case(
             **sample_kwargs,
         )
     seconds = time.perf_counter() - t0
-    post = _arviz.posterior_dataset(idata)
+    post = idata["posterior"].to_dataset()
     hits: dict[str, bool] = {}
     intervals: dict[str, list[float]] = {}
     for label, (var, idx, value) in free_truth(case).items():
