@@ -253,12 +253,12 @@ def test_negative_n_iter():
 
 
 def test_gmm_n_mix_is_checked_before_any_work(monkeypatch):
-    from bayes_intent.hmm import GMMHMM, base
+    from bayes_intent.hmm import GMMHMM, training
 
     def no_work(*args, **kwargs):
         raise AssertionError("initialization ran before the settings were checked")
 
-    monkeypatch.setattr(base, "kmeans_assignments", no_work)
+    monkeypatch.setattr(training, "kmeans_assignments", no_work)
     with pytest.raises(ValueError, match="`n_mix` must be an integer >= 1; got -3"):
         GMMHMM(2, n_mix=-3).fit(_two_clusters())
 
