@@ -17,7 +17,7 @@ import numpy as np
 
 from bayes_intent._validation import check_random_state
 
-__all__ = ["Emission", "EMPTY_RELATIVE", "EMPTY_ABSOLUTE"]
+__all__ = ["Emission", "DeclaredFiles", "EMPTY_RELATIVE", "EMPTY_ABSOLUTE"]
 
 #: A state or component whose total posterior weight is below ``EMPTY_RELATIVE`` times the
 #: total weight of the data (or below ``EMPTY_ABSOLUTE``) is "empty" and keeps its parameters.
@@ -442,3 +442,48 @@ def group_rows(labels: np.ndarray, n_groups: int) -> list[np.ndarray]:
     order = np.argsort(labels, kind="stable")
     cuts = np.searchsorted(labels[order], np.arange(1, n_groups))
     return np.split(order, cuts)
+
+
+class DeclaredFiles:
+    """`to_arrays` / `config` / `from_arrays` of an emission, from what it declares.
+
+    A file holds the arrays the constructor takes, in order (`_array_args`), then the
+    settings it takes after them (`_setting_args`); the sizes (`_size_names`) are written
+    for readers of the file. Gaussian families also keep the absolute variance floor learned
+    from the training data (`_saves_floor`), which the constructor cannot know. Put it before
+    `Emission` in the bases.
+    """
+
+    kind: ClassVar[str]
+    _array_args: ClassVar[tuple[str, ...]]
+    _setting_args: ClassVar[tuple[str, ...]] = ()
+    _size_names: ClassVar[tuple[str, ...]] = ("n_states", "n_features")
+    _saves_floor: ClassVar[bool] = False
+    n_features: int
+    variance_floor_: np.ndarray
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The constructor's arrays (copies), and ``variance_floor`` for Gaussian families."""
+        arrays = {name: np.array(getattr(self, name), copy=True) for name in self._array_args}
+        if self._saves_floor:
+            arrays["variance_floor"] = self.variance_floor_.copy()
+        return arrays
+
+    def config(self) -> dict[str, Any]:
+        """Kind, sizes and the constructor's settings (JSON-serializable)."""
+        config: dict[str, Any] = {"kind": self.kind}
+        for name in self._size_names + self._setting_args:
+            config[name] = getattr(self, name)
+        return config
+
+    @classmethod
+    def from_arrays(cls, config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
+        """Rebuild from `config` and `to_arrays` output; ValueError names a missing array."""
+        floor = ("variance_floor",) if cls._saves_floor else ()
+        require_arrays(arrays, cls._array_args + floor, cls.kind)
+        args = [arrays[name] for name in cls._array_args]
+        args += [config[name] for name in cls._setting_args]
+        em = cls(*args)
+        if cls._saves_floor:
+            em.variance_floor_ = check_floor_vector(arrays["variance_floor"], em.n_features)
+        return em

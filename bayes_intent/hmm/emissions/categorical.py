@@ -15,6 +15,7 @@ import numpy as np
 
 from bayes_intent._numeric import safe_log
 from bayes_intent.hmm.emissions.base import (
+    DeclaredFiles,
     Emission,
     as_float_array,
     as_rng,
@@ -22,13 +23,12 @@ from bayes_intent.hmm.emissions.base import (
     check_weights,
     empty_threshold,
     format_indices,
-    require_arrays,
 )
 
 __all__ = ["CategoricalEmission"]
 
 
-class CategoricalEmission(Emission):
+class CategoricalEmission(DeclaredFiles, Emission):
     """Categorical observation distribution per state.
 
     Parameters
@@ -51,6 +51,9 @@ class CategoricalEmission(Emission):
     """
 
     kind = "categorical"
+    # what a file holds (see `DeclaredFiles`)
+    _array_args = ("emissionprob",)
+    _size_names = ("n_states", "n_symbols")
 
     def __init__(self, emissionprob: Any) -> None:
         self.emissionprob = as_float_array("emissionprob", emissionprob)
@@ -164,17 +167,3 @@ class CategoricalEmission(Emission):
             )
         check_finite("emissionprob", self.emissionprob)
         check_weights("emissionprob", self.emissionprob, "state")
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """``emissionprob``."""
-        return {"emissionprob": self.emissionprob.copy()}
-
-    def config(self) -> dict[str, Any]:
-        """Kind and sizes."""
-        return {"kind": self.kind, "n_states": self.n_states, "n_symbols": self.n_symbols}
-
-    @classmethod
-    def from_arrays(cls, config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
-        """Rebuild from `config` and `to_arrays` output."""
-        require_arrays(arrays, ("emissionprob",), cls.kind)
-        return cls(arrays["emissionprob"])

@@ -23,6 +23,7 @@ import numpy as np
 
 from bayes_intent.hmm.emissions import _gaussian as g
 from bayes_intent.hmm.emissions.base import (
+    DeclaredFiles,
     Emission,
     as_float_array,
     as_rng,
@@ -33,13 +34,12 @@ from bayes_intent.hmm.emissions.base import (
     empty_threshold,
     format_indices,
     group_rows,
-    require_arrays,
 )
 
 __all__ = ["GaussianEmission"]
 
 
-class GaussianEmission(Emission):
+class GaussianEmission(DeclaredFiles, Emission):
     """Gaussian observation density per state.
 
     Parameters
@@ -66,6 +66,10 @@ class GaussianEmission(Emission):
     """
 
     kind = "gaussian"
+    # what a file holds (see `DeclaredFiles`)
+    _array_args = ("means", "covars")
+    _setting_args = ("covariance_type", "var_floor")
+    _saves_floor = True
 
     def __init__(
         self,
@@ -225,29 +229,3 @@ class GaussianEmission(Emission):
         check_finite("covars", self.covars)
         g.validate_covariances(self.covars, ct, lambda c: f"state {c}")
         self.variance_floor_ = check_floor_vector(self.variance_floor_, d)
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """``means``, ``covars`` and ``variance_floor``."""
-        return {
-            "means": self.means.copy(),
-            "covars": self.covars.copy(),
-            "variance_floor": self.variance_floor_.copy(),
-        }
-
-    def config(self) -> dict[str, Any]:
-        """Kind, sizes, covariance type and relative floor."""
-        return {
-            "kind": self.kind,
-            "n_states": self.n_states,
-            "n_features": self.n_features,
-            "covariance_type": self.covariance_type,
-            "var_floor": self.var_floor,
-        }
-
-    @classmethod
-    def from_arrays(cls, config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
-        """Rebuild from `config` and `to_arrays` output."""
-        require_arrays(arrays, ("means", "covars", "variance_floor"), cls.kind)
-        em = cls(arrays["means"], arrays["covars"], config["covariance_type"], config["var_floor"])
-        em.variance_floor_ = check_floor_vector(arrays["variance_floor"], em.n_features)
-        return em

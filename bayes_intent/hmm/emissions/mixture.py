@@ -20,6 +20,7 @@ import numpy as np
 
 from bayes_intent.hmm.emissions import _gaussian as g
 from bayes_intent.hmm.emissions.base import (
+    DeclaredFiles,
     Emission,
     as_float_array,
     as_rng,
@@ -31,7 +32,6 @@ from bayes_intent.hmm.emissions.base import (
     empty_threshold,
     format_indices,
     group_rows,
-    require_arrays,
     row_blocks,
 )
 from bayes_intent.hmm.initialization import kmeans_assignments
@@ -53,7 +53,7 @@ def _fmt_pairs(pairs: np.ndarray, limit: int = 10) -> str:
     return "[" + ", ".join(items) + more + "]"
 
 
-class GaussianMixtureEmission(Emission):
+class GaussianMixtureEmission(DeclaredFiles, Emission):
     """Per-state mixture of ``n_mix`` Gaussians.
 
     Parameters
@@ -84,6 +84,11 @@ class GaussianMixtureEmission(Emission):
     """
 
     kind = "gmm"
+    # what a file holds (see `DeclaredFiles`)
+    _array_args = ("weights", "means", "covars")
+    _setting_args = ("covariance_type", "var_floor")
+    _size_names = ("n_states", "n_mix", "n_features")
+    _saves_floor = True
 
     def __init__(
         self,
@@ -403,40 +408,6 @@ class GaussianMixtureEmission(Emission):
         _, flat_cov = self._flat()
         g.validate_covariances(flat_cov, ct, lambda c: f"state {c // m}, component {c % m}")
         self.variance_floor_ = check_floor_vector(self.variance_floor_, d)
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """``weights``, ``means``, ``covars`` and ``variance_floor``."""
-        return {
-            "weights": self.weights.copy(),
-            "means": self.means.copy(),
-            "covars": self.covars.copy(),
-            "variance_floor": self.variance_floor_.copy(),
-        }
-
-    def config(self) -> dict[str, Any]:
-        """Kind, sizes, covariance type and relative floor."""
-        return {
-            "kind": self.kind,
-            "n_states": self.n_states,
-            "n_mix": self.n_mix,
-            "n_features": self.n_features,
-            "covariance_type": self.covariance_type,
-            "var_floor": self.var_floor,
-        }
-
-    @classmethod
-    def from_arrays(cls, config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
-        """Rebuild from `config` and `to_arrays` output."""
-        require_arrays(arrays, ("weights", "means", "covars", "variance_floor"), cls.kind)
-        em = cls(
-            arrays["weights"],
-            arrays["means"],
-            arrays["covars"],
-            config["covariance_type"],
-            config["var_floor"],
-        )
-        em.variance_floor_ = check_floor_vector(arrays["variance_floor"], em.n_features)
-        return em
 
 
 def _sd(cov: np.ndarray, covariance_type: str) -> np.ndarray:

@@ -22,6 +22,7 @@ import numpy as np
 from bayes_intent._numeric import safe_log
 from bayes_intent.hmm.emissions import _gaussian as g
 from bayes_intent.hmm.emissions.base import (
+    DeclaredFiles,
     Emission,
     as_float_array,
     as_rng,
@@ -34,7 +35,6 @@ from bayes_intent.hmm.emissions.base import (
     format_indices,
     group_rows,
     logsumexp,
-    require_arrays,
     row_blocks,
 )
 from bayes_intent.hmm.initialization import kmeans_assignments
@@ -52,7 +52,7 @@ def _bad_entries(bad: np.ndarray, n_mix: int) -> Iterator[tuple[np.ndarray, np.n
         yield t[part], k[part]
 
 
-class TiedMixtureEmission(Emission):
+class TiedMixtureEmission(DeclaredFiles, Emission):
     """Per-state weights over one shared codebook of ``n_mix`` Gaussians.
 
     Parameters
@@ -84,6 +84,11 @@ class TiedMixtureEmission(Emission):
     """
 
     kind = "tied"
+    # what a file holds (see `DeclaredFiles`)
+    _array_args = ("weights", "means", "covars")
+    _setting_args = ("covariance_type", "var_floor")
+    _size_names = ("n_states", "n_mix", "n_features")
+    _saves_floor = True
 
     def __init__(
         self,
@@ -332,37 +337,3 @@ class TiedMixtureEmission(Emission):
         check_weights("weights", self.weights, "state")
         g.validate_covariances(self.covars, ct, lambda c: f"component {c}")
         self.variance_floor_ = check_floor_vector(self.variance_floor_, d)
-
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """``weights``, ``means``, ``covars`` and ``variance_floor``."""
-        return {
-            "weights": self.weights.copy(),
-            "means": self.means.copy(),
-            "covars": self.covars.copy(),
-            "variance_floor": self.variance_floor_.copy(),
-        }
-
-    def config(self) -> dict[str, Any]:
-        """Kind, sizes, covariance type and relative floor."""
-        return {
-            "kind": self.kind,
-            "n_states": self.n_states,
-            "n_mix": self.n_mix,
-            "n_features": self.n_features,
-            "covariance_type": self.covariance_type,
-            "var_floor": self.var_floor,
-        }
-
-    @classmethod
-    def from_arrays(cls, config: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
-        """Rebuild from `config` and `to_arrays` output."""
-        require_arrays(arrays, ("weights", "means", "covars", "variance_floor"), cls.kind)
-        em = cls(
-            arrays["weights"],
-            arrays["means"],
-            arrays["covars"],
-            config["covariance_type"],
-            config["var_floor"],
-        )
-        em.variance_floor_ = check_floor_vector(arrays["variance_floor"], em.n_features)
-        return em
