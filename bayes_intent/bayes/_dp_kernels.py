@@ -23,6 +23,7 @@ updates cannot accumulate.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -32,6 +33,14 @@ NIW = 1
 NIG = 2
 
 _LOG_2PI = math.log(2.0 * math.pi)
+
+# The kernels pass these two records instead of sixteen loose arguments (numba compiles
+# named tuples of arrays and scalars as plain structs; the fields are read, never copied).
+#: The conjugate family and its prior, as `gibbs_sweep` documents them.
+Prior = namedtuple("Prior", ["family", "lam0", "lam", "psi0", "b0", "kappa0", "nu0", "a0"])
+#: Per-slot statistics (count, sum, sum of outer products) and the cached predictive
+#: parameters computed from them (location, Cholesky factor, log constant, degrees of freedom).
+Clusters = namedtuple("Clusters", ["counts", "sx", "sxx", "loc", "chol", "const", "df"])
 
 
 @njit(cache=True, nogil=True)
@@ -60,10 +69,10 @@ def _cholesky_lower(a):
 
 
 @njit(cache=True, nogil=True)
-def _update_cache(
-    k, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-):
+def _update_cache(k, prior, cl):
     """Refresh the predictive density parameters of cluster ``k`` from its statistics."""
+    family, lam0, lam, psi0, b0, kappa0, nu0, a0 = prior
+    counts, sx, sxx, loc, chol, const, df = cl
     d = sx.shape[1]
     n = counts[k]
     if family == KNOWN:
@@ -124,8 +133,9 @@ def _update_cache(
 
 
 @njit(cache=True, nogil=True)
-def _pred_logpdf(x, k, family, loc, chol, const, df, work):
+def _pred_logpdf(x, k, family, cl, work):
     """Log predictive density of ``x`` under cluster ``k`` (cached parameters)."""
+    loc, chol, const, df = cl.loc, cl.chol, cl.const, cl.df
     d = x.shape[0]
     # forward substitution: chol[k] @ y = x - loc[k]
     q = 0.0
@@ -212,10 +222,10 @@ def gibbs_sweep(
     chol = np.zeros((n_slots, d, d))
     const = np.zeros(n_slots)
     df = np.zeros(n_slots)
+    prior = Prior(family, lam0, lam, psi0, b0, kappa0, nu0, a0)
+    cl = Clusters(counts, sx, sxx, loc, chol, const, df)
     for k in range(n_slots):
-        _update_cache(
-            k, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-        )
+        _update_cache(k, prior, cl)
     logw = np.empty(n_slots)
     work = np.empty(d)
     log_alpha = math.log(alpha)
@@ -224,22 +234,18 @@ def gibbs_sweep(
         x = X[i]
         old = z[i]
         _move(X, i, old, -1.0, counts, sx, sxx)
-        _update_cache(
-            old, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-        )
+        _update_cache(old, prior, cl)
         empty = -1
         top = -np.inf
         for k in range(n_slots):
             if counts[k] > 0.5:
-                logw[k] = math.log(counts[k]) + _pred_logpdf(
-                    x, k, family, loc, chol, const, df, work
-                )
+                logw[k] = math.log(counts[k]) + _pred_logpdf(x, k, family, cl, work)
             else:
                 logw[k] = -np.inf
                 if empty < 0:
                     empty = k
         if empty >= 0:
-            logw[empty] = log_alpha + _pred_logpdf(x, empty, family, loc, chol, const, df, work)
+            logw[empty] = log_alpha + _pred_logpdf(x, empty, family, cl, work)
         else:
             capped += 1
         for k in range(n_slots):
@@ -260,9 +266,7 @@ def gibbs_sweep(
                     break
         z[i] = new
         _move(X, i, new, 1.0, counts, sx, sxx)
-        _update_cache(
-            new, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-        )
+        _update_cache(new, prior, cl)
     return capped
 
 
@@ -290,10 +294,9 @@ def predictive_logpdf(x, Xc, family, lam0, lam, psi0, b0, kappa0, nu0, a0):
     chol = np.zeros((1, d, d))
     const = np.zeros(1)
     df = np.zeros(1)
-    _update_cache(
-        0, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-    )
-    return _pred_logpdf(x, 0, family, loc, chol, const, df, np.empty(d))
+    cl = Clusters(counts, sx, sxx, loc, chol, const, df)
+    _update_cache(0, Prior(family, lam0, lam, psi0, b0, kappa0, nu0, a0), cl)
+    return _pred_logpdf(x, 0, family, cl, np.empty(d))
 
 
 @njit(cache=True, nogil=True)
@@ -352,33 +355,11 @@ def binder_losses(assignments, coassign):
 
 
 @njit(cache=True, nogil=True)
-def _seq_add(
-    X,
-    i,
-    slot,
-    family,
-    counts,
-    sx,
-    sxx,
-    lam0,
-    lam,
-    psi0,
-    b0,
-    kappa0,
-    nu0,
-    a0,
-    loc,
-    chol,
-    const,
-    df,
-    work,
-):
+def _seq_add(X, i, slot, prior, cl, work):
     """Add row ``i`` to scratch ``slot``; return its predictive log density before the add."""
-    lp = _pred_logpdf(X[i], slot, family, loc, chol, const, df, work)
-    _move(X, i, slot, 1.0, counts, sx, sxx)
-    _update_cache(
-        slot, family, counts, sx, sxx, lam0, lam, psi0, b0, kappa0, nu0, a0, loc, chol, const, df
-    )
+    lp = _pred_logpdf(X[i], slot, prior.family, cl, work)
+    _move(X, i, slot, 1.0, cl.counts, cl.sx, cl.sxx)
+    _update_cache(slot, prior, cl)
     return lp
 
 
@@ -428,6 +409,8 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
     chol = np.zeros((3, d, d))
     const = np.zeros(3)
     df = np.zeros(3)
+    prior = Prior(family, lam0, lam, psi0, b0, kappa0, nu0, a0)
+    cl = Clusters(counts, sx, sxx, loc, chol, const, df)
     work = np.empty(d)
     members = np.empty(n, dtype=np.int64)
     side = np.empty(n, dtype=np.int64)
@@ -469,114 +452,17 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
         sx[:] = 0.0
         sxx[:] = 0.0
         for s in range(3):
-            _update_cache(
-                s,
-                family,
-                counts,
-                sx,
-                sxx,
-                lam0,
-                lam,
-                psi0,
-                b0,
-                kappa0,
-                nu0,
-                a0,
-                loc,
-                chol,
-                const,
-                df,
-            )
+            _update_cache(s, prior, cl)
         log_m = np.zeros(3)
-        log_m[0] = _seq_add(
-            X,
-            i,
-            0,
-            family,
-            counts,
-            sx,
-            sxx,
-            lam0,
-            lam,
-            psi0,
-            b0,
-            kappa0,
-            nu0,
-            a0,
-            loc,
-            chol,
-            const,
-            df,
-            work,
-        )
-        log_m[1] = _seq_add(
-            X,
-            j,
-            1,
-            family,
-            counts,
-            sx,
-            sxx,
-            lam0,
-            lam,
-            psi0,
-            b0,
-            kappa0,
-            nu0,
-            a0,
-            loc,
-            chol,
-            const,
-            df,
-            work,
-        )
-        log_m[2] = _seq_add(
-            X,
-            i,
-            2,
-            family,
-            counts,
-            sx,
-            sxx,
-            lam0,
-            lam,
-            psi0,
-            b0,
-            kappa0,
-            nu0,
-            a0,
-            loc,
-            chol,
-            const,
-            df,
-            work,
-        )
-        log_m[2] += _seq_add(
-            X,
-            j,
-            2,
-            family,
-            counts,
-            sx,
-            sxx,
-            lam0,
-            lam,
-            psi0,
-            b0,
-            kappa0,
-            nu0,
-            a0,
-            loc,
-            chol,
-            const,
-            df,
-            work,
-        )
+        log_m[0] = _seq_add(X, i, 0, prior, cl, work)
+        log_m[1] = _seq_add(X, j, 1, prior, cl, work)
+        log_m[2] = _seq_add(X, i, 2, prior, cl, work)
+        log_m[2] += _seq_add(X, j, 2, prior, cl, work)
         log_q = 0.0  # log probability of the (proposed or reverse) split allocation
         for a in range(m):
             r = members[a]
-            l0 = math.log(counts[0]) + _pred_logpdf(X[r], 0, family, loc, chol, const, df, work)
-            l1 = math.log(counts[1]) + _pred_logpdf(X[r], 1, family, loc, chol, const, df, work)
+            l0 = math.log(counts[0]) + _pred_logpdf(X[r], 0, family, cl, work)
+            l1 = math.log(counts[1]) + _pred_logpdf(X[r], 1, family, cl, work)
             top = max(l0, l1)
             p0 = math.exp(l0 - top) / (math.exp(l0 - top) + math.exp(l1 - top))
             if ci == cj:
@@ -585,48 +471,8 @@ def split_merge(X, z, n_slots, family, lam0, lam, psi0, b0, kappa0, nu0, a0, alp
                 s = 0 if z[r] == ci else 1
             log_q += math.log(p0) if s == 0 else math.log1p(-p0)
             side[a] = s
-            log_m[s] += _seq_add(
-                X,
-                r,
-                s,
-                family,
-                counts,
-                sx,
-                sxx,
-                lam0,
-                lam,
-                psi0,
-                b0,
-                kappa0,
-                nu0,
-                a0,
-                loc,
-                chol,
-                const,
-                df,
-                work,
-            )
-            log_m[2] += _seq_add(
-                X,
-                r,
-                2,
-                family,
-                counts,
-                sx,
-                sxx,
-                lam0,
-                lam,
-                psi0,
-                b0,
-                kappa0,
-                nu0,
-                a0,
-                loc,
-                chol,
-                const,
-                df,
-                work,
-            )
+            log_m[s] += _seq_add(X, r, s, prior, cl, work)
+            log_m[2] += _seq_add(X, r, 2, prior, cl, work)
         n0, n1 = counts[0], counts[1]
         log_split = log_alpha + math.lgamma(n0) + math.lgamma(n1) + log_m[0] + log_m[1]
         log_merge = math.lgamma(n0 + n1) + log_m[2]
