@@ -14,7 +14,7 @@ Two fitting procedures for a mixture of Gaussians, both as module-level function
   configuration with the shortest message length is kept.
 
 Log-densities come from the compiled Gaussian kernels of
-`bayes_intent.hmm.emissions._gaussian` (the ones every HMM emission uses). Covariances are
+`bayes_intent.hmm.emissions.gaussian_bank` (the ones every HMM emission uses). Covariances are
 floored by adding a per-feature ``floor`` to their diagonal after every update (see
 `GaussianMixture`'s ``reg_covar``).
 """
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.hmm.emissions.base import empty_threshold, logsumexp
 
 __all__ = [

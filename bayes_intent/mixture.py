@@ -24,7 +24,7 @@ from bayes_intent._io import BundleError
 from bayes_intent._registry import register
 from bayes_intent._validation import check_positive_int, check_random_state, check_sequences
 from bayes_intent.exceptions import ConvergenceWarning
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.hmm.emissions.base import logsumexp
 from bayes_intent.hmm.initialization import kmeans_assignments
 

@@ -10,7 +10,7 @@ import bayes_intent
 from bayes_intent import _mixture_em as mx
 from bayes_intent._io import BundleError
 from bayes_intent.exceptions import ConvergenceWarning, NotFittedError
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.mixture import GaussianMixture
 
 sklearn_mixture = pytest.importorskip("sklearn.mixture")

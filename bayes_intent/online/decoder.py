@@ -18,12 +18,12 @@ import numpy as np
 
 from bayes_intent._estimator import StreamEstimator
 from bayes_intent.hmm.emissions import GaussianEmission, GaussianMixtureEmission
-from bayes_intent.hmm.emissions import _density_kernels as dk
-from bayes_intent.hmm.emissions._gaussian import (
+from bayes_intent.hmm.emissions.gaussian_bank import (
     bank_arrays,
     log_density_bank,
     mixture_log_likelihood,
 )
+from bayes_intent.hmm.kernels import density as dk
 from bayes_intent.network._decode import (
     network_finish,
     network_trace,

@@ -1,6 +1,6 @@
 """The compiled diagonal-Gaussian kernels and the estimator's E-step buffers.
 
-`_density_kernels.diag_bank` (explicit vectors over the components) is checked against a scalar
+`hmm.kernels.density.diag_bank` (explicit vectors over the components) is checked against a scalar
 loop doing the same operations (bit for bit) and against scipy; `diag_moments` against a
 NumPy matrix product, exact sums (``math.fsum`` per entry) and scikit-learn's Gaussian
 M-step; the EM changes around them (pooled posteriors, the skipped path search) against
@@ -18,9 +18,9 @@ from sklearn.mixture._gaussian_mixture import _estimate_gaussian_parameters
 
 from bayes_intent.hmm import GaussianHMM, kernels
 from bayes_intent.hmm.emissions import GaussianEmission
-from bayes_intent.hmm.emissions import _density_kernels as dk
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.hmm.kernels import buffers
+from bayes_intent.hmm.kernels import density as dk
 
 SEED = 20260613
 

@@ -24,7 +24,7 @@ from bayes_intent.hmm.emissions import (
     TiedMixtureEmission,
     emission_from_arrays,
 )
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.hmm.emissions.base import logsumexp, logsumexp_middle
 
 SEED = 20240611

@@ -20,7 +20,7 @@ from typing import Any, Self
 import numpy as np
 
 from bayes_intent._numeric import safe_log
-from bayes_intent.hmm.emissions import _gaussian as g
+from bayes_intent.hmm.emissions import gaussian_bank as g
 from bayes_intent.hmm.emissions.base import (
     DeclaredFiles,
     Emission,

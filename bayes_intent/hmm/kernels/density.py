@@ -21,7 +21,7 @@ accumulator is loaded and stored once per four rows; partial sums over blocks of
 keep the rounding at the level of a blocked matrix product.
 
 Mixtures are reduced per state with a log-sum-exp whose exponentials and logarithms are
-`_exp_nonpos` and `_log_pos`, polynomial versions accurate to about one rounding that the
+`simd.primitives.fexp` and `_log_pos`, polynomial versions accurate to about one rounding that the
 compiler vectorizes (numba's ``np.exp`` / ``np.log`` in a loop are scalar libm calls, several
 times slower). No fast-math anywhere: ``-inf`` (zero mixture weights) and NaN inputs pass
 through exactly.
@@ -32,22 +32,32 @@ Callers pass C-contiguous float64 arrays; nothing here validates. The public ker
 the GIL (they only touch their arguments and their own scratch), so threads evaluating
 different models run in parallel.
 
-Numba caches each function keyed on this file; after editing it, delete this package's
-``__pycache__/_density_kernels*.nbi`` / ``.nbc`` files if results look stale.
+The vector types, pointer and splat helpers, the bit casts and the scalar ``exp`` are the
+HMM kernels' own (`simd.primitives`), so both kinds of kernel round the same way. Numba
+caches each function keyed on this file; after editing it or the primitives, delete this
+package's ``__pycache__/density*.nbi`` / ``.nbc`` files if results look stale.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
-from numba.extending import intrinsic as _numba_intrinsic
 
-# Typed as Any: mypy reads the decorated function's signature with `typingctx` first.
-intrinsic: Any = _numba_intrinsic
+from bayes_intent.hmm.kernels.simd.primitives import (
+    _I32,
+    _I64,
+    _VD,
+    _VI,
+    _splat,
+    _splat_i64,
+    _vptr,
+    fexp,
+    intrinsic,
+)
+from bayes_intent.hmm.kernels.simd.primitives import VW as _W
+from bayes_intent.hmm.kernels.simd.primitives import _i64_as_f64 as _bits_to_f64
 
 __all__ = [
     "diag_bank",
@@ -62,22 +72,8 @@ __all__ = [
 _B = 64
 """Rows per block (the vector loop length)."""
 
-_LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
-_EXP_MIN = -708.0
-"""Below this ``exp`` is returned as exactly 0 (``exp(-708)`` is still a normal number)."""
-
-
-@intrinsic
-def _bits_to_f64(typingctx, bits):  # type: ignore[no-untyped-def]  # noqa: ANN001, ANN202, ARG001
-    """Reinterpret an int64 as the float64 with the same bits."""
-    sig = types.float64(types.int64)
-
-    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202, ARG001
-        return builder.bitcast(args[0], ir.DoubleType())
-
-    return sig, codegen
 
 
 @intrinsic
@@ -122,37 +118,6 @@ def _log_pos(x: float) -> float:
     if x > 0.0:
         return v
     return -np.inf if x == 0.0 else x - x
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _exp_nonpos(x: float) -> float:
-    """``exp(x)`` for ``x <= 0`` (``-inf`` allowed), relative error below 3e-16.
-
-    ``exp(x) = 2**n exp(r)`` with ``n = round(x / ln 2)``, ``|r| <= ln(2) / 2`` (ln 2 split
-    in two parts so ``n ln 2`` is exact) and the degree-13 Taylor polynomial of ``exp(r)``.
-    Arguments below ``_EXP_MIN`` give exactly 0, and so does NaN (callers keep NaN in the
-    log-sum-exp's shift, see `_mixture_reduce`).
-    """
-    xc = max(x, _EXP_MIN)
-    n = np.floor(xc * _LOG2E + 0.5)
-    r = (xc - n * _LN2_HI) - n * _LN2_LO
-    p = 1.0 / 6227020800.0
-    p = p * r + 1.0 / 479001600.0
-    p = p * r + 1.0 / 39916800.0
-    p = p * r + 1.0 / 3628800.0
-    p = p * r + 1.0 / 362880.0
-    p = p * r + 1.0 / 40320.0
-    p = p * r + 1.0 / 5040.0
-    p = p * r + 1.0 / 720.0
-    p = p * r + 1.0 / 120.0
-    p = p * r + 1.0 / 24.0
-    p = p * r + 1.0 / 6.0
-    p = p * r + 0.5
-    p = p * r + 1.0
-    p = p * r + 1.0
-    v = p * _bits_to_f64((np.int64(n) + 1023) << 52)
-    # one select, no branch: the compiler keeps the loop vectorized
-    return v if x >= _EXP_MIN else 0.0
 
 
 # ---------------------------------------------------------------------------------------
@@ -283,7 +248,7 @@ def _mixture_reduce(
             tot[b] = 0.0
         for m in range(n_mix):
             for b in range(_B):
-                e = _exp_nonpos(acc[c0 + m, b] - top[b])
+                e = fexp(acc[c0 + m, b] - top[b])
                 acc[c0 + m, b] = e
                 tot[b] += e
         for b in range(nb):
@@ -299,28 +264,10 @@ def _mixture_reduce(
 # ---------------------------------------------------------------------------------------
 # diagonal log-densities row by row in explicit vectors (for `diag_bank`)
 
-_W = 8
-"""Doubles per vector (one 512-bit register; narrower targets split it)."""
-
-_F64 = ir.DoubleType()
-_I32 = ir.IntType(32)
-_I64 = ir.IntType(64)
-_VD = ir.VectorType(_F64, _W)
-_VI = ir.VectorType(_I64, _W)
 _ROWS = 4
 """Rows evaluated together (they share every parameter load)."""
 _GROUP = 4
 """Component vectors per pass over the rows' features (16 accumulators in registers)."""
-
-
-def _vptr(builder: ir.IRBuilder, base: ir.Value, offset: ir.Value) -> ir.Value:
-    return builder.bitcast(builder.gep(base, [offset], inbounds=True), _VD.as_pointer())
-
-
-def _splat(builder: ir.IRBuilder, value: ir.Value, vty: ir.VectorType) -> ir.Value:
-    v = builder.insert_element(ir.Constant(vty, ir.Undefined), value, _I32(0))
-    zeros = ir.Constant(ir.VectorType(_I32, _W), [0] * _W)
-    return builder.shuffle_vector(v, ir.Constant(vty, ir.Undefined), zeros)
 
 
 def _emit_row_group(
@@ -348,7 +295,7 @@ def _emit_row_group(
             builder.store(c, acc[i])
     with cgutils.for_range(builder, d) as loop:
         xs = [
-            _splat(builder, builder.load(builder.gep(xrow, [loop.index], inbounds=True)), _VD)
+            _splat(builder, builder.load(builder.gep(xrow, [loop.index], inbounds=True)))
             for xrow, _ in rows
         ]
         at_row = builder.mul(loop.index, kp)
@@ -369,7 +316,7 @@ def _emit_row_group(
     )
     lanes = ir.Constant(_VI, list(range(_W)))
     for i, off in enumerate(offs):
-        mask = builder.icmp_signed("<", lanes, _splat(builder, builder.sub(k, off), _VI))
+        mask = builder.icmp_signed("<", lanes, _splat_i64(builder, builder.sub(k, off)))
         for (_, orow), acc in zip(rows, accs, strict=True):
             builder.call(store, [builder.load(acc[i]), _vptr(builder, orow, off), _I32(8), mask])
 
@@ -656,7 +603,7 @@ def diag_moments(X: np.ndarray, resp: np.ndarray, shift: np.ndarray, acc: np.nda
     resp : ndarray of shape (n_samples, n_comp)
         Weights of every row for every component.
     shift : ndarray of shape (n_features,)
-        Reference point (see `_gaussian`).
+        Reference point (see `emissions.gaussian_bank`).
     acc : ndarray of shape (2 * n_features + 1, n_comp)
         Accumulated in place: rows ``j < D`` get ``sum_t r_tc (x_tj - s_j)^2``, rows
         ``D + j`` get ``sum_t r_tc (x_tj - s_j)`` and row ``2 D`` gets ``sum_t r_tc``.

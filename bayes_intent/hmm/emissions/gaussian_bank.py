@@ -2,7 +2,7 @@
 
 Every family flattens its Gaussians into one bank (states, state x component, or codebook)
 and uses these pure functions: log-densities and per-state mixture log-sum-exps through the
-compiled kernels of `_density_kernels` (with a NumPy reference kept for tests), weighted
+compiled kernels of `hmm.kernels.density` (with a NumPy reference kept for tests), weighted
 sufficient statistics as matrix products, closed-form estimates, variance floors, sampling
 and parameter checks.
 
@@ -19,8 +19,8 @@ from collections.abc import Callable
 import numpy as np
 
 from bayes_intent._validation import COVARIANCE_TYPES, check_covariance_type
-from bayes_intent.hmm.emissions import _density_kernels as dk
 from bayes_intent.hmm.emissions.base import row_blocks
+from bayes_intent.hmm.kernels import density as dk
 
 __all__ = [
     "COVARIANCE_TYPES",
@@ -86,7 +86,7 @@ def bank_arrays(
     covariance_type: str,
     log_weights: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-component arrays the compiled kernels read (see `_density_kernels`).
+    """Per-component arrays the compiled kernels read (see `hmm.kernels.density`).
 
     Parameters
     ----------
@@ -370,7 +370,7 @@ def weighted_moments(
     """Packed moments ``resp.T @ [quadratic terms, x, 1]`` of ``x - shift`` (see `_design`).
 
     Additive over row blocks; `unpack_moments` turns the sum into `weighted_stats` form.
-    Diagonal moments come from the compiled `_density_kernels.diag_moments` (one pass over
+    Diagonal moments come from the compiled `hmm.kernels.density.diag_moments` (one pass over
     the rows, no design matrix); full ones from matrix products with `_design` rows.
 
     Parameters
