@@ -13,7 +13,17 @@ on the other workers only; with k-fold every negative is scored by every fold's 
 Features: the marker position and velocity (smoothed), standardized on the training folds.
 The number of states was chosen on a development data set of another seed.
 
-Run ``python -m benchmarks.assembly`` (well under a minute).
+``--protocol published`` follows the published experiment instead: the glove's five
+pressures and the marker position, only the relevant (holding) segments of each recording
+(`bayes_intent.features.pressure_segments`, joined into one sequence per recording), one
+`GMMHMM` of 4 left-right states × 8 mixtures with k-means starts per workflow, and
+``HMMClassifier(rejection="threshold", margin="auto")``: the margin is calibrated inside
+`fit` on the training workers' positives only (leave one sequence out, 95 % of them
+accepted), leave one worker out as above. Development seed 1 (where the protocol was tried),
+test seed 2027 (chosen before it was run, run once).
+
+Run ``python -m benchmarks.assembly`` (well under a minute; the published protocol about
+8 minutes on 2 loaded cores).
 """
 
 from __future__ import annotations
@@ -28,9 +38,11 @@ from typing import Any
 import numpy as np
 
 from bayes_intent.data import Recording
-from bayes_intent.hmm import kernels
+from bayes_intent.features import pressure_segments
+from bayes_intent.hmm import GMMHMM, kernels
 from bayes_intent.network import ThresholdModel, reject_by_threshold, train_unit
 from bayes_intent.network.units import UnitHMM
+from bayes_intent.recognize import HMMClassifier
 
 WORKFLOWS = ("stack", "side_by_side")
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
@@ -47,6 +59,12 @@ def assembly_features(rec: Recording) -> np.ndarray:
     """Smoothed marker position and its velocity, shape (n_samples, 6)."""
     m = _smooth(rec.data[:, [rec.channels.index(f"marker_{a}") for a in "xyz"]])
     return np.concatenate([m, np.gradient(m, rec.time, axis=0)], 1)
+
+
+def published_features(rec: Recording) -> np.ndarray:
+    """The relevant (holding) segments' pressures and marker position, joined, shape (n, 8)."""
+    segments, _ = pressure_segments(rec)
+    return np.concatenate(segments)
 
 
 def unit_log_likelihood(unit: UnitHMM, X: np.ndarray) -> float:
@@ -77,6 +95,8 @@ def run(
     from sim.human import assembly
 
     recs = assembly(random_state=seed, progress=False, cache_dir=cache_dir)
+    if protocol == "published":
+        return run_published(recs)
     X = [assembly_features(r) for r in recs]
     wf = np.array([r.meta["workflow"] for r in recs])
     kind = np.array([r.meta["kind"] for r in recs])
@@ -89,7 +109,7 @@ def run(
         folds = np.array_split(np.random.default_rng(seed).permutation(pos), n_folds)
         negs = [neg] * len(folds)
     else:
-        raise ValueError(f"`protocol` must be 'worker' or 'kfold'; got {protocol!r}")
+        raise ValueError(f"`protocol` must be 'worker', 'kfold' or 'published'; got {protocol!r}")
     rows: list[dict[str, Any]] = []
     for k, test_pos in enumerate(folds):
         tr = np.setdiff1d(pos, test_pos)
@@ -116,6 +136,65 @@ def run(
                     "log_lik": float(ll[0, best]),
                     "threshold": float(t_ll[0]),
                     "accepted": not rejected,
+                    "frames": int(X[i].shape[0]),
+                }
+            )
+    return rows
+
+
+def run_published(recs: list[Recording]) -> list[dict[str, Any]]:
+    """Leave one worker out under the published protocol (see the module notes).
+
+    Returns
+    -------
+    list of dict
+        As `run`, with the calibrated ``margin`` of the fold and the number of training
+        positives the fit warned about (``weak``, 0 without a warning).
+    """
+    from bayes_intent.exceptions import CalibrationWarning
+
+    X = [published_features(r) for r in recs]
+    wf = np.array([r.meta["workflow"] for r in recs])
+    kind = np.array([r.meta["kind"] for r in recs])
+    user = np.array([r.meta["user"] for r in recs])
+    pos = np.flatnonzero(kind == "positive")
+    rows: list[dict[str, Any]] = []
+    for k, u in enumerate(sorted(set(user[pos]))):
+        tr = pos[user[pos] != u]
+        cat = np.concatenate([X[i] for i in tr])
+        mu, sd = cat.mean(0), cat.std(0) + 1e-9
+        clf = HMMClassifier(
+            GMMHMM(4, n_mix=8, topology="left-right", init="kmeans", random_state=k),
+            rejection="threshold",
+            margin="auto",
+        )
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CalibrationWarning)
+            clf.fit([(X[i] - mu) / sd for i in tr], wf[tr])
+        weak = (
+            int(np.sum(~(clf.calibration_gaps_ > 0)))
+            if any(issubclass(w.category, CalibrationWarning) for w in caught)
+            else 0
+        )
+        test = np.flatnonzero(user == u)
+        Z = [(X[i] - mu) / sd for i in test]
+        ll = clf.log_likelihoods(Z)
+        t_ll = clf.threshold_.score_sequences(Z)
+        rejected = clf.rejected(Z)
+        for j, i in enumerate(test):
+            best = int(np.argmax(ll[j]))
+            rows.append(
+                {
+                    "index": int(i),
+                    "workflow": str(wf[i]),
+                    "kind": str(kind[i]),
+                    "fold": k,
+                    "best": str(clf.classes_[best]),
+                    "log_lik": float(ll[j, best]),
+                    "threshold": float(t_ll[j]),
+                    "margin": float(clf.margin_),
+                    "weak": weak,
+                    "accepted": not bool(rejected[j]),
                     "frames": int(X[i].shape[0]),
                 }
             )
@@ -156,7 +235,10 @@ def table(rows: list[dict[str, Any]]) -> str:
     dif = [r for r in rows if r["kind"] == "differing"]
     imp = [r for r in rows if r["kind"] == "imprecise"]
     rnd = [r for r in rows if r["kind"] == "random"]
+    right = np.mean([r["best"] == r["workflow"] for r in rows if r["kind"] == "positive"])
     lines += [
+        "",
+        f"Positives whose best workflow model is right (no rejection): {100 * right:.1f} %.",
         "",
         f"Positives accepted: {100 * np.mean([r['accepted'] for r in pos]):.1f} % "
         "(target >= 90 %); "
@@ -174,12 +256,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--states", type=int, default=48)
     ap.add_argument("--folds", type=int, default=5)
-    ap.add_argument("--protocol", choices=("worker", "kfold"), default="worker")
+    ap.add_argument("--protocol", choices=("worker", "kfold", "published"), default="worker")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
     print(f"protocol: {args.protocol}\n")
-    print(table(run(args.seed, args.states, args.folds, args.protocol)))
+    rows = run(args.seed, args.states, args.folds, args.protocol)
+    print(table(rows))
+    if args.protocol == "published":
+        for k in sorted({r["fold"] for r in rows}):
+            r = next(r for r in rows if r["fold"] == k)
+            print(f"fold {k}: margin_ {r['margin']:.1f}, warned about {r['weak']} positives")
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 
