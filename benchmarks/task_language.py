@@ -93,7 +93,11 @@ def _fold(
     for pen in penalties:
         rec.insertion_penalty = pen
         out[f"recognized_{pen:g}"] = [rec.predict(x) for x in test_x]
-    out["recognized_chosen"] = out[f"recognized_{chosen:g}"]
+    if chosen in penalties:
+        out["recognized_chosen"] = out[f"recognized_{chosen:g}"]
+    else:
+        rec.insertion_penalty = chosen
+        out["recognized_chosen"] = [rec.predict(x) for x in test_x]
     return out
 
 
@@ -155,8 +159,64 @@ def evaluate(
             "alignment_mean": float(np.mean([v["alignment"] for v in users_res.values()])),
             "recognition_mean": float(np.mean([v["recognition"] for v in users_res.values()])),
             "sequence_accuracy": 100 * sequence_accuracy(every_true, every_rec),
+            # Table 1 of the published study: spread over the users (sample SD, ddof=1)
+            "alignment_sd": float(np.std([v["alignment"] for v in users_res.values()], ddof=1)),
+            "recognition_sd": float(np.std([v["recognition"] for v in users_res.values()], ddof=1)),
+            "sequence_accuracy_sd": float(
+                np.std([v["sequence_accuracy"] for v in users_res.values()], ddof=1)
+            ),
         }
     return res
+
+
+def evaluate_louo(
+    xs: list[np.ndarray],
+    ys: list[np.ndarray],
+    users: np.ndarray,
+    settings: dict[str, Any],
+    executor: Executor | None,
+) -> dict[str, Any]:
+    """Leave one user out: units trained on every other user's trials, the library defaults.
+
+    The case a new user of the robot is in. The insertion penalty is the recognizer's own
+    ``"auto"`` choice on the training users' trials (5 interleaved inner folds). Sample
+    accuracies are per held-out user, then averaged; sequence accuracy is pooled.
+    """
+    jobs = [
+        (
+            settings,
+            [0.0],
+            [xs[i] for i in tr],
+            [ys[i] for i in tr],
+            [xs[i] for i in te],
+            [ys[i] for i in te],
+        )
+        for tr, te in leave_one_group_out(users.tolist())
+    ]
+    names = [str(users[te][0]) for _, te in leave_one_group_out(users.tolist())]
+    if executor is None:
+        outs = [_fold(*a) for a in jobs]
+    else:
+        futs = [executor.submit(_fold, *a) for a in jobs]
+        outs = [f.result() for f in futs]
+    per_user = {
+        u: {
+            "alignment": 100 * sample_accuracy(a[5], o["aligned"]),
+            "recognition": 100 * sample_accuracy(a[5], o["recognized_chosen"]),
+            "sequence_accuracy": 100 * sequence_accuracy(a[5], o["recognized_chosen"]),
+        }
+        for u, a, o in zip(names, jobs, outs, strict=True)
+    }
+    truth = [t for a in jobs for t in a[5]]
+    rec = [r for o in outs for r in o["recognized_chosen"]]
+    return {
+        "users": per_user,
+        "chosen_penalties": [float(o["chosen_penalty"]) for o in outs],
+        "alignment_mean": float(np.mean([v["alignment"] for v in per_user.values()])),
+        "recognition_mean": float(np.mean([v["recognition"] for v in per_user.values()])),
+        "recognition_sd": float(np.std([v["recognition"] for v in per_user.values()], ddof=1)),
+        "sequence_accuracy": 100 * sequence_accuracy(truth, rec),
+    }
 
 
 def _sample(units: dict[str, UnitHMM], n_samples: int, rng: np.random.Generator) -> np.ndarray:
@@ -489,14 +549,113 @@ def report(results: dict[str, Any]) -> None:
     )
 
 
-def _features(recs: list) -> tuple[list, list, np.ndarray, np.ndarray, int]:
+def _features(recs: list, labels: str = "labels") -> tuple[list, list, np.ndarray, np.ndarray, int]:
+    """Features, the frame labels of the ``labels`` stream ("labels" or "operator_labels")."""
     return (
         [force_translation(r) for r in recs],
-        [np.asarray(r.labels).astype(str) for r in recs],
+        [np.asarray(getattr(r, labels)).astype(str) for r in recs],
         np.array([r.meta["user"] for r in recs]),
         np.array([r.meta["trial"] for r in recs]),
         len(recs),
     )
+
+
+PROTOCOL_NOTES = {
+    "exact": "simulator's exact labels, no pedal pause",
+    "pedal": "operator's pedal labels (training and scoring), pedal_pause=True",
+}
+
+
+def run_protocols(args: Any, executor: Executor | None) -> dict[str, Any]:
+    """Both labelling protocols, per user (leave one trial out) and across users (leave one
+    user out), peg-in-hole and painting, 7 states, every recognizer argument at its default
+    (``insertion_penalty="auto"``) but ``random_state``."""
+    from sim.arm import painting, peg_in_hole
+
+    k = args.decimate
+    settings = {"n_states": 7, "random_state": 0}
+    out: dict[str, Any] = {"seed": args.seed}
+    for protocol in args.protocols.split(","):
+        pedal = protocol == "pedal"
+        which = "operator_labels" if pedal else "labels"
+        tasks = [("peg_in_hole", peg_in_hole, args.users, args.trials)]
+        if not args.no_painting:
+            tasks.append(("painting", painting, args.painting_users, args.painting_trials))
+        for task, make, n_u, n_t in tasks:
+            recs = make(
+                n_u,
+                n_t,
+                args.seed,
+                cache_dir=args.cache,
+                progress=False,
+                pedal_pause=pedal,
+                executor=executor,
+            )
+            xs, ys, users, trials, _ = _features(recs, which)
+            xs, ys = [x[::k] for x in xs], [y[::k] for y in ys]
+            t0 = time.perf_counter()
+            per_user = evaluate(xs, ys, users, trials, settings, executor, penalties=(0.0,))
+            louo = evaluate_louo(xs, ys, users, settings, executor)
+            wall = time.perf_counter() - t0
+            out[f"{protocol}_{task}"] = {"per_user": per_user, "louo": louo, "wall_s": wall}
+            c = per_user["penalty_chosen"]
+            print(
+                f"{protocol:>6} {task:>12}: per user recognition {c['recognition_mean']:.2f} ± "
+                f"{c['recognition_sd']:.2f} %, sequence {c['sequence_accuracy']:.1f} %; "
+                f"leave one user out recognition {louo['recognition_mean']:.2f} %, sequence "
+                f"{louo['sequence_accuracy']:.1f} % ({wall:.0f} s)"
+            )
+    return out
+
+
+def report_protocols(res: dict[str, Any]) -> None:
+    """Table 1 (per-user means and standard deviations) and leave one user out, per protocol."""
+    for key, r in res.items():
+        if key == "seed":
+            continue
+        protocol, task = key.split("_", 1)
+        c = r["per_user"]["penalty_chosen"]
+        print(f"\n{task}, {PROTOCOL_NOTES[protocol]}, seed {res['seed']}, per user:\n")
+        rows = [
+            [
+                f"{u}",
+                f"{v['alignment']:.2f} %",
+                f"{v['recognition']:.2f} %",
+                f"{v['sequence_accuracy']:.0f} %",
+            ]
+            for u, v in c["users"].items()
+        ]
+        rows.append(
+            [
+                "mean ± SD",
+                f"{c['alignment_mean']:.2f} ± {c['alignment_sd']:.2f} %",
+                f"{c['recognition_mean']:.2f} ± {c['recognition_sd']:.2f} %",
+                f"{c['sequence_accuracy']:.0f} % (per user SD {c['sequence_accuracy_sd']:.1f})",
+            ]
+        )
+        _table(["user", "alignment", "recognition", "sequence accuracy"], rows)
+        print(f"chosen penalties: {_penalties(r['per_user'])}\n")
+        lo = r["louo"]
+        print(f"{task}, {PROTOCOL_NOTES[protocol]}, leave one user out:\n")
+        rows = [
+            [
+                f"{u}",
+                f"{v['alignment']:.2f} %",
+                f"{v['recognition']:.2f} %",
+                f"{v['sequence_accuracy']:.0f} %",
+            ]
+            for u, v in lo["users"].items()
+        ]
+        rows.append(
+            [
+                "mean",
+                f"{lo['alignment_mean']:.2f} %",
+                f"{lo['recognition_mean']:.2f} ± {lo['recognition_sd']:.2f} %",
+                f"{lo['sequence_accuracy']:.0f} % (pooled)",
+            ]
+        )
+        _table(["held-out user", "alignment", "recognition", "sequence accuracy"], rows)
+        print(f"chosen penalties: {_penalties(lo)}; {r['wall_s']:.0f} s\n")
 
 
 def main() -> None:
@@ -516,6 +675,12 @@ def main() -> None:
     ap.add_argument("--painting-trials", type=int, default=5)
     ap.add_argument("--painting-cache", default=None, help="cache of painting trials")
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
+    ap.add_argument(
+        "--protocols",
+        default=None,
+        help="instead of the tables above: 'exact', 'pedal' or 'exact,pedal' labelling, per "
+        "user and leave one user out, 7 states, library defaults",
+    )
     args = ap.parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     import warnings
@@ -523,6 +688,19 @@ def main() -> None:
     # variance-floor and convergence notes from training on short segments are expected here
     warnings.simplefilter("ignore")
     from sim.arm import painting, peg_in_hole
+
+    if args.protocols:
+        ex = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+        try:
+            res = run_protocols(args, ex)
+        finally:
+            if ex is not None:
+                ex.shutdown()
+        report_protocols(res)
+        if args.out:
+            with open(args.out, "w") as f:
+                json.dump(res, f, indent=2, default=float)
+        return
 
     results: dict[str, Any] = {"published": PUBLISHED, "targets": TARGETS}
     if not args.no_synthetic:
