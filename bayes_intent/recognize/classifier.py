@@ -117,7 +117,8 @@ class HMMClassifier(Estimator):
         the training sequences (see Notes); a float fixes it.
     accept_rate : float in (0, 1), default 0.95
         With ``margin="auto"``: the share of genuine held-out training sequences the
-        calibrated margin accepts (at least this share of them).
+        calibrated margin accepts (at least this share of them). Rule of thumb: keep 0.95;
+        lower it (0.9) only when false acceptances cost more than rejected genuine inputs.
 
     Attributes
     ----------
@@ -140,7 +141,10 @@ class HMMClassifier(Estimator):
     CalibrationWarning
         When more than half of the genuine training sequences (held out for "auto") score
         below the threshold model: the class models explain their own class worse than the
-        threshold model does, so rejection can only be bought by accepting that.
+        threshold model does, so rejection can only be bought by accepting that. With "auto"
+        the message says whether the in-sample gaps lose too (the models lack states; a
+        left-right model needs about one state per phase of its sequences, repeated motions
+        included) or only the held-out ones (too few training sequences per class).
 
     Notes
     -----
@@ -260,7 +264,7 @@ class HMMClassifier(Estimator):
             self.margin_ = (
                 margin_from_gaps(gaps, float(self.accept_rate)) if auto else float(self.margin)
             )
-            self._warn_if_weak(gaps)
+            self._warn_if_weak(gaps, seqs if auto else None, own)
         else:
             self.margin_ = 0.0 if self.margin == "auto" else float(self.margin)
         return self
@@ -301,19 +305,45 @@ class HMMClassifier(Estimator):
             out[own == c] = gaps
         return out
 
-    def _warn_if_weak(self, gaps: np.ndarray) -> None:
+    def _warn_if_weak(
+        self, gaps: np.ndarray, seqs: list[np.ndarray] | None = None, own: Any = None
+    ) -> None:
         below = int(np.sum(~(gaps > 0)))
-        if below * 2 > gaps.size:
-            warnings.warn(
-                f"{below} of {gaps.size} genuine training sequences"
-                f"{' (held out)' if self.margin == 'auto' else ''} score below the threshold "
-                f"model (median gap {np.median(gaps):.3g}): the class models explain their own "
-                "class worse than the threshold model does. Give them more states or mixtures, "
-                "or accept weaker rejection through `margin` (now "
-                f"{self.margin_:.6g}).",
-                CalibrationWarning,
-                stacklevel=3,
-            )
+        if below * 2 <= gaps.size:
+            return
+        why = (
+            " Give the models more states or mixtures, or accept weaker rejection through `margin`."
+        )
+        if seqs is not None:
+            # held-out gaps alone cannot tell too few training sequences per fold from class
+            # models that lack states; the in-sample gaps (models fitted with every sequence)
+            # can: if those lose too, no calibration data would help
+            inside = self._insample_gaps(seqs, own)
+            n_in = int(np.sum(~(inside > 0)))
+            if n_in * 2 > inside.size:
+                why = (
+                    f" Even in-sample {n_in} of {inside.size} score below it (median gap "
+                    f"{np.median(inside):.3g}), so more training sequences would not help: the "
+                    "models lack states (a left-right model needs about one state per phase of "
+                    "its sequences, repeated motions included, since it cannot return to a "
+                    "state while the threshold model can). Give the models more states or "
+                    "mixtures, or accept weaker rejection through `margin`."
+                )
+            else:
+                why = (
+                    f" In-sample only {n_in} of {inside.size} do, so the held-out models see "
+                    "too few sequences: add training sequences per class, or pass a float "
+                    "`margin`."
+                )
+        warnings.warn(
+            f"{below} of {gaps.size} genuine training sequences"
+            f"{' (held out)' if self.margin == 'auto' else ''} score below the threshold "
+            f"model (median gap {np.median(gaps):.3g}): the class models explain their own "
+            "class worse than the threshold model does, and a margin that accepts them "
+            f"(now {self.margin_:.6g}) accepts much else too.{why}",
+            CalibrationWarning,
+            stacklevel=3,
+        )
 
     def _build_threshold(self) -> None:
         if self.rejection == "threshold":

@@ -306,8 +306,29 @@ def test_weak_class_models_warn_and_say_what_to_change():
     )
     with pytest.warns(bayes_intent.exceptions.CalibrationWarning, match="more states or mixtures"):
         weak.fit(seqs, labels)
+    # the models lose even on the sequences they were fitted on: the message says that more
+    # training data would not help, and the in-sample gaps it reads are indeed negative
+    with pytest.warns(bayes_intent.exceptions.CalibrationWarning, match="lack states"):
+        weak.fit(seqs, labels)
+    assert np.all(weak._insample_gaps(both, np.zeros(8, dtype=int)) < 0)
     # seed 5: the 8 held-out "both" sequences fall 290 to 320 below the threshold model
     assert np.all(weak.calibration_gaps_[:8] < -100)
+
+
+def test_too_few_sequences_per_class_warn_to_add_sequences():
+    rng = np.random.default_rng(0)
+    # each class holds two levels, one sequence each: a class model fitted on both explains
+    # both (in-sample gap log 2 from the start), but held out, the refit has never seen the
+    # level of the held-out sequence while the other class's model has a state next to it
+    a = [rng.normal(0.0, 0.1, (40, 1)), rng.normal(3.0, 0.1, (40, 1))]
+    b = [rng.normal(0.3, 0.1, (40, 1)), rng.normal(3.3, 0.1, (40, 1))]
+    clf = HMMClassifier(GaussianHMM(2, random_state=0), rejection="threshold")
+    with pytest.warns(
+        bayes_intent.exceptions.CalibrationWarning, match="add training sequences per class"
+    ):
+        clf.fit(a + b, ["a", "a", "b", "b"])
+    assert np.all(clf.calibration_gaps_ < -1000)
+    assert np.all(clf._insample_gaps(a + b, np.array([0, 0, 1, 1])) > 0)
 
 
 def test_margin_and_accept_rate_errors():
