@@ -52,12 +52,19 @@ class GestureSpotter(Estimator):
     garbage_mix : int, default 4
         Mixture components of the GMM garbage model (and per state of the HMM one: 1).
     filler_log_weight : float, default 0
-        Log weight on entering the filler (negative favours gestures).
+        Log weight on entering the filler (negative favours gestures). Rule of thumb: leave
+        it at 0 and tune ``filler_bias`` instead, which acts per frame and so does not
+        depend on how often the filler is entered.
     filler_bias : float, default 0
         Log score added for every frame the filler explains: the rejection threshold of
-        Lee & Kim moved up (positive values reject more) or down.
+        Lee & Kim moved up (positive values reject more) or down. Rule of thumb: 0 is Lee &
+        Kim's threshold and suits filler models trained on the same data; if non-gesture
+        motion is spotted as gestures, raise it in steps of about 0.5 per frame, if gestures
+        are missed, lower it, judging on training streams (`score`), never on test ones.
     insertion_penalty : float, default 0
-        Log score added at every unit entry.
+        Log score added at every unit entry. Rule of thumb: 0; make it negative (tens of log
+        units, about the log-likelihood of a few frames) when one gesture comes out as
+        several short detections.
     beam : float, optional
         Beam width in log units; no pruning if None.
     skip : bool, default False

@@ -73,7 +73,12 @@ class TaskRecognizer(Estimator):
         tied penalties by magnitude (`bayes_intent.recognize.penalty.choose_penalty`). A
         float fixes it, also when set after `fit` (it affects decoding only).
     grammar_scale : float, default 1
-        Weight (``>= 0``) of the grammar's log probabilities while decoding.
+        Weight (``>= 0``) of the grammar's log probabilities while decoding. It matters only
+        with ``"bigram"`` or a weighted grammar (the free network's unit choices are equally
+        likely, and ``insertion_penalty="auto"`` already sets the cost of a unit entry).
+        Rule of thumb: 1 uses the learned probabilities as they are; raise it when the
+        decoded unit orders are unlikely under the grammar, lower it towards 0 when the
+        grammar overrides what the data show.
     beam : float, optional
         Beam width (log units) for decoding; no pruning if None.
     skip : bool, default False
