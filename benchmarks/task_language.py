@@ -23,6 +23,13 @@ Decoding speed is measured on a synthetic 10-minute, 100 Hz recording through a 
 network of 7-state units, with beam pruning off and on.
 
 Run ``python -m benchmarks.task_language --cache DIR`` (DIR caches the simulated trials).
+
+``--protocols exact,pedal`` runs instead both labelling protocols with the library defaults:
+the simulator's exact labels, and the published one (units trained and scored on the
+operator's pedal labels, ``pedal_pause=True``), each per user (leave one trial out, with
+per-user means and standard deviations) and across users (leave one user out). Seeds: the
+code path was tried on seed 1 (development, 2 users × 3 trials); the recorded tables use
+test seed 2027, chosen before it was run and run once (5 users × 4 trials, no painting).
 """
 
 from __future__ import annotations
