@@ -2,9 +2,11 @@
 
 Each test draws a small data set from a known model of the package, fits with nothing but
 the model size (and a seed), and checks a floor of accuracy that a broken default -- a start
-that ignores the data, a penalty or margin left at a value that suits no data, a prior on
-the wrong scale -- would miss. The floors sit well below what the defaults reach on these
-data and well above chance.
+that ignores the data (the left-right test fails with the uniform-segmentation start alone),
+a calibration that rejects genuine inputs, a mixture size or prior on the wrong scale --
+would miss. The floors sit well below what the defaults reach on these data and well above
+chance. (The task-recognizer data here decode alike at every insertion penalty, so that
+test guards the rest of its defaults, not the penalty choice.)
 """
 
 from __future__ import annotations
