@@ -15,14 +15,14 @@ its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no
 below 0.85, median reaction time <= 300 ms.
 
 Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
-2026 is the test seed, chosen before any result on it was seen; seed 0, the first test
-seed, has been looked at twice and is no longer a test; the users of seeds 1, 2 and 3 are
-development data). ``--quick``
+4711 is the test seed, written here before any result on it was seen; seeds 0 and 2026,
+the earlier test seeds, have been looked at and are no longer tests; the users of seeds 1,
+2 and 3 are development data). ``--quick``
 trains on 3 expert trials per activity with ``--max-components 30`` and tests 2 users x 1
 trial; the full run uses the 30 expert trials per activity and 5 users x 3 trials
 (``--expert-trials`` overrides the training size). Trials are simulated once and cached
 under ``--cache``. The same fitted models are also run with adaptive windows
-(`bayes_intent.online.WindowClassifier` with ``window="adaptive"``, see `recognize_stream`).
+(``ActivityRecognizer(window="adaptive")``, see `recognize_stream`).
 
 Run ``python -m benchmarks.activity --quick``.
 """
@@ -30,6 +30,7 @@ Run ``python -m benchmarks.activity --quick``.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import time
 import warnings
@@ -41,8 +42,6 @@ import numpy as np
 
 from bayes_intent.evaluation import confusion_matrix, reaction_times, sample_accuracy
 from bayes_intent.exceptions import ConvergenceWarning
-from bayes_intent.features import position_force
-from bayes_intent.online import WindowClassifier
 from bayes_intent.recognize import ActivityRecognizer
 from sim.arm import targeting, targeting_expert
 
@@ -60,19 +59,14 @@ def recognize_stream(
 ) -> np.ndarray:
     """Frame labels of one test recording, fixed windows or adaptive ones.
 
-    The adaptive variant streams the increments through a `WindowClassifier` with
-    ``window="adaptive"`` (its defaults: from 20 increments, doubling up to 200, until the
-    winner leads by 5 nats) and gives every frame the latest decision, as `predict` does.
+    The adaptive variant is the same fitted recognizer with ``window="adaptive"`` (its
+    defaults: from 20 increments, doubling up to 200, until the winner leads by 5 nats);
+    `ActivityRecognizer.predict` runs the recording through the recognizer's own
+    `WindowClassifier` either way, as `ActivityRecognizer.stream` would live.
     """
     if not adaptive:
         return recognizer.predict(recording)
-    stream = WindowClassifier(recognizer.classifier_, window="adaptive", hop=recognizer.hop)
-    decisions = stream.update(np.diff(position_force(recording), axis=0))
-    # increment i (x_{i+1} - x_i) belongs to frame i + 1
-    frames = np.array([d.index + 1 for d in decisions])
-    labels = np.array([d.label for d in decisions])
-    which = np.searchsorted(frames, np.arange(recording.n_samples), side="right") - 1
-    return labels[np.maximum(which, 0)]
+    return copy.copy(recognizer).set_params(window="adaptive").predict(recording)
 
 
 def _scores(test: list[Any], preds: list[np.ndarray]) -> dict[str, Any]:
@@ -180,7 +174,7 @@ def report(res: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small training and test sets")
-    ap.add_argument("--seed", type=int, default=2026, help="seed of the tested users")
+    ap.add_argument("--seed", type=int, default=4711, help="seed of the tested users")
     ap.add_argument("--max-components", type=int, default=None)
     ap.add_argument(
         "--expert-trials", type=int, default=None, help="expert trials per activity (training)"

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Self
+from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
 
@@ -23,7 +23,9 @@ from bayes_intent._estimator import StreamEstimator
 from bayes_intent._numeric import safe_log
 from bayes_intent.network.threshold import reject_by_threshold
 from bayes_intent.online._chunks import check_chunk, check_on_invalid, check_state
-from bayes_intent.recognize.classifier import HMMClassifier
+
+if TYPE_CHECKING:  # the recognizers build window classifiers: no import cycle at run time
+    from bayes_intent.recognize.classifier import HMMClassifier
 
 __all__ = ["WindowClassifier", "WindowDecision"]
 
@@ -154,6 +156,8 @@ class WindowClassifier(StreamEstimator):
         max_window: int = DEFAULT_MAX_WINDOW,
         margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
     ) -> None:
+        from bayes_intent.recognize.classifier import HMMClassifier
+
         if not isinstance(classifier, HMMClassifier):
             raise TypeError(
                 f"`classifier` must be a fitted HMMClassifier; got {type(classifier).__name__}"
@@ -289,10 +293,40 @@ class WindowClassifier(StreamEstimator):
         arr = np.asarray(X, dtype=np.float64).reshape(-1, self.n_features)
         return self.n_seen_ + np.flatnonzero(np.isfinite(arr).all(axis=1))
 
+    def decide(self) -> WindowDecision | None:
+        """A decision on the samples at hand now, outside the hop schedule.
+
+        Scores the last `window` kept samples (adaptive: grows from `min_window` as
+        `update` does), or all of them when fewer have arrived, so that a stream shorter
+        than one window still gets an answer. The stream's state does not change.
+
+        Returns
+        -------
+        WindowDecision or None
+            Indexed at the last sample received; None before any sample was kept.
+
+        Examples
+        --------
+        >>> wc = WindowClassifier(fitted_classifier, window=50)  # doctest: +SKIP
+        >>> wc.update(first_30_samples)  # doctest: +SKIP
+        []
+        >>> wc.decide().window  # doctest: +SKIP
+        30
+        """
+        n_rows = self._buffers[0].shape[0] if self._buffers else 0
+        if n_rows == 0:
+            return None
+        return self._decide(
+            self._buffers,
+            np.array([n_rows - 1]),
+            np.array([self._n_kept]),
+            np.array([self.n_seen_ - 1]),
+        )[0]
+
     def _lengths(self, available: int) -> list[int]:
         """Window lengths to try when `available` samples are at hand."""
         if not isinstance(self.window, str):
-            return [self.window]
+            return [min(self.window, available)]
         top = min(self.max_window, available)
         out, length = [], self.min_window
         while length < top:

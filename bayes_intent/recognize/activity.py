@@ -34,6 +34,13 @@ from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
 from bayes_intent.hmm.models import HMM
 from bayes_intent.mixture import GaussianMixture
+from bayes_intent.online.window import (
+    DEFAULT_MARGIN_THRESHOLD,
+    DEFAULT_MAX_WINDOW,
+    DEFAULT_MIN_WINDOW,
+    WindowClassifier,
+    WindowDecision,
+)
 from bayes_intent.recognize.classifier import HMMClassifier, _json_label
 
 __all__ = ["ActivityRecognizer"]
@@ -43,8 +50,9 @@ SCHEMA_VERSION = 1
 AUTO_OPERATOR_GAINS = (1.0, 2.0, 3.0)
 """Gains of ``operator_gains="auto"`` on the 6 position and force features."""
 
-_WINDOW_ROWS = 1 << 20
-"""Rows of windows copied at once by `ActivityRecognizer.window_log_likelihoods`."""
+_PREDICT_CHUNK = 4096
+"""Increments fed to the window classifier at once by `ActivityRecognizer.predict` (bounds
+the rows of windows copied for a long recording; the decisions do not depend on it)."""
 
 
 def _segments(labels: np.ndarray) -> list[tuple[Any, int, int]]:
@@ -55,36 +63,6 @@ def _segments(labels: np.ndarray) -> list[tuple[Any, int, int]]:
     return [(labels[a], int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
 
 
-def decision_ends(n_samples: int, window: int, hop: int) -> np.ndarray:
-    """Sample counts at which a causal window decision is taken.
-
-    Decisions fall on multiples of ``hop`` once a full window is available; a stream
-    shorter than one window gets a single decision over all of it.
-
-    Parameters
-    ----------
-    n_samples : int
-        Length of the (increment) stream.
-    window, hop : int
-
-    Returns
-    -------
-    ndarray of int64
-        Counts ``c``: the decision uses samples ``c - window .. c - 1`` (clipped at 0).
-
-    Examples
-    --------
-    >>> decision_ends(75, 50, 10).tolist()
-    [50, 60, 70]
-    >>> decision_ends(30, 50, 10).tolist()
-    [30]
-    """
-    if n_samples < window:
-        return np.array([n_samples], dtype=np.int64)
-    first = -(-window // hop) * hop
-    return np.arange(first, n_samples + 1, hop, dtype=np.int64)
-
-
 class ActivityRecognizer(Estimator):
     """Frame-by-frame activity recognition with a shared, MML-sized Gaussian mixture.
 
@@ -93,8 +71,11 @@ class ActivityRecognizer(Estimator):
     n_components : "auto" or int, default="auto"
         Components of the shared mixture (the HMM states of every activity); "auto"
         chooses them by minimum message length (`bayes_intent.mixture.GaussianMixture`).
-    window : int, default=50
-        Increments scored by each decision (50 = 0.25 s at 200 Hz).
+    window : int or "adaptive", default=50
+        Increments scored by each decision (50 = 0.25 s at 200 Hz); "adaptive" grows the
+        window at each decision from `min_window` (doubling, then `max_window`) until the
+        winner leads the runner-up by `margin_threshold` nats
+        (`bayes_intent.online.WindowClassifier`).
     hop : int, default=10
         Increments between decisions.
     increments : bool, default=True
@@ -117,6 +98,10 @@ class ActivityRecognizer(Estimator):
     reg_covar : float, default=1e-3
         Relative covariance floor of the shared mixture
         (`bayes_intent.mixture.GaussianMixture`).
+    min_window, max_window : int, default=20 and 200
+        Window lengths tried with ``window="adaptive"``.
+    margin_threshold : float, default=5.0
+        Adaptive windows: the winner's lead (nats) at which a window is long enough.
     random_state : None, int, SeedSequence or Generator
         Seeds the mixture fit.
 
@@ -141,7 +126,10 @@ class ActivityRecognizer(Estimator):
     recording: increment ``t`` (``x_t - x_{t-1}``) belongs to frame ``t`` and carries
     that frame's label in training. `predict` gives frame ``t`` the decision of the last
     window ending at or before it; frames before the first decision (the first
-    ``window`` frames, plus frame 0 for increments) get the first decision.
+    ``window`` frames, plus frame 0 for increments) get the first decision. `predict` runs
+    the recording through the same `bayes_intent.online.WindowClassifier` that `stream`
+    returns, so offline and live labels cannot differ; a recording shorter than the first
+    window gets one decision on all of it (`WindowClassifier.decide`).
 
     Examples
     --------
@@ -153,7 +141,7 @@ class ActivityRecognizer(Estimator):
     def __init__(
         self,
         n_components: int | str = "auto",
-        window: int = 50,
+        window: int | str = 50,
         hop: int = 10,
         increments: bool = True,
         *,
@@ -162,6 +150,9 @@ class ActivityRecognizer(Estimator):
         n_iter: int = 100,
         operator_gains: Sequence[float] | str = "auto",
         reg_covar: float = 1e-3,
+        min_window: int = DEFAULT_MIN_WINDOW,
+        max_window: int = DEFAULT_MAX_WINDOW,
+        margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
         random_state: Any = None,
     ) -> None:
         self.n_components = n_components
@@ -173,6 +164,9 @@ class ActivityRecognizer(Estimator):
         self.n_iter = n_iter
         self.operator_gains = operator_gains
         self.reg_covar = reg_covar
+        self.min_window = min_window
+        self.max_window = max_window
+        self.margin_threshold = margin_threshold
         self.random_state = random_state
 
     _fitted_attr = "classifier_"
@@ -181,7 +175,24 @@ class ActivityRecognizer(Estimator):
 
     # ------------------------------------------------------------------ inputs
     def _check_settings(self) -> None:
-        check_positive_int(self.window, "window")
+        if isinstance(self.window, str):
+            if self.window != "adaptive":
+                raise ValueError(
+                    f"`window` must be a positive integer or 'adaptive'; got {self.window!r}"
+                )
+            check_positive_int(self.min_window, "min_window")
+            check_positive_int(self.max_window, "max_window", int(self.min_window))
+            thr = self.margin_threshold
+            if (
+                isinstance(thr, bool)
+                or not isinstance(thr, int | float)
+                or not (np.isfinite(thr) and thr >= 0)
+            ):
+                raise ValueError(
+                    f"`margin_threshold` must be a finite number >= 0 (nats); got {thr!r}"
+                )
+        else:
+            check_positive_int(self.window, "window")
         check_positive_int(self.hop, "hop")
         check_positive_int(self.n_iter, "n_iter")
         if not isinstance(self.increments, bool):
@@ -370,6 +381,24 @@ class ActivityRecognizer(Estimator):
         }
 
     # ------------------------------------------------------------------ recognition
+    def _decisions(self, X: Any) -> list[WindowDecision]:
+        """The window decisions on one sequence's model stream, as `stream` takes them."""
+        self._check_fitted()
+        z = self._features(X, "X")
+        if z.shape[1] != self.n_features_in_:
+            raise ValueError(
+                f"`X` has {z.shape[1]} features but the recognizer was fitted with "
+                f"{self.n_features_in_}"
+            )
+        stream = self.stream()
+        out: list[WindowDecision] = []
+        for s in range(0, z.shape[0], _PREDICT_CHUNK):
+            out += stream.update(z[s : s + _PREDICT_CHUNK])
+        if not out:  # shorter than the first window: one decision on all of it
+            last = stream.decide()
+            out = [] if last is None else [last]
+        return out
+
     def window_log_likelihoods(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
         """Score every causal window of one sequence under every activity model.
 
@@ -382,30 +411,19 @@ class ActivityRecognizer(Estimator):
         frames : ndarray of shape (n_decisions,), int
             Frame at which each decision is taken (its window's last frame).
         log_likelihoods : ndarray of shape (n_decisions, n_activities)
+
+        Examples
+        --------
+        >>> frames, ll = rec.window_log_likelihoods(recording)  # doctest: +SKIP
+        >>> ll.shape == (frames.size, len(rec.classes_))  # doctest: +SKIP
+        True
         """
-        self._check_fitted()
-        z = self._features(X, "X")
-        if z.shape[1] != self.n_features_in_:
-            raise ValueError(
-                f"`X` has {z.shape[1]} features but the recognizer was fitted with "
-                f"{self.n_features_in_}"
-            )
-        window = int(self.window)
-        ends = decision_ends(z.shape[0], window, int(self.hop))
-        width = min(window, z.shape[0])
-        ll = np.empty((ends.size, len(self.classifier_.models_)))
-        # every window as one sequence: one kernel call per activity model for a block of
-        # windows (blocks bound the copied rows for long recordings)
-        step = max(1, _WINDOW_ROWS // width)
-        for b0 in range(0, ends.size, step):
-            block = ends[b0 : b0 + step]
-            idx = (block[:, None] - width) + np.arange(width)[None, :]
-            rows = z[idx.ravel()]
-            lengths = np.full(block.size, width)
-            for j, model in enumerate(self.classifier_.models_):
-                ll[b0 : b0 + block.size, j] = model.score_sequences(rows, lengths)
-        frames = ends - 1 + (1 if self.increments else 0)
-        return frames, ll
+        decisions = self._decisions(X)
+        frames = np.array([d.index for d in decisions], dtype=np.int64)
+        ll = np.array([d.log_likelihoods for d in decisions]).reshape(
+            len(decisions), len(self.classes_)
+        )
+        return frames + (1 if self.increments else 0), ll
 
     def predict(self, X: Any, lengths: Any = None) -> np.ndarray | list[np.ndarray]:
         """Activity of every frame, decided causally window by window.
@@ -423,6 +441,10 @@ class ActivityRecognizer(Estimator):
             Frame ``t`` gets the decision of the last window ending at or before ``t``;
             earlier frames get the first decision. One array for one recording given
             without `lengths`, else one per recording.
+
+        Examples
+        --------
+        >>> labels = rec.predict(recording)  # doctest: +SKIP
         """
         self._check_fitted()
         if isinstance(X, Recording):
@@ -434,25 +456,39 @@ class ActivityRecognizer(Estimator):
         return out[0] if single else out
 
     def _predict_one(self, X: Any) -> np.ndarray:
-        frames, ll = self.window_log_likelihoods(X)
-        decisions = self.classes_[np.argmax(ll + self.classifier_.log_prior_, axis=1)]
+        decisions = self._decisions(X)
+        frames = np.array([d.index for d in decisions], dtype=np.int64)
+        frames += 1 if self.increments else 0  # increment i (x_{i+1} - x_i) is frame i + 1
+        labels = np.array([d.label for d in decisions], dtype=self.classes_.dtype)
         n_samples = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
         which = np.searchsorted(frames, np.arange(n_samples), side="right") - 1
-        return decisions[np.maximum(which, 0)]
+        return labels[np.maximum(which, 0)]
 
-    def stream(self) -> Any:
+    def stream(self) -> WindowClassifier:
         """A streaming recognizer over this one's activity models.
 
         Returns
         -------
         bayes_intent.online.WindowClassifier
-            ``WindowClassifier(self.classifier_, window=self.window, hop=self.hop)``; feed it
-            the model stream (increments of the features when ``increments=True``).
+            Over ``classifier_`` with this recognizer's `window`, `hop` (and, adaptive,
+            `min_window`, `max_window`, `margin_threshold`); feed it the model stream
+            (the increments of the features when ``increments=True``). `predict` is this
+            stream fed a whole recording.
+
+        Examples
+        --------
+        >>> live = rec.stream()  # doctest: +SKIP
+        >>> decisions = live.update(np.diff(position_force(chunk), axis=0))  # doctest: +SKIP
         """
         self._check_fitted()
-        from bayes_intent.online.window import WindowClassifier  # type: ignore[import-not-found]
-
-        return WindowClassifier(self.classifier_, window=self.window, hop=self.hop)
+        return WindowClassifier(
+            self.classifier_,
+            window=self.window,
+            hop=self.hop,
+            min_window=self.min_window,
+            max_window=self.max_window,
+            margin_threshold=self.margin_threshold,
+        )
 
     # ------------------------------------------------------------------ files
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

@@ -103,6 +103,26 @@ def test_no_decision_before_the_first_full_window() -> None:
     assert first.index == 49 and first.window == 50
 
 
+@pytest.mark.parametrize("window", [50, "adaptive"])
+def test_decide_scores_the_samples_at_hand_and_changes_nothing(window: int | str) -> None:
+    clf, X = FITTED["uniform"]
+    kw = dict(window=window, hop=10, min_window=20, max_window=80)
+    wc = WindowClassifier(clf, **kw)
+    assert wc.decide() is None
+    wc.update(X[:13])
+    early = wc.decide()
+    assert early is not None and early.index == 12 and early.window == 13
+    _check_against_classifier(clf, X, early)
+    rest = wc.update(X[13:])
+    # deciding early left the stream as it was
+    assert [(d.index, d.window) for d in rest] == [
+        (d.index, d.window) for d in WindowClassifier(clf, **kw).update(X)
+    ]
+    later = wc.decide()
+    _check_against_classifier(clf, X, later)
+    assert later.index == X.shape[0] - 1
+
+
 @pytest.mark.parametrize("sizes", [[1] * 120, [7, 33, 200]])
 def test_adaptive_windows_equal_fixed_windows_of_their_length(sizes: list[int]) -> None:
     clf, X = FITTED["uniform"]

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
 import bayes_intent
 from bayes_intent.exceptions import NotFittedError
+from bayes_intent.online import WindowClassifier
 from bayes_intent.recognize import ActivityRecognizer, HMMClassifier
-from bayes_intent.recognize.activity import decision_ends
 
 MEANS = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
 # three activities over the same three increment clusters, told apart by their dynamics
@@ -113,12 +115,13 @@ def test_transition_training_matches_hmmlearn_with_frozen_emissions():
         np.testing.assert_allclose(model.startprob_, peer.startprob_, rtol=1e-6, atol=1e-9)
 
 
-def test_batched_windows_equal_one_classifier_call_per_window(fitted):
+def test_every_decision_is_one_classifier_call_on_its_window(fitted):
     rng = np.random.default_rng(5)
     x, _ = _sequence(["shake", "hold"], rng)
     pred = fitted.predict(x)
     z = np.diff(x, axis=0)
-    ends = decision_ends(z.shape[0], 40, 10)
+    # hand-counted schedule: a decision once 40 increments are in, then every 10
+    ends = np.arange(40, z.shape[0] + 1, 10)
     frames, ll = fitted.window_log_likelihoods(x)
     np.testing.assert_array_equal(frames, ends)  # increment c - 1 is frame c
     for j, c in enumerate(ends):
@@ -131,6 +134,42 @@ def test_batched_windows_equal_one_classifier_call_per_window(fitted):
     assert np.all(pred[: ends[0]] == pred[ends[0]])  # frames before the first decision
 
 
+def _streamed(rec, x, sizes):
+    """Frame labels from feeding `rec.stream()` the increments of `x` in chunks of `sizes`."""
+    z = np.diff(x, axis=0)
+    live, decisions, s = rec.stream(), [], 0
+    for n in sizes:
+        decisions += live.update(z[s : s + n])
+        s += n
+    decisions += live.update(z[s:])
+    frames = np.array([d.index + 1 for d in decisions])
+    labels = np.array([d.label for d in decisions])
+    return labels[np.maximum(np.searchsorted(frames, np.arange(x.shape[0]), "right") - 1, 0)]
+
+
+@pytest.mark.parametrize("window", [40, 45, "adaptive"])
+@pytest.mark.parametrize("sizes", [[1] * 97, [3, 50, 0, 7, 200]])
+def test_chunked_stream_equals_offline_predict(fitted, window, sizes):
+    rec = copy.copy(fitted).set_params(window=window, min_window=10, max_window=80)
+    x, _ = _sequence(["slide", "hold", "shake"], np.random.default_rng(21))
+    np.testing.assert_array_equal(_streamed(rec, x, sizes), rec.predict(x))
+
+
+def test_adaptive_predict_grows_its_windows_and_equals_the_window_classifier(fitted):
+    rec = copy.copy(fitted).set_params(window="adaptive", min_window=10, max_window=80)
+    x, _ = _sequence(["slide", "hold", "shake"], np.random.default_rng(22))
+    z = np.diff(x, axis=0)
+    ref = WindowClassifier(
+        fitted.classifier_, window="adaptive", hop=10, min_window=10, max_window=80
+    ).update(z)
+    assert len({d.window for d in ref}) > 1  # the margins make it grow sometimes
+    frames, ll = rec.window_log_likelihoods(x)
+    np.testing.assert_array_equal(frames, [d.index + 1 for d in ref])
+    np.testing.assert_array_equal(ll, [d.log_likelihoods for d in ref])
+    pred = rec.predict(x)
+    np.testing.assert_array_equal(pred[frames], [d.label for d in ref])
+
+
 def test_predictions_are_causal(fitted):
     rng = np.random.default_rng(6)
     x, _ = _sequence(["hold", "slide", "shake"], rng)
@@ -139,18 +178,12 @@ def test_predictions_are_causal(fitted):
         np.testing.assert_array_equal(fitted.predict(x[: t + 1]), full[: t + 1])
 
 
-def test_decision_ends_hand_counted():
-    assert decision_ends(75, 50, 10).tolist() == [50, 60, 70]
-    assert decision_ends(50, 45, 10).tolist() == [50]
-    assert decision_ends(30, 50, 10).tolist() == [30]
-    assert decision_ends(12, 5, 5).tolist() == [5, 10]
-
-
 def test_short_sequence_gets_one_decision(fitted):
     rng = np.random.default_rng(7)
     x, _ = _sequence(["hold"], rng, n=(20, 21))
     pred = fitted.predict(x)
     assert pred.shape == (x.shape[0],) and np.unique(pred).size == 1
+    assert pred[0] == fitted.classifier_.predict([np.diff(x, axis=0)])[0]
 
 
 def test_mml_chooses_the_number_of_components():
@@ -206,6 +239,12 @@ def test_errors_name_the_argument():
         ActivityRecognizer(3).fit(seqs, [np.full(len(x), "hold") for x in seqs])
     with pytest.raises(ValueError, match="`window` must be an integer >= 1"):
         ActivityRecognizer(3, window=0).fit(seqs, labs)
+    with pytest.raises(ValueError, match="`window` must be a positive integer or 'adaptive'"):
+        ActivityRecognizer(3, window="grow").fit(seqs, labs)
+    with pytest.raises(ValueError, match="`max_window` must be an integer >= 30"):
+        ActivityRecognizer(3, window="adaptive", min_window=30, max_window=20).fit(seqs, labs)
+    with pytest.raises(ValueError, match="`margin_threshold` must be a finite number >= 0"):
+        ActivityRecognizer(3, window="adaptive", margin_threshold=-1.0).fit(seqs, labs)
     with pytest.raises(TypeError, match="`increments` must be True or False"):
         ActivityRecognizer(3, increments="yes").fit(seqs, labs)
     with pytest.raises(ValueError, match=r"`sequences\[1\]` must have at least 2 frames"):
@@ -215,12 +254,12 @@ def test_errors_name_the_argument():
         rec.predict(np.zeros((60, 3)))
 
 
-def test_window_blocks_do_not_change_the_scores(fitted, monkeypatch):
+def test_prediction_chunks_do_not_change_the_scores(fitted, monkeypatch):
     import bayes_intent.recognize.activity as activity
 
     x, _ = _sequence(["shake", "hold", "slide"], np.random.default_rng(3))
     whole = fitted.window_log_likelihoods(x)[1]
-    monkeypatch.setattr(activity, "_WINDOW_ROWS", 40 * 7)  # blocks of 7 windows
+    monkeypatch.setattr(activity, "_PREDICT_CHUNK", 37)
     np.testing.assert_array_equal(fitted.window_log_likelihoods(x)[1], whole)
 
 
