@@ -24,6 +24,9 @@ trial; the full run uses the 30 expert trials per activity and 5 users x 3 trial
 under ``--cache``. The same fitted models are also run with adaptive windows
 (``ActivityRecognizer(window="adaptive")``, see `recognize_stream`).
 
+``--train users`` is the second protocol: train on the protocol trials of the development
+seeds' users (seeds 1-3, 11 users x trial 0) instead of the expert, and test the same users.
+
 Run ``python -m benchmarks.activity --quick``.
 """
 
@@ -46,6 +49,8 @@ from bayes_intent.recognize import ActivityRecognizer
 from sim.arm import targeting, targeting_expert
 
 ACTIVITIES = ("IDLE", "WANDERING", "POINTING")
+DEV_SEEDS = {1: 5, 2: 3, 3: 3}
+"""Development seeds of `sim.arm.targeting` and their user counts (trial 0 each)."""
 PAPER = {
     "components": 26,
     "accuracy": (0.892, 0.913),
@@ -97,7 +102,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.expert_trials is not None:
         n_expert = args.expert_trials
     t0 = time.perf_counter()
-    train = targeting_expert(n_trials=n_expert, random_state=0, cache_dir=cache, progress=False)
+    if args.train == "expert":
+        train = targeting_expert(n_trials=n_expert, random_state=0, cache_dir=cache, progress=False)
+    else:
+        # the second protocol: other simulated users' protocol trials (trial 0 of the
+        # development seeds' users), never the tested seed
+        if args.seed in DEV_SEEDS:
+            raise SystemExit(f"--seed {args.seed} is a development seed used for training")
+        train = [
+            r
+            for seed, n in DEV_SEEDS.items()
+            for r in targeting(n, 1, random_state=seed, cache_dir=cache, progress=False)
+        ]
     test = targeting(n_users, n_trials, random_state=args.seed, cache_dir=cache, progress=False)
     t_sim = time.perf_counter() - t0
 
@@ -114,8 +130,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     adaptive = _scores(test, [recognize_stream(rec, r, adaptive=True) for r in test])
     return {
         "sizes": {
-            "expert_trials_per_activity": n_expert,
-            "expert_frames": int(sum(r.n_samples for r in train)),
+            "training": args.train,
+            "expert_trials_per_activity": n_expert if args.train == "expert" else 0,
+            "training_frames": int(sum(r.n_samples for r in train)),
             "users": n_users,
             "trials_per_user": n_trials,
             "test_frames": int(sum(r.n_samples for r in test)),
@@ -178,6 +195,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--max-components", type=int, default=None)
     ap.add_argument(
         "--expert-trials", type=int, default=None, help="expert trials per activity (training)"
+    )
+    ap.add_argument(
+        "--train",
+        choices=("expert", "users"),
+        default="expert",
+        help="train on the expert (published protocol) or on the development seeds' users",
     )
     ap.add_argument("--cache", default="benchmarks/results/cache")
     ap.add_argument("--out", default=None, help="write the results as JSON here")
