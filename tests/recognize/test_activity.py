@@ -212,6 +212,15 @@ def test_save_and_load_give_the_same_predictions(fitted, tmp_path):
     assert back.n_components_ == fitted.n_components_
 
 
+def test_save_and_load_keep_adaptive_windows(fitted, tmp_path):
+    rec = copy.copy(fitted).set_params(window="adaptive", min_window=10, max_window=80)
+    rec.save(tmp_path / "adaptive")
+    back = bayes_intent.load(tmp_path / "adaptive.json")
+    assert (back.window, back.min_window, back.max_window) == ("adaptive", 10, 80)
+    x, _ = _sequence(["shake", "slide"], np.random.default_rng(10))
+    np.testing.assert_array_equal(back.predict(x), rec.predict(x))
+
+
 def test_stream_returns_a_window_classifier_over_the_models(fitted):
     window = pytest.importorskip("bayes_intent.online.window")
     stream = fitted.stream()
