@@ -49,7 +49,15 @@ from bayes_intent.network import CompiledNetwork, free_network, label_runs, trai
 
 GESTURES = ("tap", "grasp", "push")
 FEATURES = ("Shape", "Size", "Colour")
-SETS = {"train": (0, 2, 72), "dev": (1, 2, 36), "test": (2, 2, 36)}
+# seed 2 was the first test set (run once, then looked at while improving the anticipation),
+# so it is burnt like seed 0; the second test seed, 6, was written here before any run on it
+SETS = {
+    "train": (0, 2, 72),
+    "dev": (1, 2, 36),
+    "dev3": (3, 2, 36),
+    "old_test": (2, 2, 36),
+    "test": (6, 2, 36),
+}
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 THRESHOLD = 0.8
 GRID = {"n_states": (4, 8), "ess": (1.0, 10.0), "scale": (1.0, 0.1, 0.02)}
