@@ -24,6 +24,7 @@ _PROVIDERS = (
     "bayes_intent.recognize.spotting",
     "bayes_intent.data",
     "bayes_intent.affordance.network",
+    "bayes_intent.affordance.anticipation",
 )
 
 

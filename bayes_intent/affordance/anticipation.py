@@ -18,7 +18,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import xarray as xr
 
-from bayes_intent._validation import as_real_array, check_positive_float
+from bayes_intent._validation import as_real_array, check_positive_float, split_recordings
+from bayes_intent.affordance.anticipation_files import AnticipatorFiles, _register
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.network.compile import CompiledNetwork
 from bayes_intent.network.graph import free_network
@@ -148,7 +149,68 @@ def _hypotheses(recognizer: Any, actions: Sequence[Any]) -> list[Any]:
     ]
 
 
-class AffordanceAnticipator:
+def _check_actions(actions: Any, known: list[Any], n: int) -> np.ndarray:
+    if isinstance(actions, str) or not isinstance(actions, Sequence | np.ndarray):
+        raise TypeError(
+            f"`actions` must be a sequence of action labels, one per trial; got {actions!r}"
+        )
+    labels = list(actions)
+    if len(labels) != n:
+        raise ValueError(f"`actions` must give one action per trial ({n}); got {len(labels)}")
+    out = []
+    for i, a in enumerate(labels):
+        if a not in known:
+            raise ValueError(f"`actions[{i}]` is the unknown action {a!r}; the actions are {known}")
+        out.append(known.index(a))
+    return np.array(out, dtype=np.int64)
+
+
+def _check_spans(spans: Any, sizes: list[int]) -> list[tuple[int, int]]:
+    if spans is None:
+        return [(0, n) for n in sizes]
+    spans = list(spans)
+    if len(spans) != len(sizes):
+        raise ValueError(
+            f"`spans` must give one (start, stop) per trial ({len(sizes)}); got {len(spans)}"
+        )
+    out = []
+    for i, (span, n) in enumerate(zip(spans, sizes, strict=True)):
+        ok = isinstance(span, Sequence | np.ndarray) and len(span) == 2
+        a, b = (int(span[0]), int(span[1])) if ok else (0, -1)
+        if not ok or not 0 <= a < b <= n:
+            raise ValueError(
+                f"`spans[{i}]` must be a (start, stop) pair with 0 <= start < stop <= {n} (the "
+                f"trial's frame count); got {span!r}"
+            )
+        out.append((a, b))
+    return out
+
+
+def _log_score(gaps: list[np.ndarray], truth: np.ndarray, scale: float) -> float:
+    """Mean over trials of the mean log softmax(scale * gap) at the true action."""
+    total = 0.0
+    for g, k in zip(gaps, truth, strict=True):
+        z = scale * g
+        top = z.max(axis=1)
+        lse = top + np.log(np.exp(z - top[:, None]).sum(axis=1))
+        total += float(np.mean(z[:, k] - lse))
+    return total / len(gaps)
+
+
+def _temperature(gaps: list[np.ndarray], truth: np.ndarray) -> float:
+    """The scale in [1e-4, 10] with the best log score (concave in the scale)."""
+    from scipy.optimize import minimize_scalar
+
+    res = minimize_scalar(
+        lambda u: -_log_score(gaps, truth, float(np.exp(u))),
+        bounds=(np.log(1e-4), np.log(10.0)),
+        method="bounded",
+        options={"xatol": 1e-4},
+    )
+    return float(np.exp(res.x))
+
+
+class AffordanceAnticipator(AnticipatorFiles):
     """Anticipate the action, its effect and the person's intention while a gesture unfolds.
 
     Parameters
@@ -168,11 +230,14 @@ class AffordanceAnticipator:
         A fitted network with the variables ``action`` and ``effect``.
     action, effect : str, default "Action", "Effect"
         Names of the action and effect variables of ``network``.
-    evidence_scale : float, default 1.0
-        Exponent on the prefix likelihoods (``lambda_t[a] = p(x_1..t | a) ** evidence_scale``).
+    evidence_scale : "auto" or float, default "auto"
+        Exponent on the prefix likelihoods (``lambda_t[a] = p(x_1..t | a) ** scale``).
         HMM likelihoods treat successive frames as independent given the state, so they grow
-        overconfident over a long prefix; a scale below 1 tempers them (choose it on
-        development data).
+        overconfident over a long prefix; a scale below 1 tempers them. ``"auto"`` learns
+        the scale with `calibrate` (temperature scaling: the scale that maximizes the mean
+        log posterior of the true action over the prefixes of labelled trials); until
+        `calibrate` is called it is 1 (untempered). A float fixes it (`calibrate` then
+        refuses to change it).
 
     Attributes
     ----------
@@ -184,6 +249,11 @@ class AffordanceAnticipator:
         Feature count of the frames.
     n_seen_ : int
         Frames taken since the last `reset`.
+    evidence_scale_ : float
+        The scale in use: the fixed ``evidence_scale``, the learned one after `calibrate`,
+        or 1 before it.
+    hypotheses_ : list of HMM or CompiledNetwork
+        The model of each action hypothesis, in the order of ``actions_``.
     filters_ : list of OnlineFilter
         One per action: ``filters_[k].log_likelihood_`` is ``log p(x_1..t | actions_[k])``.
 
@@ -192,7 +262,7 @@ class AffordanceAnticipator:
     The prefix likelihood of each action hypothesis comes from its own streaming forward
     filter (`bayes_intent.online.OnlineFilter`): the likelihood of a prefix, so end
     probabilities are not applied. The vector ``lambda_t[a] = p(x_1..t | a)`` (raised to
-    ``evidence_scale``) is Pearl's virtual evidence on the action node: ``action``,
+    ``evidence_scale_``) is Pearl's virtual evidence on the action node: ``action``,
     ``effect`` and ``intention`` at frame ``t`` are the network's exact answers ``query(...,
     evidence=features, virtual_evidence={action: lambda_t})``. The intention is a separate
     effect variable that the person is after, uniform a priori, with ``p(a | intention,
@@ -226,13 +296,22 @@ class AffordanceAnticipator:
         *,
         action: str = "Action",
         effect: str = "Effect",
-        evidence_scale: float = 1.0,
+        evidence_scale: float | str = "auto",
     ) -> None:
         self.gesture_recognizer = gesture_recognizer
         self.network = network
         self.action = action
         self.effect = effect
-        self.evidence_scale = check_positive_float(evidence_scale, "evidence_scale")
+        if isinstance(evidence_scale, str):
+            if evidence_scale != "auto":
+                raise ValueError(
+                    f"`evidence_scale` must be 'auto' or a positive number; got {evidence_scale!r}"
+                )
+            self.evidence_scale: float | str = "auto"
+            self.evidence_scale_ = 1.0
+        else:
+            self.evidence_scale = check_positive_float(evidence_scale, "evidence_scale")
+            self.evidence_scale_ = self.evidence_scale
         network._check_fitted()
         for arg, name in (("action", action), ("effect", effect)):
             network._var(name, arg)
@@ -243,6 +322,7 @@ class AffordanceAnticipator:
         self.actions_ = list(network.states_[action])
         self.effects_ = list(network.states_[effect])
         models = _hypotheses(gesture_recognizer, self.actions_)
+        self.hypotheses_ = models
         self.filters_ = [OnlineFilter(m) for m in models]
         widths = {f.n_features for f in self.filters_}
         if len(widths) != 1:
@@ -322,6 +402,89 @@ class AffordanceAnticipator:
         return table
 
     # ------------------------------------------------------------------ stream
+    def _prefix_log_lik(self, X: np.ndarray) -> np.ndarray:
+        """``log p(x_1..t | a)`` after every frame of ``X``, shape (n, n_actions); advances."""
+        n, k = X.shape[0], len(self.filters_)
+        log_lik = np.empty((n, k))
+        for t in range(n):
+            row = X[t : t + 1]
+            for j, f in enumerate(self.filters_):
+                f.update(row)
+                log_lik[t, j] = f.log_likelihood_
+        start = self.n_seen_
+        self.n_seen_ += n
+        dead = np.flatnonzero(~np.isfinite(log_lik.max(axis=1))) if n else np.zeros(0, int)
+        if dead.size:
+            raise ValueError(
+                f"no action hypothesis can produce the frames up to stream index "
+                f"{start + int(dead[0])} (every prefix likelihood is zero); the frames do not "
+                "match the recognizer's models. Call reset() to start a new trial"
+            )
+        return log_lik
+
+    def calibrate(
+        self, X: Any, actions: Any, lengths: Any = None, *, spans: Any = None
+    ) -> AffordanceAnticipator:
+        """Learn ``evidence_scale_`` from labelled trials (temperature scaling).
+
+        Every trial is streamed through the filters; the scale ``s`` maximizes the mean over
+        trials of the mean over the scored frames of ``log softmax(s * log p(x_1..t | a))``
+        at the trial's true action: the tempering under which the recognizer's prefix
+        posterior is best calibrated (a proper scoring rule, so neither over- nor
+        under-confident on average). The objective is concave in ``s``, so the optimum is
+        unique; it is searched over ``[1e-4, 10]``.
+
+        Use trials the recognizer was not trained on where possible (e.g. a training person
+        left out of the recognizer's fit): on its own training trials the recognizer is
+        overconfident and the scale comes out larger.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or list of such arrays
+            The trials' frames (with ``lengths``, or one array per trial).
+        actions : sequence of label, length n_trials
+            The true action of every trial (states of the action variable).
+        lengths : array-like of int, optional
+            Frames per trial when ``X`` is one concatenated array.
+        spans : sequence of (int, int), optional
+            Per trial, the ``[start, stop)`` frames to score (e.g. the gesture's own frames);
+            default every frame.
+
+        Returns
+        -------
+        AffordanceAnticipator
+            ``self``, reset (the next frame starts a new trial), with ``evidence_scale_`` set.
+
+        Raises
+        ------
+        ValueError
+            A fixed ``evidence_scale``, an unknown action, a count of actions or spans that
+            is not one per trial, or a span outside its trial.
+
+        Examples
+        --------
+        >>> ant = AffordanceAnticipator(models, net).calibrate(trials, labels)  # doctest: +SKIP
+        >>> ant.evidence_scale_  # doctest: +SKIP
+        0.07
+        """
+        if self.evidence_scale != "auto":
+            raise ValueError(
+                "`calibrate` learns the evidence scale, but this anticipator has the fixed "
+                f"`evidence_scale={self.evidence_scale!r}`; build it with evidence_scale='auto'"
+            )
+        seqs, _ = split_recordings(X, lengths)
+        truth = _check_actions(actions, self.actions_, len(seqs))
+        bounds = _check_spans(spans, [len(x) for x in seqs])
+        gaps: list[np.ndarray] = []  # per trial, (n_scored, n_actions): log p(x | a) - max
+        for x, (a, b) in zip(seqs, bounds, strict=True):
+            self.reset()
+            ll = self._prefix_log_lik(self._check_frames(x))[a:b]
+            gaps.append(ll - ll.max(axis=1, keepdims=True))
+        self.reset()
+        self.evidence_scale_ = _temperature(gaps, truth)
+        return self
+
+    # ------------------------------------------------------------------ stream
     def update(self, frames: Any, object_features: Mapping[str, Any] | None = None) -> Anticipation:
         """Take the next frames of the trial; return the distributions after each of them.
 
@@ -353,23 +516,10 @@ class AffordanceAnticipator:
         # features impossible under the network are refused before any frame is taken
         ask_effect(evidence=feats, virtual_evidence={self.action: np.ones(len(self.actions_))})
         n, k = X.shape[0], len(self.filters_)
-        log_lik = np.empty((n, k))
-        for t in range(n):
-            row = X[t : t + 1]
-            for j, f in enumerate(self.filters_):
-                f.update(row)
-                log_lik[t, j] = f.log_likelihood_
         start = self.n_seen_
-        self.n_seen_ += n
+        log_lik = self._prefix_log_lik(X)
         top = log_lik.max(axis=1, keepdims=True) if n else np.zeros((0, 1))
-        dead = np.flatnonzero(~np.isfinite(top[:, 0]))
-        if dead.size:
-            raise ValueError(
-                f"no action hypothesis can produce the frames up to stream index "
-                f"{start + int(dead[0])} (every prefix likelihood is zero); the frames do not "
-                "match the recognizer's models. Call reset() to start a new trial"
-            )
-        lam = np.exp(self.evidence_scale * (log_lik - top))
+        lam = np.exp(self.evidence_scale_ * (log_lik - top))
         lam /= lam.sum(axis=1, keepdims=True)
         time = np.arange(start, start + n)
         if n:
@@ -393,3 +543,6 @@ class AffordanceAnticipator:
                 coords={"time": time, "Intention": self.effects_},
             ),
         )
+
+
+_register(AffordanceAnticipator)

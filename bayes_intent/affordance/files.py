@@ -53,6 +53,11 @@ class NetworkFiles:
         Path
             The JSON header's path.
         """
+        meta, arrays = self._bundle_parts()
+        return write_bundle(path, kind=KIND, version=SCHEMA_VERSION, meta=meta, arrays=arrays)
+
+    def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The header's metadata and the arrays (a container saves them inside its own)."""
         self._check_fitted()
         arrays: dict[str, np.ndarray] = {}
         for i in range(len(self._names)):
@@ -81,7 +86,7 @@ class NetworkFiles:
                 if hasattr(self, k)
             },
         }
-        return write_bundle(path, kind=KIND, version=SCHEMA_VERSION, meta=meta, arrays=arrays)
+        return meta, arrays
 
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:

@@ -1,41 +1,74 @@
+"""Learning affordances from the simulated physics: effects depend on the object, and a
+network that sees the object predicts fresh effects better than one that sees the action only.
+
+One small set (2 people x 18 trials: every action on every shape and size once per person, in
+different colours), shared by the tests through a module fixture; the network is judged
+leave-one-person-out (new person, newly drawn objects). It still fails for the defects it
+guards: if the physics stopped telling objects apart (every kind moving the same way, or mass
+not limiting a lift) the crosstab and the mass checks fail, and if fitting or querying stopped
+using the object's features the network with the size would predict the same as the action-only one. (The default network,
+Action, Shape, Size, Colour -> Effect, has 72 parent configurations per action and needs about
+150 trials to beat the action alone; its fit and queries are tested exactly in
+tests/affordance, so this file keeps to one feature and 36 trials, about 35 s of CPU.)
+"""
+
 import numpy as np
 import pandas as pd
+import pytest
 
 from bayes_intent.affordance import DEFAULT_STATES, AffordanceNetwork
 from sim.datasets import affordances
 
 
-def _predict(net, table, evidence):
+@pytest.fixture(scope="module")
+def data():
+    return affordances(n_people=2, n_trials=18, random_state=0, progress=False)
+
+
+def test_one_action_does_different_things_to_different_objects(data):
+    table = data.table
+    for action in ("grasp", "push"):
+        rows = table[table["Action"] == action]
+        p = pd.crosstab([rows["Shape"], rows["Size"]], rows["Effect"], normalize="index")
+        assert p.drop_duplicates().shape[0] > 1, p
+    # the palm's bounded force (sim.human.affordance_data.HAND_FORCE) lifts light objects only
+    mass = np.array([r.meta["objects"][0]["mass"] for r in data.recordings])
+    grasp = (table["Action"] == "grasp").to_numpy()
+    lifted = (table["Effect"] == "lifted").to_numpy()
+    assert lifted[grasp & (mass < 0.3)].all() and grasp[mass < 0.3].any()
+    assert not lifted[grasp & (mass > 1.0)].any() and grasp[mass > 1.0].any()
+    assert not lifted[~grasp].any()  # only a grasp lifts
+
+
+def _predict(net, test, evidence):
     out = []
-    for _, row in table.iterrows():
-        p = net.query("Effect", evidence={c: row[c] for c in evidence})
-        out.append(str(p["Effect"].values[int(np.argmax(p.values))]))
+    for _, row in test.iterrows():
+        p = net.query("Effect", evidence={c: row[c] for c in evidence}).values
+        out.append(str(net.states_["Effect"][int(np.argmax(p))]))
     return np.array(out)
 
 
-def test_objects_respond_differently_and_a_fitted_network_anticipates_fresh_effects():
-    # The design's 72 cells twice (two people), then a fresh set of the first 36 cells from
-    # another seed (new people, new objects of the same kinds). The default network has 72
-    # parent configurations per action, so it needs about two trials per cell to beat the
-    # marginal; at one per cell it overfits. (About 180 simulated trials: the slowest test
-    # here, 2-4 minutes on two shared cores.)
-    train = affordances(n_people=2, n_trials=72, random_state=0, progress=False).table
-    test = affordances(n_people=1, n_trials=36, random_state=1, progress=False).table
-    # The same action does different things to different objects: the empirical
-    # p(Effect | Action, Size, Colour) differs between object kinds, for every action.
-    for action in ("tap", "grasp", "push"):
-        rows = train[train["Action"] == action]
-        p = pd.crosstab([rows["Size"], rows["Colour"]], rows["Effect"], normalize="index")
-        assert p.drop_duplicates().shape[0] > 1, p
-    # A light object is lifted, a heavy one (red metal, large) mostly is not.
-    grasp = train[train["Action"] == "grasp"]
-    light = grasp[(grasp["Colour"] == "white") & (grasp["Size"] == "small")]["Effect"]
-    heavy = grasp[(grasp["Colour"] == "red") & (grasp["Size"] == "large")]["Effect"]
-    assert (light == "lifted").all() and (heavy == "lifted").mean() < 0.5
-    full = AffordanceNetwork().fit(train)
-    marginal = AffordanceNetwork([("Action", "Effect")]).fit(train[["Action", "Effect"]])
-    truth = test["Effect"].astype(str).to_numpy()
-    acc_full = np.mean(_predict(full, test, list(DEFAULT_STATES)[:4]) == truth)
-    acc_marg = np.mean(_predict(marginal, test, ["Action"]) == truth)
-    # 0.917 against 0.833 with these seeds
-    assert acc_full > acc_marg + 0.05, (acc_full, acc_marg)
+def test_a_network_with_the_object_predicts_fresh_effects_better(data):
+    # leave one person out: a new person acting on newly drawn objects
+    table = data.table
+    person = table.index.get_level_values("person").to_numpy()
+    states = {k: list(v) for k, v in DEFAULT_STATES.items() if k in ("Action", "Size", "Effect")}
+    hits_size, hits_action, grasp = [], [], []
+    for p in (0, 1):
+        train, test = table[person != p], table[person == p]
+        with_size = AffordanceNetwork([("Action", "Effect"), ("Size", "Effect")], states)
+        action_only = AffordanceNetwork(
+            [("Action", "Effect")], {k: states[k] for k in ("Action", "Effect")}
+        )
+        with_size.fit(train[["Action", "Size", "Effect"]])
+        action_only.fit(train[["Action", "Effect"]])
+        truth = test["Effect"].astype(str).to_numpy()
+        hits_size += list(_predict(with_size, test, ["Action", "Size"]) == truth)
+        hits_action += list(_predict(action_only, test, ["Action"]) == truth)
+        grasp += list(test["Action"] == "grasp")
+    hits_size, hits_action, grasp = map(np.array, (hits_size, hits_action, grasp))
+    # A grasped large object is too heavy to lift: knowing the size turns those predictions
+    # from "lifted" to "not moved" (seed 0: 11 of 12 held-out grasps right against 7; 31 of 36
+    # trials against 29). Were the size ignored, both networks would predict alike.
+    assert hits_size[grasp].mean() >= hits_action[grasp].mean() + 0.25
+    assert hits_size.mean() > hits_action.mean()
