@@ -60,7 +60,9 @@ SETS = {
 }
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 THRESHOLD = 0.8
-GRID = {"n_states": (4, 8), "ess": (1.0, 10.0), "scale": (1.0, 0.1, 0.02)}
+GRID = {"n_states": (8,), "ess": (1.0,), "scale": ("auto",)}
+#: What each step of the goal needs the physics to do (the effect-based check)
+GOAL_EFFECTS = {"push": "moved_far", "tap": "not_moved", "grasp": "lifted"}
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
 OUT = Path(__file__).resolve().parent / "results"
 
@@ -167,7 +169,9 @@ def scores(net: AffordanceNetwork, trials: list[dict[str, Any]]) -> dict[str, An
         "first_fraction_mean": float(np.mean(np.clip(first_arr[reached], 0, None))),
         "first_fraction_median": float(np.median(np.clip(first_arr[reached], 0, None))),
         "before_start_share": float(np.mean(first_arr[reached] < 0)),
-        "first_fraction_mean_all": float(
+        # the goal's definition: a trial that never reaches p >= 0.8 during the gesture
+        # counts as the whole duration (1.0)
+        "first_fraction_strict": float(
             np.mean(np.where(reached, np.clip(first_arr, 0, None), 1.0))
         ),
     }
@@ -187,6 +191,7 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
             episodes.append(("push_tap_grasp", [push, tap, grasp]))
             episodes.append(("tap_push_grasp", [tap, push, grasp]))
     out: dict[str, list[Any]] = {"push_tap_grasp": [], "tap_push_grasp": []}
+    by_effect: list[tuple[bool, Any]] = []  # (the physics missed a step, first flag)
     for kind, idx in episodes:
         objects = {trials[i]["object_id"]: trials[i]["features"] for i in idx}
         goal = [
@@ -204,6 +209,38 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
                 a, b = trials[idx[f.step]]["span"]
                 flag = {"step": f.step, "fraction": (f.frame - a) / (b - a)}
         out[kind].append(flag)
+        # the same episode judged by effects: the goal's steps need moved_far, not_moved,
+        # lifted; the truth is what the physics measured on each trial
+        wanted = [GOAL_EFFECTS[g] for g in ("push", "tap", "grasp")]
+        goal_e = [(trials[i]["object_id"], w) for i, w in zip(idx, wanted, strict=True)]
+        mon = StrategyMonitor(ant, goal_e, objects, threshold=THRESHOLD, on="effect")
+        flag = None
+        for i in idx:
+            mon.begin(trials[i]["object_id"])
+            x = trials[i]["x"]
+            for c in range(0, len(x), 10):
+                mon.update(x[c : c + 10])
+            if mon.flags_ and flag is None:
+                f = mon.flags_[0]
+                a, b = trials[idx[f.step]]["span"]
+                flag = {"step": f.step, "fraction": (f.frame - a) / (b - a)}
+        missed = [trials[i]["true_effect"] != w for i, w in zip(idx, wanted, strict=True)]
+        first_miss = missed.index(True) if any(missed) else None
+        by_effect.append((first_miss, flag))
+    bad = [(m, f) for m, f in by_effect if m is not None]
+    good = [f for m, f in by_effect if m is None]
+    # a flag is in time when it comes during (or before) the first step the physics missed
+    in_time = [f is not None and f["step"] <= m for m, f in bad]
+    frac = [f["fraction"] for m, f in bad if f is not None and f["step"] == m]
+    effect_check = {
+        "n_episodes": len(by_effect),
+        "n_missed": len(bad),
+        "missed_flagged": float(np.mean([f is not None for _, f in bad])) if bad else float("nan"),
+        "missed_flagged_in_time": float(np.mean(in_time)) if bad else float("nan"),
+        "flag_fraction_mean": float(np.mean(frac)) if frac else float("nan"),
+        "n_met": len(good),
+        "met_false_flags": float(np.mean([f is not None for f in good])) if good else float("nan"),
+    }
     wrong = out["tap_push_grasp"]
     right = out["push_tap_grasp"]
     fr = [f["fraction"] for f in wrong if f is not None and f["step"] == 0]
@@ -216,11 +253,25 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
         "tpg_flag_fraction_mean": float(np.mean(fr)) if fr else float("nan"),
         "tpg_flag_fraction_median": float(np.median(fr)) if fr else float("nan"),
         "ptg_false_flags": float(np.mean([f is not None for f in right])),
+        "by_effect": effect_check,
     }
 
 
+def calibrated(units: Any, net: AffordanceNetwork, train: Any, scale: Any) -> AffordanceAnticipator:
+    """The anticipator; with ``scale="auto"`` its evidence scale learned on the training trials
+    (`AffordanceAnticipator.calibrate`, scored over every training gesture's own frames)."""
+    ant = AffordanceAnticipator(units, net, evidence_scale=scale)
+    if scale == "auto":
+        ant.calibrate(
+            [anticipation_features(r) for r in train.recordings],
+            [str(a) for a in train.table["Action"]],
+            spans=[gesture_span(r) for r in train.recordings],
+        )
+    return ant
+
+
 def evaluate(
-    name: str, n_states: int, ess: float, scale: float, train: Any, units: Any = None
+    name: str, n_states: int, ess: float, scale: Any, train: Any, units: Any = None
 ) -> tuple[dict, list, Any]:
     """Every figure of one set with one setting (``units``: a trained recognizer to reuse)."""
     t0 = time.perf_counter()
@@ -228,11 +279,16 @@ def evaluate(
     net = AffordanceNetwork(equivalent_sample_size=ess).fit(train.table)
     if units is None:
         units = recognizer(train.recordings, n_states)
-    ant = AffordanceAnticipator(units, net, evidence_scale=scale)
+    ant = calibrated(units, net, train, scale)
     trials = run_trials(ant, data)
     res = scores(net, trials)
     res["strategy"] = strategy(ant, data, trials)
-    res["settings"] = {"n_states": n_states, "ess": ess, "evidence_scale": scale}
+    res["settings"] = {
+        "n_states": n_states,
+        "ess": ess,
+        "evidence_scale": scale,
+        "evidence_scale_": ant.evidence_scale_,
+    }
     res["seconds"] = time.perf_counter() - t0
     return res, trials, net
 
@@ -343,7 +399,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--look", action="store_true", help="run the test set (once)")
     parser.add_argument("--n-states", type=int, default=None, help="fix the states per unit")
     parser.add_argument("--ess", type=float, default=None, help="fix the BDeu sample size")
-    parser.add_argument("--scale", type=float, default=None, help="fix the evidence scale")
+    parser.add_argument(
+        "--scale", type=float, default=None, help="fix the evidence scale (default: learned)"
+    )
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -355,23 +413,24 @@ def main(argv: list[str] | None = None) -> None:
         for e in ([args.ess] if args.ess else GRID["ess"])
         for c in ([args.scale] if args.scale else GRID["scale"])
     ]
-    name = "test" if args.look else "dev"
+    names = ["dev", "dev3", "test"] if args.look else ["dev", "dev3"]
     if args.look and len(grid) != 1:
         parser.error(
             "--look needs the settings chosen on the development set: --n-states, --ess, --scale"
         )
     trained: dict[int, CompiledNetwork] = {}
-    for n, e, c in grid:
-        if n not in trained:
-            trained[n] = recognizer(train.recordings, n)
-        res, trials, net = evaluate(name, n, e, c, train, trained[n])
-        results[f"{name} n_states={n} ess={e:g} scale={c:g}"] = res
-        print(json.dumps({"set": name, **res}, default=float), flush=True)
-    if len(grid) == 1:
-        tag = name
-        plot_curve(res, args.out / f"affordance_curve_{tag}.png")
-        plot_trials(trials, net, args.out / f"affordance_trials_{tag}.png")
-        plot_network(net, args.out / f"affordance_network_{tag}.png")
+    for name in names:
+        for n, e, c in grid:
+            if n not in trained:
+                trained[n] = recognizer(train.recordings, n)
+            res, trials, net = evaluate(name, n, e, c, train, trained[n])
+            results[f"{name} n_states={n} ess={e:g} scale={c}"] = res
+            print(json.dumps({"set": name, **res}, default=float), flush=True)
+            if len(grid) == 1:
+                plot_curve(res, args.out / f"affordance_curve_{name}.png")
+                plot_trials(trials, net, args.out / f"affordance_trials_{name}.png")
+                plot_network(net, args.out / f"affordance_network_{name}.png")
+    name = "test" if args.look else "dev"
     with open(args.out / f"affordance_{name}.json", "w") as fh:
         json.dump(results, fh, indent=1, default=float)
 

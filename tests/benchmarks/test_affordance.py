@@ -73,4 +73,4 @@ def test_scores_of_made_up_trials(net):
     assert res["reached_share"] == 0.5
     assert res["first_fraction_mean"] == pytest.approx(3 / 8)
     # a trial that never reaches it counts as the whole duration in the overall mean
-    assert res["first_fraction_mean_all"] == pytest.approx((3 / 8 + 1.0) / 2)
+    assert res["first_fraction_strict"] == pytest.approx((3 / 8 + 1.0) / 2)
