@@ -115,7 +115,10 @@ class NetworkFiles:
             )
             for i, t in enumerate(net._tables):
                 if t.shape != net._shape(i):
-                    raise ValueError(f"table {names[i]!r} has shape {t.shape}")
+                    raise ValueError(
+                        f"table {names[i]!r} has shape {t.shape}, but the states of it and "
+                        f"its parents need {net._shape(i)}"
+                    )
             for k, v in meta["fit"].items():
                 setattr(net, k, v)
         except (KeyError, TypeError, ValueError) as exc:

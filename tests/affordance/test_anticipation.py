@@ -325,6 +325,16 @@ def test_a_recognizer_without_some_action(net):
         AffordanceAnticipator(models, net)
 
 
+def test_a_classifier_without_some_action(net):
+    rng = np.random.default_rng(0)
+    models = two_state_models()
+    train = [models[a].sample(20, random_state=rng)[0] for a in ("tap", "grasp") for _ in range(2)]
+    clf = HMMClassifier(GaussianHMM(2, n_iter=2, random_state=0))
+    clf.fit(train, ["tap", "tap", "grasp", "grasp"])
+    with pytest.raises(ValueError, match=r"has no class for the actions \['push'\]; its classes"):
+        AffordanceAnticipator(clf, net)
+
+
 def test_a_network_without_some_gesture_unit(net):
     units = {"tap": _unit("tap", [0.0]), "rest": _unit("rest", [0.2])}
     merged = CompiledNetwork(free_network(sorted(units)), units)

@@ -187,3 +187,28 @@ def test_calibrate_messages(net, frames, kwargs, exc, match):
     args = {"actions": ["tap", "grasp"], **kwargs}
     with pytest.raises(exc, match=match):
         AffordanceAnticipator(two_state_models(), net).calibrate([frames, frames], **args)
+
+
+def test_an_unknown_hypothesis_type_is_refused(tmp_path, net):
+    path = AffordanceAnticipator(two_state_models(), net).save(tmp_path / "ant")
+    header = json.loads(path.read_text())
+    header["meta"]["hypotheses"][0]["type"] = "lookup table"
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    path.write_text(json.dumps(header))
+    with pytest.raises(BundleError, match="damaged: unknown hypothesis type 'lookup table'"):
+        AffordanceAnticipator.load(path)
+
+
+def test_a_network_table_of_the_wrong_shape_is_refused(tmp_path, net):
+    # the network inside the anticipator's bundle goes through the network's own checks
+    path = AffordanceAnticipator(two_state_models(), net).save(tmp_path / "ant")
+    header = json.loads(path.read_text())
+    states = header["meta"]["network"]["states"]
+    i = header["meta"]["network"]["variables"].index("Shape")
+    states[i] = [*states[i], "sphere"]
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    path.write_text(json.dumps(header))
+    with pytest.raises(
+        BundleError, match=r"damaged: table 'Effect' has shape \(3, 3, 2\), but .* need \(3, 3, 3\)"
+    ):
+        AffordanceAnticipator.load(path)
