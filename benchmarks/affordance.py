@@ -10,21 +10,26 @@ at the first frame, and the hand's velocity; no object motion after the start), 
 `AffordanceAnticipator` feeds their prefix posterior into the network frame by frame.
 
 Held out: the people and the objects. The training set is seed 0 (2 people x 72 trials, every
-design cell twice), development seed 1 and test seed 2 (2 new people x 36 trials each, every
-trial a newly drawn object). Settings (states per gesture unit, the BDeu equivalent sample
-size, the anticipator's ``evidence_scale``) are chosen on the development set only; the test
-seed was fixed before any run and is run once (``--look``).
+design cell twice), development seeds 1 and 3 and test seed 6 (2 new people x 36 trials each,
+every trial a newly drawn object; seed 2, the first test set, was looked at afterwards and is
+burnt). The evidence scale is learned on the training trials (``evidence_scale="auto"`` and
+`AffordanceAnticipator.calibrate`); the states per unit and the BDeu sample size were chosen
+on development data earlier. The test seed was written here before any run on it and is run
+once (``--look``).
 
 Reported: effect accuracy given the true action and the features; given the recognizer's
 posterior at 25/50/75/100 % of the gesture's duration (the anticipation curve); the first frame
-at which the correct effect reaches p >= 0.8, as a fraction of the gesture's duration; and
+at which the correct effect reaches p >= 0.8, as a fraction of the gesture's duration (the
+strict mean, the goal's figure, counts a trial that never reaches it as 1.0); and
 wrong-strategy flags: episodes of three held-out trials of one person, push-tap-grasp (the
 goal's order) and tap-push-grasp (wrong from the first action), monitored against the goal
 "push the first object, tap the second, grasp the third" (`StrategyMonitor`, ``on="action"``,
-threshold 0.8): the time of the flag and the false flags. Figures (in ``--out``): the
-anticipation curve, posteriors over time for a few trials, the network with its CPTs.
+threshold 0.8): the time of the flag and the false flags; and the same episodes judged by
+the effects the physics measured (``on="effect"``: moved far, not moved, lifted). Figures
+(in ``--out``): the anticipation curve, posteriors over time for a few trials, the network
+with its CPTs.
 
-Run ``python -m benchmarks.affordance`` (development; 3-6 minutes the first time, mostly the
+Run ``python -m benchmarks.affordance`` (development seeds 1 and 3; the first time mostly the
 simulation, cached under ``benchmarks/results/cache``), then once ``--look``.
 """
 
