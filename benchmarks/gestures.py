@@ -15,9 +15,9 @@ scene each; ``--people 8 --sequences 6`` is the larger run reported too, and ``-
 tested. The insertion penalty is chosen per fold by an inner leave-one-person-out over the
 fold's tested-set training people only; the features, the unit structure, the states per
 gesture and the mixtures were fixed on development people (seeds 1 and 3), never on tested
-people (seeds 0 and 2). ``--phases reach retract`` splits every gesture into a reach, the
-gesture proper and a retraction, the first and last shared by all gestures (tried on the
-development people, not adopted).
+people (seeds 0, 2 and 4; seed 4 was first run with both feature sets). ``--phases reach
+retract`` splits every gesture into a reach, the gesture proper and a retraction, the first
+and last shared by all gestures (tried on the development people, not adopted).
 
 A sequence counts as correct when its decoded gesture sequence (every gesture occurrence,
 in order) equals the performed one. The wrong strategy check parses the required order
