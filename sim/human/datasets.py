@@ -356,7 +356,9 @@ def teleop_reach(
 ) -> list[Recording]:
     """Tele-operators reaching for a vertical or horizontal hand rail (command stream).
 
-    See `sim.human.teleop` for the channels and the task phases.
+    See `sim.human.teleop` for the channels, the task phases and their timing (a reach
+    takes 10-20 s, as in tele-operation); every recording's ``meta["generator"]`` names the
+    generator version (`sim.human.teleop.GENERATOR_VERSION`).
 
     Parameters
     ----------
@@ -380,7 +382,7 @@ def teleop_reach(
     list of Recording
         Ordered by operator, day, trial.
     """
-    from sim.human.teleop import operator_recordings
+    from sim.human.teleop import GENERATOR_VERSION, operator_recordings
 
     n_operators = check_count(n_operators, "n_operators")
     config: dict[str, Any] = {
@@ -395,7 +397,8 @@ def teleop_reach(
     tasks = [(seqs[k], k, config) for k in range(n_operators)]
     return cached(
         "teleop_reach",
-        {"n_operators": n_operators, **config},
+        # the generator version keys the cache: data of an older timing are never reused
+        {"n_operators": n_operators, "generator": GENERATOR_VERSION, **config},
         cache_dir,
         lambda: run_tasks(
             operator_recordings,

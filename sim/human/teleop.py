@@ -18,6 +18,15 @@ Operators differ in experience (inexperienced: large variance and hesitations; e
 small variance), all pre-flatten the hand during the reach whatever the target, and drift
 from day to day: each session starts from shifted initial conditions and their habits (tempo,
 path height, wrist turn timing) change slowly over days.
+
+Timing is that of tele-operation, not of a free human reach: the operator commands a slow
+robot and watches it, so the reach to a rail (about 0.4 m of command) takes 10-20 s (mean
+command speed 2-3 cm/s, peak under 6 cm/s), long enough for the published lead times of up
+to 11 s before the grasp. `PHASE_SECONDS` holds the base durations; an operator's tempo
+(experienced 0.75-0.95, inexperienced 0.9-1.25, drifting from day to day) and a per-piece
+jitter of ±15 % scale them. Data made before this timing carry ``generator`` "teleop-1"
+(none was recorded then); `GENERATOR_VERSION` is in every recording's ``meta`` and in the
+data-set cache key.
 """
 
 from __future__ import annotations
@@ -33,7 +42,9 @@ from sim.human.skeleton import BodyDimensions, HumanSkeleton, sample_body
 __all__ = [
     "CHANNELS",
     "FINGERS",
+    "GENERATOR_VERSION",
     "OBJECTS",
+    "PHASE_SECONDS",
     "UNITS",
     "command_mapping",
     "operator_recordings",
@@ -65,6 +76,24 @@ _CLOSED = np.array([1.1, 1.4, 1.5, 1.5, 1.4])  # around a rail
 _GRASP_RPY = {"vertical": np.array([0.0, 0.0, 0.2]), "horizontal": np.array([1.4, 0.2, 0.0])}
 #: Finger closure fraction that marks the grasp instant.
 GRASP_THRESHOLD = 0.5
+#: Version of the trial generator; bump it whenever the same seed gives different data.
+GENERATOR_VERSION = "teleop-2"
+#: Base duration of each piece of a trial at tempo 1, s. A tele-operated reach is slow
+#: (the operator steers a robot at a few cm/s); a hesitant reach is two moves and a pause.
+PHASE_SECONDS: dict[str, float] = {
+    "start": 2.0,
+    "look_move": 1.5,
+    "look_hold": 1.5,
+    "reach": 16.0,
+    "reach_part": 7.5,
+    "reach_pause": 2.0,
+    "grasp": 1.0,
+    "pull": 3.0,
+    "move": 6.0,
+    "drop": 1.0,
+    "return": 6.0,
+    "return_hold": 1.0,
+}
 
 
 # Robot-frame origin relative to the right shoulder, in robot metres, and the arm length for
@@ -148,29 +177,30 @@ def teleop_trial(
     def dur(base: float) -> float:
         return float(base * tempo * rng.uniform(0.85, 1.15))
 
+    ph = PHASE_SECONDS
     plan = HandPlan(start, label="start")
-    plan.hold(dur(0.8), "start")
-    plan.move(look, dur(0.5), "look")
-    plan.hold(dur(0.5), "look")
+    plan.hold(dur(ph["start"]), "start")
+    plan.move(look, dur(ph["look_move"]), "look")
+    plan.hold(dur(ph["look_hold"]), "look")
     reach_start = plan.duration
     via = 0.5 * (look + grasp_at) + np.array([0.0, 0.0, day_state["arc"]]) + rng.normal(0, sig, 3)
     if rng.random() < operator["hesitate"]:
         mid = 0.5 * (look + grasp_at) + np.array([0.0, 0.0, 0.6 * day_state["arc"]])
         mid = mid + rng.normal(0.0, sig, 3)
-        plan.move(mid, dur(0.7), "reach", via=0.5 * (look + mid) + [0, 0, 0.03])
-        plan.hold(dur(0.3), "reach")
-        plan.move(grasp_at, dur(0.7), "reach")
+        plan.move(mid, dur(ph["reach_part"]), "reach", via=0.5 * (look + mid) + [0, 0, 0.03])
+        plan.hold(dur(ph["reach_pause"]), "reach")
+        plan.move(grasp_at, dur(ph["reach_part"]), "reach")
     else:
-        plan.move(grasp_at, dur(1.3), "reach", via=via)
+        plan.move(grasp_at, dur(ph["reach"]), "reach", via=via)
     reach_end = plan.duration
-    plan.hold(dur(0.45), "grasp", grip=1.0)
+    plan.hold(dur(ph["grasp"]), "grasp", grip=1.0)
     pulled = grasp_at + np.array([0.0, -0.12, 0.04])
-    plan.move(pulled, dur(0.6), "pull")
+    plan.move(pulled, dur(ph["pull"]), "pull")
     over_box = OBJECTS["box"] + np.array([0.0, 0.0, 0.15]) + rng.normal(0.0, sig, 3)
-    plan.move(over_box, dur(1.1), "move", via=0.5 * (pulled + over_box) + [0, 0, 0.08])
-    plan.hold(dur(0.4), "drop", grip=0.0)
-    plan.move(start, dur(1.1), "return")
-    plan.hold(dur(0.4), "return")
+    plan.move(over_box, dur(ph["move"]), "move", via=0.5 * (pulled + over_box) + [0, 0, 0.08])
+    plan.hold(dur(ph["drop"]), "drop", grip=0.0)
+    plan.move(start, dur(ph["return"]), "return")
+    plan.hold(dur(ph["return_hold"]), "return")
     n = int(plan.duration * rate) + 1
     t = np.arange(n) / rate
     planned, closure, labels = plan.evaluate(t)
@@ -189,12 +219,14 @@ def teleop_trial(
     turn0 = reach_start + day_state["turn"] * (reach_end - reach_start)
     rpy_goal = _GRASP_RPY[target] + rng.normal(0.0, 3 * sig, 3)
     w = _profile(t, turn0, reach_end)[:, None]
-    back = _profile(t, hold.t1 + 0.6 * tempo, hold.t1 + 1.6 * tempo)[:, None]
+    pull = next(p for p in plan.pieces if p.label == "pull")
+    back = _profile(t, hold.t1 + 0.4 * (pull.t1 - pull.t0), pull.t1)[:, None]
     rpy = (w * (1 - back)) * rpy_goal + rng.normal(0.0, 0.01, (n, 3))
     # Fingers: relaxed, flattened during the reach (everyone pre-flattens), closed at the
     # grasp, opened at the drop, relaxed again on return.
     flat = _profile(t, reach_start, reach_start + 0.5 * (reach_end - reach_start))
-    relax = _profile(t, plan.duration - 1.2 * tempo, plan.duration - 0.3 * tempo)
+    ret = next(p for p in plan.pieces if p.label == "return")
+    relax = _profile(t, ret.t0 + 0.2 * (ret.t1 - ret.t0), ret.t1)
     openness = np.clip(1.0 - flat + relax, 0.0, 1.0)[:, None]
     fingers = openness * _RELAXED + closure[:, None] * (_CLOSED - openness * _RELAXED)
     fingers = fingers + rng.normal(0.0, 0.02, fingers.shape)
@@ -276,6 +308,7 @@ def operator_recordings(
                     labels=lab,
                     meta={
                         "scenario": "teleop_reach",
+                        "generator": GENERATOR_VERSION,
                         "user": f"operator_{operator_index:02d}",
                         "operator": operator_index,
                         "experience": experience,
