@@ -1,10 +1,12 @@
 """Early prediction of a movement's target while it is under way: recall policies and alarms.
 
 One phase model per target (e.g. a left-right HMM of the reach towards each hand rail) runs
-on the stream through the streaming layer: an `OnlineDecoder` per model gives the Viterbi
-score of the prefix (``prefix_log_prob_``), an `OnlineFilter` per model its prefix
-log-likelihood and filtered state posteriors. A policy turns those per-sample numbers into a
-confidence per target and raises an alarm when its condition starts to hold:
+on the stream through the streaming layer's recursions: per model the Viterbi score of the
+prefix (what `OnlineDecoder.prefix_log_prob_` gives), and the kernels' carried forward pass
+(what `OnlineFilter` runs) for the prefix log-likelihood and filtered state posteriors. The
+emission rows of a chunk are computed in one call, the recursions advance row by row. A
+policy turns those per-sample numbers into a confidence per target and raises an alarm when
+its condition starts to hold:
 
 * ``"viterbi"``: the target whose model has the best prefix Viterbi score wins the sample;
   its confidence is ``tanh(gap / 2)`` of the gap to the runner-up (for two targets this is
@@ -33,8 +35,7 @@ import numpy as np
 from bayes_intent._validation import check_positive_float
 from bayes_intent.evaluation.alarms import Alarm, alarm_statistics
 from bayes_intent.online._chunks import check_chunk
-from bayes_intent.online.decoder import OnlineDecoder
-from bayes_intent.online.filter import OnlineFilter
+from bayes_intent.online.filter import OnlineFilter, _model_parts
 
 __all__ = ["EarlyPredictor", "Evidence", "PredictorStep"]
 
@@ -236,8 +237,7 @@ class EarlyPredictor:
     # ------------------------------------------------------------------ stream
     def reset(self) -> None:
         """Forget the stream: the next sample is the first one (index 0)."""
-        self._filters = [[OnlineFilter(d) for d in ds] for ds in self._targets.values()]
-        self._decoders = [[OnlineDecoder(d) for d in ds] for ds in self._targets.values()]
+        self._tracks = [[_Track(d) for d in ds] for ds in self._targets.values()]
         self.n_seen_ = 0
         self._policy = _PolicyState(len(self.targets))
 
@@ -245,28 +245,22 @@ class EarlyPredictor:
         n, m = rows.shape[0], len(self.targets)
         vit, ll = np.empty((n, m)), np.empty((n, m))
         smax, init = np.empty((n, m)), np.empty((n, m))
-        for t in range(n):
-            row = rows[t : t + 1]
-            for j in range(m):
-                v = np.empty(len(self._decoders[j]))
-                lk = np.empty(len(self._filters[j]))
-                posts = []
-                for d, (dec, filt) in enumerate(
-                    zip(self._decoders[j], self._filters[j], strict=True)
-                ):
-                    dec.update(row)
-                    v[d] = dec.prefix_log_prob_
-                    posts.append(filt.update(row)[0])
-                    lk[d] = filt.log_likelihood_
-                if v.size == 1:
-                    vit[t, j], ll[t, j], post = v[0], lk[0], posts[0]
-                else:  # average the likelihood over parameter draws
-                    vit[t, j] = _log_mean_exp(v)
-                    ll[t, j] = _log_mean_exp(lk)
-                    w = _softmax(lk[None, :])[0]
-                    post = np.sum([wi * p for wi, p in zip(w, posts, strict=True)], axis=0)
-                smax[t, j] = post.max()
-                init[t, j] = post[0]
+        for j, tracks in enumerate(self._tracks):
+            # one emission call per draw and chunk; the recursions then go row by row
+            outs = [tr.advance(rows) for tr in tracks]
+            if len(outs) == 1:
+                v, lk, post = outs[0]
+                vit[:, j], ll[:, j] = v, lk
+            else:  # average the likelihood over parameter draws
+                v = np.stack([o[0] for o in outs], axis=1)
+                lk = np.stack([o[1] for o in outs], axis=1)
+                posts = np.stack([o[2] for o in outs], axis=1)  # (n, draws, K)
+                vit[:, j] = [_log_mean_exp(r) for r in v]
+                ll[:, j] = [_log_mean_exp(r) for r in lk]
+                w = _softmax(lk)
+                post = np.einsum("nd,ndk->nk", w, posts)
+            smax[:, j] = post.max(axis=1) if n else 0.0
+            init[:, j] = post[:, 0] if n else 0.0
         index = self.n_seen_ + np.arange(n, dtype=np.int64)
         return Evidence(vit, ll, smax, init, index)
 
@@ -444,6 +438,53 @@ class EarlyPredictor:
         evs = self._evidences(streams)
         durations = [(ev.index.shape[0]) / self.rate for ev in evs]
         return alarm_statistics(self.replay(evs), events, durations)
+
+
+class _Track:
+    """One model's recursions over the stream: prefix Viterbi scores and the forward filter.
+
+    The filter is the kernels' carried forward pass (`forward_carry`, one row per call so
+    every row's log-likelihood increment is kept); the prefix Viterbi score is the max-product
+    recursion ``delta_t(k) = max_j delta_{t-1}(j) + log A_jk + log b_k(x_t)`` of
+    `OnlineDecoder` without its survivor tables (only the score is read here), so its value
+    equals ``OnlineDecoder.prefix_log_prob_`` after every sample (tested). The emission rows
+    of a chunk are computed in one call.
+    """
+
+    def __init__(self, model: Any) -> None:
+        log_start, log_trans, _, emit, kern = _model_parts(model)
+        self._log_start, self._log_trans, self._emit = log_start, log_trans, emit
+        self._kern = kern
+        self._params = kern.forward_carry_params(log_start, log_trans)
+        k = log_start.shape[0]
+        self._carry = np.zeros(k)
+        self._delta = np.full(k, -np.inf)
+        self._loglik = 0.0
+        self._started = False
+
+    def advance(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n, k = rows.shape[0], self._log_start.shape[0]
+        vit, lk, post = np.empty(n), np.empty(n), np.empty((n, k))
+        if n == 0:
+            return vit, lk, post
+        emis = np.ascontiguousarray(self._emit(rows), dtype=np.float64)
+        delta, total = self._delta, self._loglik
+        for t in range(n):
+            row = emis[t : t + 1]
+            if self._started:
+                with np.errstate(invalid="ignore"):
+                    delta = np.max(delta[:, None] + self._log_trans, axis=0) + row[0]
+            else:
+                delta = self._log_start + row[0]
+            step = self._kern.forward_carry(
+                self._params, row, self._carry, self._started, post[t : t + 1]
+            )
+            self._started = True
+            total += step
+            top = delta.max()
+            vit[t], lk[t] = top, total
+        self._delta, self._loglik = delta, total
+        return vit, lk, post
 
 
 class _PolicyState:

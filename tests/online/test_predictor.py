@@ -239,3 +239,51 @@ def test_auto_level_must_be_tuned_first(ab):
         pred.update(STREAM)
     with pytest.raises(ValueError, match=r"`level` must be a number in \[0, 1\); got 'auto'"):
         pred.replay([], level="auto")
+
+
+def test_evidence_equals_the_streaming_layer_sample_by_sample():
+    # Second oracle for the predictor's recursions: `OnlineDecoder.prefix_log_prob_` and
+    # `OnlineFilter` (its posteriors and log_likelihood_) fed one sample at a time, on a
+    # 3-state left-right model with 2 features; and brute-force path enumeration at t = 4.
+    from bayes_intent.online import OnlineDecoder, OnlineFilter
+
+    def lr(shift):
+        return GaussianHMM.from_params(
+            [1.0, 0.0, 0.0],
+            [[0.7, 0.3, 0.0], [0.0, 0.6, 0.4], [0.0, 0.0, 1.0]],
+            [[0.0, 0.0], [shift, 0.5], [2 * shift, 1.0]],
+            [[0.5, 1.0], [1.0, 0.5], [0.7, 0.7]],
+        )
+
+    models = {"up": lr(1.0), "down": lr(-1.0)}
+    X = np.random.default_rng(SEED).normal(0.3, 1.0, (25, 2))
+    pred = EarlyPredictor(models, rate=5.0, confidence=0.5)
+    ev = pred.evidence(X)
+    for j, m in enumerate(models.values()):
+        dec, filt = OnlineDecoder(m), OnlineFilter(m)
+        for t in range(len(X)):
+            dec.update(X[t : t + 1])
+            post = filt.update(X[t : t + 1])[0]
+            assert ev.viterbi[t, j] == pytest.approx(dec.prefix_log_prob_, rel=1e-12)
+            assert ev.log_likelihood[t, j] == pytest.approx(filt.log_likelihood_, rel=1e-12)
+            assert ev.state_max[t, j] == pytest.approx(post.max(), abs=1e-12)
+            assert ev.initial[t, j] == pytest.approx(post[0], abs=1e-12)
+        # brute force over every path of the first 4 samples
+        ll = np.column_stack(
+            [
+                -0.5
+                * np.sum(
+                    (X[:4] - m.means_[k]) ** 2 / m.covars_[k] + np.log(2 * np.pi * m.covars_[k]),
+                    axis=1,
+                )
+                for k in range(3)
+            ]
+        )
+        with np.errstate(divide="ignore"):
+            ls, la = np.log(m.startprob_), np.log(m.transmat_)
+        joint = [
+            ls[z[0]] + ll[0, z[0]] + sum(la[z[i - 1], z[i]] + ll[i, z[i]] for i in range(1, 4))
+            for z in itertools.product(range(3), repeat=4)
+        ]
+        assert ev.viterbi[3, j] == pytest.approx(max(joint), rel=1e-12)
+        assert ev.log_likelihood[3, j] == pytest.approx(logsumexp(joint), rel=1e-12)
