@@ -7,7 +7,7 @@ chunked updates give the batch results.
 
 from bayes_intent.online.decoder import OnlineDecoder
 from bayes_intent.online.filter import OnlineFilter
-from bayes_intent.online.predictor import EarlyPredictor, Evidence, PredictorStep
+from bayes_intent.online.predictor import EarlyPredictor, Evidence, PredictorStep, posterior_models
 from bayes_intent.online.window import WindowClassifier, WindowDecision
 
 __all__: list[str] = [
@@ -18,4 +18,5 @@ __all__: list[str] = [
     "PredictorStep",
     "WindowClassifier",
     "WindowDecision",
+    "posterior_models",
 ]

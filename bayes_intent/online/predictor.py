@@ -21,7 +21,10 @@ its condition starts to hold:
 
 A target may be given several models (parameter draws of a Bayesian fit): their likelihoods
 are averaged (the scores become ``log mean exp`` over draws, the state posteriors the
-likelihood-weighted mixture), which carries parameter uncertainty into the alarm.
+likelihood-weighted mixture), which carries parameter uncertainty into the alarm. A target
+may also be given the posterior of `bayes.sample_posterior` itself; ``posterior_draws=``
+sets how many of its draws (evenly thinned over chains and draws) become its models
+(`posterior_models`).
 """
 
 from __future__ import annotations
@@ -32,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_positive_float
+from bayes_intent._validation import check_positive_float, check_positive_int
 from bayes_intent.evaluation.alarms import Alarm, alarm_statistics
 from bayes_intent.online._chunks import check_chunk
 from bayes_intent.online.filter import OnlineFilter, _model_parts
 
-__all__ = ["EarlyPredictor", "Evidence", "PredictorStep"]
+__all__ = ["EarlyPredictor", "Evidence", "PredictorStep", "posterior_models"]
 
 METHODS = ("viterbi", "posterior", "progress")
 #: Thresholds tried by ``"auto"``: 0 and 1 - 10^-x for x up to 12 (confidences saturate).
@@ -120,7 +123,72 @@ def _check_votes(votes: Any) -> int:
     return int(votes)
 
 
-def _draws(targets: Any) -> dict[Any, list[Any]]:
+def _is_posterior(value: Any) -> bool:
+    import xarray as xr
+
+    return isinstance(value, xr.DataTree)
+
+
+def posterior_models(idata: Any, n_draws: int | None = 20) -> list[Any]:
+    """The posterior draws of a `bayes.sample_posterior` fit as fitted HMMs.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+        From `bayes_intent.bayes.sample_posterior` (a `build_bayesian_hmm` model; its
+        ``constant_data`` group says the emission family).
+    n_draws : int or None, default 20
+        Draws kept, evenly thinned over the flattened (chain, draw) axis so every chain
+        contributes; None keeps all of them.
+
+    Returns
+    -------
+    list of GaussianHMM or GMMHMM
+        One model per draw (``startprob_``, ``transmat_``, ``means_``, ``covars_`` and
+        ``weights_`` of that draw), ready for `EarlyPredictor`.
+
+    Examples
+    --------
+    >>> from bayes_intent.bayes import build_bayesian_hmm, sample_posterior
+    >>> # idata = sample_posterior(build_bayesian_hmm(X, 3), draws=100, chains=2)
+    >>> # EarlyPredictor({"a": idata_a, "b": idata_b}, posterior_draws=10)
+    """
+    from bayes_intent.bayes.predictive import draw_parameters, model_data
+    from bayes_intent.hmm import GMMHMM, GaussianHMM
+
+    if not _is_posterior(idata):
+        raise TypeError(
+            f"`idata` must be the xarray.DataTree of bayes.sample_posterior; got "
+            f"{type(idata).__name__}"
+        )
+    if n_draws is not None:
+        n_draws = check_positive_int(n_draws, "posterior_draws")
+    info = model_data(idata)
+    params, _ = draw_parameters(idata, n_draws)
+    out = []
+    for i in range(params["startprob"].shape[0]):
+        start, trans = params["startprob"][i], params["transmat"][i]
+        if info.emission == "gmm":
+            out.append(
+                GMMHMM.from_params(
+                    start,
+                    trans,
+                    params["weights"][i],
+                    params["means"][i],
+                    params["covars"][i],
+                    info.covariance_type,
+                )
+            )
+        else:
+            out.append(
+                GaussianHMM.from_params(
+                    start, trans, params["means"][i], params["covars"][i], info.covariance_type
+                )
+            )
+    return out
+
+
+def _draws(targets: Any, n_draws: int | None) -> dict[Any, list[Any]]:
     if not isinstance(targets, Mapping) or len(targets) < 2:
         raise ValueError(
             "`models` must map at least two targets to their fitted phase model (or a list of "
@@ -128,6 +196,9 @@ def _draws(targets: Any) -> dict[Any, list[Any]]:
         )
     out: dict[Any, list[Any]] = {}
     for name, value in targets.items():
+        if _is_posterior(value):
+            out[name] = posterior_models(value, n_draws)
+            continue
         draws = list(value) if isinstance(value, Sequence) else [value]
         if not draws:
             raise ValueError(f"`models[{name!r}]` is an empty list of draws; give at least one")
@@ -155,9 +226,11 @@ class EarlyPredictor:
 
     Parameters
     ----------
-    models : dict of target to fitted HMM, or to a list of fitted HMMs (parameter draws)
+    models : dict of target to fitted HMM, to a list of fitted HMMs, or to a posterior
         One phase model per target (at least two), all with the same feature count; any
-        fitted estimator of the package (`GaussianHMM`, `GMMHMM`, ``HMM(emission)``).
+        fitted estimator of the package (`GaussianHMM`, `GMMHMM`, ``HMM(emission)``), a
+        list of them (parameter draws, likelihoods averaged), or the DataTree of
+        `bayes.sample_posterior` (its draws, see `posterior_draws`).
         ``"progress"`` reads state 0 as the initial state (left-right models).
     method : {"viterbi", "posterior", "progress"}, default "viterbi"
         The recall policy (see the module docstring).
@@ -169,6 +242,9 @@ class EarlyPredictor:
         ``"posterior"`` and ``"progress"``: the confidence an alarm must exceed.
     rate : float, default 1.0
         Samples per second of the stream; alarm times are ``index / rate`` (s).
+    posterior_draws : int or None, default 20
+        For targets given as a posterior: how many draws (evenly thinned) are averaged;
+        None uses every draw. Ignored for targets given as models.
 
     Attributes
     ----------
@@ -210,14 +286,18 @@ class EarlyPredictor:
         confidence: float | str = "auto",
         threshold: float | str = "auto",
         rate: float = 1.0,
+        posterior_draws: int | None = 20,
     ) -> None:
         self.models = models
+        if posterior_draws is not None:
+            posterior_draws = check_positive_int(posterior_draws, "posterior_draws")
+        self.posterior_draws = posterior_draws
         self.method = _check_method(method)
         self.votes = _check_votes(votes)
         self.confidence = _check_level(confidence, "confidence")
         self.threshold = _check_level(threshold, "threshold")
         self.rate = check_positive_float(rate, "rate")
-        self._targets = _draws(models)
+        self._targets = _draws(models, posterior_draws)
         self.targets = list(self._targets)
         widths = {}
         for name, draws in self._targets.items():

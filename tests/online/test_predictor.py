@@ -287,3 +287,78 @@ def test_evidence_equals_the_streaming_layer_sample_by_sample():
         ]
         assert ev.viterbi[3, j] == pytest.approx(max(joint), rel=1e-12)
         assert ev.log_likelihood[3, j] == pytest.approx(logsumexp(joint), rel=1e-12)
+
+
+def _fake_posterior(rng, n_chain=2, n_draw=5):
+    # the layout sample_posterior writes: (chain, draw, ...) parameters and the model data
+    import xarray as xr
+
+    from bayes_intent.bayes.predictive import ModelData, attach_model_data
+
+    s = n_chain * n_draw
+    start = np.tile([1.0, 0.0], (s, 1))
+    stay = rng.uniform(0.6, 0.9, s)
+    trans = np.stack([[[p, 1 - p], [0.0, 1.0]] for p in stay])
+    means = np.stack([[[0.0], [m]] for m in rng.normal(1.0, 0.3, s)])
+    covars = rng.uniform(0.5, 1.5, (s, 2, 1))
+
+    def cd(a, *dims):
+        return (("chain", "draw", *dims), a.reshape(n_chain, n_draw, *a.shape[1:]))
+
+    ds = xr.Dataset(
+        {
+            "startprob": cd(start, "state"),
+            "transmat": cd(trans, "state", "state_to"),
+            "means": cd(means, "state", "feature"),
+            "covars": cd(covars, "state", "feature"),
+        }
+    )
+    idata = xr.DataTree.from_dict({"posterior": ds})
+    data = ModelData(np.zeros((4, 1)), np.array([0, 4]), np.zeros(2), "gaussian", "diag")
+    return attach_model_data(idata, data), (start, trans, means, covars)
+
+
+def test_posterior_draws_become_the_averaged_models():
+    from bayes_intent.online import posterior_models
+
+    rng = np.random.default_rng(SEED)
+    idata_b, (start, trans, means, covars) = _fake_posterior(rng)
+    idata_a, _ = _fake_posterior(rng)
+    models = posterior_models(idata_b, None)
+    assert len(models) == 10
+    for i, m in enumerate(models):
+        np.testing.assert_allclose(m.transmat_, trans[i])
+        np.testing.assert_allclose(m.means_, means[i])
+        np.testing.assert_allclose(m.covars_, covars[i])
+    thinned = posterior_models(idata_b, 4)  # evenly over (chain, draw): flat 0, 3, 6, 9
+    np.testing.assert_allclose([m.means_[1, 0] for m in thinned], means[[0, 3, 6, 9], 1, 0])
+    # a posterior given to the predictor is its draws' likelihood average
+    X = np.r_[np.zeros(4), np.full(8, 1.2)][:, None]
+    pa, pb = posterior_models(idata_a, 4), thinned
+    direct = EarlyPredictor({"a": pa, "b": pb}, confidence=0.5).evidence(X)
+    via = EarlyPredictor({"a": idata_a, "b": idata_b}, confidence=0.5, posterior_draws=4)
+    got = via.evidence(X)
+    np.testing.assert_array_equal(got.log_likelihood, direct.log_likelihood)
+    np.testing.assert_array_equal(got.viterbi, direct.viterbi)
+    # and equal to log mean exp of the single draws' prefix log-likelihoods
+    single = np.stack(
+        [
+            EarlyPredictor({"a": m, "b": m}, confidence=0.5).evidence(X).log_likelihood[:, 0]
+            for m in pb
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(got.log_likelihood[:, 1], logsumexp(single, axis=1) - np.log(4))
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5])
+def test_posterior_draws_is_checked(ab, bad):
+    with pytest.raises((ValueError, TypeError), match="`posterior_draws` must be an integer >= 1"):
+        EarlyPredictor(ab, posterior_draws=bad)
+
+
+def test_posterior_models_needs_a_posterior():
+    from bayes_intent.online import posterior_models
+
+    with pytest.raises(TypeError, match="`idata` must be the xarray.DataTree of bayes.sample_post"):
+        posterior_models({"posterior": None})
