@@ -362,3 +362,13 @@ def test_posterior_models_needs_a_posterior():
 
     with pytest.raises(TypeError, match="`idata` must be the xarray.DataTree of bayes.sample_post"):
         posterior_models({"posterior": None})
+
+
+def test_evidence_of_other_models_is_refused(ab):
+    three = {**ab, "c": one_state(2.0)}
+    ev = EarlyPredictor(three, confidence=0.5).evidence(STREAM)
+    pred = EarlyPredictor(ab, confidence=0.5)
+    with pytest.raises(
+        ValueError, match=r"`streams\[0\]` is Evidence of 3 targets; this predictor"
+    ):
+        pred.statistics([ev], [(0.5, "b")])
