@@ -397,25 +397,34 @@ class EarlyPredictor:
         else:
             post = _softmax(ev.log_likelihood)
             conf = post * ev.state_max if self.method == "posterior" else post
+        # the conditions of every sample at once (replay sweeps many levels over many
+        # trials); the carried state joins the chunk to the samples before it
+        if self.method == "viterbi":
+            cond = np.zeros((n, m), dtype=bool)
+            if n:
+                change = np.r_[winner[0] != state.winner, winner[1:] != winner[:-1]]
+                run_start = np.maximum.accumulate(np.where(change, np.arange(n), 0))
+                streak = np.arange(n) - run_start + 1
+                if not change[0]:  # the first run continues the carried streak
+                    first = run_start == 0
+                    streak = np.where(first, np.arange(n) + 1 + state.streak, streak)
+                rows = np.arange(n)
+                cond[rows, winner] = (streak >= self.votes) & (conf[rows, winner] > level)
+                state.winner, state.streak = int(winner[-1]), int(streak[-1])
+        elif self.method == "posterior":
+            cond = conf > level
+        else:
+            left = ev.initial < 0.5
+            still = ~left
+            others_still = (still.sum(axis=1, keepdims=True) - still) == m - 1
+            cond = left & others_still & (conf > level)
+        prev = np.vstack([state.on[None, :], cond[:-1]]) if n else cond
         alarms: list[Alarm] = []
-        for t in range(n):
-            if self.method == "viterbi":
-                w = int(winner[t])
-                state.streak = state.streak + 1 if w == state.winner else 1
-                state.winner = w
-                cond = np.zeros(m, dtype=bool)
-                cond[w] = state.streak >= self.votes and conf[t, w] > level
-            elif self.method == "posterior":
-                cond = conf[t] > level
-            else:
-                left = ev.initial[t] < 0.5
-                still = ~left
-                others_still = np.array([still[np.arange(m) != j].all() for j in range(m)])
-                cond = left & others_still & (conf[t] > level)
-            for j in np.flatnonzero(cond & ~state.on):
-                i = int(ev.index[t])
-                alarms.append(Alarm(i / self.rate, self.targets[j], float(conf[t, j]), i))
-            state.on = cond
+        for t, j in np.argwhere(cond & ~prev):
+            i = int(ev.index[t])
+            alarms.append(Alarm(i / self.rate, self.targets[j], float(conf[t, j]), i))
+        if n:
+            state.on = cond[-1].copy()
         return alarms, conf
 
     # ------------------------------------------------------------------ trials

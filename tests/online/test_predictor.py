@@ -372,3 +372,51 @@ def test_evidence_of_other_models_is_refused(ab):
         ValueError, match=r"`streams\[0\]` is Evidence of 3 targets; this predictor"
     ):
         pred.statistics([ev], [(0.5, "b")])
+
+
+def _reference_alarms(conf, winner, initial, method, votes, level):
+    # the policies sample by sample, written plainly (the predictor decides whole chunks)
+    n, m = conf.shape
+    out, on, last, streak = [], np.zeros(m, bool), -1, 0
+    for t in range(n):
+        if method == "viterbi":
+            w = int(winner[t])
+            streak = streak + 1 if w == last else 1
+            last = w
+            cond = np.zeros(m, bool)
+            cond[w] = streak >= votes and conf[t, w] > level
+        elif method == "posterior":
+            cond = conf[t] > level
+        else:
+            still = initial[t] >= 0.5
+            cond = np.array(
+                [
+                    (not still[j]) and still[np.arange(m) != j].all() and conf[t, j] > level
+                    for j in range(m)
+                ]
+            )
+        out += [(t, j) for j in np.flatnonzero(cond & ~on)]
+        on = cond
+    return out
+
+
+@pytest.mark.parametrize("method", ["viterbi", "posterior", "progress"])
+def test_policies_equal_a_sample_by_sample_reference(method):
+    rng = np.random.default_rng(SEED)
+    models = {"a": two_state(1.0), "b": two_state(-1.0), "c": two_state(2.0)}
+    for _ in range(4):
+        X = rng.normal(rng.choice([1.0, -1.0, 2.0]), 1.5, (60, 1))
+        for votes, level in ((1, 0.3), (3, 0.6), (5, 0.9)):
+            kw = {"confidence": level} if method == "viterbi" else {"threshold": level}
+            pred = EarlyPredictor(models, method, votes=votes, **kw)
+            ev = pred.evidence(X)
+            step = pred.update(X)
+            want = _reference_alarms(
+                step.confidence, np.argmax(ev.viterbi, axis=1), ev.initial, method, votes, level
+            )
+            assert [(a.index, pred.targets.index(a.target)) for a in step.alarms] == want
+            # and in random chunks
+            pred.reset()
+            cuts = np.sort(rng.choice(np.arange(1, 60), 5, replace=False))
+            got = [a for c in np.split(X, cuts) for a in pred.update(c).alarms]
+            assert [(a.index, pred.targets.index(a.target)) for a in got] == want
