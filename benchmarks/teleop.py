@@ -57,7 +57,15 @@ from bayes_intent.hmm import HMM, TiedMixtureEmission
 from bayes_intent.hmm.adapt import adapt_means
 from bayes_intent.online import EarlyPredictor
 
-SEED = 12
+#: The test seed, chosen before any run on the slow (published) timing of generator
+#: "teleop-2" and run once; 12 was the seed of the earlier, fast-reach data.
+TEST_SEED = 4127
+#: Development seeds: every setting below (votes, the live decoder's delay, the state
+#: counts) was chosen on these.
+DEV_SEEDS = (101, 102)
+SEED = TEST_SEED
+#: Vote counts compared in development runs (``--dev-votes``); empty in the test run.
+DEV_VOTES: tuple[int, ...] = ()
 N_OPERATORS, N_DAYS, N_TRIALS = 4, 4, 14
 N_TRAIN, N_TEST = 36, 20
 RATE = 15.0
@@ -153,6 +161,13 @@ def run_split(train: list[Any], test: list[Any], feature_sets: dict, seed: int) 
                 "train": s_train.to_dict(),
                 "curve": _curve(pred, ev_test, e_test),
             }
+        if DEV_VOTES:  # development: other vote counts on the same evidence
+            for votes in DEV_VOTES:
+                pred = EarlyPredictor(models, votes=votes, rate=RATE).tune(ev_train, e_train)
+                rows[f"viterbi_votes{votes}"] = {
+                    "level": pred.level_,
+                    "test": pred.statistics(ev_test, e_test).to_dict(),
+                }
         out[fname] = {"features": list(cols), "cpu_s": time.process_time() - t0, **rows}
     return out
 
@@ -197,32 +212,258 @@ def run_adaptation(by_op: dict[int, list[Any]], n_adapt: int = 4, tau: float = 1
     return out
 
 
+def live_features(rec: Any) -> np.ndarray:
+    """The live run's features on the whole stream: rail distances minus their first value."""
+    idx = [rec.channels.index(c) for c in FEATURES["distance"]]
+    X = rec.data[:, idx]
+    return X - X[0]
+
+
+def phase_machine() -> Any:
+    """start -> look -> reach (vertical | horizontal) -> grasp, the reach a nested machine."""
+    from bayes_intent.network import StateMachine
+
+    reach = StateMachine(
+        {t: f"reach_{t}" for t in TARGETS},
+        initial={t: 1.0 / len(TARGETS) for t in TARGETS},
+        final={t: 1.0 for t in TARGETS},
+    )
+    return StateMachine(
+        {"start": "start", "look": "look", "reach": reach, "grasp": "grasp"},
+        {("start", "look"): 1.0, ("look", "reach"): 1.0, ("reach", "grasp"): 1.0},
+        initial={"start": 1.0},
+        final={"grasp": 1.0},
+    )
+
+
+def train_machine(recs: list[Any], seed: int, n_states: int = N_STATES) -> Any:
+    """Units of every phase from the training trials' labelled segments, in the machine."""
+    from bayes_intent.network import MachineDecoder
+    from bayes_intent.network.training import train_unit
+
+    segs: dict[str, list[np.ndarray]] = {}
+    for r in recs:
+        X = live_features(r)
+        for label, a, b in r.segments():
+            name = f"reach_{r.meta['target']}" if label == "reach" else label
+            if name in ("start", "look", "grasp", *(f"reach_{t}" for t in TARGETS)):
+                segs.setdefault(name, []).append(X[a:b])
+    sizes = {"start": 1, "look": 2, "grasp": 2, **{f"reach_{t}": n_states for t in TARGETS}}
+    units = {
+        name: train_unit(name, segs[name], sizes[name], var_floor=1e-6, random_state=seed + i)
+        for i, name in enumerate(sizes)
+    }
+    return MachineDecoder(phase_machine(), units)
+
+
+def machine_onset(machine: Any, rec: Any, max_delay: int) -> tuple[int, int] | None:
+    """Run the machine live until it commits a reach sample: (that sample, when it knew).
+
+    `OnlineDecoder` on the machine's network commits every sample at most `max_delay`
+    samples after it arrived; the first committed sample of either reach unit is the reach
+    onset, known at the sample that made the commitment. None if that comes after the grasp.
+    """
+    from bayes_intent.online import OnlineDecoder
+
+    net, paths = machine.network, machine.node_path
+    dec = OnlineDecoder(net, max_delay=max_delay)
+    X = live_features(rec)
+    stop = int(np.searchsorted(rec.time, rec.meta["grasp_time"]))
+    for t in range(stop):
+        dec.update(X[t : t + 1])
+        first = dec.n_committed_ - len(dec.states_)
+        for i, state in enumerate(dec.states_):
+            if paths[int(net.state_word[int(state)])][0] == "reach":
+                return first + i, t
+    return None
+
+
+def live_segment(rec: Any, a: int, cols: tuple[str, ...]) -> np.ndarray:
+    """Features from sample `a` (the machine's reach onset) to the grasp, referenced to it."""
+    idx = [rec.channels.index(c) for c in cols]
+    stop = max(int(np.searchsorted(rec.time, rec.meta["grasp_time"])), a + 1)
+    X = rec.data[a:stop, idx]
+    return X - X[0]
+
+
+def live_trial(
+    machine: Any, pred: EarlyPredictor, rec: Any, max_delay: int, cols: tuple[str, ...]
+) -> list[Any]:
+    """One live trial: the machine finds the reach, the predictor names the rail.
+
+    The predictor starts at the committed onset sample, takes the samples from there to
+    the moment of the commitment in one chunk (an alarm in it is raised at that moment),
+    then one sample at a time up to the grasp.
+    """
+    from bayes_intent.evaluation import Alarm
+
+    found = machine_onset(machine, rec, max_delay)
+    if found is None:
+        return []
+    a, known = found
+    X = live_segment(rec, a, cols)
+    pred.reset()
+    step = pred.update(X[: known - a + 1])
+    if step.alarms:
+        al = step.alarms[0]
+        return [Alarm(float(rec.time[known]), al.target, al.confidence, known)]
+    for i in range(known - a + 1, len(X)):
+        step = pred.update(X[i : i + 1])
+        if step.alarms:
+            al = step.alarms[0]
+            return [Alarm(float(rec.time[a + i]), al.target, al.confidence, a + i)]
+    return []
+
+
+def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> dict:
+    """Per operator: machine and phase models trained on the first `n_train` trials, live
+    on the last 30 (Viterbi recall, distance features, its level tuned on the training
+    trials' reaches from the machine's own onsets)."""
+    from bayes_intent.evaluation import alarm_statistics
+
+    cols = FEATURES["distance"]
+    out = {}
+    for k, recs in by_op.items():
+        t0 = time.process_time()
+        train, live = recs[:n_train], recs[-30:]
+        machine = train_machine(train, SEED + k)
+        models = fit_models(train, cols, SEED + k)
+        onsets = [machine_onset(machine, r, max_delay) for r in train]
+        streams, events = [], []
+        for r, found in zip(train, onsets, strict=True):
+            if found is not None:
+                streams.append(live_segment(r, found[0], cols))
+                events.append((float(r.meta["grasp_time"] - r.time[found[0]]), r.meta["target"]))
+        pred = EarlyPredictor(models, votes=VOTES, rate=RATE).tune(streams, events)
+        alarms = [live_trial(machine, pred, r, max_delay, cols) for r in live]
+        events = [(float(r.meta["grasp_time"]), str(r.meta["target"])) for r in live]
+        stats = alarm_statistics(alarms, events, [float(r.time[-1]) for r in live])
+        out[k] = {
+            **stats.to_dict(),
+            "level": pred.level_,
+            "train_onsets_found": sum(f is not None for f in onsets),
+            "cpu_s": time.process_time() - t0,
+            "reach_s": float(np.mean([r.meta["grasp_time"] - r.meta["reach_start"] for r in live])),
+        }
+        print(f"live: operator {k} done", out[k], flush=True)
+    return out
+
+
+def run_decompose(by_op: dict[int, list[Any]], ops: list[int], seed: int) -> dict:
+    """`decompose_task` (multivariate DP) beside `peaks_baseline` on each rail's reaches."""
+    from bayes_intent.bayes import decompose_task, peaks_baseline
+
+    out: dict[str, Any] = {}
+    dp = {"draws": 150, "tune": 100, "chains": 2}
+    for k in ops:
+        train = by_op[k][:N_TRAIN]
+        for fname, cols in FEATURES.items():
+            for target in TARGETS:
+                # every second sample: neighbouring samples at 15 Hz are nearly equal
+                seqs = [segment(r, cols)[::2] for r in train if r.meta["target"] == target]
+                X = np.concatenate(seqs)
+                t0 = time.process_time()
+                dec = decompose_task(
+                    X, [len(q) for q in seqs], covariance_type="diag", random_state=seed, **dp
+                )
+                peaks = peaks_baseline(X, [len(q) for q in seqs], random_state=seed, **dp)
+                out[f"{k}/{fname}/{target}"] = {
+                    "multivariate_dp": int(dec.n_states),
+                    "pmf_mode": int(np.argmax(dec.n_states_pmf)),
+                    "peaks_per_feature": peaks.n_peaks.tolist(),
+                    "peaks_baseline": int(peaks.n_states),
+                    "cpu_s": time.process_time() - t0,
+                }
+                print(k, fname, target, out[f"{k}/{fname}/{target}"], flush=True)
+    return out
+
+
+def run_draws(by_op: dict[int, list[Any]], ops: list[int], draws: int, tune: int) -> dict:
+    """Viterbi recall with averaged posterior draws against the EM point estimate.
+
+    Per operator and rail, a 3-state left-right Gaussian HMM (diagonal) on the distance
+    features: EM (`GaussianHMM`) and `sample_posterior` (NUTS, 2 chains) on the same
+    training reaches; both predictors tuned on the training trials, scored on the test
+    trials, with the trade-off curves for the comparison at equal lead.
+    """
+    from bayes_intent.bayes import build_bayesian_hmm, sample_posterior
+    from bayes_intent.hmm import GaussianHMM
+
+    cols = FEATURES["distance"]
+    out: dict[int, Any] = {}
+    for k in ops:
+        train, test = by_op[k][:N_TRAIN], by_op[k][N_TRAIN : N_TRAIN + N_TEST]
+        point, post = {}, {}
+        t0 = time.perf_counter()
+        for j, target in enumerate(TARGETS):
+            seqs = [segment(r, cols) for r in train if r.meta["target"] == target]
+            X, lengths = np.concatenate(seqs), [len(q) for q in seqs]
+            point[target] = GaussianHMM(
+                N_STATES, topology="left-right", n_iter=50, random_state=SEED + k + j
+            ).fit(X, lengths)
+            model = build_bayesian_hmm(seqs, N_STATES, priors="default")
+            post[target] = sample_posterior(
+                model,
+                draws=draws,
+                tune=tune,
+                chains=2,
+                random_seed=SEED + k + j,
+                progressbar=False,
+            )
+        fit_s = time.perf_counter() - t0
+        e_train, e_test = [event(r) for r in train], [event(r) for r in test]
+        rows: dict[str, Any] = {"fit_wall_s": fit_s}
+        for name, models in (("EM point", point), ("posterior draws", post)):
+            pred = EarlyPredictor(models, votes=VOTES, rate=RATE, posterior_draws=10)
+            ev_train = [pred.evidence(segment(r, cols)) for r in train]
+            ev_test = [pred.evidence(segment(r, cols)) for r in test]
+            pred.tune(ev_train, e_train)
+            rows[name] = {
+                "level": pred.level_,
+                "test": pred.statistics(ev_test, e_test).to_dict(),
+                "curve": _curve(pred, ev_test, e_test),
+            }
+        out[k] = rows
+        print(f"draws: operator {k} done", flush=True)
+    return out
+
+
 def main() -> None:
     import sim.datasets
 
+    global SEED, VOTES, DEV_VOTES
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument(
-        "--quick",
-        action="store_true",
-        help="development run: operator 1, trained on its first 24 trials and scored on "
-        "trials 24-35 (training trials of the full run; the test trials are not touched)",
-    )
+    ap.add_argument("--seed", type=int, default=TEST_SEED, help="data seed (dev: 101, 102)")
+    ap.add_argument("--votes", type=int, default=VOTES)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    ap.add_argument("--cache", type=Path, default=None, help="data-set cache folder")
+    ap.add_argument("--no-loo", action="store_true", help="skip leave one operator out")
     ap.add_argument(
-        "--adapt",
-        action="store_true",
-        help="only the day-2 adaptation study (day 0 trains, day 1 adapts and scores)",
+        "--dev-votes", type=int, nargs="*", default=[], help="development: also these votes"
     )
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--adapt", action="store_true", help="only the day-2 adaptation study")
+    mode.add_argument("--live", type=int, metavar="MAX_DELAY", help="only the live run")
+    mode.add_argument("--decompose", action="store_true", help="only the DP decomposition")
+    mode.add_argument("--draws", type=int, metavar="N", help="only the posterior-draw study")
     args = ap.parse_args()
+    SEED, VOTES, DEV_VOTES = args.seed, args.votes, tuple(args.dev_votes)
     warnings.simplefilter("ignore")  # EM convergence notes of the 50-iteration fits
     recs = sim.datasets.teleop_reach(
-        N_OPERATORS, N_DAYS, N_TRIALS, random_state=SEED, rate=RATE, progress=False
+        N_OPERATORS,
+        N_DAYS,
+        N_TRIALS,
+        random_state=SEED,
+        rate=RATE,
+        progress=False,
+        cache_dir=args.cache,
     )
     by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    tag = f"seed{SEED}"
     if args.adapt:
         study = run_adaptation(by_op)
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "teleop_adaptation.json").write_text(json.dumps(study, indent=2))
+        (args.out / f"teleop_adaptation_{tag}.json").write_text(json.dumps(study, indent=2))
         for k, row in study.items():
             a, b = row["unadapted"], row["adapted"]
             print(
@@ -230,12 +471,34 @@ def main() -> None:
                 f"{b['false_alarms']} / {b['missed']} / {b['mean_lead_s'] or 0:.2f} |"
             )
         return
-    ops = [1] if args.quick else list(range(N_OPERATORS))
-    res: dict[str, Any] = {"seed": SEED, "single": {}, "loo": {}, "kl": {}}
+    if args.live is not None:
+        live = run_live(by_op, args.live)
+        (args.out / f"teleop_live_{tag}.json").write_text(json.dumps(live, indent=2))
+        for k, s in live.items():
+            print(
+                f"| {k} | {s['false_alarms']} / {s['missed']} / {s['mean_lead_s'] or 0:.2f} | "
+                f"{s['reach_s']:.1f} | {s['cpu_s']:.1f} |"
+            )
+        return
+    if args.decompose:
+        dec = run_decompose(by_op, [0, 1], SEED)
+        (args.out / f"teleop_decompose_{tag}.json").write_text(json.dumps(dec, indent=2))
+        return
+    if args.draws is not None:
+        study = run_draws(by_op, [0, 1], args.draws, args.draws)
+        (args.out / f"teleop_draws_{tag}.json").write_text(json.dumps(study, indent=2, default=str))
+        for k, rows in study.items():
+            for name in ("EM point", "posterior draws"):
+                s = rows[name]["test"]
+                print(
+                    f"| {k} | {name} | {s['false_alarms']} / {s['missed']} / "
+                    f"{s['mean_lead_s'] or 0:.2f} |"
+                )
+        return
+    ops = list(range(N_OPERATORS))
+    res: dict[str, Any] = {"seed": SEED, "votes": VOTES, "single": {}, "loo": {}, "kl": {}}
     for k in ops:
         train, test = by_op[k][:N_TRAIN], by_op[k][N_TRAIN : N_TRAIN + N_TEST]
-        if args.quick:
-            train, test = by_op[k][:24], by_op[k][24:N_TRAIN]
         pair, ranking = kl_pair(train, "day")
         res["kl"][f"single_{k}"] = _ranking(ranking)
         sets = {**FEATURES, "KL-selected": pair}
@@ -246,7 +509,7 @@ def main() -> None:
             **run_split(train, test, sets, SEED + k),
         }
         print(f"single operator {k} done", flush=True)
-    if not args.quick:
+    if not args.no_loo:
         for k in ops:
             train = [r for j in ops if j != k for r in by_op[j][:N_TRAIN]]
             test = by_op[k][N_TRAIN : N_TRAIN + N_TEST]
@@ -254,9 +517,8 @@ def main() -> None:
             res["kl"][f"loo_{k}"] = _ranking(ranking)
             res["loo"][k] = run_split(train, test, {**FEATURES, "KL-selected": pair}, SEED + k)
             print(f"leave-out operator {k} done", flush=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "teleop_results.json").write_text(json.dumps(res, indent=2, default=str))
-    _figure(res, args.out)
+    (args.out / f"teleop_results_{tag}.json").write_text(json.dumps(res, indent=2, default=str))
+    _figure(res, args.out, tag)
     print(markdown(res))
 
 
@@ -276,7 +538,7 @@ def _total(split: dict, fname: str, method: str, part: str = "test") -> tuple[in
     return fa, miss, lead
 
 
-def _figure(res: dict, out: Path) -> None:
+def _figure(res: dict, out: Path, tag: str) -> None:
     from bayes_intent.evaluation.alarms import TradeoffCurve
 
     split = res["single"]
@@ -302,7 +564,7 @@ def _figure(res: dict, out: Path) -> None:
     fig.axes[0].set_title(f"single operator: test trials of {len(split)} operator(s)")
     fig.set_size_inches(7.0, 4.6)
     fig.tight_layout()
-    fig.savefig(out / "teleop_tradeoff.png", dpi=120)
+    fig.savefig(out / f"teleop_tradeoff_{tag}.png", dpi=120)
 
 
 def markdown(res: dict) -> str:

@@ -48,3 +48,27 @@ def test_totals_weight_leads_by_hits():
     fa, miss, lead = _total({0: row, 1: other}, "y/yaw", "viterbi")
     assert (fa, miss) == (1, 2)
     assert lead == pytest.approx((3 * 1.0 + 0.2) / 4)
+
+
+def test_phase_machine_orders_the_phases_and_nests_the_rails():
+    from benchmarks.teleop import TARGETS, phase_machine
+
+    m = phase_machine()
+    assert m.units() == ["start", "look", *(f"reach_{t}" for t in TARGETS), "grasp"]
+    assert m.transitions == {
+        ("start", "look"): 1.0,
+        ("look", "reach"): 1.0,
+        ("reach", "grasp"): 1.0,
+    }
+    assert m.states["reach"].initial == {t: 0.5 for t in TARGETS}
+
+
+def test_live_segment_starts_at_the_given_onset(trials):
+    from benchmarks.teleop import live_features, live_segment
+
+    rec = trials[1]
+    X = live_segment(rec, 10, ("dist_rail_vertical",))
+    np.testing.assert_array_equal(X[0], 0.0)
+    assert X.shape[0] == int(np.searchsorted(rec.time, rec.meta["grasp_time"])) - 10
+    full = live_features(rec)
+    np.testing.assert_allclose(X[:, 0], full[10 : 10 + len(X), 0] - full[10, 0], atol=1e-12)
