@@ -165,7 +165,7 @@ def posterior_models(idata: Any, n_draws: int | None = 20) -> list[Any]:
         n_draws = check_positive_int(n_draws, "posterior_draws")
     info = model_data(idata)
     params, _ = draw_parameters(idata, n_draws)
-    out = []
+    out: list[Any] = []
     for i in range(params["startprob"].shape[0]):
         start, trans = params["startprob"][i], params["transmat"][i]
         if info.emission == "gmm":
