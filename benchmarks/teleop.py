@@ -1,8 +1,10 @@
 """Predictive tele-operation: which hand rail is the operator reaching for, and how early?
 
-Data: ``sim.datasets.teleop_reach(n_operators=4, n_days=4, n_trials=14, random_state=12)``: four
-operators (0 and 2 inexperienced, 1 and 3 experienced), 56 trials each over four days with
-day-to-day drift. The seed and both splits were fixed before any test trial was scored.
+Data: ``sim.datasets.teleop_reach(n_operators=4, n_days=4, n_trials=14, random_state=SEED)``
+(generator "teleop-2": tele-operated reaches of 10-20 s): four operators (0 and 2
+inexperienced, 1 and 3 experienced), 56 trials each over four days with day-to-day drift.
+Settings were chosen on the development seeds (`DEV_SEEDS`); the test seed `TEST_SEED` was
+written here before any run on this data and run once.
 
 Protocols
 
@@ -34,10 +36,12 @@ Pipeline (everything chosen on training trials only)
 Samples after the grasp are not fed: alarms raised after the event do not count, so the
 statistics are those of the full stream.
 
-Run ``python -m benchmarks.teleop [--quick] [--out DIR]``; writes DIR/teleop_results.json,
-DIR/teleop_tradeoff.png and prints Markdown tables. ``--adapt`` runs only the drift study:
-day 0 trains, `adapt_means` moves the means to day 1's first 4 trials, day 1's other trials
-score (DIR/teleop_adaptation.json).
+Run ``python -m benchmarks.teleop [--seed N] [--out DIR]``; writes
+DIR/teleop_results_seedN.json, DIR/teleop_tradeoff_seedN.png and prints Markdown tables.
+``--adapt`` runs only the drift study: day 0 trains, `adapt_means` moves the means to day 1's
+first 4 trials, day 1's other trials score. ``--live D`` runs the state machine live
+(`OnlineDecoder`, ``max_delay=D``) over each operator's last 30 trials; ``--decompose`` the DP
+decomposition beside `peaks_baseline`; ``--draws N`` EM against `sample_posterior` draws.
 """
 
 from __future__ import annotations

@@ -21,12 +21,12 @@ path height, wrist turn timing) change slowly over days.
 
 Timing is that of tele-operation, not of a free human reach: the operator commands a slow
 robot and watches it, so the reach to a rail (about 0.4 m of command) takes 10-20 s (mean
-command speed 2-3 cm/s, peak under 6 cm/s), long enough for the published lead times of up
+command speed 2-3 cm/s, peak under 8 cm/s), long enough for the published lead times of up
 to 11 s before the grasp. `PHASE_SECONDS` holds the base durations; an operator's tempo
 (experienced 0.75-0.95, inexperienced 0.9-1.25, drifting from day to day) and a per-piece
-jitter of ±15 % scale them. Data made before this timing carry ``generator`` "teleop-1"
-(none was recorded then); `GENERATOR_VERSION` is in every recording's ``meta`` and in the
-data-set cache key.
+jitter of ±15 % scale them. The earlier free-hand timing (reaches of about 1 s) was
+"teleop-1" (its recordings carry no ``generator``); `GENERATOR_VERSION` is in every
+recording's ``meta`` and in the data-set cache key.
 """
 
 from __future__ import annotations
