@@ -1,10 +1,12 @@
 """Early prediction of a movement's target while it is under way: recall policies and alarms.
 
 One phase model per target (e.g. a left-right HMM of the reach towards each hand rail) runs
-on the stream through the streaming layer: an `OnlineDecoder` per model gives the Viterbi
-score of the prefix (``prefix_log_prob_``), an `OnlineFilter` per model its prefix
-log-likelihood and filtered state posteriors. A policy turns those per-sample numbers into a
-confidence per target and raises an alarm when its condition starts to hold:
+on the stream through the streaming layer's recursions: per model the Viterbi score of the
+prefix (what `OnlineDecoder.prefix_log_prob_` gives), and the kernels' carried forward pass
+(what `OnlineFilter` runs) for the prefix log-likelihood and filtered state posteriors. The
+emission rows of a chunk are computed in one call, the recursions advance row by row. A
+policy turns those per-sample numbers into a confidence per target and raises an alarm when
+its condition starts to hold:
 
 * ``"viterbi"``: the target whose model has the best prefix Viterbi score wins the sample;
   its confidence is ``tanh(gap / 2)`` of the gap to the runner-up (for two targets this is
@@ -19,7 +21,10 @@ confidence per target and raises an alarm when its condition starts to hold:
 
 A target may be given several models (parameter draws of a Bayesian fit): their likelihoods
 are averaged (the scores become ``log mean exp`` over draws, the state posteriors the
-likelihood-weighted mixture), which carries parameter uncertainty into the alarm.
+likelihood-weighted mixture), which carries parameter uncertainty into the alarm. A target
+may also be given the posterior of `bayes.sample_posterior` itself; ``posterior_draws=``
+sets how many of its draws (evenly thinned over chains and draws) become its models
+(`posterior_models`).
 """
 
 from __future__ import annotations
@@ -30,13 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from bayes_intent._validation import check_positive_float
+from bayes_intent._validation import check_positive_float, check_positive_int
 from bayes_intent.evaluation.alarms import Alarm, alarm_statistics
 from bayes_intent.online._chunks import check_chunk
-from bayes_intent.online.decoder import OnlineDecoder
-from bayes_intent.online.filter import OnlineFilter
+from bayes_intent.online.filter import OnlineFilter, _model_parts
 
-__all__ = ["EarlyPredictor", "Evidence", "PredictorStep"]
+__all__ = ["EarlyPredictor", "Evidence", "PredictorStep", "posterior_models"]
 
 METHODS = ("viterbi", "posterior", "progress")
 #: Thresholds tried by ``"auto"``: 0 and 1 - 10^-x for x up to 12 (confidences saturate).
@@ -119,7 +123,72 @@ def _check_votes(votes: Any) -> int:
     return int(votes)
 
 
-def _draws(targets: Any) -> dict[Any, list[Any]]:
+def _is_posterior(value: Any) -> bool:
+    import xarray as xr
+
+    return isinstance(value, xr.DataTree)
+
+
+def posterior_models(idata: Any, n_draws: int | None = 20) -> list[Any]:
+    """The posterior draws of a `bayes.sample_posterior` fit as fitted HMMs.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+        From `bayes_intent.bayes.sample_posterior` (a `build_bayesian_hmm` model; its
+        ``constant_data`` group says the emission family).
+    n_draws : int or None, default 20
+        Draws kept, evenly thinned over the flattened (chain, draw) axis so every chain
+        contributes; None keeps all of them.
+
+    Returns
+    -------
+    list of GaussianHMM or GMMHMM
+        One model per draw (``startprob_``, ``transmat_``, ``means_``, ``covars_`` and
+        ``weights_`` of that draw), ready for `EarlyPredictor`.
+
+    Examples
+    --------
+    >>> from bayes_intent.bayes import build_bayesian_hmm, sample_posterior
+    >>> # idata = sample_posterior(build_bayesian_hmm(X, 3), draws=100, chains=2)
+    >>> # EarlyPredictor({"a": idata_a, "b": idata_b}, posterior_draws=10)
+    """
+    from bayes_intent.bayes.predictive import draw_parameters, model_data
+    from bayes_intent.hmm import GMMHMM, GaussianHMM
+
+    if not _is_posterior(idata):
+        raise TypeError(
+            f"`idata` must be the xarray.DataTree of bayes.sample_posterior; got "
+            f"{type(idata).__name__}"
+        )
+    if n_draws is not None:
+        n_draws = check_positive_int(n_draws, "posterior_draws")
+    info = model_data(idata)
+    params, _ = draw_parameters(idata, n_draws)
+    out: list[Any] = []
+    for i in range(params["startprob"].shape[0]):
+        start, trans = params["startprob"][i], params["transmat"][i]
+        if info.emission == "gmm":
+            out.append(
+                GMMHMM.from_params(
+                    start,
+                    trans,
+                    params["weights"][i],
+                    params["means"][i],
+                    params["covars"][i],
+                    info.covariance_type,
+                )
+            )
+        else:
+            out.append(
+                GaussianHMM.from_params(
+                    start, trans, params["means"][i], params["covars"][i], info.covariance_type
+                )
+            )
+    return out
+
+
+def _draws(targets: Any, n_draws: int | None) -> dict[Any, list[Any]]:
     if not isinstance(targets, Mapping) or len(targets) < 2:
         raise ValueError(
             "`models` must map at least two targets to their fitted phase model (or a list of "
@@ -127,6 +196,9 @@ def _draws(targets: Any) -> dict[Any, list[Any]]:
         )
     out: dict[Any, list[Any]] = {}
     for name, value in targets.items():
+        if _is_posterior(value):
+            out[name] = posterior_models(value, n_draws)
+            continue
         draws = list(value) if isinstance(value, Sequence) else [value]
         if not draws:
             raise ValueError(f"`models[{name!r}]` is an empty list of draws; give at least one")
@@ -154,9 +226,11 @@ class EarlyPredictor:
 
     Parameters
     ----------
-    models : dict of target to fitted HMM, or to a list of fitted HMMs (parameter draws)
+    models : dict of target to fitted HMM, to a list of fitted HMMs, or to a posterior
         One phase model per target (at least two), all with the same feature count; any
-        fitted estimator of the package (`GaussianHMM`, `GMMHMM`, ``HMM(emission)``).
+        fitted estimator of the package (`GaussianHMM`, `GMMHMM`, ``HMM(emission)``), a
+        list of them (parameter draws, likelihoods averaged), or the DataTree of
+        `bayes.sample_posterior` (its draws, see `posterior_draws`).
         ``"progress"`` reads state 0 as the initial state (left-right models).
     method : {"viterbi", "posterior", "progress"}, default "viterbi"
         The recall policy (see the module docstring).
@@ -168,6 +242,9 @@ class EarlyPredictor:
         ``"posterior"`` and ``"progress"``: the confidence an alarm must exceed.
     rate : float, default 1.0
         Samples per second of the stream; alarm times are ``index / rate`` (s).
+    posterior_draws : int or None, default 20
+        For targets given as a posterior: how many draws (evenly thinned) are averaged;
+        None uses every draw. Ignored for targets given as models.
 
     Attributes
     ----------
@@ -209,14 +286,18 @@ class EarlyPredictor:
         confidence: float | str = "auto",
         threshold: float | str = "auto",
         rate: float = 1.0,
+        posterior_draws: int | None = 20,
     ) -> None:
         self.models = models
+        if posterior_draws is not None:
+            posterior_draws = check_positive_int(posterior_draws, "posterior_draws")
+        self.posterior_draws = posterior_draws
         self.method = _check_method(method)
         self.votes = _check_votes(votes)
         self.confidence = _check_level(confidence, "confidence")
         self.threshold = _check_level(threshold, "threshold")
         self.rate = check_positive_float(rate, "rate")
-        self._targets = _draws(models)
+        self._targets = _draws(models, posterior_draws)
         self.targets = list(self._targets)
         widths = {}
         for name, draws in self._targets.items():
@@ -236,8 +317,7 @@ class EarlyPredictor:
     # ------------------------------------------------------------------ stream
     def reset(self) -> None:
         """Forget the stream: the next sample is the first one (index 0)."""
-        self._filters = [[OnlineFilter(d) for d in ds] for ds in self._targets.values()]
-        self._decoders = [[OnlineDecoder(d) for d in ds] for ds in self._targets.values()]
+        self._tracks = [[_Track(d) for d in ds] for ds in self._targets.values()]
         self.n_seen_ = 0
         self._policy = _PolicyState(len(self.targets))
 
@@ -245,28 +325,22 @@ class EarlyPredictor:
         n, m = rows.shape[0], len(self.targets)
         vit, ll = np.empty((n, m)), np.empty((n, m))
         smax, init = np.empty((n, m)), np.empty((n, m))
-        for t in range(n):
-            row = rows[t : t + 1]
-            for j in range(m):
-                v = np.empty(len(self._decoders[j]))
-                lk = np.empty(len(self._filters[j]))
-                posts = []
-                for d, (dec, filt) in enumerate(
-                    zip(self._decoders[j], self._filters[j], strict=True)
-                ):
-                    dec.update(row)
-                    v[d] = dec.prefix_log_prob_
-                    posts.append(filt.update(row)[0])
-                    lk[d] = filt.log_likelihood_
-                if v.size == 1:
-                    vit[t, j], ll[t, j], post = v[0], lk[0], posts[0]
-                else:  # average the likelihood over parameter draws
-                    vit[t, j] = _log_mean_exp(v)
-                    ll[t, j] = _log_mean_exp(lk)
-                    w = _softmax(lk[None, :])[0]
-                    post = np.sum([wi * p for wi, p in zip(w, posts, strict=True)], axis=0)
-                smax[t, j] = post.max()
-                init[t, j] = post[0]
+        for j, tracks in enumerate(self._tracks):
+            # one emission call per draw and chunk; the recursions then go row by row
+            outs = [tr.advance(rows) for tr in tracks]
+            if len(outs) == 1:
+                v, lk, post = outs[0]
+                vit[:, j], ll[:, j] = v, lk
+            else:  # average the likelihood over parameter draws
+                v = np.stack([o[0] for o in outs], axis=1)
+                lk = np.stack([o[1] for o in outs], axis=1)
+                posts = np.stack([o[2] for o in outs], axis=1)  # (n, draws, K)
+                vit[:, j] = [_log_mean_exp(r) for r in v]
+                ll[:, j] = [_log_mean_exp(r) for r in lk]
+                w = _softmax(lk)
+                post = np.einsum("nd,ndk->nk", w, posts)
+            smax[:, j] = post.max(axis=1) if n else 0.0
+            init[:, j] = post[:, 0] if n else 0.0
         index = self.n_seen_ + np.arange(n, dtype=np.int64)
         return Evidence(vit, ll, smax, init, index)
 
@@ -323,25 +397,34 @@ class EarlyPredictor:
         else:
             post = _softmax(ev.log_likelihood)
             conf = post * ev.state_max if self.method == "posterior" else post
+        # the conditions of every sample at once (replay sweeps many levels over many
+        # trials); the carried state joins the chunk to the samples before it
+        if self.method == "viterbi":
+            cond = np.zeros((n, m), dtype=bool)
+            if n:
+                change = np.r_[winner[0] != state.winner, winner[1:] != winner[:-1]]
+                run_start = np.maximum.accumulate(np.where(change, np.arange(n), 0))
+                streak = np.arange(n) - run_start + 1
+                if not change[0]:  # the first run continues the carried streak
+                    first = run_start == 0
+                    streak = np.where(first, np.arange(n) + 1 + state.streak, streak)
+                rows = np.arange(n)
+                cond[rows, winner] = (streak >= self.votes) & (conf[rows, winner] > level)
+                state.winner, state.streak = int(winner[-1]), int(streak[-1])
+        elif self.method == "posterior":
+            cond = conf > level
+        else:
+            left = ev.initial < 0.5
+            still = ~left
+            others_still = (still.sum(axis=1, keepdims=True) - still) == m - 1
+            cond = left & others_still & (conf > level)
+        prev = np.vstack([state.on[None, :], cond[:-1]]) if n else cond
         alarms: list[Alarm] = []
-        for t in range(n):
-            if self.method == "viterbi":
-                w = int(winner[t])
-                state.streak = state.streak + 1 if w == state.winner else 1
-                state.winner = w
-                cond = np.zeros(m, dtype=bool)
-                cond[w] = state.streak >= self.votes and conf[t, w] > level
-            elif self.method == "posterior":
-                cond = conf[t] > level
-            else:
-                left = ev.initial[t] < 0.5
-                still = ~left
-                others_still = np.array([still[np.arange(m) != j].all() for j in range(m)])
-                cond = left & others_still & (conf[t] > level)
-            for j in np.flatnonzero(cond & ~state.on):
-                i = int(ev.index[t])
-                alarms.append(Alarm(i / self.rate, self.targets[j], float(conf[t, j]), i))
-            state.on = cond
+        for t, j in np.argwhere(cond & ~prev):
+            i = int(ev.index[t])
+            alarms.append(Alarm(i / self.rate, self.targets[j], float(conf[t, j]), i))
+        if n:
+            state.on = cond[-1].copy()
         return alarms, conf
 
     # ------------------------------------------------------------------ trials
@@ -444,6 +527,53 @@ class EarlyPredictor:
         evs = self._evidences(streams)
         durations = [(ev.index.shape[0]) / self.rate for ev in evs]
         return alarm_statistics(self.replay(evs), events, durations)
+
+
+class _Track:
+    """One model's recursions over the stream: prefix Viterbi scores and the forward filter.
+
+    The filter is the kernels' carried forward pass (`forward_carry`, one row per call so
+    every row's log-likelihood increment is kept); the prefix Viterbi score is the max-product
+    recursion ``delta_t(k) = max_j delta_{t-1}(j) + log A_jk + log b_k(x_t)`` of
+    `OnlineDecoder` without its survivor tables (only the score is read here), so its value
+    equals ``OnlineDecoder.prefix_log_prob_`` after every sample (tested). The emission rows
+    of a chunk are computed in one call.
+    """
+
+    def __init__(self, model: Any) -> None:
+        log_start, log_trans, _, emit, kern = _model_parts(model)
+        self._log_start, self._log_trans, self._emit = log_start, log_trans, emit
+        self._kern = kern
+        self._params = kern.forward_carry_params(log_start, log_trans)
+        k = log_start.shape[0]
+        self._carry = np.zeros(k)
+        self._delta = np.full(k, -np.inf)
+        self._loglik = 0.0
+        self._started = False
+
+    def advance(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n, k = rows.shape[0], self._log_start.shape[0]
+        vit, lk, post = np.empty(n), np.empty(n), np.empty((n, k))
+        if n == 0:
+            return vit, lk, post
+        emis = np.ascontiguousarray(self._emit(rows), dtype=np.float64)
+        delta, total = self._delta, self._loglik
+        for t in range(n):
+            row = emis[t : t + 1]
+            if self._started:
+                with np.errstate(invalid="ignore"):
+                    delta = np.max(delta[:, None] + self._log_trans, axis=0) + row[0]
+            else:
+                delta = self._log_start + row[0]
+            step = self._kern.forward_carry(
+                self._params, row, self._carry, self._started, post[t : t + 1]
+            )
+            self._started = True
+            total += step
+            top = delta.max()
+            vit[t], lk[t] = top, total
+        self._delta, self._loglik = delta, total
+        return vit, lk, post
 
 
 class _PolicyState:

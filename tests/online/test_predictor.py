@@ -239,3 +239,184 @@ def test_auto_level_must_be_tuned_first(ab):
         pred.update(STREAM)
     with pytest.raises(ValueError, match=r"`level` must be a number in \[0, 1\); got 'auto'"):
         pred.replay([], level="auto")
+
+
+def test_evidence_equals_the_streaming_layer_sample_by_sample():
+    # Second oracle for the predictor's recursions: `OnlineDecoder.prefix_log_prob_` and
+    # `OnlineFilter` (its posteriors and log_likelihood_) fed one sample at a time, on a
+    # 3-state left-right model with 2 features; and brute-force path enumeration at t = 4.
+    from bayes_intent.online import OnlineDecoder, OnlineFilter
+
+    def lr(shift):
+        return GaussianHMM.from_params(
+            [1.0, 0.0, 0.0],
+            [[0.7, 0.3, 0.0], [0.0, 0.6, 0.4], [0.0, 0.0, 1.0]],
+            [[0.0, 0.0], [shift, 0.5], [2 * shift, 1.0]],
+            [[0.5, 1.0], [1.0, 0.5], [0.7, 0.7]],
+        )
+
+    models = {"up": lr(1.0), "down": lr(-1.0)}
+    X = np.random.default_rng(SEED).normal(0.3, 1.0, (25, 2))
+    pred = EarlyPredictor(models, rate=5.0, confidence=0.5)
+    ev = pred.evidence(X)
+    for j, m in enumerate(models.values()):
+        dec, filt = OnlineDecoder(m), OnlineFilter(m)
+        for t in range(len(X)):
+            dec.update(X[t : t + 1])
+            post = filt.update(X[t : t + 1])[0]
+            assert ev.viterbi[t, j] == pytest.approx(dec.prefix_log_prob_, rel=1e-12)
+            assert ev.log_likelihood[t, j] == pytest.approx(filt.log_likelihood_, rel=1e-12)
+            assert ev.state_max[t, j] == pytest.approx(post.max(), abs=1e-12)
+            assert ev.initial[t, j] == pytest.approx(post[0], abs=1e-12)
+        # brute force over every path of the first 4 samples
+        ll = np.column_stack(
+            [
+                -0.5
+                * np.sum(
+                    (X[:4] - m.means_[k]) ** 2 / m.covars_[k] + np.log(2 * np.pi * m.covars_[k]),
+                    axis=1,
+                )
+                for k in range(3)
+            ]
+        )
+        with np.errstate(divide="ignore"):
+            ls, la = np.log(m.startprob_), np.log(m.transmat_)
+        joint = [
+            ls[z[0]] + ll[0, z[0]] + sum(la[z[i - 1], z[i]] + ll[i, z[i]] for i in range(1, 4))
+            for z in itertools.product(range(3), repeat=4)
+        ]
+        assert ev.viterbi[3, j] == pytest.approx(max(joint), rel=1e-12)
+        assert ev.log_likelihood[3, j] == pytest.approx(logsumexp(joint), rel=1e-12)
+
+
+def _fake_posterior(rng, n_chain=2, n_draw=5):
+    # the layout sample_posterior writes: (chain, draw, ...) parameters and the model data
+    import xarray as xr
+
+    from bayes_intent.bayes.predictive import ModelData, attach_model_data
+
+    s = n_chain * n_draw
+    start = np.tile([1.0, 0.0], (s, 1))
+    stay = rng.uniform(0.6, 0.9, s)
+    trans = np.stack([[[p, 1 - p], [0.0, 1.0]] for p in stay])
+    means = np.stack([[[0.0], [m]] for m in rng.normal(1.0, 0.3, s)])
+    covars = rng.uniform(0.5, 1.5, (s, 2, 1))
+
+    def cd(a, *dims):
+        return (("chain", "draw", *dims), a.reshape(n_chain, n_draw, *a.shape[1:]))
+
+    ds = xr.Dataset(
+        {
+            "startprob": cd(start, "state"),
+            "transmat": cd(trans, "state", "state_to"),
+            "means": cd(means, "state", "feature"),
+            "covars": cd(covars, "state", "feature"),
+        }
+    )
+    idata = xr.DataTree.from_dict({"posterior": ds})
+    data = ModelData(np.zeros((4, 1)), np.array([0, 4]), np.zeros(2), "gaussian", "diag")
+    return attach_model_data(idata, data), (start, trans, means, covars)
+
+
+def test_posterior_draws_become_the_averaged_models():
+    from bayes_intent.online import posterior_models
+
+    rng = np.random.default_rng(SEED)
+    idata_b, (start, trans, means, covars) = _fake_posterior(rng)
+    idata_a, _ = _fake_posterior(rng)
+    models = posterior_models(idata_b, None)
+    assert len(models) == 10
+    for i, m in enumerate(models):
+        np.testing.assert_allclose(m.transmat_, trans[i])
+        np.testing.assert_allclose(m.means_, means[i])
+        np.testing.assert_allclose(m.covars_, covars[i])
+    thinned = posterior_models(idata_b, 4)  # evenly over (chain, draw): flat 0, 3, 6, 9
+    np.testing.assert_allclose([m.means_[1, 0] for m in thinned], means[[0, 3, 6, 9], 1, 0])
+    # a posterior given to the predictor is its draws' likelihood average
+    X = np.r_[np.zeros(4), np.full(8, 1.2)][:, None]
+    pa, pb = posterior_models(idata_a, 4), thinned
+    direct = EarlyPredictor({"a": pa, "b": pb}, confidence=0.5).evidence(X)
+    via = EarlyPredictor({"a": idata_a, "b": idata_b}, confidence=0.5, posterior_draws=4)
+    got = via.evidence(X)
+    np.testing.assert_array_equal(got.log_likelihood, direct.log_likelihood)
+    np.testing.assert_array_equal(got.viterbi, direct.viterbi)
+    # and equal to log mean exp of the single draws' prefix log-likelihoods
+    single = np.stack(
+        [
+            EarlyPredictor({"a": m, "b": m}, confidence=0.5).evidence(X).log_likelihood[:, 0]
+            for m in pb
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(got.log_likelihood[:, 1], logsumexp(single, axis=1) - np.log(4))
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5])
+def test_posterior_draws_is_checked(ab, bad):
+    with pytest.raises((ValueError, TypeError), match="`posterior_draws` must be an integer >= 1"):
+        EarlyPredictor(ab, posterior_draws=bad)
+
+
+def test_posterior_models_needs_a_posterior():
+    from bayes_intent.online import posterior_models
+
+    with pytest.raises(TypeError, match="`idata` must be the xarray.DataTree of bayes.sample_post"):
+        posterior_models({"posterior": None})
+
+
+def test_evidence_of_other_models_is_refused(ab):
+    three = {**ab, "c": one_state(2.0)}
+    ev = EarlyPredictor(three, confidence=0.5).evidence(STREAM)
+    pred = EarlyPredictor(ab, confidence=0.5)
+    with pytest.raises(
+        ValueError, match=r"`streams\[0\]` is Evidence of 3 targets; this predictor"
+    ):
+        pred.statistics([ev], [(0.5, "b")])
+
+
+def _reference_alarms(conf, winner, initial, method, votes, level):
+    # the policies sample by sample, written plainly (the predictor decides whole chunks)
+    n, m = conf.shape
+    out, on, last, streak = [], np.zeros(m, bool), -1, 0
+    for t in range(n):
+        if method == "viterbi":
+            w = int(winner[t])
+            streak = streak + 1 if w == last else 1
+            last = w
+            cond = np.zeros(m, bool)
+            cond[w] = streak >= votes and conf[t, w] > level
+        elif method == "posterior":
+            cond = conf[t] > level
+        else:
+            still = initial[t] >= 0.5
+            cond = np.array(
+                [
+                    (not still[j]) and still[np.arange(m) != j].all() and conf[t, j] > level
+                    for j in range(m)
+                ]
+            )
+        out += [(t, j) for j in np.flatnonzero(cond & ~on)]
+        on = cond
+    return out
+
+
+@pytest.mark.parametrize("method", ["viterbi", "posterior", "progress"])
+def test_policies_equal_a_sample_by_sample_reference(method):
+    rng = np.random.default_rng(SEED)
+    models = {"a": two_state(1.0), "b": two_state(-1.0), "c": two_state(2.0)}
+    for _ in range(4):
+        X = rng.normal(rng.choice([1.0, -1.0, 2.0]), 1.5, (60, 1))
+        for votes, level in ((1, 0.3), (3, 0.6), (5, 0.9)):
+            kw = {"confidence": level} if method == "viterbi" else {"threshold": level}
+            pred = EarlyPredictor(models, method, votes=votes, **kw)
+            ev = pred.evidence(X)
+            step = pred.update(X)
+            want = _reference_alarms(
+                step.confidence, np.argmax(ev.viterbi, axis=1), ev.initial, method, votes, level
+            )
+            assert [(a.index, pred.targets.index(a.target)) for a in step.alarms] == want
+            # and in random chunks
+            pred.reset()
+            cuts = np.sort(rng.choice(np.arange(1, 60), 5, replace=False))
+            got = [a for c in np.split(X, cuts) for a in pred.update(c).alarms]
+            assert [(a.index, pred.targets.index(a.target)) for a in got] == want
