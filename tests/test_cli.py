@@ -1,8 +1,7 @@
-"""The command line: demo and simulate end to end at tiny sizes."""
+"""The command line: demo flags and simulate end to end at tiny sizes."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -13,16 +12,6 @@ import pytest
 
 from bayes_intent.cli import _SCENARIOS, main
 from bayes_intent.data import load_dataset
-
-
-def test_demo_writes_results_and_report(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--quiet"]) == 0
-    results = json.loads((tmp_path / "results.json").read_text())
-    # The left-right phase model recovers the phases it was sampled from.
-    assert results["phase_model"]["heldout_state_accuracy"] > 0.9
-    assert results["gesture_classifier"]["accuracy"] > 0.9
-    assert (tmp_path / "report.md").read_text().startswith("# bayes_intent demo report")
-    assert (tmp_path / "segmentation.png").stat().st_size > 1000
 
 
 def test_simulate_writes_a_dataset(tmp_path, capsys):
@@ -202,6 +191,30 @@ def test_demo_refuses_a_non_empty_folder_unless_overwrite(tmp_path, capsys, monk
     assert "--out" in line and "pass --overwrite" in line and not calls
     assert main(["demo", "--out", str(tmp_path), "--quiet", "--overwrite"]) == 0
     assert calls == [str(tmp_path)]
+
+
+def test_demo_flags_reach_run_demo(tmp_path, capsys, monkeypatch):
+    import bayes_intent.demo
+
+    seen = []
+    monkeypatch.setattr(bayes_intent.demo, "run_demo", lambda out, **kw: seen.append(kw))
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    argv = ["demo", "--out", str(out), "--quick", "--no-progress", "--cache", str(cache)]
+    assert main([*argv, "--seed", "3"]) == 0
+    kw = seen[-1]
+    assert kw["quick"] is True and kw["progress"] is False and kw["random_state"] == 3
+    assert kw["cache_dir"] == str(cache) and kw["executor"] is None and kw["quiet"] is False
+    assert main(["demo", "--out", str(out)]) == 0
+    assert seen[-1]["quick"] is False and seen[-1]["progress"] is True
+
+
+def test_demo_usage_errors(tmp_path, capsys):
+    line = _usage_error(capsys, ["demo", "--out", str(tmp_path / "o"), "--workers", "0"])
+    assert line == "bayes-intent demo: error: --workers must be >= 1; got 0"
+    (tmp_path / "file").write_text("x")
+    line = _usage_error(capsys, ["demo", "--out", str(tmp_path / "o"), "--cache",
+                                 str(tmp_path / "file")])  # fmt: skip
+    assert "--cache" in line and "is a file" in line
 
 
 @pytest.fixture

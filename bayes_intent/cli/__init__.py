@@ -200,11 +200,30 @@ def _parser() -> tuple[Parser, dict[str, argparse.ArgumentParser]]:
     demo = sub.add_parser(
         "demo",
         help="run the main job on built-in simulated data",
-        epilog=_examples("bayes-intent demo", "bayes-intent demo --out /tmp/demo --overwrite"),
+        description=(
+            "The whole package on simulated data: simulate (DART) peg-in-hole, targeting, "
+            "tele-operation and table scenes; train the task language; evaluate it leaving "
+            "one user out; decompose a unit with a Dirichlet process; sample a unit's "
+            "Bayesian posterior and report on it; replay held-out recordings live "
+            "(segmentation, activities, the tele-operation alarm); anticipate a gesture's "
+            "effect. Writes index.html (self-contained), results.json and models/ into "
+            "--out; simulated data are cached (--cache) so a second run does not simulate."
+        ),
+        epilog=_examples(
+            "bayes-intent demo                      # results/demo/index.html",
+            "bayes-intent demo --quick --out /tmp/demo --overwrite",
+            "bayes-intent demo --workers 2 --no-progress",
+        ),
         formatter_class=raw,
     )
     demo.add_argument("--out", default="results/demo", help="output folder (default: %(default)s)")
+    demo.add_argument("--quick", action="store_true", help="smaller sizes: about a minute")
+    demo.add_argument("--cache", help="folder of cached simulated data (default: OUT/cache)")
+    demo.add_argument(
+        "--workers", type=int, default=1, help="simulate and fit folds in this many processes"
+    )
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    demo.add_argument("--no-progress", action="store_true", help="hide the progress display")
     demo.add_argument("--quiet", action="store_true", help="print nothing")
     demo.add_argument("--overwrite", action="store_true", help=overwrite)
     parsers.update({"report": rep, "demo": demo})
@@ -220,6 +239,10 @@ def _check(args: argparse.Namespace) -> None:
     if args.command in ("demo", "simulate"):
         at_least("--seed", args.seed, 0)
         free_folder(args.out, args.overwrite)
+    if args.command == "demo":
+        at_least("--workers", args.workers, 1)
+        if args.cache is not None and Path(args.cache).exists() and not Path(args.cache).is_dir():
+            raise UsageError(f"--cache {args.cache!r} is a file, not a folder; choose another")
     if args.command == "simulate":
         flags = {flag for flag, _ in _SCENARIOS[args.scenario][1].values()}
         for flag in ("--users", "--trials", "--days"):
@@ -236,9 +259,24 @@ def _check(args: argparse.Namespace) -> None:
 
 # ---------------------------------------------------------------------- the commands
 def _demo(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
     from bayes_intent.demo import run_demo
 
-    run_demo(args.out, random_state=args.seed, quiet=args.quiet)
+    pool = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+    try:
+        run_demo(
+            args.out,
+            quick=args.quick,
+            random_state=args.seed,
+            progress=not args.no_progress,
+            quiet=args.quiet,
+            cache_dir=args.cache,
+            executor=pool,
+        )
+    finally:
+        if pool is not None:
+            pool.shutdown()
     return 0
 
 
