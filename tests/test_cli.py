@@ -299,3 +299,16 @@ def test_teleop_days_is_its_own_flag(tmp_path, capsys, no_simulation):
     assert no_simulation[-1]["n_days"] == 3
     assert main(["simulate", "gestures", "--days", "0", "--out", str(tmp_path / "g")]) == 1
     assert "n_days" not in no_simulation[-1]
+
+
+def test_every_verb_refuses_to_overwrite_and_can_hide_progress():
+    from bayes_intent.cli import _parser
+
+    _, verbs = _parser()
+    assert set(verbs) == {"simulate", "train", "recognize", "evaluate", "decompose",
+                          "posterior", "report", "demo"}  # fmt: skip
+    for name, p in verbs.items():
+        flags = {s for a in p._actions for s in a.option_strings}
+        assert "--overwrite" in flags, name
+        # report draws its figures without a progress display: nothing to hide
+        assert ("--no-progress" in flags) == (name != "report"), name
