@@ -582,7 +582,11 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
     last = recs[-1].meta["person"]
     train = [i for i, r in enumerate(recs) if r.meta["person"] != last]
     test = [i for i, r in enumerate(recs) if r.meta["person"] == last]
-    network = AffordanceNetwork().fit(table.iloc[train])
+    # Action and Size -> Effect: a few dozen scenes cannot fill the default network's 72
+    # parent configurations (Shape and Colour too); the benchmark learns that one from more
+    features = ("Size",)
+    structure = [("Action", "Effect"), *((f, "Effect") for f in features)]
+    network = AffordanceNetwork(structure).fit(table.iloc[train][["Action", *features, "Effect"]])
     actions = [str(a) for a in network.states_["Action"]]
 
     def unit_labels(rec: Any) -> np.ndarray:  # the gesture's frames, and rest around them
@@ -594,7 +598,6 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
         [anticipation_features(recs[i]) for i in train], [unit_labels(recs[i]) for i in train]
     )
     anticipator = AffordanceAnticipator(gestures, network, evidence_scale=0.1)
-    features = ("Shape", "Size", "Colour")
     hits, curves = [], []
     for i in test:
         row = table.iloc[i]
@@ -610,6 +613,7 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
         "n_train": len(train),
         "n_test": len(test),
         "effect_accuracy_at_end": float(np.mean(hits)),
+        "structure": [list(edge) for edge in structure],
         "shown": {
             "action": str(row["Action"]),
             "effect": str(row["Effect"]),
