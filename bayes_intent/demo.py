@@ -833,7 +833,8 @@ def run_demo(
         },
         **{k: st.figures for k, st in zip(keys, stages, strict=True)},
     }
-    (out / "results.json").write_text(json.dumps(_plain(results), indent=2) + "\n")
+    results = _plain(results)  # plain JSON values: what the file holds is what is returned
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     (out / "index.html").write_text(_page(stages, summary), encoding="utf-8")
     p.console.rule("[bold]done")
     p.console.print(f"total {sum(p.seconds.values()):.0f} s; wrote")
