@@ -69,7 +69,10 @@ def posterior_digest(idata: xr.DataTree) -> str:
             head.append("text" if text else values.dtype.str)
             digest.update(json.dumps(head).encode("utf-8"))
             if text:
-                digest.update(json.dumps([str(v) for v in values.ravel().tolist()]).encode())
+                # netCDF stores a missing string (None, e.g. nutpie's divergence_message of a
+                # draw that did not diverge) as "", so both hash as ""
+                flat = ["" if v is None else str(v) for v in values.ravel().tolist()]
+                digest.update(json.dumps(flat).encode())
             else:
                 digest.update(np.ascontiguousarray(values).tobytes())
     return digest.hexdigest()

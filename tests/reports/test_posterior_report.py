@@ -8,6 +8,7 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+import xarray as xr
 
 from bayes_intent.bayes import _arviz, dp_mixture
 from bayes_intent.bayes.predictive import ModelData, attach_model_data
@@ -15,6 +16,7 @@ from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.hmm import GaussianHMM
 from bayes_intent.reports import (
     SECTIONS,
+    PosteriorFileError,
     default_ci_prob,
     load_posterior,
     posterior_report,
@@ -236,3 +238,23 @@ def test_report_states_a_requested_interval_width(tmp_path):
 def test_report_refuses_an_interval_width_outside_0_1(tmp_path):
     with pytest.raises(ValueError, match=r"`ci_prob` must be a probability in \(0, 1\); got 1.5"):
         posterior_report(_hmm_idata(draws=20), tmp_path, ci_prob=1.5)
+
+
+def test_saved_posterior_with_missing_strings_loads_back(tmp_path):
+    # nutpie records divergence_message as None for draws that did not diverge; netCDF
+    # reads those back as "", which must not break the file's checksum
+    messages = np.array([[None, "divergence at step 3"]], dtype=object)
+    tree = xr.DataTree.from_dict({
+        "posterior": xr.Dataset({"x": (("chain", "draw"), np.ones((1, 2)))}),
+        "sample_stats": xr.Dataset({"divergence_message": (("chain", "draw"), messages)}),
+    })  # fmt: skip
+    save_posterior(tree, tmp_path / "post.nc")
+    back = load_posterior(tmp_path / "post.nc")
+    assert back["sample_stats"]["divergence_message"].values.tolist() == [
+        ["", "divergence at step 3"]
+    ]
+    # a value changed inside the file is still refused
+    back["sample_stats"]["divergence_message"].values[0, 1] = "edited"
+    back.to_netcdf(tmp_path / "edited.nc", engine="h5netcdf")
+    with pytest.raises(PosteriorFileError, match="does not match its checksum"):
+        load_posterior(tmp_path / "edited.nc")
