@@ -574,7 +574,11 @@ def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
 # ---------------------------------------------------------------------- 7. affordances
 def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
     """Learn the network from the scenes of all but the last person; anticipate on theirs."""
-    from bayes_intent.affordance import AffordanceAnticipator, AffordanceNetwork
+    from bayes_intent.affordance import (
+        DEFAULT_STATES,
+        AffordanceAnticipator,
+        AffordanceNetwork,
+    )
     from bayes_intent.features import anticipation_features
     from bayes_intent.recognize import TaskRecognizer
 
@@ -586,7 +590,10 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
     # parent configurations (Shape and Colour too); the benchmark learns that one from more
     features = ("Size",)
     structure = [("Action", "Effect"), *((f, "Effect") for f in features)]
-    network = AffordanceNetwork(structure).fit(table.iloc[train][["Action", *features, "Effect"]])
+    states = {v: DEFAULT_STATES[v] for v in ("Action", *features, "Effect")}  # all, seen or not
+    network = AffordanceNetwork(structure, states).fit(
+        table.iloc[train][["Action", *features, "Effect"]]
+    )
     actions = [str(a) for a in network.states_["Action"]]
 
     def unit_labels(rec: Any) -> np.ndarray:  # the gesture's frames, and rest around them

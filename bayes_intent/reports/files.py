@@ -78,6 +78,21 @@ def posterior_digest(idata: xr.DataTree) -> str:
     return digest.hexdigest()
 
 
+def _strings_without_none(tree: xr.DataTree) -> xr.DataTree:
+    """``tree`` with missing strings (None) in text variables written as "".
+
+    netCDF has no missing string: nutpie's ``divergence_message`` is None for every draw that
+    did not diverge, and an all-None variable would come back as float NaN, so the file would
+    not match its checksum.
+    """
+    for node in tree.subtree:
+        for name, var in list(node.data_vars.items()):
+            if var.dtype.kind == "O":
+                text = np.array(["" if v is None else str(v) for v in var.values.ravel()])
+                node[str(name)] = var.copy(data=text.reshape(var.shape).astype(str))
+    return tree
+
+
 def save_posterior(idata: xr.DataTree, path: str | Path) -> Path:
     """Write ArviZ data to netCDF with a checksum that `load_posterior` verifies.
 
@@ -104,8 +119,8 @@ def save_posterior(idata: xr.DataTree, path: str | Path) -> Path:
     if not isinstance(idata, xr.DataTree):
         raise TypeError(f"`idata` must be an xarray.DataTree; got {type(idata).__name__}")
     target = Path(path)
-    tree = idata.copy()
-    tree.attrs[DIGEST_ATTR] = posterior_digest(idata)
+    tree = _strings_without_none(idata.copy())
+    tree.attrs[DIGEST_ATTR] = posterior_digest(tree)
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
     try:
         tree.to_netcdf(tmp, engine="h5netcdf")
