@@ -69,10 +69,28 @@ def posterior_digest(idata: xr.DataTree) -> str:
             head.append("text" if text else values.dtype.str)
             digest.update(json.dumps(head).encode("utf-8"))
             if text:
-                digest.update(json.dumps([str(v) for v in values.ravel().tolist()]).encode())
+                # netCDF stores a missing string (None, e.g. nutpie's divergence_message of a
+                # draw that did not diverge) as "", so both hash as ""
+                flat = ["" if v is None else str(v) for v in values.ravel().tolist()]
+                digest.update(json.dumps(flat).encode())
             else:
                 digest.update(np.ascontiguousarray(values).tobytes())
     return digest.hexdigest()
+
+
+def _strings_without_none(tree: xr.DataTree) -> xr.DataTree:
+    """``tree`` with missing strings (None) in text variables written as "".
+
+    netCDF has no missing string: nutpie's ``divergence_message`` is None for every draw that
+    did not diverge, and an all-None variable would come back as float NaN, so the file would
+    not match its checksum.
+    """
+    for node in tree.subtree:
+        for name, var in list(node.data_vars.items()):
+            if var.dtype.kind == "O":
+                text = np.array(["" if v is None else str(v) for v in var.values.ravel()])
+                node[str(name)] = var.copy(data=text.reshape(var.shape).astype(str))
+    return tree
 
 
 def save_posterior(idata: xr.DataTree, path: str | Path) -> Path:
@@ -101,8 +119,8 @@ def save_posterior(idata: xr.DataTree, path: str | Path) -> Path:
     if not isinstance(idata, xr.DataTree):
         raise TypeError(f"`idata` must be an xarray.DataTree; got {type(idata).__name__}")
     target = Path(path)
-    tree = idata.copy()
-    tree.attrs[DIGEST_ATTR] = posterior_digest(idata)
+    tree = _strings_without_none(idata.copy())
+    tree.attrs[DIGEST_ATTR] = posterior_digest(tree)
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(8)}.tmp")
     try:
         tree.to_netcdf(tmp, engine="h5netcdf")
