@@ -14,7 +14,9 @@ forward-backward once. Structural zeros (-inf) get zero expected counts.
 
 A numba implementation is registered for the Op, so pytensor's numba mode (and nutpie)
 call the same compiled kernels as the object mode (``kernels.posteriors_compiled``) instead
-of falling back to object mode. The sequence offsets are
+of falling back to object mode. It calls them through one compiled entry point known to
+LLVM by name (`_ENTRY_SYMBOL`), compiled once and kept in numba's on-disk cache, so a new
+graph compiles in seconds instead of optimizing the kernels again. The sequence offsets are
 either fixed in the Op or a fourth, integer input (`hmm_loglik` with a symbolic ``bounds``):
 then one compiled graph serves any data set with the same parameters' shapes.
 
@@ -30,6 +32,11 @@ from typing import Any
 import numpy as np
 import pytensor
 import pytensor.tensor as pt
+from llvmlite import binding as llvm
+from llvmlite import ir as lir
+from numba import carray, cfunc, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from pytensor.gradient import DisconnectedType, disconnected_grad
 from pytensor.graph.basic import Apply
 from pytensor.graph.op import Op
@@ -180,19 +187,83 @@ def hmm_loglik(
     return HMMLogLikOp(tuple(b.tolist()), lend)(log_startprob, log_transmat, log_lik)[0]  # type: ignore[index,return-value]
 
 
-_NUMBA_VERSION = 3
+_NUMBA_VERSION = 4
 """Salt of pytensor's on-disk cache key for the numba implementation (the Op's class and
 props otherwise): raise it whenever `_register_numba` changes, or stale compiled code from an
 older version keeps being used (version 2 checks the offsets and shapes; version 3 runs the
-fast kernels, ``kernels.posteriors_compiled``, instead of the log-space recursion)."""
+fast kernels, ``kernels.posteriors_compiled``, instead of the log-space recursion; version 4
+calls them through the compiled entry point `_ENTRY_SYMBOL`)."""
+
+_ENTRY_SYMBOL = "bayes_intent_hmm_op_posteriors_v1"
+"""Name under which the compiled entry point of the fast kernels is known to LLVM. The numba
+implementation of the Op calls the kernels by this name rather than compiling them in: a
+numba function that calls another one links the callee's whole call tree into its own
+module and optimizes it again, and pytensor (and nutpie on top of it) nests three or four
+such functions, so the kernels' code was optimized once per level (≈ 100 s of a first
+compile). Called by name, the kernels are compiled once, into numba's on-disk cache, and
+every compiled graph only links a call. Raise the version with the entry's signature."""
+
+_entry: Any = None  # the compiled entry point, kept alive while its address is in use
+
+
+def _posteriors_entry(lpi_p, la_p, lend_p, ll_p, bounds_p, gamma_p, trans_p, start_p,
+                      total_p, k, n_rows, n_bounds):  # fmt: skip  # noqa: ANN001, ANN202
+    # C-contiguous views of the caller's buffers: the caller has checked every shape and
+    # the offsets (`bounds_fault`), so the kernels may index them unchecked
+    lpi = carray(lpi_p, (k,))
+    la = carray(la_p, (k, k))
+    lend = carray(lend_p, (k,))
+    ll = carray(ll_p, (n_rows, k))
+    bounds = carray(bounds_p, (n_bounds,))
+    gamma = carray(gamma_p, (n_rows, k))
+    trans = carray(trans_p, (k, k))
+    start = carray(start_p, (k,))
+    total = carray(total_p, (2,))
+    total[0] = posteriors_compiled(lpi, la, lend, ll, bounds, gamma, trans, start).sum()
+    total[1] = 1.0  # done: an exception in the kernels leaves it 0 (numba prints it)
+    return 0
+
+
+def _entry_address() -> int:
+    """Compile (or load from numba's cache) the entry point and register its name with LLVM."""
+    global _entry
+    if _entry is None:
+        f64p, i64p = types.CPointer(types.float64), types.CPointer(types.int64)
+        sig = types.int64(f64p, f64p, f64p, f64p, i64p, f64p, f64p, f64p, f64p,
+                          types.int64, types.int64, types.int64)  # fmt: skip
+        _entry = cfunc(sig, cache=True, error_model="numpy")(_posteriors_entry)
+        llvm.add_symbol(_ENTRY_SYMBOL, _entry.address)
+    return int(_entry.address)
+
+
+@intrinsic
+def _call_entry(typingctx, lpi, la, lend, ll, bounds, gamma, trans, start, total, k, n, nb):  # noqa: ANN001, ANN202, ARG001
+    """Call the entry point `_ENTRY_SYMBOL` with the data pointers of C-contiguous arrays."""
+    arrays = (lpi, la, lend, ll, bounds, gamma, trans, start, total)
+    if not all(isinstance(a, types.Array) and a.layout == "C" for a in arrays):
+        return None  # no typing: only C-contiguous arrays are passed as raw pointers
+    sig = types.int64(*arrays, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        ptrs = [
+            context.make_array(ty)(context, builder, value).data
+            for ty, value in zip(signature.args[:9], args[:9], strict=True)
+        ]
+        i64 = lir.IntType(64)
+        fnty = lir.FunctionType(i64, [p.type for p in ptrs] + [i64, i64, i64])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, _ENTRY_SYMBOL)
+        return builder.call(fn, [*ptrs, *args[9:]])
+
+    return sig, codegen
 
 
 def _register_numba() -> None:
-    from numba import njit
     from pytensor.link.numba.dispatch.basic import register_funcify_default_op_cache_key
 
     @register_funcify_default_op_cache_key(HMMLogLikOp)
     def _funcify(op: HMMLogLikOp, node: Any = None, **kwargs: Any) -> Any:
+        # the compiled code below calls the entry point by name: it must be known first
+        _entry_address()
         lend = np.asarray(op.log_endprob, dtype=np.float64)
 
         @njit
@@ -215,17 +286,16 @@ def _register_numba() -> None:
             gamma = np.zeros(ll.shape)
             trans = np.zeros((k, k))
             start = np.zeros(k)
-            log_prob = posteriors_compiled(
-                np.ascontiguousarray(lpi),
-                np.ascontiguousarray(la),
-                lend,
-                np.ascontiguousarray(ll),
-                np.ascontiguousarray(bounds),
-                gamma,
-                trans,
-                start,
-            )
-            return np.asarray(log_prob.sum()), start, trans, gamma
+            total = np.zeros(2)
+            # an intrinsic: numba passes the typing context, the call has one argument less
+            _call_entry(  # type: ignore[call-arg]
+                np.ascontiguousarray(lpi), np.ascontiguousarray(la), lend,
+                np.ascontiguousarray(ll), np.ascontiguousarray(bounds), gamma, trans, start,
+                total, k, ll.shape[0], bounds.shape[0],
+            )  # fmt: skip
+            if total[1] != 1.0:
+                raise RuntimeError("HMMLogLikOp: the HMM kernels failed (message above)")
+            return np.asarray(total[0]), start, trans, gamma
 
         if op.bounds is None:
 
