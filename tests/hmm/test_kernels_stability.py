@@ -94,9 +94,11 @@ def test_k100_t10000_against_reference() -> None:
     lpi, la, lend = random_model(rng, 100)
     b = bounds_of([10_000])
     ll = rng.normal(scale=3.0, size=(10_000, 100))
-    assert_close_log(fast.score(lpi, la, lend, ll, b), ref.score(lpi, la, lend, ll, b), 1e-10)
-    got = fast.posteriors(lpi, la, lend, ll, b)
+    # one reference pass: its posteriors' log probability is the reference score (the same
+    # forward recursion), so the fast score is checked against it without a second pass
     want = ref.posteriors(lpi, la, lend, ll, b)
+    assert_close_log(fast.score(lpi, la, lend, ll, b), want.log_prob, 1e-10)
+    got = fast.posteriors(lpi, la, lend, ll, b)
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-11)
     vg, vw = fast.viterbi(lpi, la, lend, ll, b), ref.viterbi(lpi, la, lend, ll, b)
