@@ -14,6 +14,7 @@ from typing import Any, Self, cast
 
 import numpy as np
 
+from bayes_intent._estimator import arrays_under
 from bayes_intent._io import BundleError, read_bundle, write_bundle
 from bayes_intent._registry import bundle_parts, load_part, register
 
@@ -21,10 +22,6 @@ __all__ = ["KIND", "SCHEMA_VERSION", "AnticipatorFiles"]
 
 KIND = "AffordanceAnticipator"
 SCHEMA_VERSION = 1
-
-
-def _sub(arrays: dict[str, np.ndarray], prefix: str) -> dict[str, np.ndarray]:
-    return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
 
 
 def _hypothesis_parts(model: Any, prefix: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -126,14 +123,14 @@ class AnticipatorFiles:
         meta = header["meta"]
         try:
             net = AffordanceNetwork._from_bundle(
-                {"meta": meta["network"]}, _sub(arrays, "network.")
+                {"meta": meta["network"]}, arrays_under(arrays, "network.")
             )
             actions = list(net.states_[meta["action"]])
             hyps = meta["hypotheses"]
             if len(hyps) != len(actions):
                 raise ValueError(f"{len(hyps)} hypothesis models for the actions {actions}")
             models = {
-                a: _hypothesis_from(h, _sub(arrays, f"hyp{i}."))
+                a: _hypothesis_from(h, arrays_under(arrays, f"hyp{i}."))
                 for i, (a, h) in enumerate(zip(actions, hyps, strict=True))
             }
             ant = cast(Any, cls)(

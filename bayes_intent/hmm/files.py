@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
 
-from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._estimator import Estimator, arrays_under, json_params
 from bayes_intent._io import BundleError
 from bayes_intent._validation import check_stochastic
 from bayes_intent.hmm.emissions import emission_from_arrays
@@ -78,9 +78,7 @@ class HMMFiles(Estimator):
             topo = Topology.from_dict(meta["topology"])
             if params.get("topology") is None:
                 params["topology"] = topo
-            emission_arrays = {
-                k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith("emission.")
-            }
+            emission_arrays = arrays_under(arrays, "emission.")
             emission = emission_from_arrays(meta["emission"], emission_arrays)
             if cls._emission_kind is not None and emission.kind != cls._emission_kind:
                 raise ValueError(

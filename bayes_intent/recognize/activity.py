@@ -18,7 +18,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from bayes_intent._estimator import Estimator, json_params
+from bayes_intent._estimator import Estimator, arrays_under, json_params
 from bayes_intent._io import BundleError
 from bayes_intent._registry import bundle_parts, load_part, register
 from bayes_intent._validation import (
@@ -512,14 +512,15 @@ class ActivityRecognizer(Estimator):
     @classmethod
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
         meta = header["meta"]
-
-        def part(prefix: str) -> dict[str, np.ndarray]:
-            return {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-
         try:
             rec = cls(**meta["params"])
-            mixture = GaussianMixture._from_bundle({"meta": meta["mixture"]}, part("mixture."))
-            models = [load_part("HMM", m, part(f"model{i}.")) for i, m in enumerate(meta["models"])]
+            mixture = GaussianMixture._from_bundle(
+                {"meta": meta["mixture"]}, arrays_under(arrays, "mixture.")
+            )
+            models = [
+                load_part("HMM", m, arrays_under(arrays, f"model{i}."))
+                for i, m in enumerate(meta["models"])
+            ]
             classes = np.asarray(meta["classes"])
             if classes.shape != (len(models),):
                 raise ValueError("the saved ActivityRecognizer lists more classes than models")

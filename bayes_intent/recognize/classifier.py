@@ -10,7 +10,7 @@ from typing import Any, Self
 import numpy as np
 from scipy.special import logsumexp
 
-from bayes_intent._estimator import Estimator
+from bayes_intent._estimator import Estimator, arrays_under
 from bayes_intent._io import BundleError
 from bayes_intent._registry import bundle_parts, load_part, register
 from bayes_intent._validation import (
@@ -517,8 +517,7 @@ class HMMClassifier(Estimator):
         try:
             models = []
             for i, entry in enumerate(meta["models"]):
-                prefix = f"model{i}."
-                sub = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+                sub = arrays_under(arrays, f"model{i}.")
                 models.append(load_part(entry["kind"], entry["meta"], sub))
             prior = meta["class_prior"] or "uniform"
             margin = meta.get("margin", 0.0)
