@@ -41,7 +41,7 @@ def _relax_into_emitting(scores, first, nxt, row, s_n, ptr, dst, w):  # noqa: AN
                 row[d] = e
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _emit(cur, null_sc, nxt, row, ll_t, state_col, s_n, n_nodes, ptr, dst, w):  # noqa: ANN001, ANN202
     """Emitting step: tokens of `cur` and `null_sc` into `nxt`, plus the frame's emission."""
     neg = -np.inf
@@ -54,7 +54,7 @@ def _emit(cur, null_sc, nxt, row, ll_t, state_col, s_n, n_nodes, ptr, dst, w):  
             nxt[s] += ll_t[state_col[s]]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _settle(cur, null_sc, row, beam, s_n, n_nodes, ptr, dst, w):  # noqa: ANN001, ANN202
     """Settling step: prune `cur` to `beam` below its best, then fill the null tokens.
 
@@ -94,7 +94,7 @@ def _settle(cur, null_sc, row, beam, s_n, n_nodes, ptr, dst, w):  # noqa: ANN001
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def network_trace(  # noqa: ANN201, D417
     back, row0, log_lik, ll0, state_col, s_n, src_of, w, node, t, t_stop, path, entered, frame_score
 ):
@@ -142,7 +142,7 @@ def network_trace(  # noqa: ANN201, D417
         node = src
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def network_viterbi(log_lik, state_col, n_emit, ptr, src_of, dst, w, start, end, beam):  # noqa: D417
     """Best path through the network.
 
@@ -211,7 +211,7 @@ def network_viterbi(log_lik, state_col, n_emit, ptr, src_of, dst, w, start, end,
     return log_prob, path, entered, frame_score, n_active
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def network_viterbi_chunk(  # noqa: D417
     log_lik, state_col, n_emit, ptr, dst, w, beam, cur, null_sc, back, settle_first
 ):
@@ -265,7 +265,7 @@ def network_viterbi_chunk(  # noqa: D417
     return cur, n_active
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def network_finish(cur, null_sc, row, s_n, n_nodes, ptr, dst, w, end):  # noqa: ANN001, ANN201
     """Settle the stream's last frame without pruning; returns the end token's score."""
     cur = cur.copy()
@@ -274,7 +274,7 @@ def network_finish(cur, null_sc, row, s_n, n_nodes, ptr, dst, w, end):  # noqa: 
     return null_sc[end - s_n]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def network_predecessors(back, row0, src_of, s_n, t0, t1, out):  # noqa: ANN001, ANN201
     """Emitting node at frame ``t - 1`` on the best path into each emitting node at ``t``.
 

@@ -14,7 +14,7 @@ from numba import float64, int64, njit
 __all__ = ["bounds_fault", "check_inputs", "float_array"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bounds_fault(bounds, n_rows):  # noqa: ANN001, ANN201
     """First index at which `bounds` fails to be sequence offsets of `n_rows` rows; -1 if none.
 

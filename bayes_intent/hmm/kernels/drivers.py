@@ -74,7 +74,7 @@ from bayes_intent.hmm.kernels.simd.primitives import (
 from bayes_intent.hmm.kernels.simd.small import smooth8
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def model(lsp, ltm, lend):  # noqa: ANN001, ANN202
     """Padded, 64-byte aligned probability-space parameters.
 
@@ -112,7 +112,7 @@ def model(lsp, ltm, lend):  # noqa: ANN001, ANN202
     return vec[0], a_p, at_p, vec[1], sparse, vec[2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _full_transpose(la, kp):  # noqa: ANN001, ANN202
     """``exp(la).T`` zero padded to (k, kp), every transition kept (for exact backward)."""
     k = la.shape[0]
@@ -127,7 +127,7 @@ def _full_transpose(la, kp):  # noqa: ANN001, ANN202
 # compiled drivers (loop over sequences, scaled pass first, log-space fallback)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _score_one(pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_row, work):  # noqa: ANN001, ANN202
     dummy1 = np.zeros(1)
     ok, lp, _ = forward_seq(
@@ -138,7 +138,7 @@ def _score_one(pi_p, a_p, end_p, sparse, a_drop, lpi, la_t, lend, ll, s, f, e_ro
     return lp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _score_chunked(pi_p, a_p, end_p, ll, s, f, u_out, log_out, fail, starts8, lens8):  # noqa: ANN001, ANN202
     """Log p of one long sequence from 8 chunk transfer matrices (nan if not certified)."""
     k = ll.shape[1]
@@ -185,7 +185,7 @@ def _score_chunked(pi_p, a_p, end_p, ll, s, f, u_out, log_out, fail, starts8, le
     return total + np.log(c_end)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
     pi_p, a_p, _, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
@@ -253,7 +253,7 @@ def _score_all(lpi, la, lend, ll, bounds, out):  # noqa: ANN001, ANN202
                 )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN001, ANN202
     pi_p, a_p, _, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
@@ -278,7 +278,7 @@ def _forward_all(lpi, la, lend, ll, bounds, out, filtered, al_buf):  # noqa: ANN
         out[n] = lp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _normalize_log_rows(la, out, s):  # noqa: ANN001, ANN202
     """out[s + r] = exp(la[r] - logsumexp(la[r])) (zero row if all -inf)."""
     k = la.shape[1]
@@ -298,7 +298,7 @@ def _normalize_log_rows(la, out, s):  # noqa: ANN001, ANN202
             out[s + r, j] /= tot
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
     # every entry of log beta is an output, so no transition may be left out here
     _, _, _, end_p, _, _ = model(lpi, la, lend)
@@ -313,7 +313,7 @@ def _backward_all(lpi, la, lend, ll, bounds, log_beta):  # noqa: ANN001, ANN202
             log_beta[s:f, :] = lb
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _ratios_certify(c_buf, n, rprod):  # noqa: ANN001, ANN202
     """Whether a sparse model's dense pass is exact enough (see ``kernels.scaled``)."""
     if not (abs(rprod - 1.0) <= RATIO_TOL):
@@ -324,7 +324,7 @@ def _ratios_certify(c_buf, n, rprod):  # noqa: ANN001, ANN202
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _smooth(at_t, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_seq, rt, work):  # noqa: ANN001, ANN202
     """Backward pass of one sequence into `gamma` and `m_seq` (set, not added to).
 
@@ -380,7 +380,7 @@ class PosteriorsWork(NamedTuple):
     e_row: np.ndarray
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _posteriors_one(md, wk, ll, s, f, score_only):  # noqa: ANN001, ANN202
     """One sequence (rows `s` to `f` of `ll`): scaled pass, else log space.  Returns log p.
 
@@ -428,7 +428,7 @@ def _posteriors_one(md, wk, ll, s, f, score_only):  # noqa: ANN001, ANN202
     return posteriors_log_seq(md.lpi, md.la, md.la_t, md.lend, ll, s, f, gamma, wk.trans, start)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _posteriors_all(  # noqa: ANN202
     lpi,
     la,
@@ -555,7 +555,7 @@ def _posteriors_all(  # noqa: ANN202
             trans[i, j] += a_p[i, j] * m_tot[i, j] + at_full[j, i] * m_full[i, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def posteriors_compiled(lpi, la, lend, ll, bounds, gamma, trans, start):  # noqa: ANN001, ANN201
     """:func:`bayes_intent.hmm.kernels.posteriors` for callers that are compiled themselves.
 
@@ -587,7 +587,7 @@ def posteriors_compiled(lpi, la, lend, ll, bounds, gamma, trans, start):  # noqa
     return log_prob
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: ANN001, ANN202
     pi_p, a_p, at_p, end_p, sparse, a_drop = model(lpi, la, lend)
     la_t = np.ascontiguousarray(la.T)
@@ -607,7 +607,7 @@ def _sample_all(lpi, la, lend, ll, bounds, uniforms, paths, al_buf):  # noqa: AN
             sample_log_seq(lpi, la_t, lend, ll, s, f, uniforms, paths)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_lane):  # noqa: ANN001, ANN202
     k = lpi.shape[0]
     kp = d_buf.shape[1]
@@ -680,7 +680,7 @@ def _viterbi_all(lpi, la, lend, ll, bounds, log_prob, path, d_buf, back_flat, t_
                 path[s + r - 1] = z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _viterbi_chunk(lpi, la, ll, d_buf, off, start, back):  # noqa: ANN001, ANN202
     """Viterbi steps over the rows of `ll` from carried scores; see ``kernels.viterbi_chunk``.
 
@@ -730,7 +730,7 @@ def _viterbi_chunk(lpi, la, ll, d_buf, off, start, back):  # noqa: ANN001, ANN20
 # streaming: a forward pass that continues from a carried filtered distribution
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def carry_model(lpi, la):  # noqa: ANN001, ANN202
     """Parameters of :func:`forward_carry_run`, converted once per stream.
 
@@ -758,7 +758,7 @@ def carry_model(lpi, la):  # noqa: ANN001, ANN202
     return vec, mats, np.ascontiguousarray(la.T)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _support_kept(lstart, la_t, ll, last, move_first):  # noqa: ANN001, ANN202
     """Whether `last` is nonzero in every state the chunk can reach (exact zero pattern).
 
@@ -791,7 +791,7 @@ def _support_kept(lstart, la_t, ll, last, move_first):  # noqa: ANN001, ANN202
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def forward_carry_run(vec, mats, la_t, ll, carry, started, filtered):  # noqa: ANN001, ANN202
     """Filter rows of `ll` that continue a stream; returns ``log p(x_chunk | x_before)``.
 
@@ -868,7 +868,7 @@ def forward_carry_run(vec, mats, la_t, ll, carry, started, filtered):  # noqa: A
 # many models over the same windows (sliding-window classification)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def models_model(lpis, las, lends):  # noqa: ANN001, ANN202
     """`model` of each of M models with the same state count, stacked.
 
@@ -892,7 +892,7 @@ def models_model(lpis, las, lends):  # noqa: ANN001, ANN202
     return vecs, a_ps, sparse, la_ts
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def score_models_run(vecs, a_ps, sparse, la_ts, lpis, lends, ll, bounds, group, out):  # noqa: ANN001, ANN202
     """``out[n, m]``: log p of sequence n under model m, from emission matrix ``ll[group[m]]``.
 

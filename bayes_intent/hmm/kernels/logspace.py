@@ -40,7 +40,7 @@ def _lse_shifted(v: np.ndarray, w: np.ndarray, k: int) -> float:
     return m + math.log(acc)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def forward_log_seq(
     lpi: np.ndarray,
     la_t: np.ndarray,
@@ -71,7 +71,7 @@ def forward_log_seq(
     return _lse_shifted(cur, lend, k)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def backward_log_seq(
     la: np.ndarray, lend: np.ndarray, ll: np.ndarray, s: int, f: int, beta: np.ndarray
 ) -> None:
@@ -86,7 +86,7 @@ def backward_log_seq(
             beta[t - s, i] = _lse_shifted(la[i], w, k)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def posteriors_log_seq(
     lpi: np.ndarray,
     la: np.ndarray,
@@ -131,7 +131,7 @@ def posteriors_log_seq(
     return logp
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def sample_log_seq(
     lpi: np.ndarray,
     la_t: np.ndarray,
@@ -167,7 +167,7 @@ def sample_log_seq(
             paths[d, s + t] = z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _sample_logw(w: np.ndarray, k: int, u: float) -> int:
     """Inverse-CDF draw from the categorical with log weights `w` (not all -inf)."""
     m = _NINF
@@ -198,7 +198,7 @@ def inverse_cdf(w: np.ndarray, k: int, target: float) -> int:
     return last
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def viterbi_log_seq(
     lpi: np.ndarray,
     la_t: np.ndarray,

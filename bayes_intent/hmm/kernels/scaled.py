@@ -95,7 +95,7 @@ from bayes_intent.hmm.kernels.simd.small import forward8, viterbi8
 _NINF = -np.inf
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _delta_step(
     first: bool,
     k: int,
@@ -179,7 +179,7 @@ def _delta_step(
     return tot, eps, n_new
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def forward_seq(
     pi_p: np.ndarray,
     a_p: np.ndarray,
@@ -308,7 +308,7 @@ def forward_seq(
     return True, logacc + math.log(prod) + math.log(u_end), c_end
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def smooth_seq(
     at_p: np.ndarray,
     end_p: np.ndarray,
@@ -389,7 +389,7 @@ def smooth_seq(
     return sigma
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def beta_seq(
     at_p: np.ndarray,
     end_p: np.ndarray,
@@ -450,7 +450,7 @@ def beta_seq(
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def sample_seq(
     at_p: np.ndarray,
     end_p: np.ndarray,
@@ -489,7 +489,7 @@ def sample_seq(
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def viterbi_steps(
     la_p: np.ndarray,
     ll: np.ndarray,
@@ -523,7 +523,7 @@ def viterbi_steps(
     return mx, off
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def viterbi_seq(
     lpi_p: np.ndarray,
     la_p: np.ndarray,

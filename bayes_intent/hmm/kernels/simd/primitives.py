@@ -629,7 +629,7 @@ def restore_fp(state: int) -> None:
         _mxcsr_or(state | (1 << 32))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def aligned_full(rows: int, cols: int, value: float) -> np.ndarray:
     """Compiled counterpart of :func:`aligned_empty`: a filled, 64-byte aligned array."""
     n = rows * cols
