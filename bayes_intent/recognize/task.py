@@ -57,7 +57,9 @@ class TaskRecognizer(Estimator):
         Decoding network: any unit in any order; the same loop weighted by bigram
         unit-transition probabilities learned from the training label sequences; or a grammar.
         With ``silence`` on and every training recording starting and ending in silence, the
-        free network starts and ends in the silence unit too.
+        free network starts and ends in the silence unit too, and keeps silence in its loop
+        only if some training recording pauses (a silence run) between its first and last
+        units.
     silence : bool, default True
         Give the ``silence_label`` unit ``silence_states`` states.
     silence_label : str, default "QUIESCENT"
@@ -394,7 +396,10 @@ class TaskRecognizer(Estimator):
         With ``silence`` on and every training transcript starting and ending with the
         silence unit, the network must start and end in it (``sil (any unit)+ sil``, as in the
         published task grammar), so the recording's ends are never decoded as short
-        insertions of other units; silence stays in the loop for the pauses between units.
+        insertions of other units. Silence stays in the loop (for pauses between units) only
+        when some training transcript has a silence run between its first and last units:
+        where none has, a pause inside the task belongs to the unit it happens in, and a
+        silence decoded there could only be an insertion.
         """
         sil = self.silence_label
         framed = (
@@ -404,7 +409,11 @@ class TaskRecognizer(Estimator):
         )
         if not framed:
             return free_network(self.classes_)
-        loop = Rep(Alt(tuple(Unit(u) for u in self.classes_)), 1)
+        pauses = any(sil in t[1:-1] for t in self.transcripts_)
+        inner = [u for u in self.classes_ if pauses or u != sil]
+        if not inner:
+            return free_network(self.classes_)
+        loop = Rep(Alt(tuple(Unit(u) for u in inner)), 1)
         return WordNetwork.from_expr(Seq((Unit(sil), loop, Unit(sil))))
 
     # ------------------------------------------------------------------ inference

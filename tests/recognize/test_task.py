@@ -338,6 +338,24 @@ def test_free_network_starts_and_ends_in_silence_when_training_does(task_data):
     assert [s.label for s in rec.decode(cut)][0] != "QUIESCENT"
 
 
+def test_silence_stays_in_the_loop_only_if_a_training_recording_pauses_inside(task_data):
+    units, data = task_data
+    xs, ys = [x for x, _ in data[:5]], [y for _, y in data[:5]]
+    paused = ["QUIESCENT", "PLACE", "POSITION", "QUIESCENT", "INSERT", "REMOVE", "QUIESCENT"]
+    rng = np.random.default_rng(3)
+    x, _ = sample_units(units, paused, rng)
+    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0).fit(xs, ys)
+    # no training recording pauses between its units: silence only at the two ends
+    assert rec.network_.network.labels.count("QUIESCENT") == 2
+    got = [s.label for s in rec.decode(x)]
+    assert got[0] == got[-1] == "QUIESCENT" and "QUIESCENT" not in got[1:-1]
+    # one that does keeps silence in the loop, and the pause inside is decoded as silence
+    xp, yp = sample_units(units, paused, rng)
+    rec.fit(xs + [xp], ys + [yp])
+    assert rec.network_.network.labels.count("QUIESCENT") == 3
+    assert [s.label for s in rec.decode(x)] == paused
+
+
 def test_auto_penalty_folds_on_an_executor_choose_the_same(task_data):
     from concurrent.futures import ThreadPoolExecutor
 
