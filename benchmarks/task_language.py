@@ -29,7 +29,9 @@ the simulator's exact labels, and the published one (units trained and scored on
 operator's pedal labels, ``pedal_pause=True``), each per user (leave one trial out, with
 per-user means and standard deviations) and across users (leave one user out). Seeds: the
 code path was tried on seed 1 (development, 2 users × 3 trials); the recorded tables use
-test seed 2027, chosen before it was run and run once (5 users × 4 trials, no painting).
+test seed 2027, chosen before it was run and run once (5 users × 4 trials, no painting),
+then, after the free network kept silence out of its loop (chosen on seed 2027, by then a
+development seed), fresh test seed 3141, run once the same way.
 """
 
 from __future__ import annotations
