@@ -4,10 +4,18 @@ A goal is an ordered list of steps, each an object and what must happen to it (a
 the action to take). `StrategyMonitor` follows the actions one at a time: an action on
 another object than the next step's is flagged at once; otherwise the step's
 `AffordanceAnticipator` gives, at every frame, the probability that the action will not do
-what the step needs (``1 - p(Effect = wanted | prefix, object)``, or ``1 - p(Action =
-wanted | ...)``), and the first frame where it reaches the threshold is the flag. In the
-published Push-Tap-Grasp example the mug must be pushed past the obstacle, the bottle tapped
-and the mug then carried to the goal; tapping the mug first is flagged during that tap.
+what the step needs, and the flag is raised once that probability has stayed at or above the
+threshold for ``patience`` frames in a row. In the published Push-Tap-Grasp example the mug
+must be pushed past the obstacle, the bottle tapped and the mug then carried to the goal;
+tapping the mug first is flagged during that tap.
+
+A flag tells a person they are doing it wrong, so by default it is conservative in two ways.
+An effect is judged against the best the object allows (``relative=True``): the miss
+probability is ``1 - p(Effect = wanted | prefix) / max_a p(Effect = wanted | a, object)``, so
+doing the most promising action on a heavy mug that will probably not slide far is not a
+wrong strategy, while tapping it is. And a momentary dip of the recognizer's posterior (the
+reach of a push looks like that of a tap for a few frames) is not flagged: the miss must
+persist.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from bayes_intent._validation import check_probability
+from bayes_intent._validation import check_positive_int, check_probability
 from bayes_intent.affordance.anticipation import AffordanceAnticipator, Anticipation
 
 __all__ = ["PUSH_TAP_GRASP", "StrategyFlag", "StrategyMonitor", "StrategyUpdate"]
@@ -70,7 +78,8 @@ class StrategyUpdate(NamedTuple):
     Attributes
     ----------
     p_wrong : ndarray of shape (n_samples,)
-        Per frame, the probability that the current action misses its step's requirement.
+        Per frame, the probability that the current action misses its step's requirement
+        (against the best action for the object with ``relative=True``).
     flag : StrategyFlag or None
         The flag raised in these frames, if any (at most one per action).
     anticipation : Anticipation
@@ -96,9 +105,22 @@ class StrategyMonitor:
         The observed features of every object named in ``goal`` (e.g. ``{"mug": {"Shape":
         "cylinder", "Size": "small", "Colour": "white"}}``), evidence for the network.
     threshold : float in (0, 1), default 0.8
-        Flag once the probability that the action misses the requirement reaches it.
+        Flag once the probability that the action misses the requirement has reached it on
+        ``patience`` consecutive frames.
     on : {"effect", "action"}, default "effect"
         What a step requires.
+    patience : int, default 15
+        Consecutive frames (half a second at 30 Hz) the miss probability must stay at or
+        above ``threshold`` before the flag; the flag's frame is the last of them. 1 flags
+        at the first frame past the threshold.
+    relative : bool, default True
+        With ``on="effect"``, judge the action against the best action for the object:
+        ``p_wrong = 1 - p(Effect = wanted | prefix) / max_a p(Effect = wanted | a,
+        features)`` (0 when the person does the most promising action, whatever the physics
+        then does; 1 when the action cannot give the wanted effect). False: ``p_wrong = 1 -
+        p(Effect = wanted | prefix)``, which also flags a right action on an object that
+        will probably not cooperate. No effect with ``on="action"`` (the best action
+        gives the wanted action with probability 1).
 
     Attributes
     ----------
@@ -120,10 +142,13 @@ class StrategyMonitor:
     >>> models = {a: GaussianHMM.from_params([1.0], [[1.0]], [[m]], [[1.0]])
     ...           for a, m in (("tap", 1.0), ("grasp", 2.0))}
     >>> monitor = StrategyMonitor(AffordanceAnticipator(models, net),
-    ...                           [("cup", "lifted")], {"cup": {}})
+    ...                           [("cup", "lifted")], {"cup": {}}, patience=3)
     >>> monitor.begin("cup")
-    >>> monitor.update([[1.0], [0.9], [1.1], [1.0]]).flag.frame  # a tap: the cup stays put
-    3
+    >>> out = monitor.update([[1.0], [0.9], [1.1], [1.0], [1.0], [1.0], [1.0]])  # a tap
+    >>> out.p_wrong.round(2).tolist()  # against the grasp, which lifts with p = 0.8
+    [0.54, 0.66, 0.72, 0.77, 0.81, 0.83, 0.85]
+    >>> out.flag.frame  # the third frame in a row at or above 0.8
+    6
     """
 
     def __init__(
@@ -134,6 +159,8 @@ class StrategyMonitor:
         *,
         threshold: float = 0.8,
         on: str = "effect",
+        patience: int = 15,
+        relative: bool = True,
     ) -> None:
         if not isinstance(anticipator, AffordanceAnticipator):
             raise TypeError(
@@ -144,6 +171,10 @@ class StrategyMonitor:
         self.anticipator = anticipator
         self.threshold = check_probability(threshold, "threshold", open_low=True, open_high=True)
         self.on = on
+        self.patience = check_positive_int(patience, "patience")
+        if not isinstance(relative, bool):
+            raise TypeError(f"`relative` must be True or False; got {relative!r}")
+        self.relative = relative
         if not isinstance(objects, Mapping):
             raise TypeError(
                 "`objects` must be a mapping of object name to its features; got "
@@ -183,7 +214,22 @@ class StrategyMonitor:
             anticipator._check_features(feats)  # the network's messages, before any frame
         self.objects = {k: dict(v) for k, v in objects.items()}
         self._steps = steps
+        # per step, the most any action makes the wanted state likely on the step's object
+        self._best = [self._best_chance(obj, k) for obj, k in steps]
         self.reset()
+
+    def _best_chance(self, obj: str, k: int) -> float:
+        if self.on == "action" or not self.relative:
+            return 1.0
+        ant = self.anticipator
+        return max(
+            float(
+                ant.network.query(ant.effect, evidence={**self.objects[obj], ant.action: a}).values[
+                    k
+                ]
+            )
+            for a in ant.actions_
+        )
 
     def reset(self) -> None:
         """Forget every action: the next `begin` starts the goal's first step."""
@@ -194,6 +240,7 @@ class StrategyMonitor:
         self._target: str | None = None
         self._frame = 0
         self._flagged = False
+        self._run = 0
 
     def begin(self, target: str) -> StrategyFlag | None:
         """Start the next action, on object ``target``.
@@ -218,6 +265,7 @@ class StrategyMonitor:
         self._target = target
         self._frame = 0
         self._flagged = False
+        self._run = 0
         reason = None
         if self.step_ >= len(self._steps):
             reason = "extra"
@@ -251,12 +299,23 @@ class StrategyMonitor:
         if self.step_ < len(self._steps) and self._steps[self.step_][0] == self._target:
             k = self._steps[self.step_][1]
             dist = out.effect if self.on == "effect" else out.action
-            p_wrong = 1.0 - dist.values[:, k]
+            best = self._best[self.step_]
+            # no action can give the wanted state on this object: the step cannot be met
+            chance = dist.values[:, k] / best if best > 0 else np.zeros(n)
+            p_wrong = 1.0 - np.minimum(chance, 1.0)
         else:
             p_wrong = np.ones(n)
         flag = None
+        # length of the run of frames at or above the threshold ending at each frame
+        above = p_wrong >= self.threshold
+        runs = np.empty(n, dtype=np.int64)
+        run = self._run
+        for t in range(n):
+            run = run + 1 if above[t] else 0
+            runs[t] = run
+        self._run = run
         if not self._flagged:
-            hit = np.flatnonzero(p_wrong >= self.threshold)
+            hit = np.flatnonzero(runs >= self.patience)
             if hit.size:
                 t = int(hit[0])
                 flag = StrategyFlag(

@@ -51,7 +51,9 @@ def due(n_idle, step, threshold):
 def test_wrong_outcome_is_flagged_at_the_first_frame_past_the_threshold(
     anticipator, threshold, n_idle
 ):
-    monitor = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, threshold=threshold)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "not_moved")], OBJECTS, threshold=threshold, patience=1
+    )
     assert monitor.begin("cup") is None
     out = monitor.update(ramp(n_idle, 20, 0.1))  # a push where a tap is needed
     want = due(n_idle, 0.2, threshold)
@@ -71,7 +73,9 @@ def test_the_right_action_raises_no_flag(anticipator):
 
 
 def test_one_flag_per_action_and_its_stream_index(anticipator):
-    monitor = StrategyMonitor(anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS, patience=1
+    )
     monitor.begin("cup")
     first = monitor.update(ramp(0, 10, -0.1))  # a tap: right
     monitor.begin("box")
@@ -102,24 +106,90 @@ def test_an_action_beyond_the_goal_is_flagged(anticipator):
 
 
 def test_the_flag_does_not_depend_on_the_chunks(anticipator):
-    frames = ramp(3, 20, 0.1)
-    whole = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS)
+    frames = ramp(3, 30, 0.1)
+    whole = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5)
     whole.begin("cup")
     whole.update(frames)
-    parts = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS)
+    parts = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5)
     parts.begin("cup")
-    for chunk in np.split(frames, [1, 5, 9, 10, 17]):
+    # the run of frames past the threshold crosses the chunk borders (frames 9-13)
+    for chunk in np.split(frames, [1, 5, 9, 10, 11, 17]):
         parts.update(chunk)
+    assert len(whole.flags_) == 1
     assert parts.flags_ == whole.flags_
-    assert parts.n_seen_ == whole.n_seen_ == 23
+    assert parts.n_seen_ == whole.n_seen_ == 33
 
 
 def test_action_goals_use_the_action_posterior(anticipator):
-    monitor = StrategyMonitor(anticipator, [("cup", "tap")], OBJECTS, on="action")
+    monitor = StrategyMonitor(anticipator, [("cup", "tap")], OBJECTS, on="action", patience=1)
     monitor.begin("cup")
     out = monitor.update(ramp(1, 20, 0.1))
     assert out.flag.frame == due(1, 0.2, 0.8)
     np.testing.assert_allclose(out.p_wrong, out.anticipation.action.sel(Action="push").values)
+
+
+@pytest.mark.parametrize("patience", [1, 2, 6])
+def test_the_flag_waits_for_patience_frames_in_a_row(anticipator, patience):
+    monitor = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=patience)
+    monitor.begin("cup")
+    out = monitor.update(ramp(0, 30, 0.1))
+    first = due(0, 0.2, 0.8)  # the first frame past 0.8; p_wrong only grows after it
+    assert out.flag.frame == first + patience - 1
+    assert out.p_wrong[first - 1] < 0.8 <= out.p_wrong[first]
+
+
+def test_a_dip_below_the_threshold_restarts_the_count(anticipator):
+    # push frames take p(moved) past 0.8, a tap-like dip brings it back, then pushes again
+    frames = np.concatenate([ramp(0, 9, 0.1), np.full((3, 1), -0.3), np.full((20, 1), 0.1)])
+    monitor = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=4)
+    monitor.begin("cup")
+    out = monitor.update(frames)
+    above = out.p_wrong >= 0.8
+    runs = np.zeros(len(above), int)
+    for t, a in enumerate(above):
+        runs[t] = (runs[t - 1] + 1 if t else 1) if a else 0
+    assert above[6] and not above[9]  # a run of at most 3 before the dip
+    assert out.flag.frame == int(np.flatnonzero(runs >= 4)[0]) > 11
+
+
+@pytest.fixture(scope="module")
+def coin_flip():
+    """A push moves the object half of the time, a tap never does."""
+    net = AffordanceNetwork.from_cpts(
+        [("Action", "Effect")],
+        {"Action": [0.5, 0.5], "Effect": [[0.0, 0.5], [1.0, 0.5]]},
+        states={"Action": ["tap", "push"], "Effect": ["moved", "not_moved"]},
+    )
+    models = {
+        a: GaussianHMM.from_params([1.0], [[1.0]], [[m]], [[1.0]])
+        for a, m in (("tap", -1.0), ("push", 1.0))
+    }
+    return AffordanceAnticipator(models, net)
+
+
+def test_the_best_action_on_an_uncooperative_object_is_not_a_wrong_strategy(coin_flip):
+    frames = ramp(0, 30, 0.1)  # a push: the best one can do for "moved"
+    p_push = 1 / (1 + np.exp(-2 * np.cumsum(frames[:, 0])))
+    relative = StrategyMonitor(coin_flip, [("cup", "moved")], OBJECTS, threshold=0.45)
+    relative.begin("cup")
+    out = relative.update(frames)
+    # against the push's own chance 0.5: the miss probability is p(tap | prefix)
+    np.testing.assert_allclose(out.p_wrong, 1 - p_push, rtol=1e-12)
+    assert relative.flags_ == []
+    absolute = StrategyMonitor(
+        coin_flip, [("cup", "moved")], OBJECTS, threshold=0.45, relative=False
+    )
+    absolute.begin("cup")
+    out = absolute.update(frames)
+    np.testing.assert_allclose(out.p_wrong, 1 - 0.5 * p_push, rtol=1e-12)
+    assert absolute.flags_[0].frame == absolute.patience - 1  # above 0.5 from the start
+
+
+def test_a_tap_where_a_push_is_needed_is_still_flagged(coin_flip):
+    monitor = StrategyMonitor(coin_flip, [("cup", "moved")], OBJECTS, patience=1)
+    monitor.begin("cup")
+    out = monitor.update(ramp(0, 30, -0.1))
+    assert out.flag.frame == due(0, 0.2, 0.8)
 
 
 def test_reset_forgets_the_flags(anticipator):
@@ -143,6 +213,16 @@ def test_on_must_be_known(anticipator):
 def test_threshold_in_the_open_unit_interval(anticipator):
     with pytest.raises(ValueError, match="threshold"):
         StrategyMonitor(anticipator, [("cup", "moved")], OBJECTS, threshold=1.0)
+
+
+def test_patience_is_a_positive_count(anticipator):
+    with pytest.raises(ValueError, match="`patience` must be an integer >= 1; got 0"):
+        StrategyMonitor(anticipator, [("cup", "moved")], OBJECTS, patience=0)
+
+
+def test_relative_is_a_bool(anticipator):
+    with pytest.raises(TypeError, match="`relative` must be True or False; got 'yes'"):
+        StrategyMonitor(anticipator, [("cup", "moved")], OBJECTS, relative="yes")
 
 
 def test_goal_must_list_steps(anticipator):
