@@ -104,9 +104,10 @@ class StrategyMonitor:
     objects : mapping of str to mapping
         The observed features of every object named in ``goal`` (e.g. ``{"mug": {"Shape":
         "cylinder", "Size": "small", "Colour": "white"}}``), evidence for the network.
-    threshold : float in (0, 1), default 0.8
+    threshold : float in (0, 1), default 0.95
         Flag once the probability that the action misses the requirement has reached it on
-        ``patience`` consecutive frames.
+        ``patience`` consecutive frames. High by default: a false flag tells a person who
+        is doing it right that they are doing it wrong.
     on : {"effect", "action"}, default "effect"
         What a step requires.
     patience : int, default 15
@@ -142,7 +143,8 @@ class StrategyMonitor:
     >>> models = {a: GaussianHMM.from_params([1.0], [[1.0]], [[m]], [[1.0]])
     ...           for a, m in (("tap", 1.0), ("grasp", 2.0))}
     >>> monitor = StrategyMonitor(AffordanceAnticipator(models, net),
-    ...                           [("cup", "lifted")], {"cup": {}}, patience=3)
+    ...                           [("cup", "lifted")], {"cup": {}},
+    ...                           threshold=0.8, patience=3)
     >>> monitor.begin("cup")
     >>> out = monitor.update([[1.0], [0.9], [1.1], [1.0], [1.0], [1.0], [1.0]])  # a tap
     >>> out.p_wrong.round(2).tolist()  # against the grasp, which lifts with p = 0.8
@@ -157,7 +159,7 @@ class StrategyMonitor:
         goal: Sequence[tuple[str, Any]],
         objects: Mapping[str, Mapping[str, Any]],
         *,
-        threshold: float = 0.8,
+        threshold: float = 0.95,
         on: str = "effect",
         patience: int = 15,
         relative: bool = True,

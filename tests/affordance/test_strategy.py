@@ -74,7 +74,7 @@ def test_the_right_action_raises_no_flag(anticipator):
 
 def test_one_flag_per_action_and_its_stream_index(anticipator):
     monitor = StrategyMonitor(
-        anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS, patience=1
+        anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS, patience=1, threshold=0.8
     )
     monitor.begin("cup")
     first = monitor.update(ramp(0, 10, -0.1))  # a tap: right
@@ -90,7 +90,9 @@ def test_one_flag_per_action_and_its_stream_index(anticipator):
 
 
 def test_acting_on_another_object_is_flagged_at_once(anticipator):
-    monitor = StrategyMonitor(anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "not_moved"), ("box", "moved")], OBJECTS, threshold=0.8
+    )
     flag = monitor.begin("box")
     assert flag == StrategyFlag(0, "box", 0, 0, 1.0, "order")
     out = monitor.update(ramp(0, 5, 0.1))
@@ -107,10 +109,10 @@ def test_an_action_beyond_the_goal_is_flagged(anticipator):
 
 def test_the_flag_does_not_depend_on_the_chunks(anticipator):
     frames = ramp(3, 30, 0.1)
-    whole = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5)
+    whole = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5, threshold=0.8)
     whole.begin("cup")
     whole.update(frames)
-    parts = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5)
+    parts = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=5, threshold=0.8)
     parts.begin("cup")
     # the run of frames past the threshold crosses the chunk borders (frames 9-13)
     for chunk in np.split(frames, [1, 5, 9, 10, 11, 17]):
@@ -121,7 +123,9 @@ def test_the_flag_does_not_depend_on_the_chunks(anticipator):
 
 
 def test_action_goals_use_the_action_posterior(anticipator):
-    monitor = StrategyMonitor(anticipator, [("cup", "tap")], OBJECTS, on="action", patience=1)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "tap")], OBJECTS, on="action", patience=1, threshold=0.8
+    )
     monitor.begin("cup")
     out = monitor.update(ramp(1, 20, 0.1))
     assert out.flag.frame == due(1, 0.2, 0.8)
@@ -130,7 +134,9 @@ def test_action_goals_use_the_action_posterior(anticipator):
 
 @pytest.mark.parametrize("patience", [1, 2, 6])
 def test_the_flag_waits_for_patience_frames_in_a_row(anticipator, patience):
-    monitor = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=patience)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "not_moved")], OBJECTS, patience=patience, threshold=0.8
+    )
     monitor.begin("cup")
     out = monitor.update(ramp(0, 30, 0.1))
     first = due(0, 0.2, 0.8)  # the first frame past 0.8; p_wrong only grows after it
@@ -141,7 +147,9 @@ def test_the_flag_waits_for_patience_frames_in_a_row(anticipator, patience):
 def test_a_dip_below_the_threshold_restarts_the_count(anticipator):
     # push frames take p(moved) past 0.8, a tap-like dip brings it back, then pushes again
     frames = np.concatenate([ramp(0, 9, 0.1), np.full((3, 1), -0.3), np.full((20, 1), 0.1)])
-    monitor = StrategyMonitor(anticipator, [("cup", "not_moved")], OBJECTS, patience=4)
+    monitor = StrategyMonitor(
+        anticipator, [("cup", "not_moved")], OBJECTS, patience=4, threshold=0.8
+    )
     monitor.begin("cup")
     out = monitor.update(frames)
     above = out.p_wrong >= 0.8
@@ -186,7 +194,7 @@ def test_the_best_action_on_an_uncooperative_object_is_not_a_wrong_strategy(coin
 
 
 def test_a_tap_where_a_push_is_needed_is_still_flagged(coin_flip):
-    monitor = StrategyMonitor(coin_flip, [("cup", "moved")], OBJECTS, patience=1)
+    monitor = StrategyMonitor(coin_flip, [("cup", "moved")], OBJECTS, patience=1, threshold=0.8)
     monitor.begin("cup")
     out = monitor.update(ramp(0, 30, -0.1))
     assert out.flag.frame == due(0, 0.2, 0.8)
