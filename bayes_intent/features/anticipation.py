@@ -5,6 +5,12 @@ effect itself, so they cannot be used to anticipate it. These features see the t
 object only at the first frame of the recording: the hand's position relative to where the
 object stood then, and the hand's own motion. Every step is causal (`SkeletonFeatures`), so
 the same values come out frame by frame on live data.
+
+The hand's sideways offset from the object (across the body) is left out by default: it says
+mostly where the person sits relative to the object, which differs from person to person,
+and little about whether they tap, grasp or push it (those differ forward, up and in the
+hand's motion). Gesture units trained on a few people then mistook a person seated to one
+side for another gesture.
 """
 
 from __future__ import annotations
@@ -18,9 +24,8 @@ from bayes_intent.features.skeleton import SkeletonFeatures
 
 __all__ = ["ANTICIPATION_NAMES", "anticipation_features"]
 
-#: Column names of `anticipation_features`.
+#: Column names of `anticipation_features` (with ``lateral=True``, ``"to_target_x"`` first).
 ANTICIPATION_NAMES: tuple[str, ...] = (
-    "to_target_x",
     "to_target_y",
     "to_target_z",
     "log_target_distance",
@@ -37,6 +42,7 @@ def anticipation_features(
     *,
     hand: str = "hand_right",
     n_init: int = 10,
+    lateral: bool = False,
 ) -> np.ndarray:
     """The hand relative to the target's starting position, and the hand's kinematics.
 
@@ -57,13 +63,17 @@ def anticipation_features(
         The acting hand's joint.
     n_init : int, default 10
         Frames over which the body frame and shoulder width are estimated.
+    lateral : bool, default False
+        Also return the hand's sideways offset from the target's start (``to_target_x``,
+        first column). Left out by default: it mostly tells where the person sits.
 
     Returns
     -------
-    ndarray of shape (n_samples, 8)
-        Columns `ANTICIPATION_NAMES`: the hand minus the target's starting position (3), the
-        log of their distance plus 0.02 shoulder widths (1), the hand's velocity (3,
-        shoulder widths per s, backward differences over the actual time step) and speed (1).
+    ndarray of shape (n_samples, 7), or (n_samples, 8) with ``lateral=True``
+        Columns `ANTICIPATION_NAMES`: the hand minus the target's starting position forward
+        and up (2; with ``lateral=True`` across the body too, first), the log of their 3-D
+        distance plus 0.02 shoulder widths (1), the hand's velocity (3, shoulder widths per
+        s, backward differences over the actual time step) and speed (1).
 
     Examples
     --------
@@ -73,6 +83,8 @@ def anticipation_features(
     """
     if not isinstance(recording, Recording):
         raise TypeError(f"`recording` must be a Recording; got {type(recording).__name__}")
+    if not isinstance(lateral, bool):
+        raise TypeError(f"`lateral` must be True or False; got {lateral!r}")
     if target is None:
         target = recording.meta.get("object")
         if not isinstance(target, str) or not target:
@@ -106,7 +118,7 @@ def anticipation_features(
     vel = x[:, 6:9]
     return np.column_stack(
         [
-            rel,
+            rel if lateral else rel[:, 1:],
             np.log(np.linalg.norm(rel, axis=1) + 0.02),
             vel,
             np.linalg.norm(vel, axis=1),

@@ -44,7 +44,7 @@ def test_object_channels_after_the_first_frame_change_nothing():
 
 def test_matches_an_explicit_body_frame_after_the_initial_frames():
     rec, n_init = _recording(seed=3), 10
-    x = anticipation_features(rec, n_init=n_init)
+    x = anticipation_features(rec, n_init=n_init, lateral=True)
     j = {n: i for i, n in enumerate(SKELETON_JOINTS)}
     body = rec.data[:, : len(JOINTS)].reshape(rec.n_samples, -1, 3)
     first = body[:n_init]
@@ -66,6 +66,34 @@ def test_matches_an_explicit_body_frame_after_the_initial_frames():
     np.testing.assert_allclose(x[n_init + 1 :, 4:7], vel[n_init:], atol=1e-9)
     np.testing.assert_allclose(x[:, 7], np.linalg.norm(x[:, 4:7], axis=1))
     assert np.all(x[0, 4:] == 0.0)  # no velocity at the first frame
+
+
+def test_the_default_leaves_out_the_sideways_offset():
+    rec = _recording(seed=4)
+    full = anticipation_features(rec, lateral=True)
+    x = anticipation_features(rec)
+    assert x.shape == (rec.n_samples, len(ANTICIPATION_NAMES)) == (rec.n_samples, 7)
+    assert ANTICIPATION_NAMES[0] == "to_target_y" and "to_target_x" not in ANTICIPATION_NAMES
+    np.testing.assert_array_equal(x, full[:, 1:])
+    # moving the target sideways (along the body's across axis) at the start changes the
+    # distance only, not the rest (once the body frame is estimated, after 10 frames)
+    j = {n: i for i, n in enumerate(SKELETON_JOINTS)}
+    body = rec.data[:10, : len(JOINTS)].reshape(10, -1, 3)
+    across = (body[:, j["shoulder_right"]] - body[:, j["shoulder_left"]]).sum(0)
+    data = rec.data.copy()
+    data[0, [rec.channels.index(f"object_mug_{a}") for a in "xyz"]] += (
+        0.05 * across / np.linalg.norm(across)
+    )
+    moved = anticipation_features(_with(rec, data))
+    np.testing.assert_allclose(
+        np.delete(moved, 2, axis=1)[10:], np.delete(x, 2, axis=1)[10:], atol=1e-12
+    )
+    assert not np.allclose(moved[:, 2], x[:, 2])
+
+
+def test_lateral_must_be_a_bool():
+    with pytest.raises(TypeError, match="`lateral` must be True or False; got 1"):
+        anticipation_features(_recording(), lateral=1)
 
 
 def test_target_by_name_and_bad_targets():
