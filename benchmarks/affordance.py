@@ -10,9 +10,9 @@ at the first frame, and the hand's velocity; no object motion after the start), 
 `AffordanceAnticipator` feeds their prefix posterior into the network frame by frame.
 
 Held out: the people and the objects. The training set is seed 0 (2 people x 72 trials, every
-design cell twice), development seeds 1 and 3 and test seed 6 (2 new people x 36 trials each,
-every trial a newly drawn object; seed 2, the first test set, was looked at afterwards and is
-burnt). The evidence scale is learned on the training trials (``evidence_scale="auto"`` and
+design cell twice), development seeds 1 and 3 and test seed 8 (2 new people x 36 trials each,
+every trial a newly drawn object; seeds 2 and 6, the earlier test sets, were run once each and
+are burnt). The evidence scale is learned on the training trials (``evidence_scale="auto"`` and
 `AffordanceAnticipator.calibrate`); the states per unit and the BDeu sample size were chosen
 on development data earlier. The test seed was written here before any run on it and is run
 once (``--look``).
@@ -23,9 +23,12 @@ at which the correct effect reaches p >= 0.8, as a fraction of the gesture's dur
 strict mean, the goal's figure, counts a trial that never reaches it as 1.0); and
 wrong-strategy flags: episodes of three held-out trials of one person, push-tap-grasp (the
 goal's order) and tap-push-grasp (wrong from the first action), monitored against the goal
-"push the first object, tap the second, grasp the third" (`StrategyMonitor`, ``on="action"``,
-threshold 0.8): the time of the flag and the false flags; and the same episodes judged by
-the effects the physics measured (``on="effect"``: moved far, not moved, lifted). Figures
+"push the first object, tap the second, grasp the third" (`StrategyMonitor` with its
+defaults: threshold 0.95 held for 15 frames, ``on="action"``): the time of the flag and the
+false flags; and the same episodes judged by the effects the physics measured
+(``on="effect"``: moved far, not moved, lifted; judged against the best action for each
+object), split into the tap-push-grasp episodes (the person's order misses the goal) and
+the push-tap-grasp episodes that the physics made miss (not the person's fault). Figures
 (in ``--out``): the anticipation curve, posteriors over time for a few trials, the network
 with its CPTs.
 
@@ -54,14 +57,15 @@ from bayes_intent.network import CompiledNetwork, free_network, label_runs, trai
 
 GESTURES = ("tap", "grasp", "push")
 FEATURES = ("Shape", "Size", "Colour")
-# seed 2 was the first test set (run once, then looked at while improving the anticipation),
-# so it is burnt like seed 0; the second test seed, 6, was written here before any run on it
+# seeds 2 and 6 were the earlier test sets (each run once, then looked at), so they are burnt
+# like seed 0; the third test seed, 8, was written here before any run on it
 SETS = {
     "train": (0, 2, 72),
     "dev": (1, 2, 36),
     "dev3": (3, 2, 36),
     "old_test": (2, 2, 36),
-    "test": (6, 2, 36),
+    "old_test6": (6, 2, 36),
+    "test": (8, 2, 36),
 }
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 THRESHOLD = 0.8
@@ -196,13 +200,13 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
             episodes.append(("push_tap_grasp", [push, tap, grasp]))
             episodes.append(("tap_push_grasp", [tap, push, grasp]))
     out: dict[str, list[Any]] = {"push_tap_grasp": [], "tap_push_grasp": []}
-    by_effect: list[tuple[bool, Any]] = []  # (the physics missed a step, first flag)
+    by_effect: list[tuple[Any, Any]] = []  # (first step the physics missed, first flag)
     for kind, idx in episodes:
         objects = {trials[i]["object_id"]: trials[i]["features"] for i in idx}
         goal = [
             (trials[i]["object_id"], g) for i, g in zip(idx, ("push", "tap", "grasp"), strict=True)
         ]
-        monitor = StrategyMonitor(ant, goal, objects, threshold=THRESHOLD, on="action")
+        monitor = StrategyMonitor(ant, goal, objects, on="action")
         flag = None
         for i in idx:
             monitor.begin(trials[i]["object_id"])
@@ -218,7 +222,7 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
         # lifted; the truth is what the physics measured on each trial
         wanted = [GOAL_EFFECTS[g] for g in ("push", "tap", "grasp")]
         goal_e = [(trials[i]["object_id"], w) for i, w in zip(idx, wanted, strict=True)]
-        mon = StrategyMonitor(ant, goal_e, objects, threshold=THRESHOLD, on="effect")
+        mon = StrategyMonitor(ant, goal_e, objects, on="effect")
         flag = None
         for i in idx:
             mon.begin(trials[i]["object_id"])
@@ -237,7 +241,30 @@ def strategy(ant: AffordanceAnticipator, data: Any, trials: list[dict[str, Any]]
     # a flag is in time when it comes during (or before) the first step the physics missed
     in_time = [f is not None and f["step"] <= m for m, f in bad]
     frac = [f["fraction"] for m, f in bad if f is not None and f["step"] == m]
+    # a push-tap-grasp episode that misses the goal does so because the physics did not do
+    # what the right actions usually do (a heavy object that did not slide far): not the
+    # person's fault, so a conservative monitor should not flag it
+    kinds = [kind for kind, _ in episodes]
+    physics = [
+        f
+        for k, (m, f) in zip(kinds, by_effect, strict=True)
+        if k == "push_tap_grasp" and m is not None
+    ]
+    order = [(m, f) for k, (m, f) in zip(kinds, by_effect, strict=True) if k == "tap_push_grasp"]
     effect_check = {
+        # (a tap never moved an object far in these trials, so every such episode misses)
+        "tpg_flagged_in_time": float(
+            np.mean([m is not None and f is not None and f["step"] <= m for m, f in order])
+        ),
+        "tpg_flag_fraction_mean": float(
+            np.mean(
+                [f["fraction"] for m, f in order if f is not None and f["step"] == m] or [np.nan]
+            )
+        ),
+        "n_ptg_missed_by_physics": len(physics),
+        "ptg_missed_by_physics_flagged": float(np.mean([f is not None for f in physics]))
+        if physics
+        else float("nan"),
         "n_episodes": len(by_effect),
         "n_missed": len(bad),
         "missed_flagged": float(np.mean([f is not None for _, f in bad])) if bad else float("nan"),
