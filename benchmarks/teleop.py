@@ -28,8 +28,9 @@ Pipeline (everything chosen on training trials only)
    Gaussians per rail (`HMM(TiedMixtureEmission)`), trained on the training trials'
    reach segments (onset to grasp).
 4. `EarlyPredictor` with Viterbi recall (3 votes), posterior recall and the progress
-   condition; each policy's confidence/threshold is "auto", chosen by `tune` on the
-   training trials.
+   condition; each policy's evidence scale and confidence/threshold are "auto", chosen by
+   `tune` on held-out training evidence (`cross_evidence`: every training trial scored by
+   models fitted without its day, or without its operator in leave-one-out).
 5. `alarm_statistics` on the test trials: the event is the grasp (fingers closing, the
    simulation's ``grasp_time``); lead = grasp time - first alarm time.
 
@@ -61,9 +62,10 @@ from bayes_intent.hmm import HMM, TiedMixtureEmission
 from bayes_intent.hmm.adapt import adapt_means
 from bayes_intent.online import EarlyPredictor
 
-#: The test seed, chosen before any run on the slow (published) timing of generator
-#: "teleop-2" and run once; 12 was the seed of the earlier, fast-reach data.
-TEST_SEED = 4127
+#: The test seed, written here before its one run (levels tuned on held-out training
+#: days); 12 (the earlier fast-reach data) and 4127 (the first run on generator "teleop-2",
+#: levels tuned in-sample) are burnt.
+TEST_SEED = 5309
 #: Development seeds: every setting below (votes, the live decoder's delay, the state
 #: counts) was chosen on these.
 DEV_SEEDS = (101, 102)
@@ -124,16 +126,29 @@ def event(rec: Any) -> tuple[float, str]:
 
 
 def fit_models(recs: list[Any], cols: tuple[str, ...], seed: int) -> dict[str, HMM]:
+    """Per rail the phase model, on the training trials' reach segments."""
+    return fit_streams([segment(r, cols) for r in recs], [event(r) for r in recs], seed)
+
+
+def fit_streams(streams: list[np.ndarray], events: list[Any], seed: int) -> dict[str, HMM]:
+    """Per rail a left-right HMM over a tied codebook, on the reaches towards that rail."""
     models = {}
     for k, target in enumerate(TARGETS):
-        seqs = [segment(r, cols) for r in recs if r.meta["target"] == target]
-        d = len(cols)
+        seqs = [x for x, e in zip(streams, events, strict=True) if e[1] == target]
+        d = seqs[0].shape[1]
         em = TiedMixtureEmission(
             np.full((N_STATES, N_MIX), 1.0 / N_MIX), np.zeros((N_MIX, d)), np.ones((N_MIX, d))
         )
         model = HMM(em, topology="left-right", n_iter=50, random_state=seed + k)
         models[target] = model.fit(np.concatenate(seqs), [len(s) for s in seqs])
     return models
+
+
+def held_out(
+    probe: EarlyPredictor, streams: list[np.ndarray], events: list[Any], groups: list, seed: int
+) -> list[Any]:
+    """Every training trial's evidence from models fitted without its group (day/operator)."""
+    return probe.cross_evidence(streams, events, groups, lambda xs, evs: fit_streams(xs, evs, seed))
 
 
 def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
@@ -144,30 +159,38 @@ def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
     return ranking.best(2), ranking
 
 
-def run_split(train: list[Any], test: list[Any], feature_sets: dict, seed: int) -> dict:
-    """Every policy on every feature set: tuned on `train`, scored on `test`."""
+def run_split(
+    train: list[Any], test: list[Any], feature_sets: dict, seed: int, group_key: str
+) -> dict:
+    """Every policy on every feature set: tuned on `train` (held out by `group_key`),
+    scored on `test`."""
     out: dict[str, Any] = {}
     e_train, e_test = [event(r) for r in train], [event(r) for r in test]
+    groups = [r.meta[group_key] for r in train]
     for fname, cols in feature_sets.items():
         t0 = time.process_time()
         models = fit_models(train, cols, seed)
         probe = EarlyPredictor(models, rate=RATE, confidence=0.5)
         ev_train = [probe.evidence(segment(r, cols)) for r in train]
         ev_test = [probe.evidence(segment(r, cols)) for r in test]
+        # the levels are tuned on held-out evidence: each training trial scored by models
+        # fitted without its day (single operator) or its operator (leave one out)
+        ev_cv = held_out(probe, [segment(r, cols) for r in train], e_train, groups, seed)
         rows = {}
         for method in METHODS:
-            pred = EarlyPredictor(models, method, votes=VOTES, rate=RATE).tune(ev_train, e_train)
+            pred = EarlyPredictor(models, method, votes=VOTES, rate=RATE).tune(ev_cv, e_train)
             s = pred.statistics(ev_test, e_test)
             s_train = pred.statistics(ev_train, e_train)
             rows[method] = {
                 "level": pred.level_,
+                "scale": pred.scale_,
                 "test": s.to_dict(),
                 "train": s_train.to_dict(),
                 "curve": _curve(pred, ev_test, e_test),
             }
         if DEV_VOTES:  # development: other vote counts on the same evidence
             for votes in DEV_VOTES:
-                pred = EarlyPredictor(models, votes=votes, rate=RATE).tune(ev_train, e_train)
+                pred = EarlyPredictor(models, votes=votes, rate=RATE).tune(ev_cv, e_train)
                 rows[f"viterbi_votes{votes}"] = {
                     "level": pred.level_,
                     "test": pred.statistics(ev_test, e_test).to_dict(),
@@ -207,7 +230,12 @@ def run_adaptation(by_op: dict[int, list[Any]], n_adapt: int = 4, tau: float = 1
         for target, model in models.items():
             seqs = [segment(r, cols) for r in adapt if r.meta["target"] == target]
             adapted[target] = adapt_means(model, seqs, tau=tau) if seqs else model
-        pred_a = EarlyPredictor(adapted, votes=VOTES, rate=RATE, confidence=pred.level_)
+        level = pred.level_
+        assert level is not None  # set by tune
+        # the adapted models keep the level and the evidence scale tuned on day 0
+        pred_a = EarlyPredictor(
+            adapted, votes=VOTES, rate=RATE, confidence=level, scale=pred.scale_
+        )
         streams, events = [segment(r, cols) for r in score], [event(r) for r in score]
         out[k] = {
             "unadapted": pred.statistics(streams, events).to_dict(),
@@ -333,18 +361,21 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
         machine = train_machine(train, SEED + k)
         models = fit_models(train, cols, SEED + k)
         onsets = [machine_onset(machine, r, max_delay) for r in train]
-        streams, events = [], []
+        streams, events, days = [], [], []
         for r, found in zip(train, onsets, strict=True):
             if found is not None:
                 streams.append(live_segment(r, found[0], cols))
                 events.append((float(r.meta["grasp_time"] - r.time[found[0]]), r.meta["target"]))
-        pred = EarlyPredictor(models, votes=VOTES, rate=RATE).tune(streams, events)
+                days.append(r.meta["day"])
+        pred = EarlyPredictor(models, votes=VOTES, rate=RATE)
+        pred.tune(held_out(pred, streams, events, days, SEED + k), events)
         alarms = [live_trial(machine, pred, r, max_delay, cols) for r in live]
         events = [(float(r.meta["grasp_time"]), str(r.meta["target"])) for r in live]
         stats = alarm_statistics(alarms, events, [float(r.time[-1]) for r in live])
         out[k] = {
             **stats.to_dict(),
             "level": pred.level_,
+            "scale": pred.scale_,
             "train_onsets_found": sum(f is not None for f in onsets),
             "cpu_s": time.process_time() - t0,
             "reach_s": float(np.mean([r.meta["grasp_time"] - r.meta["reach_start"] for r in live])),
@@ -510,7 +541,7 @@ def main() -> None:
             "experience": by_op[k][0].meta["experience"],
             "onset_before_grasp_s": float(np.mean([event(r)[0] for r in test])),
             "grasp_after_trial_start_s": float(np.mean([r.meta["grasp_time"] for r in test])),
-            **run_split(train, test, sets, SEED + k),
+            **run_split(train, test, sets, SEED + k, "day"),
         }
         print(f"single operator {k} done", flush=True)
     if not args.no_loo:
@@ -519,7 +550,8 @@ def main() -> None:
             test = by_op[k][N_TRAIN : N_TRAIN + N_TEST]
             pair, ranking = kl_pair(train, "operator")
             res["kl"][f"loo_{k}"] = _ranking(ranking)
-            res["loo"][k] = run_split(train, test, {**FEATURES, "KL-selected": pair}, SEED + k)
+            sets = {**FEATURES, "KL-selected": pair}
+            res["loo"][k] = run_split(train, test, sets, SEED + k, "operator")
             print(f"leave-out operator {k} done", flush=True)
     (args.out / f"teleop_results_{tag}.json").write_text(json.dumps(res, indent=2, default=str))
     _figure(res, args.out, tag)

@@ -9,12 +9,13 @@ policy turns those per-sample numbers into a confidence per target and raises an
 its condition starts to hold:
 
 * ``"viterbi"``: the target whose model has the best prefix Viterbi score wins the sample;
-  its confidence is ``tanh(gap / 2)`` of the gap to the runner-up (for two targets this is
-  the difference of their posterior probabilities under a uniform prior), 0 for the others.
+  its confidence is ``tanh(gap / (2 scale))`` of the gap to the runner-up (for two targets
+  this is the difference of their posterior probabilities under a uniform prior and
+  likelihoods tempered by ``1 / scale``), 0 for the others.
   An alarm needs `votes` consecutive wins and a confidence above `confidence`.
 * ``"posterior"``: the confidence of a target is the largest joint posterior
-  ``p(target, z_t = k | x_1..t)`` over its states (uniform prior over targets); an alarm
-  when it exceeds `threshold`.
+  ``p(target, z_t = k | x_1..t)`` over its states (uniform prior over targets, likelihoods
+  tempered by ``1 / scale``); an alarm when it exceeds `threshold`.
 * ``"progress"``: the left-right condition: the target's model has left its initial state
   (``p(z_t > 0) > 1/2``) while every other model is still in it (``p(z_t = 0) >= 1/2``), and
   its posterior ``p(target | x_1..t)`` exceeds `threshold`.
@@ -25,11 +26,22 @@ likelihood-weighted mixture), which carries parameter uncertainty into the alarm
 may also be given the posterior of `bayes.sample_posterior` itself; ``posterior_draws=``
 sets how many of its draws (evenly thinned over chains and draws) become its models
 (`posterior_models`).
+
+Why a scale: samples of a command stream at 15 Hz are far from independent, so the models'
+log-likelihood gaps grow to hundreds of nats within seconds, and the untempered confidence
+saturates (to 1 in floating point) long before the wrong target's lead has ended. The
+evidence scale tempers the likelihoods (``"auto"``: temperature scaling on training
+trials, `tune`), so the confidence levels that `tune` sweeps reach gaps of ``35 * scale``.
+
+Why held-out evidence: levels tuned on the trials the models were fitted to are too bold
+(the models fit those trials best); `cross_evidence` gives every training trial the
+evidence of models fitted without its group (e.g. its day), and `tune` on it chooses a
+level that raised no false alarm on any held-out training trial.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,8 +55,12 @@ from bayes_intent.online.filter import OnlineFilter, _model_parts
 __all__ = ["EarlyPredictor", "Evidence", "PredictorStep", "posterior_models"]
 
 METHODS = ("viterbi", "posterior", "progress")
-#: Thresholds tried by ``"auto"``: 0 and 1 - 10^-x for x up to 12 (confidences saturate).
-AUTO_GRID = np.unique(np.r_[0.0, 1.0 - 10.0 ** -np.linspace(0.05, 12.0, 120)])
+#: Thresholds tried by ``"auto"``: 0 and 1 - 10^-x for x from 0.01 to 15, geometrically
+#: spaced in x (for large x the Viterbi gap a level needs grows like x, so the grid is
+#: nearly geometric in the gap; 1 - 1e-15 is the last level below float saturation).
+AUTO_GRID = np.unique(np.r_[0.0, 1.0 - 10.0 ** -np.geomspace(0.01, 15.0, 160)])
+#: Bounds of the evidence scale that ``"auto"`` searches (temperature scaling).
+SCALE_BOUNDS = (1e-2, 1e4)
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +128,62 @@ def _check_level(value: Any, name: str) -> float | str:
             f"got {value!r}"
         )
     return float(value)
+
+
+def _check_scale(scale: Any) -> float | str:
+    if isinstance(scale, str) and scale == "auto":
+        return scale
+    if isinstance(scale, bool) or not isinstance(scale, int | float | np.integer | np.floating):
+        raise TypeError(
+            f"`scale` must be a positive number (the likelihoods' temperature) or 'auto' "
+            f"(chosen on training trials by `tune`); got {scale!r}"
+        )
+    return check_positive_float(scale, "scale")
+
+
+def _check_position(position: Any) -> float:
+    if (
+        isinstance(position, bool)
+        or not isinstance(position, int | float | np.integer | np.floating)
+        or not 0.0 <= float(position) <= 1.0
+    ):
+        raise ValueError(
+            f"`position` must be a number in [0, 1] (0: the boldest level of the plateau, 1: "
+            f"its most cautious); got {position!r}"
+        )
+    return float(position)
+
+
+def _temperature(
+    evidence: Sequence[Evidence], events: Sequence[Any], targets: list, field: str
+) -> float:
+    """The scale maximizing the mean log posterior of the true target over every sample.
+
+    Temperature scaling: ``p(target | x_1..t) = softmax(score_t / scale)`` with the prefix
+    scores in `field` (Viterbi scores or log-likelihoods), over the samples of the trials
+    whose event names one of `targets`; 1.0 when there are none.
+    """
+    from scipy.optimize import minimize_scalar
+    from scipy.special import log_softmax
+
+    scores, truth = [], []
+    for ev, event in zip(evidence, events, strict=True):
+        target = None if event is None else event[1]
+        if target in targets and ev.index.shape[0]:
+            scores.append(getattr(ev, field))
+            truth.append(np.full(ev.index.shape[0], targets.index(target)))
+    if not scores:
+        return 1.0
+    S, y = np.concatenate(scores), np.concatenate(truth)
+    S = np.where(np.isfinite(S), S, np.nan)
+    S = np.where(np.isnan(S), np.nanmin(S), S)  # a -inf score: the lowest seen
+    rows = np.arange(y.shape[0])
+
+    def loss(log_scale: float) -> float:
+        return -float(np.mean(log_softmax(S / np.exp(log_scale), axis=1)[rows, y]))
+
+    lo, hi = np.log(SCALE_BOUNDS[0]), np.log(SCALE_BOUNDS[1])
+    return float(np.exp(minimize_scalar(loss, bounds=(lo, hi), method="bounded").x))
 
 
 def _check_votes(votes: Any) -> int:
@@ -245,6 +317,9 @@ class EarlyPredictor:
     posterior_draws : int or None, default 20
         For targets given as a posterior: how many draws (evenly thinned) are averaged;
         None uses every draw. Ignored for targets given as models.
+    scale : float > 0 or "auto", default "auto"
+        Temperature of the likelihoods in the confidence (see the module docstring);
+        ``"auto"``: temperature scaling by `tune` on training trials (1.0 until then).
 
     Attributes
     ----------
@@ -253,6 +328,8 @@ class EarlyPredictor:
     n_features : int
     level_ : float
         The confidence/threshold in use (set at once when given, by `tune` for "auto").
+    scale_ : float
+        The evidence scale in use (set at once when given, by `tune` for "auto").
     tuning_ : TradeoffCurve or None
         The training-trial sweep `tune` chose from.
     n_seen_ : int
@@ -287,6 +364,7 @@ class EarlyPredictor:
         threshold: float | str = "auto",
         rate: float = 1.0,
         posterior_draws: int | None = 20,
+        scale: float | str = "auto",
     ) -> None:
         self.models = models
         if posterior_draws is not None:
@@ -297,6 +375,8 @@ class EarlyPredictor:
         self.confidence = _check_level(confidence, "confidence")
         self.threshold = _check_level(threshold, "threshold")
         self.rate = check_positive_float(rate, "rate")
+        self.scale = _check_scale(scale)
+        self.scale_ = 1.0 if self.scale == "auto" else float(self.scale)
         self._targets = _draws(models, posterior_draws)
         self.targets = list(self._targets)
         widths = {}
@@ -393,9 +473,9 @@ class EarlyPredictor:
                 with np.errstate(invalid="ignore"):
                     gap = s[np.arange(n), winner] - rest.max(axis=1)
                 gap = np.where(np.isnan(gap), 0.0, gap)
-                conf[np.arange(n), winner] = np.tanh(gap / 2.0)
+                conf[np.arange(n), winner] = np.tanh(gap / (2.0 * self.scale_))
         else:
-            post = _softmax(ev.log_likelihood)
+            post = _softmax(ev.log_likelihood / self.scale_)
             conf = post * ev.state_max if self.method == "posterior" else post
         # the conditions of every sample at once (replay sweeps many levels over many
         # trials); the carried state joins the chunk to the samples before it
@@ -480,22 +560,117 @@ class EarlyPredictor:
             use = checked
         return [self._decide(ev, _PolicyState(len(self.targets)), use)[0] for ev in evidence]
 
-    def tune(self, streams: Sequence[Any], events: Sequence[Any]) -> EarlyPredictor:
-        """Choose an "auto" confidence/threshold on training trials.
+    def cross_evidence(
+        self,
+        streams: Sequence[Any],
+        events: Sequence[Any],
+        groups: Sequence[Any],
+        fit: Callable[[list[np.ndarray], list[Any]], Any],
+    ) -> list[Evidence]:
+        """Held-out evidence of training trials: each from models fitted without its group.
 
-        Every value of a grid (0 and ``1 - 10^-x``, x up to 12) is scored with
-        `alarm_statistics`; the values with the fewest false alarms, then the fewest misses,
-        form a plateau, and its middle value (in grid order) is kept: the plateau's lowest
-        value gives the longest leads on the training trials but sits at the edge where
-        the first false alarm appears.
+        For every group (e.g. a day of trials, or one operator), ``fit`` is called on the
+        other groups' trials and the group's trials are run through those models (with this
+        predictor's method, votes and draws). `tune` on the result chooses the level on
+        trials the models did not see, as the test trials will be.
+
+        Parameters
+        ----------
+        streams : list of array-like of shape (n_i, n_features)
+            Training trials, each from its start.
+        events : list of (time, target) or None
+            Each trial's event, passed on to ``fit``.
+        groups : sequence of hashable, length n_trials
+            The group of each trial; at least two groups.
+        fit : callable
+            ``fit(streams, events)`` returns the models (as `models` in the constructor)
+            fitted on those trials.
+
+        Returns
+        -------
+        list of Evidence
+            One per trial, in the order of `streams`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from bayes_intent.hmm import GaussianHMM
+        >>> def fit(xs, evs):  # one Gaussian state per target, its mean the trials' mean
+        ...     out = {}
+        ...     for name in ("a", "b"):
+        ...         x = np.concatenate([x for x, e in zip(xs, evs) if e[1] == name])
+        ...         out[name] = GaussianHMM.from_params([1.0], [[1.0]], [x.mean(0)], [[1.0]])
+        ...     return out
+        >>> xs = [np.full((5, 1), v) for v in (0.0, 1.0, 0.1, 0.9)]
+        >>> evs = [(0.5, "a"), (0.5, "b"), (0.5, "a"), (0.5, "b")]
+        >>> pred = EarlyPredictor(fit(xs, evs), rate=10.0)
+        >>> held_out = pred.cross_evidence(xs, evs, [0, 0, 1, 1], fit)
+        >>> pred.tune(held_out, evs).statistics(xs, evs).n_false
+        0
+        """
+        if not callable(fit):
+            raise TypeError(
+                f"`fit` must be a callable (streams, events) -> models; got {type(fit).__name__}"
+            )
+        labels = list(groups)
+        if len(labels) != len(streams) or len(events) != len(streams):
+            raise ValueError(
+                f"`groups` and `events` must have one entry per stream ({len(streams)}); got "
+                f"{len(labels)} groups and {len(events)} events"
+            )
+        names = list(dict.fromkeys(labels))
+        if len(names) < 2:
+            raise ValueError(
+                f"`groups` must name at least two groups (one is held out at a time); got {names!r}"
+            )
+        out: list[Evidence | None] = [None] * len(streams)
+        for g in names:
+            inside = [i for i, lab in enumerate(labels) if lab != g]
+            models = fit([np.asarray(streams[i]) for i in inside], [events[i] for i in inside])
+            fold = EarlyPredictor(
+                models,
+                self.method,
+                votes=self.votes,
+                confidence=0.5,
+                threshold=0.5,
+                rate=self.rate,
+                posterior_draws=self.posterior_draws,
+            )
+            if fold.targets != self.targets or fold.n_features != self.n_features:
+                raise ValueError(
+                    f"`fit` must return models of the targets {self.targets!r} with "
+                    f"{self.n_features} features; got {fold.targets!r} with {fold.n_features}"
+                )
+            for i, lab in enumerate(labels):
+                if lab == g:
+                    out[i] = fold.evidence(streams[i])
+        return [ev for ev in out if ev is not None]
+
+    def tune(
+        self, streams: Sequence[Any], events: Sequence[Any], *, position: float = 0.75
+    ) -> EarlyPredictor:
+        """Choose an "auto" scale and confidence/threshold on training trials.
+
+        The scale (if "auto") first, by temperature scaling: the value maximizing the mean
+        log posterior of each trial's true target over its samples. Then every level of a
+        grid (0 and ``1 - 10^-x``, x up to 15) is scored with `alarm_statistics`; the levels
+        with the fewest false alarms, then the fewest misses, form a plateau, and the level
+        at `position` along it (in grid order, nearly geometric in the Viterbi gap) is
+        kept: the plateau's lowest level gives the longest leads on these trials but sits
+        at the edge where the first false alarm appears, and new days drift further.
 
         Parameters
         ----------
         streams : list of array-like of shape (n_i, n_features), or of Evidence
-            Training trials, each from its start (or their `evidence`, computed once for
-            several policies over the same models).
+            Training trials, each from its start, or their `evidence` (computed once for
+            several policies over the same models), or held-out evidence from
+            `cross_evidence` (recommended: levels chosen on the trials the models were
+            fitted to are too bold).
         events : list of (time, target) or None
             Each trial's event (e.g. grasp time in s and the rail grasped).
+        position : float in [0, 1], default 0.75
+            Where on the plateau: 0 its boldest level, 1 its most cautious; 0.75 was
+            chosen on development data of the tele-operation benchmark.
 
         Returns
         -------
@@ -503,12 +678,16 @@ class EarlyPredictor:
         """
         from bayes_intent.evaluation.alarms import alarm_tradeoff
 
+        position = _check_position(position)
         evs = self._evidences(streams)
+        if self.scale == "auto":
+            field = "viterbi" if self.method == "viterbi" else "log_likelihood"
+            self.scale_ = _temperature(evs, events, self.targets, field)
         durations = [(ev.index.shape[0]) / self.rate for ev in evs]
         curve = alarm_tradeoff(lambda c: self.replay(evs, c), AUTO_GRID, events, durations)
         key = curve.n_false * (len(evs) + 1) + curve.n_missed
         plateau = np.flatnonzero(key == key.min())
-        self.level_ = float(curve.thresholds[plateau[len(plateau) // 2]])
+        self.level_ = float(curve.thresholds[plateau[int(round(position * (len(plateau) - 1)))]])
         self.tuning_ = curve
         return self
 
