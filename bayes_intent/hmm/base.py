@@ -23,7 +23,7 @@ from bayes_intent._validation import (
 from bayes_intent.hmm import kernels
 from bayes_intent.hmm.emissions import Emission
 from bayes_intent.hmm.files import HMMFiles
-from bayes_intent.hmm.kernels import KernelBackend, Posteriors, reference
+from bayes_intent.hmm.kernels import KernelBackend, Posteriors, ViterbiPath, batching, reference
 from bayes_intent.hmm.topology import Topology, custom, resolve
 from bayes_intent.hmm.training import ConvergenceMonitor, EMTraining
 
@@ -260,17 +260,23 @@ class BaseHMM(EMTraining, HMMFiles):
 
     def _posteriors_blocks(
         self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
-    ) -> Iterator[tuple[tuple[int, int], int, Posteriors]]:
-        """Yield ``((first_row, end_row), first_sequence, posteriors)`` per block.
+    ) -> Iterator[tuple[tuple[int, int], int, Posteriors, dict[str, np.ndarray] | None]]:
+        """Yield ``((first_row, end_row), first_sequence, posteriors, stats)`` per block.
 
-        The emission log-likelihoods always live in a reused buffer. With `reuse` (the EM
-        E-step), every block's `gamma` is too: a view of one array kept through the fit,
-        valid only until the next block is produced (EM consumes it at once), and the
-        emission may keep per-component work for the `accumulate` that follows.
+        Each block runs as groups of sequences (``kernels.batching.plan``) on up to
+        ``kernels.get_num_threads()`` threads: a group computes its emission
+        log-likelihoods (in its thread's reused buffer), its posteriors and, with `reuse`
+        (the EM E-step), its emission statistics; the block's counts and statistics are
+        the groups' summed in group order, so they do not depend on the thread count.
+        With `reuse`, every block's `gamma` is a view of one array kept through the fit,
+        valid only until the next block is produced (EM consumes it at once), and `stats`
+        holds the block's emission statistics; else `stats` is None.
         """
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
         blocks = _sequence_blocks(bounds, self.block_rows)
+        emission = self.emission_
+        k = self.n_states
         buf = None
         if reuse:
             # The thread's pooled buffer (EM consumes each block's posteriors at once): a fresh
@@ -281,26 +287,80 @@ class BaseHMM(EMTraining, HMMFiles):
         for s0, s1 in blocks:
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
-            log_lik = self._log_lik(kern, X[r0:r1], for_stats=reuse)
-            if buf is not None:
-                out = kern.posteriors_into(
-                    log_start, log_trans, log_end, log_lik, local, buf[: r1 - r0]
-                )
-            else:
-                out = kern.posteriors(log_start, log_trans, log_end, log_lik, local)
-            yield (r0, r1), s0, out
+            X_block = X[r0:r1]
+            gamma = buf[: r1 - r0] if buf is not None else np.empty((r1 - r0, k))
+            groups = batching.plan(local, k)
+
+            def group(
+                g: int,
+                X_block: np.ndarray = X_block,
+                gamma: np.ndarray = gamma,
+                groups: Any = groups,
+            ) -> tuple[Posteriors, dict[str, np.ndarray] | None]:
+                grp = groups[g]
+                X_g = batching.gather(X_block, grp)
+                log_lik = self._log_lik(kern, X_g, for_stats=reuse)
+                adjacent = isinstance(grp.rows, slice)
+                out = gamma[grp.rows] if adjacent else np.empty((X_g.shape[0], k))
+                post = kern.posteriors_into(log_start, log_trans, log_end, log_lik, grp.bounds, out)
+                stats = None
+                if reuse:
+                    stats = emission.new_stats()
+                    emission.accumulate(stats, X_g, post.gamma)
+                if not adjacent:
+                    batching.scatter(gamma, grp, post.gamma)
+                return post, stats
+
+            parts = batching.run(group, len(groups))
+            if len(parts) == 1:
+                post, stats = parts[0]
+                yield (r0, r1), s0, post._replace(gamma=gamma), stats
+                continue
+            log_prob = np.empty(s1 - s0)
+            for grp, (post, _) in zip(groups, parts, strict=True):
+                log_prob[grp.seqs] = post.log_prob
+            trans, start = parts[0][0].trans_counts, parts[0][0].start_counts
+            stats = parts[0][1]
+            for post, more in parts[1:]:
+                trans = trans + post.trans_counts
+                start = start + post.start_counts
+                if stats is not None and more is not None:
+                    stats = {name: stats[name] + more[name] for name in stats}
+            yield (r0, r1), s0, Posteriors(log_prob, gamma, trans, start), stats
 
     def _per_sequence(
         self, op: Literal["score", "viterbi"], X: np.ndarray, bounds: np.ndarray
     ) -> list[Any]:
+        """Scores or Viterbi paths per block, each block run as groups on several threads."""
         kern = self._kernels()
         fn = kern.score if op == "score" else kern.viterbi
         log_start, log_trans, log_end = self._log_params()
-        results = []
+        results: list[Any] = []
         for s0, s1 in _sequence_blocks(bounds, self.block_rows):
             r0, r1 = int(bounds[s0]), int(bounds[s1])
-            log_lik = self._log_lik(kern, X[r0:r1])
-            results.append(fn(log_start, log_trans, log_end, log_lik, bounds[s0 : s1 + 1] - r0))
+            X_block = X[r0:r1]
+            groups = batching.plan(bounds[s0 : s1 + 1] - r0, self.n_states)
+
+            def group(g: int, X_block: np.ndarray = X_block, groups: Any = groups) -> Any:
+                grp = groups[g]
+                log_lik = self._log_lik(kern, batching.gather(X_block, grp))
+                return fn(log_start, log_trans, log_end, log_lik, grp.bounds)
+
+            parts = batching.run(group, len(groups))
+            if len(parts) == 1:
+                results.append(parts[0])
+                continue
+            log_prob = np.empty(s1 - s0)
+            if op == "score":
+                for grp, part in zip(groups, parts, strict=True):
+                    log_prob[grp.seqs] = part
+                results.append(log_prob)
+                continue
+            path = np.empty(r1 - r0, dtype=np.int64)
+            for grp, part in zip(groups, parts, strict=True):
+                log_prob[grp.seqs] = part.log_prob
+                batching.scatter(path, grp, part.path)
+            results.append(ViterbiPath(log_prob, path))
         return results
 
     # ------------------------------------------------------------------ public inference
@@ -343,12 +403,12 @@ class BaseHMM(EMTraining, HMMFiles):
         blocks = self._posteriors_blocks(X, bounds)
         if X.shape[0] <= self.block_rows or len(bounds) == 2:
             # one block (the usual case): the kernel's arrays are the result, no copy
-            _, _, post = next(blocks)
+            _, _, post, _ = next(blocks)
             log_probs, gamma = post.log_prob, post.gamma
         else:
             gamma = np.empty((X.shape[0], self.n_states))
             log_probs = np.empty(len(bounds) - 1)
-            for (r0, r1), s0, post in blocks:
+            for (r0, r1), s0, post, _ in blocks:
                 gamma[r0:r1] = post.gamma
                 log_probs[s0 : s0 + post.log_prob.size] = post.log_prob
         bad = np.flatnonzero(~np.isfinite(log_probs))

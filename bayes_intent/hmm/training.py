@@ -121,7 +121,7 @@ class EMTraining:
         ) -> list[Any]: ...
         def _posteriors_blocks(
             self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
-        ) -> Iterator[tuple[tuple[int, int], int, Posteriors]]: ...
+        ) -> Iterator[tuple[tuple[int, int], int, Posteriors, dict[str, np.ndarray] | None]]: ...
         def _zero_probability_message(
             self, X: np.ndarray, bounds: np.ndarray, bad: np.ndarray
         ) -> str: ...
@@ -310,7 +310,7 @@ class EMTraining:
             trans_counts = np.zeros((self.n_states, self.n_states))
             start_counts = np.zeros(self.n_states)
             total = 0.0
-            for (r0, r1), s0, post in self._posteriors_blocks(X, bounds, reuse=True):
+            for _, s0, post, block_stats in self._posteriors_blocks(X, bounds, reuse=True):
                 log_prob = post.log_prob
                 if not np.all(np.isfinite(log_prob)):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
@@ -321,7 +321,9 @@ class EMTraining:
                 total += float(log_prob.sum())
                 trans_counts += post.trans_counts
                 start_counts += post.start_counts
-                self.emission_.accumulate(stats, X[r0:r1], post.gamma)
+                assert block_stats is not None
+                for name, value in block_stats.items():
+                    stats[name] += value
             history = self.monitor_.history
             if history and total < history[-1] - 1e-8 * abs(history[-1]) - 1e-8:
                 notes.append(

@@ -7,6 +7,7 @@ from concurrent.futures import Executor
 from typing import Any
 
 from bayes_intent._validation import check_positive_int
+from bayes_intent.hmm.kernels import batching
 
 __all__ = ["recognize_batch"]
 
@@ -41,7 +42,9 @@ def recognize_batch(
     method : str, default "predict"
         Name of the method to call.
     executor : concurrent.futures.Executor, optional
-        Runs the chunks; in this thread, in order, if None.
+        Runs the chunks; if None, on up to ``bayes_intent.get_num_threads()`` threads of
+        this process (one in executor workers and other threads, unless set), results in
+        order.
     chunk_size : int, default 1
         Sequences per submitted job (larger chunks send the model fewer times).
 
@@ -77,7 +80,8 @@ def recognize_batch(
     items = list(sequences)
     chunks = [items[i : i + chunk_size] for i in range(0, len(items), chunk_size)]
     if executor is None:
-        parts = [_apply(model, method, c) for c in chunks]
+        # on this process's threads (`bayes_intent.num_threads`): the decoders release the GIL
+        parts = batching.run(lambda i: _apply(model, method, chunks[i]), len(chunks), batch=False)
     else:
         futures = [executor.submit(_apply, model, method, c) for c in chunks]
         parts = [f.result() for f in futures]

@@ -20,6 +20,7 @@ from bayes_intent._validation import (
 )
 from bayes_intent.exceptions import CalibrationWarning
 from bayes_intent.hmm.base import BaseHMM
+from bayes_intent.hmm.kernels import batching
 
 __all__ = ["HMMClassifier"]
 
@@ -104,7 +105,9 @@ class HMMClassifier(Estimator):
         Prior over classes used by `predict` and `predict_proba`. "uniform" (the default) is
         maximum-likelihood classification; "empirical" uses training frequencies.
     executor : concurrent.futures.Executor, optional
-        Fit the class models in parallel (e.g. a ``ProcessPoolExecutor``); sequentially if None.
+        Fit the class models in parallel (e.g. a ``ProcessPoolExecutor``); if None, on up to
+        ``bayes_intent.get_num_threads()`` threads of this process (the same models as on
+        one thread, bit for bit).
     rejection : {None, "threshold"}
         "threshold": Lee & Kim's adaptive threshold model (an ergodic model over copies of every
         class model's states) must be beaten by the best class, else the input is rejected.
@@ -247,7 +250,10 @@ class HMMClassifier(Estimator):
         groups = [[s for s, lab in zip(seqs, labels_arr, strict=True) if lab == c] for c in classes]
         templates = [_clone(self.estimator) for _ in classes]
         if self.executor is None:
-            models = [_fit_one(m, g) for m, g in zip(templates, groups, strict=True)]
+            # the class models on this process's threads (`bayes_intent.num_threads`)
+            models = batching.run(
+                lambda c: _fit_one(templates[c], groups[c]), len(groups), batch=False
+            )
         else:
             futures = [
                 self.executor.submit(_fit_one, m, g) for m, g in zip(templates, groups, strict=True)
@@ -284,7 +290,9 @@ class HMMClassifier(Estimator):
         ]
         templates = [_clone(self.estimator) for _ in jobs]
         if self.executor is None:
-            refits = [_fit_one(m, rest) for m, (_, _, rest) in zip(templates, jobs, strict=True)]
+            refits = batching.run(
+                lambda j: _fit_one(templates[j], jobs[j][2]), len(jobs), batch=False
+            )
         else:
             futures = [
                 self.executor.submit(_fit_one, m, rest)

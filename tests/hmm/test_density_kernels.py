@@ -408,10 +408,10 @@ def test_log_likelihood_for_stats_then_accumulate_equals_the_plain_path(ct):
     em.accumulate(plain, X, gamma)
     ll = em.log_likelihood_for_stats(X)
     np.testing.assert_array_equal(ll, em.log_likelihood(X))
-    assert em._stats_cache is not None
+    assert em._stats_cache  # kept for this thread
     reused = em.new_stats()
     em.accumulate(reused, X[:], gamma)  # a new view of the same rows
-    assert em._stats_cache is None  # released after use
+    assert not em._stats_cache  # released after use
     for key in plain:
         np.testing.assert_allclose(reused[key], plain[key], rtol=1e-12, atol=1e-12)
 

@@ -13,6 +13,7 @@ as a whole keeps all of its parameters. Components of weight exactly 0 are allow
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import Any, Self
 
@@ -111,7 +112,8 @@ class GaussianMixtureEmission(DeclaredFiles, Emission):
         self.covars = as_float_array("covars", covars)
         self.variance_floor_ = np.full(self.n_features, self.var_floor)
         self._bank_cache = g.BankCache()
-        self._stats_cache: tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray] | None = None
+        # per thread: E-step groups of one fit run on several threads at once
+        self._stats_cache: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]] = {}
         self.validate()
 
     @classmethod
@@ -171,20 +173,27 @@ class GaussianMixtureEmission(DeclaredFiles, Emission):
         """
         X = self._check_X(X)
         n, k = X.shape[0], self.n_states
-        self._stats_cache = None
+        caches = self._stats_caches()
+        caches.pop(threading.get_ident(), None)
         if n * k * self.n_mix > _STATS_CACHE_ELEMENTS:
             return self.log_likelihood(X) if out is None else self.log_likelihood_into(X, out)
         bank = self._bank()
         ll, post = g.mixture_responsibilities(
             X, bank, self.covariance_type, self.n_mix, np.ones((n, k))
         )
-        self._stats_cache = (X.copy(), bank, post)
+        caches[threading.get_ident()] = (X.copy(), bank, post)
         return ll
+
+    def _stats_caches(self) -> dict[int, tuple[np.ndarray, tuple[np.ndarray, ...], np.ndarray]]:
+        caches = getattr(self, "_stats_cache", None)
+        if not isinstance(caches, dict):
+            caches = self._stats_cache = {}
+        return caches
 
     def _cached_posteriors(self, X: np.ndarray, bank: tuple[np.ndarray, ...]) -> np.ndarray | None:
         """The kept component posteriors if they belong to these rows and parameters."""
-        cache = getattr(self, "_stats_cache", None)
-        self._stats_cache = None  # used once: do not hold the memory any longer
+        # used once: do not hold the memory any longer
+        cache = self._stats_caches().pop(threading.get_ident(), None)
         if cache is None or cache[1] is not bank or cache[0].shape != X.shape:
             return None
         return cache[2] if np.array_equal(cache[0], X) else None

@@ -19,7 +19,9 @@ only the ones under it:
     the precision bounds and path thresholds all of them share;
 ``checks`` and ``buffers``
     the argument check at the boundary of the compiled code, and the per-thread work
-    buffers.
+    buffers;
+``batching`` and ``threads``
+    the split of a batch of sequences into groups, and the threads that run them.
 
 All batch functions share the signature head ``(log_startprob (K,), log_transmat (K, K),
 log_endprob (K,), log_lik (N, K), bounds (n_seq + 1,))``; sequence ``n`` is the row range
@@ -37,10 +39,14 @@ recomputed by the exact log-space recursion.  Viterbi always works in log space
 (max-plus).
 
 No BLAS is called, so no thread pool needs limiting, and calls from several threads run
-concurrently.  Working memory is O(max sequence length * K) per call plus the outputs
-(small work buffers are kept per thread, see :func:`buffer`).  The numba on-disk cache
-makes the first call of a fresh process cheap (a fraction of a second); building
-the cache once takes about 30 s.
+concurrently (the compiled code releases the GIL).  A batch large enough to pay for it is
+split into groups of whole sequences (:func:`batching.plan`, independent of the thread
+count) run on up to ``bayes_intent.get_num_threads()`` threads; per-sequence and per-row results go
+to their slices and expected counts are summed in group order, so the result is the
+same, bit for bit, with one thread or several.  Working memory is O(max sequence length *
+K) per call plus the outputs (small work buffers are kept per thread, see
+:func:`buffer`).  The numba on-disk cache makes the first call of a fresh process cheap
+(a fraction of a second); building the cache once takes about 30 s.
 
 Examples
 --------
@@ -58,6 +64,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+import bayes_intent.hmm.kernels.batching as batching
+import bayes_intent.hmm.kernels.threads as threads
 from bayes_intent.hmm.kernels.buffers import buffer, release_buffers, retain_buffers
 from bayes_intent.hmm.kernels.checks import bounds_fault, check_inputs, float_array
 from bayes_intent.hmm.kernels.constants import (
@@ -104,8 +112,10 @@ __all__ = [
     "ModelBank",
     "Posteriors",
     "ViterbiPath",
+    "batching",
     "bounds_fault",
     "check_inputs",
+    "threads",
     "posteriors_compiled",
     "posteriors_into",
     # KERNEL_NAMES
@@ -176,6 +186,17 @@ def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
     return min(_max_len(bounds), LANE_MAX_T)
 
 
+def _groups(bounds: np.ndarray, k: int) -> list[batching.Group] | None:
+    """The groups a batch splits into (:func:`batching.plan`); None when it stays whole.
+
+    A kernel called from inside a group (an estimator's own split) never splits again.
+    """
+    if batching.in_batch():
+        return None
+    groups = batching.plan(bounds, k)
+    return groups if len(groups) > 1 else None
+
+
 # ---------------------------------------------------------------------------------------
 # public API
 
@@ -207,6 +228,30 @@ def score(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
+    groups = _groups(bounds, log_lik.shape[1])
+    if groups is None:
+        return _score_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
+
+    def group(g: int) -> np.ndarray:
+        grp = groups[g]
+        return _score_whole(
+            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
+        )
+
+    out = np.empty(bounds.shape[0] - 1)
+    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+        out[grp.seqs] = part
+    return out
+
+
+def _score_whole(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> np.ndarray:
+    """:func:`score` of checked inputs, on the calling thread."""
     out = np.zeros(bounds.shape[0] - 1)
     k = log_lik.shape[1]
     if (
@@ -262,6 +307,32 @@ def forward(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
+    groups = _groups(bounds, log_lik.shape[1])
+    if groups is None:
+        return _forward_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
+
+    def group(g: int) -> Filtered:
+        grp = groups[g]
+        return _forward_whole(
+            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
+        )
+
+    log_prob = np.empty(bounds.shape[0] - 1)
+    filtered = np.empty(log_lik.shape)
+    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+        log_prob[grp.seqs] = part.log_prob
+        batching.scatter(filtered, grp, part.filtered)
+    return Filtered(log_prob, filtered)
+
+
+def _forward_whole(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> Filtered:
+    """:func:`forward` of checked inputs, on the calling thread."""
     out = np.zeros(bounds.shape[0] - 1)
     filtered = np.zeros(log_lik.shape)
     al_buf = buffer("alpha", _max_len(bounds), padded_width(log_lik.shape[1]))
@@ -291,8 +362,26 @@ def backward(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
+    groups = _groups(bounds, log_lik.shape[1])
     log_beta = np.zeros(log_lik.shape)
-    _backward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, log_beta)
+    if groups is None:
+        _backward_all(log_startprob, log_transmat, log_endprob, log_lik, bounds, log_beta)
+        return log_beta
+
+    def group(g: int) -> None:
+        grp = groups[g]
+        part = np.zeros((grp.bounds[-1], log_lik.shape[1]))
+        _backward_all(
+            log_startprob,
+            log_transmat,
+            log_endprob,
+            batching.gather(log_lik, grp),
+            grp.bounds,
+            part,
+        )
+        batching.scatter(log_beta, grp, part)
+
+    batching.run(group, len(groups))
     return log_beta
 
 
@@ -324,7 +413,7 @@ def posteriors(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
     gamma = np.zeros(log_lik.shape)
-    return _posteriors_run(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False)
+    return _posteriors_split(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma)
 
 
 def posteriors_into(
@@ -366,7 +455,48 @@ def posteriors_into(
             f"`gamma` must be a C-contiguous float64 array of shape {log_lik.shape} (that of "
             f"`log_lik`); got {type(gamma).__name__} of shape {getattr(gamma, 'shape', None)}"
         )
-    return _posteriors_run(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False)
+    return _posteriors_split(log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma)
+
+
+def _posteriors_split(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+    gamma: np.ndarray,
+) -> Posteriors:
+    """:func:`posteriors_into` of checked inputs, over the groups of the batch.
+
+    Each group writes its rows of `gamma`; the expected counts are summed in group order.
+    """
+    groups = _groups(bounds, log_lik.shape[1])
+    if groups is None:
+        return _posteriors_run(
+            log_startprob, log_transmat, log_endprob, log_lik, bounds, gamma, False
+        )
+
+    def group(g: int) -> Posteriors:
+        grp = groups[g]
+        # adjacent sequences write their rows of `gamma` in place; others are scattered
+        own = batching.gather(gamma, grp) if isinstance(grp.rows, slice) else None
+        out = _posteriors_run(
+            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds,
+            np.empty((grp.bounds[-1], log_lik.shape[1])) if own is None else own, False,
+        )  # fmt: skip
+        if own is None:
+            batching.scatter(gamma, grp, out.gamma)
+        return out
+
+    parts = batching.run(group, len(groups))
+    log_prob = np.empty(bounds.shape[0] - 1)
+    trans, start = parts[0].trans_counts, parts[0].start_counts
+    for grp, part in zip(groups, parts, strict=True):
+        log_prob[grp.seqs] = part.log_prob
+    for part in parts[1:]:
+        trans = trans + part.trans_counts
+        start = start + part.start_counts
+    return Posteriors(log_prob, gamma, trans, start)
 
 
 def _posteriors_run(
@@ -423,6 +553,32 @@ def viterbi(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
+    groups = _groups(bounds, log_lik.shape[1])
+    if groups is None:
+        return _viterbi_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
+
+    def group(g: int) -> ViterbiPath:
+        grp = groups[g]
+        return _viterbi_whole(
+            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
+        )
+
+    log_prob = np.empty(bounds.shape[0] - 1)
+    path = np.empty(log_lik.shape[0], dtype=np.int64)
+    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+        log_prob[grp.seqs] = part.log_prob
+        batching.scatter(path, grp, part.path)
+    return ViterbiPath(log_prob, path)
+
+
+def _viterbi_whole(
+    log_startprob: np.ndarray,
+    log_transmat: np.ndarray,
+    log_endprob: np.ndarray,
+    log_lik: np.ndarray,
+    bounds: np.ndarray,
+) -> ViterbiPath:
+    """:func:`viterbi` of checked inputs, on the calling thread."""
     log_prob = np.zeros(bounds.shape[0] - 1)
     path = np.zeros(log_lik.shape[0], dtype=np.int64)
     k = log_lik.shape[1]

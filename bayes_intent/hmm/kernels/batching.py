@@ -1,0 +1,188 @@
+"""Batches of sequences split into groups for several threads, and put back together.
+
+A kernel call over many sequences splits them into groups of whole sequences
+(:func:`plan`), runs the same kernel on every group (the compiled kernels release the
+GIL; :func:`run` spreads the groups over up to :func:`get_num_threads` threads) and
+combines the groups' results in group order: per-sequence and per-row outputs go to
+their places (:func:`scatter`), counts and statistics are summed.  The groups depend only
+on the batch (its sequence lengths and state count), never on the number of threads, so
+a result is bit-identical whether one thread or several computed it, and from run to run.
+A batch too small to pay for a thread stays whole and runs on the calling thread.
+
+Examples
+--------
+>>> import numpy as np
+>>> from bayes_intent.hmm.kernels import batching
+>>> bounds = np.arange(0, 64 * 2000 + 1, 2000)
+>>> groups = batching.plan(bounds, 20)
+>>> len(groups), sorted(int(q) for g in groups for q in g.seqs) == list(range(64))
+(8, True)
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from bayes_intent.hmm.kernels.constants import LANES_KP_MAX
+from bayes_intent.hmm.kernels.simd.primitives import VW, padded_width
+from bayes_intent.hmm.kernels.threads import (
+    ENV_VAR,
+    available_cores,
+    get_num_threads,
+    in_batch,
+    num_threads,
+    run,
+    set_num_threads,
+)
+
+__all__ = [
+    "ENV_VAR",
+    "GROUP_WORK",
+    "Group",
+    "MAX_GROUPS",
+    "ROW_COST",
+    "available_cores",
+    "gather",
+    "get_num_threads",
+    "in_batch",
+    "num_threads",
+    "plan",
+    "run",
+    "scatter",
+    "set_num_threads",
+]
+
+GROUP_WORK = 1 << 21
+"""Least work (rows times ``K * padded K + ROW_COST``) of a group: 1-2 ms of posteriors.
+
+Below twice this a batch stays whole: a kernel call costs 30-200 microseconds besides its
+recursions (conversion of the model, buffers), and waking a pool thread some tens more,
+which a smaller group does not win back.
+"""
+
+ROW_COST = 64
+"""Work per row besides the ``K * padded K`` of the recursions (emissions, bookkeeping)."""
+
+MAX_GROUPS = 16
+"""Most groups per batch: enough to balance uneven lengths on a few cores, few enough that
+the per-call costs stay small when one thread runs them all."""
+
+
+class Group(NamedTuple):
+    """One group of a split batch: which sequences, and where their rows are.
+
+    Attributes
+    ----------
+    seqs : ndarray of shape (n,), int64
+        Sequence indices, ascending.
+    rows : slice or ndarray of shape (n_ranges, 2), int64
+        Rows of the group in the batch: a slice when its sequences are adjacent, else the
+        ``[start, end)`` row ranges of its runs of adjacent sequences (rows are then
+        gathered into a copy, :func:`gather`, and results written back, :func:`scatter`).
+    bounds : ndarray of shape (n + 1,), int64
+        Offsets of the group's sequences within its own rows.
+    """
+
+    seqs: np.ndarray
+    rows: slice | np.ndarray
+    bounds: np.ndarray
+
+
+def gather(arr: np.ndarray, group: Group) -> np.ndarray:
+    """The group's rows of `arr` (a view when they are adjacent, else a C-contiguous copy).
+
+    Parameters
+    ----------
+    arr : ndarray of shape (N, ...)
+    group : Group
+
+    Returns
+    -------
+    ndarray of shape (group.bounds[-1], ...)
+    """
+    if isinstance(group.rows, slice):
+        return arr[group.rows]
+    return np.concatenate([arr[r0:r1] for r0, r1 in group.rows.tolist()])
+
+
+def scatter(out: np.ndarray, group: Group, part: np.ndarray) -> None:
+    """Write a group's rows `part` (from :func:`gather`'s order) into `out` in place.
+
+    Parameters
+    ----------
+    out : ndarray of shape (N, ...)
+    group : Group
+    part : ndarray of shape (group.bounds[-1], ...)
+    """
+    if isinstance(group.rows, slice):
+        out[group.rows] = part
+        return
+    at = 0
+    for r0, r1 in group.rows.tolist():
+        out[r0:r1] = part[at : at + r1 - r0]
+        at += r1 - r0
+
+
+def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
+    """Split a batch into groups of whole sequences of about equal work.
+
+    The groups depend only on the sequence lengths and `n_states`, not on the thread
+    count, so results are the same with any number of threads.  The kernels run eight
+    sequences of similar length per vector pass (longest first), so the sequences are
+    dealt out in that order: each group takes whole runs of eight consecutive sequences of
+    the length order and keeps the passes full and even (a group of adjacent sequences
+    would mix lengths and pad every pass to its longest).  Models too large for those
+    passes are cut into single sequences.  A batch with less than ``2 * GROUP_WORK`` work
+    stays whole (one group).
+
+    Parameters
+    ----------
+    bounds : ndarray of shape (n_seq + 1,), int64
+        Row offsets of the sequences (checked by the caller).
+    n_states : int
+
+    Returns
+    -------
+    list of Group
+        In a fixed order; the sequences of all groups together are each sequence once.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> [g.seqs.tolist() for g in plan(np.array([0, 10, 20]), 3)]
+    [[0, 1]]
+    """
+    n_seq = int(bounds.shape[0]) - 1
+    n_rows = int(bounds[-1] - bounds[0]) if n_seq > 0 else 0
+    kp = padded_width(n_states)
+    unit = VW if kp <= LANES_KP_MAX else 1
+    n_groups = min(MAX_GROUPS, n_rows * (n_states * kp + ROW_COST) // GROUP_WORK, n_seq // unit)
+    if n_seq < 2 or n_groups < 2:
+        return [Group(np.arange(max(n_seq, 0)), slice(0, n_rows), bounds - bounds[0])]
+    # the kernels' own order (longest first, stable), cut into runs of `unit` sequences
+    # dealt to the groups so that each gets about the same number of rows
+    lens = np.diff(bounds)
+    order = np.argsort(-lens, kind="mergesort")
+    run_rows = np.add.reduceat(lens[order], np.arange(0, n_seq, unit))
+    cum = np.cumsum(run_rows)
+    share = np.minimum((2 * cum - run_rows) * n_groups // (2 * cum[-1]), n_groups - 1)
+    share_of_seq = np.repeat(share, unit)[:n_seq]
+    groups = []
+    for g in range(n_groups):
+        seqs = np.sort(order[share_of_seq == g])
+        if seqs.shape[0] == 0:
+            continue
+        local = np.zeros(seqs.shape[0] + 1, dtype=np.int64)
+        np.cumsum(lens[seqs], out=local[1:])
+        # runs of adjacent sequences are adjacent rows
+        breaks = np.flatnonzero(np.diff(seqs) != 1)
+        firsts = np.concatenate(([seqs[0]], seqs[breaks + 1]))
+        lasts = np.concatenate((seqs[breaks], [seqs[-1]]))
+        ranges = np.stack((bounds[firsts], bounds[lasts + 1]), axis=1)
+        rows: slice | np.ndarray = ranges
+        if ranges.shape[0] == 1:
+            rows = slice(int(ranges[0, 0]), int(ranges[0, 1]))
+        groups.append(Group(seqs, rows, local))
+    return groups

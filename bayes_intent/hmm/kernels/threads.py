@@ -1,0 +1,279 @@
+"""How many threads a batch of sequences may use, and the pool that runs its groups.
+
+The mechanism only: the public, checked setting is ``bayes_intent.set_num_threads`` /
+``bayes_intent.num_threads`` / ``bayes_intent.get_num_threads`` (``bayes_intent._threads``),
+which passes integers >= 1 here.
+
+:func:`get_num_threads` is the number of threads a batch may use.  In order of
+precedence: a :func:`num_threads` block (this thread only), :func:`set_num_threads`
+(process-wide), the environment variable ``BAYES_INTENT_NUM_THREADS``, and the default:
+the cores this process may run on (``os.sched_getaffinity``) in the main thread of a
+main process, and 1 in other threads and in child processes (the workers of an
+``executor=``), so that parallel jobs do not multiply threads.
+
+:func:`run` computes the groups of one call: the calling thread works on them itself and
+``n - 1`` pool threads help it; a group running on a pool thread may split its own work
+again (the class models of a classifier, then their E steps), and idle pool threads pick
+those groups up, so no more than ``n`` threads compute at once for one call and no call
+waits for a group that has not started.  How a batch of sequences is cut into groups is
+``hmm.kernels.batching``.
+
+Examples
+--------
+>>> from bayes_intent.hmm.kernels.threads import get_num_threads, num_threads, run
+>>> with num_threads(1):
+...     get_num_threads()
+1
+>>> run(lambda i: i * i, 4)
+[0, 1, 4, 9]
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+
+__all__ = [
+    "ENV_VAR",
+    "available_cores",
+    "get_num_threads",
+    "in_batch",
+    "num_threads",
+    "run",
+    "set_num_threads",
+]
+
+ENV_VAR = "BAYES_INTENT_NUM_THREADS"
+"""Environment variable giving the default thread count (a positive integer)."""
+
+_TLS = threading.local()
+_LOCK = threading.Lock()
+_setting: int | None = None
+_env_cache: tuple[str | None, int | None] = (None, None)
+_pool: ThreadPoolExecutor | None = None
+_pool_size = 0
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system reports one).
+
+    Returns
+    -------
+    int
+    """
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except (AttributeError, OSError):  # pragma: no cover - platforms without affinity
+        return max(os.cpu_count() or 1, 1)
+
+
+def _env_threads() -> int | None:
+    global _env_cache
+    raw = os.environ.get(ENV_VAR)
+    if raw == _env_cache[0]:
+        return _env_cache[1]
+    value = None
+    if raw is not None and raw.strip():
+        text = raw.strip()
+        if not text.isdigit() or int(text) < 1:
+            raise ValueError(
+                f"environment variable `{ENV_VAR}` must be a positive integer (threads per "
+                f"batch of sequences); got {raw!r}. Set it to e.g. 1 or 2, or unset it"
+            )
+        value = int(text)
+    _env_cache = (raw, value)
+    return value
+
+
+def _default_threads() -> int:
+    if multiprocessing.parent_process() is not None:
+        return 1
+    if threading.current_thread() is not threading.main_thread():
+        return 1
+    return available_cores()
+
+
+def get_num_threads() -> int:
+    """Threads a batch of sequences started from this thread may use.
+
+    Returns
+    -------
+    int
+        From a :func:`num_threads` block, else :func:`set_num_threads`, else the
+        environment variable ``BAYES_INTENT_NUM_THREADS``, else the default (the available
+        cores in the main thread of a main process, 1 elsewhere).
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm.kernels.threads import get_num_threads, num_threads
+    >>> with num_threads(2):
+    ...     get_num_threads()
+    2
+    """
+    local = getattr(_TLS, "threads", None)
+    if local is not None:
+        return int(local)
+    if _setting is not None:
+        return _setting
+    env = _env_threads()
+    return env if env is not None else _default_threads()
+
+
+def set_num_threads(n: int | None) -> None:
+    """Set the threads every batch of sequences may use, process-wide.
+
+    Parameters
+    ----------
+    n : int >= 1, or None
+        None returns to the environment variable or the default.
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm.kernels.threads import get_num_threads, set_num_threads
+    >>> set_num_threads(1); get_num_threads()
+    1
+    >>> set_num_threads(None)
+    """
+    global _setting
+    _setting = None if n is None else int(n)
+
+
+@contextlib.contextmanager
+def num_threads(n: int) -> Iterator[None]:
+    """Use `n` threads for the batches started from this thread until the block ends.
+
+    Parameters
+    ----------
+    n : int >= 1
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm.kernels.threads import get_num_threads, num_threads
+    >>> with num_threads(1):
+    ...     get_num_threads()
+    1
+    """
+    before = getattr(_TLS, "threads", None)
+    _TLS.threads = n
+    try:
+        yield
+    finally:
+        _TLS.threads = before
+
+
+def in_batch() -> bool:
+    """Whether this thread is running one group of a split batch of sequences.
+
+    A kernel called from inside a group does not split its sequences again: the group
+    already came from :func:`plan`.
+    """
+    return getattr(_TLS, "depth", 0) > 0
+
+
+def _reset_after_fork() -> None:
+    global _pool, _pool_size, _LOCK
+    _pool, _pool_size, _LOCK = None, 0, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_after_fork)
+
+
+def _helpers(n: int) -> ThreadPoolExecutor:
+    """The shared pool, with at least `n` threads (grown, never shrunk)."""
+    global _pool, _pool_size
+    with _LOCK:
+        if _pool is None or _pool_size < n:
+            old = _pool
+            _pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="bayes_intent")
+            _pool_size = n
+            if old is not None:
+                old.shutdown(wait=False)
+        return _pool
+
+
+class _Job:
+    """Groups of one call, taken in index order by the caller and its helpers."""
+
+    def __init__(self, fn: Callable[[int], object], n: int, threads: int, batch: bool) -> None:
+        self.fn, self.n, self.threads, self.batch = fn, n, threads, batch
+        self.results: list[object] = [None] * n
+        self.errors: dict[int, BaseException] = {}
+        self.next = 0
+        self.running = 0
+        self.cond = threading.Condition()
+
+    def work(self) -> None:
+        before = (getattr(_TLS, "threads", None), getattr(_TLS, "depth", 0))
+        # a helper's own nested batches see the caller's thread count
+        _TLS.threads = self.threads
+        try:
+            while True:
+                with self.cond:
+                    if self.next >= self.n or self.errors:
+                        return
+                    i = self.next
+                    self.next += 1
+                    self.running += 1
+                try:
+                    _TLS.depth = before[1] + (1 if self.batch else 0)
+                    self.results[i] = self.fn(i)
+                except BaseException as exc:  # re-raised by the caller, in group order
+                    with self.cond:
+                        self.errors[i] = exc
+                finally:
+                    _TLS.depth = before[1]
+                    with self.cond:
+                        self.running -= 1
+                        self.cond.notify_all()
+        finally:
+            _TLS.threads = before[0]
+
+    def wait(self) -> None:
+        with self.cond:
+            while self.running:
+                self.cond.wait()
+
+
+def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
+    """``[fn(0), ..., fn(n - 1)]``, on up to :func:`get_num_threads` threads.
+
+    The calling thread computes groups too; exceptions propagate to it (the one of the
+    lowest index when several groups fail; groups not yet started are skipped).
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(i)`` computes group `i`; groups must not write to shared memory except their
+        own slices.
+    n : int
+        Number of groups.
+    batch : bool, default True
+        The groups are parts of one batch of sequences (kernels inside them do not split
+        again); False for independent jobs (class models), whose own batches may split.
+
+    Returns
+    -------
+    list
+        The results in group order.
+
+    Examples
+    --------
+    >>> run(lambda i: 2 * i, 3)
+    [0, 2, 4]
+    """
+    threads = min(get_num_threads(), n)
+    job = _Job(fn, n, threads, batch)
+    if threads > 1:
+        pool = _helpers(threads - 1)
+        for _ in range(threads - 1):
+            pool.submit(job.work)
+    job.work()
+    job.wait()
+    if job.errors:
+        raise job.errors[min(job.errors)]
+    return job.results  # type: ignore[return-value]
