@@ -45,6 +45,8 @@ typecheck: $(STAMP)
 	"$(VENV)/bin/mypy" bayes_intent sim
 
 # One worker per core, whole test files per worker, so module-scoped fixtures are built once.
+# Each worker runs its batches on one thread (tests of two threads ask for them).
+test: export BAYES_INTENT_NUM_THREADS ?= 1
 test: $(STAMP) lint typecheck
 	@set +e; "$(VPY)" -m pytest -q -n auto --dist loadfile; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests; the suite must not be empty" >&2; exit 1; fi; \
