@@ -1,0 +1,187 @@
+"""Speed-up of batches of sequences on two threads against one.
+
+    python -m benchmarks.threads [--repeats 5] [--sizes 8,20,100] [--states 5,20,60]
+
+For each batch (8, 20 and 100 sequences of 300-700 samples, three features, sampled
+from a Gaussian HMM with K states) and each operation (`score_sequences`,
+`predict_proba` (posteriors), `decode` (Viterbi), a 3-iteration `fit`), the median wall
+time on one thread and on two, run interleaved (1, 2, 1, 2, ...) in one process, and
+their ratio; plus `HMMClassifier.fit` over five classes and `recognize_batch` of a
+compiled task network over recordings.  Results are checked bit-identical between the
+thread counts before a time is reported.  The last column, "groups", is how many groups
+the batch is split into (1: it stays whole on one thread, by design).
+
+CPU time per thread is not used: on a loaded machine wall times of two threads mean
+little, so the table also gives "cpu 1/2", the process CPU time of the one-thread run
+over that of the two-thread run (about 1 when splitting costs nothing extra).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import bayes_intent  # noqa: E402
+from bayes_intent.hmm import GaussianHMM  # noqa: E402
+from bayes_intent.hmm.kernels import batching  # noqa: E402
+from bayes_intent.recognize import HMMClassifier, recognize_batch  # noqa: E402
+
+DEV_SEED = 16
+"""Development seed (the benchmark has no test set: it measures, it does not select)."""
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return bool(np.array_equal(a, b))
+    if hasattr(a, "transmat_"):
+        return _same(a.transmat_, b.transmat_) and _same(a.emission_.means, b.emission_.means)
+    if hasattr(a, "models_"):
+        return all(_same(x, y) for x, y in zip(a.models_, b.models_, strict=True))
+    if hasattr(a, "segments"):
+        return a.segments == b.segments
+    return bool(a == b)
+
+
+def _measure(fn: Callable[[], Any], repeats: int) -> tuple[float, float, float, float, bool]:
+    """Median wall and total CPU time on 1 and 2 threads, interleaved; results equal?"""
+    wall: dict[int, list[float]] = {1: [], 2: []}
+    cpu = {1: 0.0, 2: 0.0}
+    out: dict[int, Any] = {}
+    for n in (1, 2):  # warm-up (compilation, buffers)
+        with bayes_intent.num_threads(n):
+            out[n] = fn()
+    for _ in range(repeats):
+        for n in (1, 2):
+            with bayes_intent.num_threads(n):
+                t0, c0 = time.perf_counter(), time.process_time()
+                fn()
+                wall[n].append(time.perf_counter() - t0)
+                cpu[n] += time.process_time() - c0
+    return (
+        float(np.median(wall[1])),
+        float(np.median(wall[2])),
+        cpu[1],
+        cpu[2],
+        _same(out[1], out[2]),
+    )
+
+
+def _hmm(k: int, rng: np.random.Generator) -> GaussianHMM:
+    A = rng.dirichlet(np.full(k, 0.3), size=k) + 4 * np.eye(k)
+    A /= A.sum(axis=1, keepdims=True)
+    return GaussianHMM.from_params(
+        np.full(k, 1.0 / k), A, rng.normal(scale=3.0, size=(k, 3)), np.ones((k, 3))
+    )
+
+
+def _rows(model: GaussianHMM, n_seq: int, rng: np.random.Generator) -> list[np.ndarray]:
+    seed = int(rng.integers(1 << 30))
+    lengths = rng.integers(300, 700, size=n_seq)
+    return [model.sample(int(t), random_state=seed + i)[0] for i, t in enumerate(lengths)]
+
+
+def _network_case(n_seq: int, rng: np.random.Generator) -> tuple[Any, list[np.ndarray]]:
+    from bayes_intent.hmm.emissions import GaussianEmission
+    from bayes_intent.network import UnitHMM, compile_network, free_network
+
+    names = ["A", "B", "C", "D", "E"]
+    units = [
+        UnitHMM.linear(
+            n, GaussianEmission(rng.normal(size=(5, 3)) + 3 * i, np.ones((5, 3)), "diag"), 0.8
+        )
+        for i, n in enumerate(names)
+    ]
+    net = compile_network(free_network(names), units)
+    xs = [rng.normal(size=(int(t), 3)) * 4 for t in rng.integers(300, 700, size=n_seq)]
+    return net, xs
+
+
+def _refit(model: GaussianHMM, X: np.ndarray, lengths: list[int]) -> GaussianHMM:
+    fresh = copy.deepcopy(model)
+    fresh.set_params(n_iter=3, tol=0.0, init="keep")
+    return fresh.fit(X, lengths)
+
+
+def _fit_classifier(template: GaussianHMM, seqs: list[np.ndarray], labels: np.ndarray) -> Any:
+    return HMMClassifier(template).fit(seqs, labels)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the cases and print the table."""
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sizes", default="8,20,100")
+    parser.add_argument("--states", default="5,20,60")
+    args = parser.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    states = [int(s) for s in args.states.split(",")]
+    rng = np.random.default_rng(DEV_SEED)
+    print(
+        f"cores available: {batching.available_cores()}; load average "
+        f"{os.getloadavg()[0]:.1f}; repeats {args.repeats}"
+    )
+    header = "| case | n_seq | K | 1 thread (ms) | 2 threads (ms) | speed-up | cpu 1/2 | groups |"
+    print(header)
+    print("|" + "---|" * 8)
+
+    def row(case: str, n_seq: int, k: Any, fn: Callable[[], Any], groups: int) -> None:
+        w1, w2, c1, c2, same = _measure(fn, args.repeats)
+        if not same:
+            raise SystemExit(f"{case} n_seq={n_seq} K={k}: 1 and 2 threads differ")
+        print(
+            f"| {case} | {n_seq} | {k} | {w1 * 1e3:.1f} | {w2 * 1e3:.1f} | {w1 / w2:.2f} | "
+            f"{c1 / c2:.2f} | {groups} |",
+            flush=True,
+        )
+
+    for k in states:
+        model = _hmm(k, rng)
+        for n_seq in sizes:
+            seqs = _rows(model, n_seq, rng)
+            X = np.concatenate(seqs)
+            lengths = [len(s) for s in seqs]
+            bounds = np.concatenate(([0], np.cumsum(lengths)))
+            groups = len(batching.plan(bounds, k))
+            row("score", n_seq, k, partial(model.score_sequences, X, lengths), groups)
+            row("posteriors", n_seq, k, partial(model.predict_proba, X, lengths), groups)
+            row("Viterbi", n_seq, k, partial(model.decode, X, lengths), groups)
+            if k <= 20:
+                row("fit (3 EM iterations)", n_seq, k, partial(_refit, model, X, lengths), groups)
+    for n_seq in sizes:
+        # five classes of n_seq sequences each
+        classes = [_hmm(5, rng) for _ in range(5)]
+        seqs = [s for m in classes for s in _rows(m, n_seq, rng)]
+        labels = np.repeat(np.arange(5), n_seq)
+        template = GaussianHMM(5, n_iter=3, tol=0, random_state=0)
+        row(
+            "classifier fit, 5 classes",
+            5 * n_seq,
+            5,
+            partial(_fit_classifier, template, seqs, labels),
+            5,
+        )
+        net, xs = _network_case(n_seq, rng)
+        row(
+            "network decode (recognize_batch)",
+            n_seq,
+            "5 units x 5",
+            partial(recognize_batch, net, xs, method="viterbi"),
+            n_seq,
+        )
+
+
+if __name__ == "__main__":
+    main()
