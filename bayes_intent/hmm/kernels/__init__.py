@@ -482,7 +482,8 @@ def _posteriors_split(
         own = batching.gather(gamma, grp) if isinstance(grp.rows, slice) else None
         out = _posteriors_run(
             log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds,
-            np.empty((grp.bounds[-1], log_lik.shape[1])) if own is None else own, False,
+            buffer("batch_out", int(grp.bounds[-1]), log_lik.shape[1]) if own is None else own,
+            False,
         )  # fmt: skip
         if own is None:
             batching.scatter(gamma, grp, out.gamma)

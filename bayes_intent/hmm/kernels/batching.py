@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bayes_intent.hmm.kernels.buffers import buffer
 from bayes_intent.hmm.kernels.constants import LANES_KP_MAX
 from bayes_intent.hmm.kernels.simd.primitives import VW, padded_width
 from bayes_intent.hmm.kernels.threads import (
@@ -90,13 +91,19 @@ class Group(NamedTuple):
     bounds: np.ndarray
 
 
-def gather(arr: np.ndarray, group: Group) -> np.ndarray:
+def gather(arr: np.ndarray, group: Group, name: str = "batch_in") -> np.ndarray:
     """The group's rows of `arr` (a view when they are adjacent, else a C-contiguous copy).
+
+    A 2-D float64 copy goes into the calling thread's work buffer `name` (valid until the
+    thread's next gather into it): a fresh array of a few MiB per group costs page faults
+    comparable to the kernel call it feeds.
 
     Parameters
     ----------
     arr : ndarray of shape (N, ...)
     group : Group
+    name : str, default "batch_in"
+        Work buffer to use for a 2-D float64 copy.
 
     Returns
     -------
@@ -104,7 +111,10 @@ def gather(arr: np.ndarray, group: Group) -> np.ndarray:
     """
     if isinstance(group.rows, slice):
         return arr[group.rows]
-    return np.concatenate([arr[r0:r1] for r0, r1 in group.rows.tolist()])
+    parts = [arr[r0:r1] for r0, r1 in group.rows.tolist()]
+    if arr.ndim != 2 or arr.dtype != np.float64:
+        return np.concatenate(parts)
+    return np.concatenate(parts, out=buffer(name, int(group.bounds[-1]), arr.shape[1]))
 
 
 def scatter(out: np.ndarray, group: Group, part: np.ndarray) -> None:
@@ -123,6 +133,10 @@ def scatter(out: np.ndarray, group: Group, part: np.ndarray) -> None:
     for r0, r1 in group.rows.tolist():
         out[r0:r1] = part[at : at + r1 - r0]
         at += r1 - r0
+
+
+_PLANS: dict[tuple[bytes, int], list[Group]] = {}
+_PLANS_KEEP = 32
 
 
 def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
@@ -154,6 +168,18 @@ def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     >>> [g.seqs.tolist() for g in plan(np.array([0, 10, 20]), 3)]
     [[0, 1]]
     """
+    # EM plans the same batch every iteration: keep the last few plans (they are small)
+    key = (np.ascontiguousarray(bounds, dtype=np.int64).tobytes(), int(n_states))
+    known = _PLANS.get(key)
+    if known is None:
+        known = _plan(bounds, n_states)
+        if len(_PLANS) >= _PLANS_KEEP:
+            _PLANS.pop(next(iter(_PLANS)), None)
+        _PLANS[key] = known
+    return known
+
+
+def _plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     n_seq = int(bounds.shape[0]) - 1
     n_rows = int(bounds[-1] - bounds[0]) if n_seq > 0 else 0
     kp = padded_width(n_states)

@@ -27,10 +27,12 @@ third of their time in page faults of fresh buffers (measured at 20 states and 2
 samples: 10 of 38 ms, and 5 of 21 ms); the memory stays with the thread until
 :func:`release_buffers` (public as ``bayes_intent.hmm.release_buffers``).  Larger buffers
 (many states on long sequences) are allocated per call, except inside
-:func:`retain_buffers`.  At most seven buffers are kept per thread: five for the kernels
+:func:`retain_buffers`.  At most nine buffers are kept per thread: five for the kernels
 (``"gamma"`` holds the posteriors when :func:`score` runs a sparse model through the
 posteriors pass) and two for the estimators (emission log-likelihoods ``"loglik"``, EM's
-posteriors ``"posteriors"``); :func:`release_buffers` frees the calling thread's.
+posteriors ``"posteriors"``), plus two for the groups of a split batch (``"batch_in"``,
+``"batch_out"``, see ``kernels.batching``); :func:`release_buffers` frees the calling
+thread's.
 """
 
 _TLS = threading.local()
