@@ -21,6 +21,7 @@ Examples
 
 from __future__ import annotations
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -135,8 +136,9 @@ def scatter(out: np.ndarray, group: Group, part: np.ndarray) -> None:
         at += r1 - r0
 
 
-_PLANS: dict[tuple[bytes, int], list[Group]] = {}
+_PLANS: dict[tuple[bytes, int, int, int], list[Group]] = {}
 _PLANS_KEEP = 32
+_PLANS_LOCK = threading.Lock()
 
 
 def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
@@ -169,13 +171,20 @@ def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     [[0, 1]]
     """
     # EM plans the same batch every iteration: keep the last few plans (they are small)
-    key = (np.ascontiguousarray(bounds, dtype=np.int64).tobytes(), int(n_states))
-    known = _PLANS.get(key)
+    key = (
+        np.ascontiguousarray(bounds, dtype=np.int64).tobytes(),
+        int(n_states),
+        GROUP_WORK,
+        MAX_GROUPS,
+    )
+    with _PLANS_LOCK:
+        known = _PLANS.get(key)
     if known is None:
         known = _plan(bounds, n_states)
-        if len(_PLANS) >= _PLANS_KEEP:
-            _PLANS.pop(next(iter(_PLANS)), None)
-        _PLANS[key] = known
+        with _PLANS_LOCK:
+            if len(_PLANS) >= _PLANS_KEEP:
+                del _PLANS[next(iter(_PLANS))]
+            _PLANS[key] = known
     return known
 
 
