@@ -253,3 +253,23 @@ def test_num_threads_rejects_a_non_integer() -> None:
     with pytest.raises(TypeError, match=r"`n` must be an integer >= 1; got 1.5"):
         with bayes_intent.num_threads(1.5):  # type: ignore[arg-type]
             pass
+
+
+def test_network_decoder_over_recordings_on_two_threads_equals_the_loop() -> None:
+    from bayes_intent.hmm.emissions import GaussianEmission
+    from bayes_intent.network import UnitHMM, compile_network, free_network
+
+    rng = np.random.default_rng(9)
+    names = ["A", "B", "C"]
+    units = [
+        UnitHMM.linear(
+            n, GaussianEmission(rng.normal(size=(3, 2)) + 3 * i, np.ones((3, 2)), "diag")
+        )
+        for i, n in enumerate(names)
+    ]
+    net = compile_network(free_network(names), units)
+    xs = [rng.normal(size=(int(n), 2)) * 3 for n in rng.integers(20, 80, 7)]
+    loop = [net.viterbi(x).segments for x in xs]
+    with bayes_intent.num_threads(2):
+        got = recognize_batch(net, xs, method="viterbi")
+    assert [g.segments for g in got] == loop
