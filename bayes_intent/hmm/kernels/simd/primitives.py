@@ -108,6 +108,11 @@ _EXP_TABLE = (
     1.9152065613971474,
 )
 _EXP_TAYLOR = (1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0)
+# Rounding without a float -> int conversion: for |z| < 2**51, z + 1.5 * 2**52 is the
+# nearest integer n plus that constant, and its bits are n plus the constant's bits; adding
+# _EXP_BIAS_MAGIC to them gives n + 1023, the biased exponent of 2**n (wrapping int64).
+_ROUND_MAGIC = 6755399441055744.0
+_EXP_BIAS_MAGIC = 1023 - int(np.float64(_ROUND_MAGIC).view(np.int64))
 
 
 def aligned_empty(shape: tuple[int, ...], fill: float | None = None) -> np.ndarray:
@@ -237,26 +242,45 @@ _AVX512 = _target_has_avx512()
 def _vexp(builder: ir.IRBuilder, x: ir.Value) -> ir.Value:
     """exp(x) for x <= 0 (-inf allowed); exactly 0 below EXP_FLOOR.
 
-    With AVX-512: exp(x) = 2**q * 2**(j/16) * exp(r) with n = rint(16 x / ln 2) =
-    16 q + j and |r| <= ln(2) / 32; the 16 values 2**(j/16) sit in two registers (one
-    permute) and a degree-7 Taylor polynomial is accurate to 1.2e-18; relative error
-    < 4e-16.  Elsewhere the portable form of the scalar :func:`fexp` (2**n * exp(r),
-    |r| <= ln(2) / 2, degree 13, relative error < 2.3e-16).
+    :func:`_vexp_avx512` when the compile target has AVX-512, else :func:`_vexp_portable`.
     """
-    rint = _fn(builder, "llvm.rint.v8f64", _VD, [_VD])
+    return _vexp_avx512(builder, x) if _AVX512 else _vexp_portable(builder, x)
+
+
+def _vexp_portable(builder: ir.IRBuilder, x: ir.Value) -> ir.Value:
+    """exp(x) as the scalar :func:`fexp`, for any x86 vector unit (AVX2, or SSE).
+
+    2**n * exp(r), n = rint(x / ln 2), |r| <= ln(2) / 2, degree-13 Taylor polynomial:
+    relative error < 2.3e-16; exactly 0 below EXP_FLOOR (-inf allowed).
+    """
     ok = builder.fcmp_ordered(">=", x, _cvec(EXP_FLOOR))
     xc = builder.select(ok, x, _cvec(EXP_FLOOR))
-    if not _AVX512:
-        n = builder.call(rint, [builder.fmul(xc, _cvec(_LOG2E))])
-        r = _fma(builder, n, _cvec(-_LN2_HI), xc)
-        r = _fma(builder, n, _cvec(-_LN2_LO), r)
-        p = _cvec(_EXP_COEF[0])
-        for c in _EXP_COEF[1:]:
-            p = _fma(builder, p, r, _cvec(c))
-        ni = builder.fptosi(n, _VI)
-        bits = builder.shl(builder.add(ni, ir.Constant(_VI, [1023] * VW)),
-                           ir.Constant(_VI, [52] * VW))  # fmt: skip
-        return builder.select(ok, builder.fmul(p, builder.bitcast(bits, _VD)), _cvec(0.0))
+    # n = rint(x / ln 2) by adding 1.5 * 2**52 (rounds to the nearest integer, ties to
+    # even, as rint does); its low bits are then n as an integer.  AVX2 has no
+    # double -> int64 vector conversion: fptosi became eight scalar conversions.
+    y = builder.fadd(builder.fmul(xc, _cvec(_LOG2E)), _cvec(_ROUND_MAGIC))
+    n = builder.fsub(y, _cvec(_ROUND_MAGIC))
+    r = _fma(builder, n, _cvec(-_LN2_HI), xc)
+    r = _fma(builder, n, _cvec(-_LN2_LO), r)
+    p = _cvec(_EXP_COEF[0])
+    for c in _EXP_COEF[1:]:
+        p = _fma(builder, p, r, _cvec(c))
+    ni = builder.bitcast(y, _VI)
+    bits = builder.shl(builder.add(ni, ir.Constant(_VI, [_EXP_BIAS_MAGIC] * VW)),
+                       ir.Constant(_VI, [52] * VW))  # fmt: skip
+    return builder.select(ok, builder.fmul(p, builder.bitcast(bits, _VD)), _cvec(0.0))
+
+
+def _vexp_avx512(builder: ir.IRBuilder, x: ir.Value) -> ir.Value:
+    """exp(x) with AVX-512's two-register permute (runs only on AVX-512 CPUs).
+
+    exp(x) = 2**q * 2**(j/16) * exp(r) with n = rint(16 x / ln 2) = 16 q + j and
+    |r| <= ln(2) / 32; the 16 values 2**(j/16) sit in two registers (one permute) and a
+    degree-7 Taylor polynomial is accurate to 1.2e-18; relative error < 4e-16.
+    """
+    ok = builder.fcmp_ordered(">=", x, _cvec(EXP_FLOOR))
+    xc = builder.select(ok, x, _cvec(EXP_FLOOR))
+    rint = _fn(builder, "llvm.rint.v8f64", _VD, [_VD])
     perm = _fn(builder, "llvm.x86.avx512.vpermi2var.pd.512", _VD, [_VD, _VI, _VD])
     n = builder.call(rint, [builder.fmul(xc, _cvec(_EXP_INV_STEP))])
     r = _fma(builder, n, _cvec(-_EXP_STEP_HI), xc)
@@ -281,18 +305,27 @@ def _shape_strides(builder: ir.IRBuilder, ary) -> tuple[list[ir.Value], list[ir.
     return cgutils.unpack_tuple(builder, ary.shape), cgutils.unpack_tuple(builder, ary.strides)
 
 
-_NSET = 4  # independent accumulator sets per column block: hides the FMA latency
+# Independent accumulator sets per column block (they hide the FMA latency) and the widest
+# block, in vectors: 4 sets of 4 need 16 of AVX-512's 32 registers; AVX2 splits each vector
+# into two 256-bit halves and has 16 registers, so 4 x 4 (or the 4 x 3 of 24 states) spilled
+# accumulators to the stack on every row: there 2 sets of at most 3 (12 registers).
+ROWFOLD_WIDE = (4, 4)
+"""(accumulator sets, widest block in vectors) of the row folds for AVX-512."""
+ROWFOLD_AVX2 = (2, 3)
+"""The same for 256-bit vector units (AVX2): no accumulator spills."""
+_ROWFOLD = ROWFOLD_WIDE if _AVX512 else ROWFOLD_AVX2
 
 
-def _emit_rows_block(builder, xp, xs, ap, astride, op, n, jb, nv, mode):  # noqa: ANN001, ANN202
+def _emit_rows_block(builder, xp, xs, ap, astride, op, n, jb, nv, mode, nset):  # noqa: ANN001, ANN202
     """Columns [jb, jb + nv * VW): fold rows 0..n-1 of `a` weighted by x into out.
 
     mode 'set' / 'add': out = (or +=) sum_i x[i] * a[i, cols]; 'max': out = max_i x[i] + a[i, cols].
-    The weights are ``x[i * xs]``.
+    The weights are ``x[i * xs]``; rows go round-robin to `nset` accumulator sets (a power
+    of 2), summed pairwise at the end.
     """
     init = _cvec(-np.inf) if mode == "max" else _cvec(0.0)
-    acc = [[cgutils.alloca_once(builder, _VD) for _ in range(nv)] for _ in range(_NSET)]
-    for s in range(_NSET):
+    acc = [[cgutils.alloca_once(builder, _VD) for _ in range(nv)] for _ in range(nset)]
+    for s in range(nset):
         for v in range(nv):
             builder.store(init, acc[s][v])
 
@@ -308,29 +341,32 @@ def _emit_rows_block(builder, xp, xs, ap, astride, op, n, jb, nv, mode):  # noqa
                 new = _fma(builder, xv, a, old)
             builder.store(new, acc[s][v])
 
-    ngrp = builder.sdiv(n, _I64(_NSET))
+    ngrp = builder.sdiv(n, _I64(nset))
     with cgutils.for_range(builder, ngrp) as loop:
-        i0 = builder.mul(loop.index, _I64(_NSET))
-        for s in range(_NSET):
+        i0 = builder.mul(loop.index, _I64(nset))
+        for s in range(nset):
             body(builder.add(i0, _I64(s)), s)
-    base = builder.mul(ngrp, _I64(_NSET))
-    for s in range(_NSET - 1):
+    base = builder.mul(ngrp, _I64(nset))
+    for s in range(nset - 1):
         i = builder.add(base, _I64(s))
         with builder.if_then(builder.icmp_signed("<", i, n)):
             body(i, s)
     for v in range(nv):
-        vals = [builder.load(acc[s][v]) for s in range(_NSET)]
-        if mode == "max":
-            r = _vmax(builder, _vmax(builder, vals[0], vals[1]), _vmax(builder, vals[2], vals[3]))
-        else:
-            r = builder.fadd(builder.fadd(vals[0], vals[1]), builder.fadd(vals[2], vals[3]))
+        vals = [builder.load(acc[s][v]) for s in range(nset)]
+        while len(vals) > 1:  # pairwise: (0 + 1) + (2 + 3)
+            if mode == "max":
+                vals = [_vmax(builder, vals[i], vals[i + 1]) for i in range(0, len(vals), 2)]
+            else:
+                vals = [builder.fadd(vals[i], vals[i + 1]) for i in range(0, len(vals), 2)]
+        r = vals[0]
         off = builder.add(jb, _I64(VW * v))
         if mode == "add":
             r = builder.fadd(r, _vload(builder, op, off))
         _vstore(builder, r, op, off)
 
 
-def _emit_rowfold(context, builder, sig, args, mode, xs):  # noqa: ANN001, ANN202
+def _emit_rowfold(context, builder, sig, args, mode, xs, layout=None):  # noqa: ANN001, ANN202
+    nset, block_nv = _ROWFOLD if layout is None else layout
     xa = _arr(context, builder, sig.args[0], args[0])
     aa = _arr(context, builder, sig.args[2], args[2])
     oa = _arr(context, builder, sig.args[6], args[6])
@@ -338,28 +374,30 @@ def _emit_rowfold(context, builder, sig, args, mode, xs):  # noqa: ANN001, ANN20
     xp = builder.gep(xa.data, [xo], inbounds=True)
     ap = builder.gep(aa.data, [ao], inbounds=True)
     op = builder.gep(oa.data, [oo], inbounds=True)
-    big = 4 * VW
+    big = block_nv * VW
     nbig = builder.sdiv(ncols, _I64(big))
     with cgutils.for_range(builder, nbig) as loop:
         jb = builder.mul(loop.index, _I64(big))
-        _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, 4, mode)
+        _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, block_nv, mode, nset)
     jb = builder.mul(nbig, _I64(big))
-    # the remaining 1-3 vectors of columns in one pass over the rows
+    # the remaining vectors of columns (fewer than a block) in one pass over the rows
     rem = builder.sdiv(builder.sub(ncols, jb), _I64(VW))
-    for nv in (1, 2, 3):
+    for nv in range(1, block_nv):
         with builder.if_then(builder.icmp_signed("==", rem, _I64(nv))):
-            _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, nv, mode)
+            _emit_rows_block(builder, xp, xs, ap, lda, op, n, jb, nv, mode, nset)
     return context.get_dummy_value()
 
 
-def _rowfold_intrinsic(mode: str):  # noqa: ANN202
+def _rowfold_intrinsic(mode: str, layout: tuple[int, int] | None = None):  # noqa: ANN202
+    """Row-fold intrinsic of `mode`; `layout` (sets, block) defaults to the target's."""
+
     @intrinsic
     def impl(typingctx, x, xo, a, ao, lda, ncols, out, oo, n):  # noqa: ANN001, ANN202
         i64 = types.int64
         sig = types.void(x, i64, a, i64, i64, i64, out, i64, i64)
 
         def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-            return _emit_rowfold(context, builder, signature, args, mode, _I64(1))
+            return _emit_rowfold(context, builder, signature, args, mode, _I64(1), layout)
 
         return sig, codegen
 
@@ -547,17 +585,30 @@ def _i64_as_f64(typingctx, x):  # noqa: ANN001, ANN202
     return sig, codegen
 
 
+@intrinsic
+def _f64_as_i64(typingctx, x):  # noqa: ANN001, ANN202
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        return builder.bitcast(args[0], _I64)
+
+    return sig, codegen
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def fexp(x: float) -> float:
     """exp(x) for x <= 0 (-inf allowed), same polynomial as the vector version; 0 below -700."""
     xc = x if x > EXP_FLOOR else EXP_FLOOR
-    n = np.rint(xc * _LOG2E)
+    # rint by the 1.5 * 2**52 addition, as in the vector version: LLVM vectorizes loops
+    # calling this, and AVX2 has no vector double -> int64 conversion
+    y = xc * _LOG2E + _ROUND_MAGIC
+    n = y - _ROUND_MAGIC
     r = xc - n * _LN2_HI
     r = r - n * _LN2_LO
     p = _EXP_COEF[0]
     for i in range(1, 14):
         p = p * r + _EXP_COEF[i]
-    s = _i64_as_f64((np.int64(n) + 1023) << 52)
+    s = _i64_as_f64((_f64_as_i64(y) + _EXP_BIAS_MAGIC) << 52)
     res = p * s
     return res if x >= EXP_FLOOR else 0.0
 
