@@ -153,3 +153,36 @@ def test_variant_follows_the_compile_target(monkeypatch, name, features, avx512)
 def test_host_choice_is_the_one_made_at_import() -> None:
     assert pr._AVX512 is pr._target_has_avx512()
     assert pr._ROWFOLD == (pr.ROWFOLD_WIDE if pr._AVX512 else pr.ROWFOLD_AVX2)
+
+
+@pr.intrinsic
+def _int_to_double(typingctx, v, out):  # noqa: ANN001, ANN202
+    sig = types.void(v, out)
+
+    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
+        vp = pr._ptr(context, builder, signature.args[0], args[0], pr._I64(0))
+        vec = builder.load(builder.bitcast(vp, pr._VI.as_pointer()), align=8)
+        op = pr._ptr(context, builder, signature.args[1], args[1], pr._I64(0))
+        pr._vstore(builder, pr._small_int_to_double(builder, vec), op, pr._I64(0))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=False)
+def _ints_to_doubles(v):  # noqa: ANN001, ANN202
+    out = np.empty(v.size)
+    for i in range(0, v.size, pr.VW):
+        _int_to_double(v[i : i + pr.VW], out[i : i + pr.VW])
+    return out
+
+
+def test_small_int_to_double_is_exact() -> None:
+    # the lane passes convert binary exponents (|e| < 1100) this way; exact up to 2**51
+    rng = np.random.default_rng(3)
+    edges = np.array([0, 1, -1, 1023, -1023, -1074, 2**51 - 1, -(2**51), 2**40 + 3, -(2**33) - 7])
+    v = np.r_[edges, rng.integers(-1100, 1100, size=1000), rng.integers(-(2**51), 2**51, 22)]
+    v = v.astype(np.int64)
+    got = _ints_to_doubles(v)
+    np.testing.assert_array_equal(got, v.astype(np.float64))
+    assert all(float(a) == int(b) for a, b in zip(got, v, strict=True))  # second oracle

@@ -37,6 +37,7 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _fn,
     _ptr,
     _shape_strides,
+    _small_int_to_double,
     _splat,
     _vexp,
     _vload,
@@ -133,7 +134,7 @@ def _emit_transfer_lanes(
         mant = builder.or_(builder.and_(bits, ir.Constant(_VI, [(1 << 52) - 1] * VW)),
                            ir.Constant(_VI, [1023 << 52] * VW))  # fmt: skip
         builder.store(builder.bitcast(mant, _VD), cv[c]["prod"])
-        builder.store(builder.fadd(builder.load(cv[c]["pexp"]), builder.sitofp(ex, _VD)),
+        builder.store(builder.fadd(builder.load(cv[c]["pexp"]), _small_int_to_double(builder, ex)),
                       cv[c]["pexp"])  # fmt: skip
         builder.store(builder.select(act, s1, s2), cv[c]["s2"])
         inv1 = builder.fdiv(one, s1)
@@ -332,7 +333,7 @@ def _emit_lanes_forward(builder, head, bp, store=None):  # noqa: ANN001, ANN202
         mant = builder.or_(builder.and_(bits, ir.Constant(_VI, [(1 << 52) - 1] * VW)),
                            ir.Constant(_VI, [1023 << 52] * VW))  # fmt: skip
         builder.store(builder.bitcast(mant, _VD), var["prod"])
-        builder.store(builder.fadd(builder.load(var["pexp"]), builder.sitofp(ex, _VD)),
+        builder.store(builder.fadd(builder.load(var["pexp"]), _small_int_to_double(builder, ex)),
                       var["pexp"])  # fmt: skip
         builder.store(builder.select(act, s1, s2), var["s2"])
         inv1 = builder.fdiv(one, s1)

@@ -36,6 +36,7 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _fma,
     _ptr,
     _shape_strides,
+    _small_int_to_double,
     _splat,
     _vexp,
     _vload,
@@ -136,7 +137,8 @@ def _emit_score_lanes(builder, k, pip, ap, lda, endp, base, ldl, starts, lens, t
     mant = builder.or_(builder.and_(bits, ir.Constant(_VI, [(1 << 52) - 1] * VW)),
                        ir.Constant(_VI, [1023 << 52] * VW))  # fmt: skip
     builder.store(builder.bitcast(mant, _VD), var["prod"])
-    builder.store(builder.fadd(builder.load(var["pexp"]), builder.sitofp(ex, _VD)), var["pexp"])
+    pexp = builder.fadd(builder.load(var["pexp"]), _small_int_to_double(builder, ex))
+    builder.store(pexp, var["pexp"])
     builder.store(builder.select(act, s1, s2), var["s2"])
     inv1 = builder.fdiv(one, s1)
     builder.store(builder.select(act, inv1, builder.load(var["inv2"])), var["inv2"])

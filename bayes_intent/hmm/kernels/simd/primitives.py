@@ -112,7 +112,8 @@ _EXP_TAYLOR = (1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.
 # nearest integer n plus that constant, and its bits are n plus the constant's bits; adding
 # _EXP_BIAS_MAGIC to them gives n + 1023, the biased exponent of 2**n (wrapping int64).
 _ROUND_MAGIC = 6755399441055744.0
-_EXP_BIAS_MAGIC = 1023 - int(np.float64(_ROUND_MAGIC).view(np.int64))
+_ROUND_MAGIC_BITS = int(np.float64(_ROUND_MAGIC).view(np.int64))
+_EXP_BIAS_MAGIC = 1023 - _ROUND_MAGIC_BITS
 
 
 def aligned_empty(shape: tuple[int, ...], fill: float | None = None) -> np.ndarray:
@@ -165,6 +166,16 @@ def _vload(builder: ir.IRBuilder, base: ir.Value, offset: ir.Value) -> ir.Value:
 
 def _vstore(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value) -> None:
     builder.store(value, _vptr(builder, base, offset), align=8)
+
+
+def _small_int_to_double(builder: ir.IRBuilder, v: ir.Value) -> ir.Value:
+    """``<8 x i64>`` to ``<8 x double>``, exact for ``|v| < 2**51`` (binary exponents).
+
+    Through the bits of ``1.5 * 2**52 + v``: AVX2 has no int64 -> double vector conversion,
+    so ``sitofp`` becomes eight scalar conversions.
+    """
+    magic_bits = ir.Constant(_VI, [_ROUND_MAGIC_BITS] * VW)
+    return builder.fsub(builder.bitcast(builder.add(v, magic_bits), _VD), _cvec(_ROUND_MAGIC))
 
 
 def _lane_mask(builder: ir.IRBuilder, nvalid: ir.Value) -> ir.Value:
