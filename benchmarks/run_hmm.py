@@ -307,7 +307,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="benchmarks/results", help="output folder")
     ap.add_argument("--quick", action="store_true", help="small smoke-test run (< 2 min)")
     ap.add_argument("--libs", default=",".join(LIBS), help="comma-separated subset")
-    ap.add_argument("--cases", default="", help="only cases whose name contains this")
+    ap.add_argument(
+        "--cases",
+        default="",
+        help="only cases whose name contains one of these comma-separated parts "
+        "(e.g. 'K20-D7-1x,K60-D7-20x')",
+    )
     ap.add_argument("--readme", default=None, help="README whose results section to replace")
     ap.add_argument("--resume", action="store_true", help="reuse finished runs in OUT/raw")
     ap.add_argument(
@@ -357,7 +362,8 @@ def main(argv: list[str] | None = None) -> int:
     raw = out_dir / ("raw-quick" if args.quick else "raw")
     raw.mkdir(parents=True, exist_ok=True)
     cases = _data.quick_cases() if args.quick else _data.full_cases()
-    cases = [c for c in cases if args.cases in c.name]
+    wanted = args.cases.split(",")
+    cases = [c for c in cases if any(part in c.name for part in wanted)]
     if args.render_only:
         path = out_dir / f"{name}.json"
         if path.exists() and not args.from_raw:
