@@ -24,13 +24,19 @@ __all__ = ["EXPERT_STYLE", "painting", "peg_in_hole", "targeting", "targeting_ex
 
 _SCENARIO_IDS = {"peg_in_hole": 1, "painting": 2, "targeting": 3, "targeting_expert": 4}
 
-#: The expert of the activity study's training set: quick, steady and precise.
+#: The expert of the activity study's training set: quick, decided and precise. Expertise
+#: shows in the plan (speed, few hesitations and corrections, precision); the hand's
+#: physiological tremor and force noise are the population's medians
+#: (`sim.arm.operator.sample_population`), not two standard deviations below them: the
+#: published models trained on one expert recognized every other user at 0.89-0.91, which a
+#: training hand twice as steady as everyone else's would not allow (at rest, the compliant
+#: robot's drift and the force increments scale with the tremor and noise).
 EXPERT_STYLE = OperatorStyle(
     speed=0.85,
     force=3.0,
-    tremor=0.06,
+    tremor=0.12,
     tremor_freq=10.0,
-    noise=0.04,
+    noise=0.08,
     hesitation=0.05,
     corrections=1,
     approach=0.0,

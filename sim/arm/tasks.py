@@ -243,13 +243,17 @@ def _idle(b: PlanBuilder, rng: np.random.Generator, sp: float) -> None:
     b.hold("IDLE", rng.uniform(1.5, 3.0) * sp)
 
 
-def _wander(b: PlanBuilder, rng: np.random.Generator, sp: float) -> None:
+def _over_phantom(rng: np.random.Generator) -> np.ndarray:
+    """A point of free motion over the phantom: where a wandering move ends."""
     cx, cy, _, _ = PHANTOM
+    return np.array(
+        [cx + rng.uniform(-0.08, 0.08), cy + rng.uniform(-0.08, 0.08), rng.uniform(0.09, 0.15)]
+    )
+
+
+def _wander(b: PlanBuilder, rng: np.random.Generator, sp: float) -> None:
     for _ in range(int(rng.integers(3, 6))):
-        p = np.array(
-            [cx + rng.uniform(-0.08, 0.08), cy + rng.uniform(-0.08, 0.08), rng.uniform(0.09, 0.15)]
-        )
-        b.move("WANDERING", p, rng.uniform(0.9, 1.6) * sp)
+        b.move("WANDERING", _over_phantom(rng), rng.uniform(0.9, 1.6) * sp)
 
 
 def _paced(b: PlanBuilder, target: np.ndarray, duration: float) -> float:
@@ -314,9 +318,18 @@ def targeting_plan(style: OperatorStyle, rng: np.random.Generator, trial: int) -
 def single_activity_plan(
     activity: str, style: OperatorStyle, rng: np.random.Generator, trial: int
 ) -> TaskSetup:
-    """One activity alone (the expert training set): IDLE, WANDERING or POINTING."""
+    """One activity alone (the expert training set): IDLE, WANDERING or POINTING.
+
+    A POINTING trial starts where a pointing starts in the protocol: at rest at a point of
+    free motion over the phantom (`_over_phantom`), so the training approaches come from as
+    many directions as the users' (from one fixed start pose, a few trials would hold only
+    a few approach directions, and the position increments of an approach are directed).
+    """
     sp = _trial_speed(style, rng)
-    b = PlanBuilder(_target_start(rng))
+    start = _target_start(rng)
+    if activity == "POINTING":
+        start = _over_phantom(rng)
+    b = PlanBuilder(start)
     if activity == "IDLE":
         b.hold("IDLE", rng.uniform(2.5, 4.0))
     elif activity == "WANDERING":

@@ -79,3 +79,20 @@ def test_pointing_moves_stay_under_the_precise_speed_limit(seed):
                 r = setup.plan.render(200.0, style, rng)
                 speed = np.linalg.norm(r.v_des[r.labels == "POINTING"], axis=1)
                 assert 0.5 * limit < speed.max() <= limit
+
+
+def test_expert_hand_is_a_typical_hand():
+    # The activity study trains on one expert and tests on other users: expertise lives in
+    # the plan (speed, hesitations, corrections, precision), while the hand's tremor and force
+    # noise (which set the resting force increments and the compliant robot's drift) must be
+    # typical of the population the users are drawn from, not in its lowest few percent.
+    from sim.arm.datasets import EXPERT_STYLE
+
+    pop = sample_population(2000, np.random.default_rng(0))
+    for name in ("tremor", "noise"):
+        values = np.array([getattr(s, name) for s in pop])
+        lo, hi = np.quantile(values, [0.25, 0.75])
+        assert lo <= getattr(EXPERT_STYLE, name) <= hi, name
+    speeds = np.array([s.speed for s in pop])
+    assert EXPERT_STYLE.speed < np.median(speeds)  # still quicker than most
+    assert EXPERT_STYLE.hesitation <= min(s.hesitation for s in pop)
