@@ -148,6 +148,12 @@ def window_setups(rng: np.random.Generator) -> dict[str, HMMClassifier]:
         frozen = [
             _chain(HMM(shared, init="keep", n_iter=0).fit(warm), rng) for _ in range(n_classes)
         ]
+        memoryless = []
+        for _ in range(n_classes):
+            model = HMM(shared, init="keep", n_iter=0).fit(warm)
+            weights = rng.dirichlet(np.full(n_comp, 0.5))
+            model.startprob_, model.transmat_ = weights, np.tile(weights, (n_comp, 1))
+            memoryless.append(model)
         tied = []
         for _ in range(n_classes):
             em = TiedMixtureEmission(
@@ -156,6 +162,8 @@ def window_setups(rng: np.random.Generator) -> dict[str, HMMClassifier]:
             tied.append(_chain(HMM(FrozenEmission(em), init="keep", n_iter=0).fit(warm), rng))
     return {
         "20 x 26 states, one shared frozen emission": _classifier(frozen),
+        "20 x 26 states, one shared frozen emission, stationary chains (ActivityRecognizer "
+        'default transitions="stationary")': _classifier(memoryless),
         "20 x 5 states, own tied mixture over 26 Gaussians": _classifier(tied),
     }
 

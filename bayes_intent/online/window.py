@@ -7,7 +7,11 @@ model and kept in a buffer of the last ``window`` (or ``max_window``) rows; clas
 whose emissions are equal (shared, frozen components) share one buffer. All windows that
 fall due in a chunk are scored under all class models by one kernel call
 (``score_models``: a call per model cost more than the recursions on windows of 50
-samples); class models of different state counts or backends get one call each.
+samples); class models of different state counts or backends get one call each. Class
+models whose chain forgets its state (every transition row equal to the start
+probabilities: a mixture over the shared components, as `ActivityRecognizer` builds with
+``transitions="stationary"``) need no recursion: a window's log-likelihood is the sum of
+its samples' mixture log-likelihoods, computed once for all the windows due in a chunk.
 """
 
 from __future__ import annotations
@@ -98,6 +102,37 @@ def _margins(joint: np.ndarray, proba: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore"):  # rows no class can emit: -inf - -inf
         gap = joint[rows, best] - rest.max(axis=1)
     return np.where(np.isnan(gap), 0.0, gap)
+
+
+def _memoryless(log_start: np.ndarray, log_trans: np.ndarray, log_end: np.ndarray) -> bool:
+    """Whether a chain's next state ignores its current one: every row is the start row."""
+    return bool(np.array_equal(log_trans, np.broadcast_to(log_start, log_trans.shape))) and (
+        not np.any(log_end)
+    )
+
+
+def _mixture_log_likelihood(log_dens: np.ndarray, log_weights: np.ndarray) -> np.ndarray:
+    """``log sum_k w_mk p_k(x_t)`` of every row t and mixture m, shape (n_rows, n_mixtures).
+
+    ``log_dens`` (n_rows, K) are the components' log densities, ``log_weights`` (M, K) the
+    mixtures' log weights; -inf where a mixture gives every possible component weight 0.
+    """
+    # shifted by each row's best component: one matrix product for every mixture; a row
+    # whose sum underflows there (a mixture without weight near the best component) is
+    # redone shifted by each mixture's own best term
+    top = log_dens.max(axis=1, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    total = np.exp(log_dens - top) @ np.exp(log_weights).T
+    low = np.flatnonzero((total < 1e-280).any(axis=1))
+    with np.errstate(divide="ignore"):
+        out = np.log(total) + top
+    if low.size:
+        joint = log_dens[low, None, :] + log_weights[None, :, :]
+        best = joint.max(axis=2)
+        with np.errstate(invalid="ignore"):  # mixtures that cannot emit the row: -inf
+            part = np.exp(joint - best[:, :, None]).sum(axis=2)
+        out[low] = best + np.log(np.where(np.isfinite(best), part, 1.0))
+    return out
 
 
 class WindowClassifier(StreamEstimator):
@@ -222,6 +257,15 @@ class WindowClassifier(StreamEstimator):
                 *(np.ascontiguousarray(np.stack([p[i] for p in logs])) for i in range(3))
             )
             self._group_arr = np.asarray(self._group_of, dtype=np.int64)
+        # class models whose chain forgets its state (every transition row equal to the
+        # start probabilities, no end probabilities) score a window as independent draws
+        # from their own mixture of the shared components: a sum of per-sample terms, so
+        # the rows of a chunk are scored once and every window due sums its own
+        self._iid: np.ndarray | None = None
+        if all(_memoryless(lsp, ltm, lend) for _, lsp, ltm, lend in self._chains) and (
+            len({c[1].shape for c in self._chains}) == 1
+        ):
+            self._iid = np.stack([c[1] for c in self._chains])
         self._threshold = None
         if classifier.rejection == "threshold":
             thr = classifier.threshold_
@@ -345,7 +389,9 @@ class WindowClassifier(StreamEstimator):
         spans = [(int(e) - w + 1, w) for e, ws in zip(ends, tries, strict=True) for w in ws]
         idx = np.concatenate([np.arange(s, s + w) for s, w in spans])
         bounds = np.concatenate([[0], np.cumsum([w for _, w in spans])]).astype(np.int64)
-        if self._batched is not None:
+        if self._iid is not None:
+            ll = self._iid_scores(exts, idx, bounds)
+        elif self._batched is not None:
             stacked = np.ascontiguousarray(np.stack([e[idx] for e in exts]))
             kern = self._chains[0][0]
             ll = kern.score_models(self._batched, stacked, bounds, self._group_arr)
@@ -375,6 +421,19 @@ class WindowClassifier(StreamEstimator):
                     break
             out.append(self._decision(int(index[d]), pick, ll, margin, proba, ok, spans, exts))
         return out
+
+    def _iid_scores(
+        self, exts: list[np.ndarray], idx: np.ndarray, bounds: np.ndarray
+    ) -> np.ndarray:
+        """Window log-likelihoods of memoryless class models, shape (n_windows, n_models)."""
+        assert self._iid is not None
+        lo, hi = int(idx.min()), int(idx.max()) + 1
+        per_row = np.empty((hi - lo, self._iid.shape[0]))
+        groups = np.asarray(self._group_of)
+        for g, ext in enumerate(exts):
+            cols = np.flatnonzero(groups == g)
+            per_row[:, cols] = _mixture_log_likelihood(ext[lo:hi], self._iid[cols])
+        return np.add.reduceat(per_row[idx - lo], bounds[:-1], axis=0)
 
     def _decision(
         self,
