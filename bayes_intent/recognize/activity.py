@@ -3,16 +3,19 @@
 The recognizer of the cooperative-arm activity study: one Gaussian mixture is fitted (its
 number of components chosen by minimum message length) to the increments of the 6-D
 tool-tip position and force of every activity; each activity then gets an HMM whose states
-ARE those mixture components, frozen, and whose start and transition probabilities alone
-are learned on that activity's segments (Baum-Welch with fixed emissions). The training
-streams are replicated at a few operator gains (``operator_gains``) so that operators with
-an unsteadier hand than the training operator's are still recognized. Recognition is
-causal: every ``hop`` increments the last ``window`` increments are scored under every
-activity model and the best one labels the frames until the next decision.
+ARE those mixture components, frozen. What the activity learns over them is
+``transitions``: by default only how often it uses each component (its own mixture weights;
+every transition row the same), or, as published, start and transition probabilities by
+Baum-Welch with fixed emissions. The training streams can be replicated at a few operator
+gains (``operator_gains``) for operators with an unsteadier hand than the training
+operator's. Recognition is causal: every ``hop`` increments the last ``window`` increments
+are scored under every activity model and the best one labels the frames until the next
+decision.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any, Self
 
@@ -29,6 +32,7 @@ from bayes_intent._validation import (
     split_sequences,
 )
 from bayes_intent.data.recording import Recording
+from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.features.core import position_force
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
@@ -47,8 +51,11 @@ __all__ = ["ActivityRecognizer"]
 
 SCHEMA_VERSION = 1
 
-AUTO_OPERATOR_GAINS = (1.0, 2.0, 3.0)
-"""Gains of ``operator_gains="auto"`` on the 6 position and force features."""
+AUTO_OPERATOR_GAINS = (1.0,)
+"""Gains of ``operator_gains="auto"`` on the 6 position and force features (no copies)."""
+
+TRANSITIONS = ("learned", "stationary")
+"""Values of `ActivityRecognizer`'s ``transitions``."""
 
 _PREDICT_CHUNK = 4096
 """Increments fed to the window classifier at once by `ActivityRecognizer.predict` (bounds
@@ -61,6 +68,26 @@ def _segments(labels: np.ndarray) -> list[tuple[Any, int, int]]:
     starts = np.r_[0, cuts]
     stops = np.r_[cuts, labels.size]
     return [(labels[a], int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
+def _component_weights(
+    emission: FrozenEmission, segments: list[np.ndarray], n_iter: int, tol: float = 1e-8
+) -> np.ndarray:
+    """Maximum-likelihood weights of the frozen components on one activity's samples (EM)."""
+    log_dens = np.vstack([emission.log_likelihood(z) for z in segments])
+    weights = np.full(log_dens.shape[1], 1.0 / log_dens.shape[1])
+    for _ in range(n_iter):
+        with np.errstate(divide="ignore"):  # a component may lose all support: weight 0
+            joint = log_dens + np.log(weights)
+        joint -= joint.max(axis=1, keepdims=True)
+        resp = np.exp(joint)
+        resp /= resp.sum(axis=1, keepdims=True)
+        new = resp.mean(axis=0)
+        done = np.max(np.abs(new - weights)) < tol
+        weights = new
+        if done:
+            break
+    return weights / weights.sum()
 
 
 class ActivityRecognizer(Estimator):
@@ -89,15 +116,27 @@ class ActivityRecognizer(Estimator):
         Train on copies of every training stream scaled by each of these gains, so that
         the models also know the activities as performed by operators whose hand moves the
         tool with more tremor and noise than the training operator's (the increments of an
-        unsteadier hand are larger by roughly a constant factor). "auto" is ``(1, 2, 3)``
-        on the 6 position and force features and ``(1,)`` (no copies) otherwise: on the
-        simulated targeting study (development users of seeds 1-3; the expert's resting
-        force increments are 2-3x smaller than theirs) it raised the mean per-user accuracy
-        from 0.61 to 0.66 and the worst user from 0.38 to 0.58 (simulator arm-2; on arm-3
-        from 0.57 to 0.65); gains up to 4, or copies scaling the force alone, did worse.
+        unsteadier hand are larger by roughly a constant factor). "auto" is ``(1,)`` (no
+        copies). Copies at ``(1, 2, 3)`` were the default while the simulated expert's hand
+        had half the population's tremor and noise; with a typical hand (`sim.arm`
+        ``EXPERT_STYLE``) they lower the mean per-user accuracy on the development users
+        of the simulated targeting study (seeds 1-3, stationary transitions, 20
+        components) from 0.66-0.69 to 0.64, taking their pointing for rest.
     reg_covar : float, default=1e-3
         Relative covariance floor of the shared mixture
         (`bayes_intent.mixture.GaussianMixture`).
+    transitions : {"learned", "stationary"}, default="stationary"
+        What each activity model learns over the frozen components. "learned": start and
+        transition probabilities by Baum-Welch (the published modified Baum-Welch), so a
+        window is scored with the activity's dynamics over the components. "stationary":
+        only how often the activity uses each component (its mixture weights, by EM with
+        the components frozen), the same in every row of its transition matrix, so a window
+        is scored as independent draws from the activity's own mixture (and
+        `WindowClassifier` sums per-sample terms instead of running 20 chains). The
+        default: on the simulated targeting study (trained on the expert, development
+        users of seeds 1-3, 20 components) learned dynamics at 200 Hz do not carry over
+        from the expert to the users (mean per-user accuracy 0.57-0.59 learned, 0.63-0.67
+        stationary; wandering is recognized 0.38-0.40 against 0.85-0.90).
     min_window, max_window : int, default=20 and 200
         Window lengths tried with ``window="adaptive"``.
     margin_threshold : float, default=5.0
@@ -150,6 +189,7 @@ class ActivityRecognizer(Estimator):
         n_iter: int = 100,
         operator_gains: Sequence[float] | str = "auto",
         reg_covar: float = 1e-3,
+        transitions: str = "stationary",
         min_window: int = DEFAULT_MIN_WINDOW,
         max_window: int = DEFAULT_MAX_WINDOW,
         margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
@@ -164,6 +204,7 @@ class ActivityRecognizer(Estimator):
         self.n_iter = n_iter
         self.operator_gains = operator_gains
         self.reg_covar = reg_covar
+        self.transitions = transitions
         self.min_window = min_window
         self.max_window = max_window
         self.margin_threshold = margin_threshold
@@ -195,6 +236,11 @@ class ActivityRecognizer(Estimator):
             check_positive_int(self.window, "window")
         check_positive_int(self.hop, "hop")
         check_positive_int(self.n_iter, "n_iter")
+        if self.transitions not in TRANSITIONS:
+            raise ValueError(
+                f"`transitions` must be one of {', '.join(map(repr, TRANSITIONS))}; got "
+                f"{self.transitions!r}"
+            )
         if not isinstance(self.increments, bool):
             raise TypeError(f"`increments` must be True or False; got {self.increments!r}")
         self._gains(6)
@@ -338,8 +384,19 @@ class ActivityRecognizer(Estimator):
         template = HMM(emission, topology="ergodic", init="keep", n_iter=int(self.n_iter))
         models: list[BaseHMM] = []
         for label in classes:
-            model = HMM(emission, topology="ergodic", init="keep", n_iter=int(self.n_iter))
-            models.append(model.fit(groups[label.item()]))
+            segments = groups[label.item()]
+            if self.transitions == "learned":
+                model = HMM(emission, topology="ergodic", init="keep", n_iter=int(self.n_iter))
+                models.append(model.fit(segments))
+                continue
+            # one pass builds the fitted model (its chain is then replaced, so whether that
+            # pass converged does not matter); the chain is the activity's own weights
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                model = HMM(emission, topology="ergodic", init="keep", n_iter=1).fit(segments)
+            weights = _component_weights(emission, segments, int(self.n_iter))
+            model._set_chain(weights, np.tile(weights, (weights.size, 1)), model._topology)
+            models.append(model)
         clf = HMMClassifier(template)
         clf.classes_ = classes
         clf.models_ = models

@@ -57,7 +57,9 @@ def _training(seed=0, n_seq=6):
 @pytest.fixture(scope="module")
 def fitted():
     seqs, labs = _training()
-    return ActivityRecognizer(3, window=40, hop=10, random_state=0).fit(seqs, labs)
+    return ActivityRecognizer(3, transitions="learned", window=40, hop=10, random_state=0).fit(
+        seqs, labs
+    )
 
 
 def test_recognizes_the_activities_of_new_sequences(fitted):
@@ -94,7 +96,7 @@ def test_states_are_the_frozen_mixture_components(fitted):
 def test_transition_training_matches_hmmlearn_with_frozen_emissions():
     hmm = pytest.importorskip("hmmlearn.hmm")
     seqs, labs = _training(1, n_seq=3)
-    rec = ActivityRecognizer(3, n_iter=5, random_state=0)
+    rec = ActivityRecognizer(3, transitions="learned", n_iter=5, random_state=0)
     rec.fit(seqs, labs)
     mixture = rec.mixture_
     for label, model in zip(rec.classes_, rec.classifier_.models_, strict=True):
@@ -188,14 +190,16 @@ def test_short_sequence_gets_one_decision(fitted):
 
 def test_mml_chooses_the_number_of_components():
     seqs, labs = _training(2)
-    rec = ActivityRecognizer(max_components=10, window=40, random_state=0).fit(seqs, labs)
+    rec = ActivityRecognizer(
+        max_components=10, transitions="learned", window=40, random_state=0
+    ).fit(seqs, labs)
     assert rec.n_components_ == 3
 
 
 def test_raw_features_without_increments(fitted):
     seqs, labs = _training(3, n_seq=3)
     incs = [np.diff(x, axis=0) for x in seqs]
-    rec = ActivityRecognizer(3, window=40, increments=False, random_state=0)
+    rec = ActivityRecognizer(3, transitions="learned", window=40, increments=False, random_state=0)
     rec.fit(incs, [lab[1:] for lab in labs])
     x, _ = _sequence(["slide", "shake"], np.random.default_rng(8))
     assert rec.predict(np.diff(x, axis=0)).shape == (x.shape[0] - 1,)
@@ -258,7 +262,7 @@ def test_errors_name_the_argument():
         ActivityRecognizer(3, increments="yes").fit(seqs, labs)
     with pytest.raises(ValueError, match=r"`sequences\[1\]` must have at least 2 frames"):
         ActivityRecognizer(3).fit([seqs[0], seqs[1][:1]], [labs[0], labs[1][:1]])
-    rec = ActivityRecognizer(3, random_state=0).fit(seqs, labs)
+    rec = ActivityRecognizer(3, transitions="learned", random_state=0).fit(seqs, labs)
     with pytest.raises(ValueError, match="`X` has 3 features but the recognizer was fitted"):
         rec.predict(np.zeros((60, 3)))
 
@@ -273,18 +277,20 @@ def test_prediction_chunks_do_not_change_the_scores(fitted, monkeypatch):
 
 
 # ---------------------------------------------------------------------- operator gains
-def test_auto_operator_gains_apply_to_position_and_force_only():
+def test_auto_operator_gains_make_no_copies():
     from bayes_intent.recognize.activity import AUTO_OPERATOR_GAINS
 
     rec = ActivityRecognizer()
-    assert rec._gains(6) == AUTO_OPERATOR_GAINS == (1.0, 2.0, 3.0)
+    assert rec._gains(6) == AUTO_OPERATOR_GAINS == (1.0,)
     assert rec._gains(2) == (1.0,)
     assert ActivityRecognizer(operator_gains=[1, 4])._gains(2) == (1.0, 4.0)
 
 
 def test_operator_gains_train_on_scaled_copies():
     seqs, labs = _training(5, n_seq=3)
-    rec = ActivityRecognizer(6, window=40, operator_gains=(1.0, 2.0), random_state=0)
+    rec = ActivityRecognizer(
+        6, transitions="learned", window=40, operator_gains=(1.0, 2.0), random_state=0
+    )
     rec.fit(seqs, labs)
     # the mixture saw the increments and their doubled copy: an EM fit's weighted mean of
     # component means is its data's mean, here 1.5 times the increments' mean
@@ -347,3 +353,88 @@ def test_fit_on_x_and_lengths_is_fit_on_the_list():
         np.concatenate(seqs), np.concatenate(labs), lengths=[len(x) for x in seqs]
     )
     np.testing.assert_array_equal(a.predict(seqs[0]), b.predict(seqs[0]))
+
+
+# ---------------------------------------------------------------------- transitions
+WEIGHTS = {"calm": np.array([0.8, 0.15, 0.05]), "busy": np.array([0.1, 0.3, 0.6])}
+
+
+def _iid(label, n, rng):
+    """Independent draws from the activity's own weights over the three clusters of MEANS."""
+    states = rng.choice(3, size=n, p=WEIGHTS[label])
+    return MEANS[states] + 0.3 * rng.standard_normal((n, 2))
+
+
+@pytest.fixture(scope="module")
+def stationary():
+    rng = np.random.default_rng(21)
+    seqs, labs = [], []
+    for _ in range(4):
+        seqs.append(np.vstack([_iid("calm", 400, rng), _iid("busy", 400, rng)]))
+        labs.append(np.array(["calm"] * 400 + ["busy"] * 400))
+    kw = dict(window=40, increments=False, operator_gains=(1.0,), random_state=0)
+    rec = ActivityRecognizer(3, transitions="stationary", **kw).fit(seqs, labs)
+    return rec, seqs, labs
+
+
+def test_stationary_transitions_are_the_activities_mixture_weights(stationary):
+    rec, seqs, labs = stationary
+    order = [int(np.argmin(np.linalg.norm(rec.mixture_.means_ - m, axis=1))) for m in MEANS]
+    for label in ("calm", "busy"):
+        start, trans = rec.startprob_[label], rec.transmat_[label]
+        np.testing.assert_array_equal(trans, np.tile(start, (3, 1)))  # every row the same
+        # 1,600 draws per activity: Monte Carlo standard error of a weight <= 0.0125
+        np.testing.assert_allclose(start[order], WEIGHTS[label], atol=4 * 0.0125)
+        # and they maximize the activity's likelihood under the frozen components: the
+        # gradient of sum_t log sum_k w_k N_k(x_t) is flat along the simplex
+        x = np.vstack([s[lab == label] for s, lab in zip(seqs, labs, strict=True)])
+        dens = np.stack(
+            [_gauss(x, rec.mixture_.means_[k], rec.mixture_.covariances_[k]) for k in range(3)],
+            axis=1,
+        )
+        grad = (dens / (dens @ start)[:, None]).mean(axis=0)
+        np.testing.assert_allclose(grad, 1.0, atol=1e-5)
+
+
+def _gauss(x, mean, cov):
+    d = x - mean
+    sol = np.linalg.solve(cov, d.T).T
+    return np.exp(-0.5 * np.sum(d * sol, axis=1)) / np.sqrt(np.linalg.det(2 * np.pi * cov))
+
+
+def test_stationary_windows_score_as_independent_draws(stationary):
+    rec, _, _ = stationary
+    rng = np.random.default_rng(22)
+    x = np.vstack([_iid("busy", 100, rng), _iid("calm", 100, rng)])
+    frames, ll = rec.window_log_likelihoods(x)
+    mix = rec.mixture_
+    dens = np.stack(
+        [_gauss(x, mix.means_[k], mix.covariances_[k]) for k in range(mix.n_components_)], axis=1
+    )
+    for f, row in zip(frames, ll, strict=True):
+        window = dens[f - 39 : f + 1]
+        expected = [np.log(window @ rec.startprob_[c]).sum() for c in rec.classes_]
+        np.testing.assert_allclose(row, expected, rtol=1e-9)
+        # the second oracle: the classifier's forward pass (HMM kernels) on the same window
+        kernels = rec.classifier_.log_likelihoods(x[f - 39 : f + 1])[0]
+        np.testing.assert_allclose(row, kernels, rtol=1e-12)
+    # the stream sums per-sample terms instead of running the class chains
+    assert rec.stream()._iid is not None
+
+
+def test_learned_transitions_run_the_class_chains(fitted):
+    assert fitted.stream()._iid is None
+
+
+def test_stationary_transitions_recognize_activities_told_apart_by_their_mix(stationary):
+    rec, _, _ = stationary
+    rng = np.random.default_rng(23)
+    x = np.vstack([_iid("busy", 300, rng), _iid("calm", 300, rng), _iid("busy", 300, rng)])
+    truth = np.array(["busy"] * 300 + ["calm"] * 300 + ["busy"] * 300)
+    assert np.mean(rec.predict(x) == truth) > 0.9
+
+
+def test_transitions_error_names_the_choices():
+    seqs, labs = _training(4, n_seq=2)
+    with pytest.raises(ValueError, match="`transitions` must be one of 'learned', 'stationary'"):
+        ActivityRecognizer(3, transitions="sticky").fit(seqs, labs)
