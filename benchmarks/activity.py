@@ -15,9 +15,9 @@ its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no
 below 0.85, median reaction time <= 300 ms.
 
 Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
-4711 is the test seed, written here before any result on it was seen; seeds 0 and 2026,
-the earlier test seeds, have been looked at and are no longer tests; the users of seeds 1,
-2 and 3 are development data). ``--quick``
+8191 is the test seed, written here before any result on it was seen; seeds 0, 2026 and
+4711, the earlier test seeds, have been looked at and are no longer tests; the users of
+seeds 1, 2 and 3 are development data). ``--quick``
 trains on 3 expert trials per activity with ``--max-components 30`` and tests 2 users x 1
 trial; the full run uses the 30 expert trials per activity and 5 users x 3 trials
 (``--expert-trials`` overrides the training size). Trials are simulated once and cached
@@ -191,7 +191,7 @@ def report(res: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small training and test sets")
-    ap.add_argument("--seed", type=int, default=4711, help="seed of the tested users")
+    ap.add_argument("--seed", type=int, default=8191, help="seed of the tested users")
     ap.add_argument("--max-components", type=int, default=None)
     ap.add_argument(
         "--expert-trials", type=int, default=None, help="expert trials per activity (training)"
