@@ -171,7 +171,9 @@ class WindowClassifier(StreamEstimator):
     -----
     Each decision equals ``classifier.predict`` / ``predict_proba`` on the same window (the
     window as one sequence). Work per decision is one forward pass over the window per class
-    model (adaptive: over every tried length) plus the emission rows of the new samples;
+    model (adaptive: over every tried length) plus the emission rows of the new samples
+    (memoryless class models, whose transition rows all equal their start probabilities:
+    no recursion, a sum over the window of per-sample mixture log-likelihoods);
     memory is the buffer of the last ``window`` (``max_window``) emission rows.
 
     Examples

@@ -290,3 +290,24 @@ def test_non_classifier_is_refused() -> None:
 def test_bad_arguments_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         WindowClassifier(FITTED["uniform"][0], **kwargs)
+
+
+def test_mixture_rows_of_memoryless_models_match_logsumexp_even_far_in_the_tails():
+    from scipy.special import logsumexp
+
+    from bayes_intent.online.window import _mixture_log_likelihood
+
+    rng = np.random.default_rng(3)
+    log_dens = rng.normal(scale=5.0, size=(40, 6))
+    log_dens[0] = [0.0, -900.0, -950.0, -2.0, -3.0, -4.0]  # one mixture lives in the tail
+    log_dens[1] = -np.inf  # no component can emit this row
+    log_dens[1, 3] = -5.0  # ... but one component, which mixture 0 never uses
+    weights = rng.dirichlet(np.ones(6), size=4)
+    weights[0] = [0.0, 0.7, 0.3, 0.0, 0.0, 0.0]
+    with np.errstate(divide="ignore"):
+        log_w = np.log(weights)
+    out = _mixture_log_likelihood(log_dens, log_w)
+    expected = logsumexp(log_dens[:, None, :] + log_w[None, :, :], axis=2)
+    np.testing.assert_allclose(out, expected, rtol=1e-12)
+    assert out[0, 0] == pytest.approx(-900.0 + np.log(0.7 + 0.3 * np.exp(-50.0)), rel=1e-12)
+    assert out[1, 0] == -np.inf and np.isfinite(out[1, 1:]).all()
