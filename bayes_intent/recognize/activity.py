@@ -570,7 +570,8 @@ class ActivityRecognizer(Estimator):
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
         meta = header["meta"]
         try:
-            rec = cls(**meta["params"])
+            # bundles written before `transitions` existed hold learned transitions
+            rec = cls(**{"transitions": "learned", **meta["params"]})
             mixture = GaussianMixture._from_bundle(
                 {"meta": meta["mixture"]}, arrays_under(arrays, "mixture.")
             )

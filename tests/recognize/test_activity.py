@@ -438,3 +438,19 @@ def test_transitions_error_names_the_choices():
     seqs, labs = _training(4, n_seq=2)
     with pytest.raises(ValueError, match="`transitions` must be one of 'learned', 'stationary'"):
         ActivityRecognizer(3, transitions="sticky").fit(seqs, labs)
+
+
+def test_bundles_without_a_transitions_setting_load_as_learned(fitted, tmp_path):
+    import json
+
+    from bayes_intent._json import json_digest
+
+    path = fitted.save(tmp_path / "old")
+    header = json.loads(path.read_text())
+    del header["meta"]["params"]["transitions"]  # as written before the setting existed
+    header["header_sha256"] = json_digest(header, "header_sha256")  # signed again
+    path.write_text(json.dumps(header))
+    loaded = bayes_intent.load(tmp_path / "old")
+    assert loaded.transitions == "learned"
+    x, _ = _sequence(["shake", "hold"], np.random.default_rng(9))
+    np.testing.assert_array_equal(loaded.predict(x), fitted.predict(x))
