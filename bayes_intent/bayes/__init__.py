@@ -4,7 +4,8 @@
 moves, in numba); `decompose_task` turns its posterior into a proposal for an HMM.
 `build_bayesian_hmm` makes a PyMC model whose hidden states are summed out by the HMM
 kernels (`HMMLogLikOp`); `sample_posterior` samples it from EM starts and
-`convergence_report` gates the result on R-hat, ESS, divergences and E-BFMI.
+`convergence_report` gates the result on R-hat, ESS, divergences and E-BFMI;
+`sample_unit_posteriors` samples one HMM per unit, each unit a job on an executor.
 `bayes_intent.bayes.predictive` runs the HMM kernels per posterior draw: log-likelihoods for
 PSIS-LOO/WAIC, posterior-predictive recognition, segmentation bands and replicated data.
 """
@@ -32,6 +33,7 @@ from bayes_intent.bayes.predictive import (
     segmentation_draws,
     waic,
 )
+from bayes_intent.bayes.units import sample_unit_posteriors
 
 __all__ = [
     "DPPrior",
@@ -57,6 +59,7 @@ __all__ = [
     "predictive_classify",
     "predictive_score",
     "sample_posterior",
+    "sample_unit_posteriors",
     "scan_loglik",
     "segmentation_draws",
     "waic",

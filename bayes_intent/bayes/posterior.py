@@ -35,6 +35,10 @@ _EPS = 1e-4
 # chain in the basin of a label-switched mode (states split by another feature) that the
 # ordering then traps: R-hat 1.5 in 2 of 20 ergodic coverage runs. j = 0.1 is about one
 # posterior standard deviation at modest data sizes: chains start apart, inside one basin.
+# Coordinates on the data's own scale (means, the first of ordered means) are jittered by j
+# times that feature's standard deviation (`_jitter_scales`): an absolute 0.1 is thousands of
+# standard deviations of a feature that varies by 1e-5 (a translation magnitude in metres
+# per frame), and a chain started there never reached the mode (R-hat 1.6 in the demo).
 _EM_JITTER = 0.1
 _DEFAULT_JITTER = 1.0  # init="default": PyMC's jitter around its default point
 _SAMPLERS = ("auto", "nutpie", "pymc")
@@ -129,13 +133,40 @@ def _interactive() -> bool:
     return bool(isatty and isatty())
 
 
+def _jitter_scales(
+    info: HMMModelInfo, base: dict[str, np.ndarray]
+) -> dict[str, np.ndarray | float]:
+    """Per unconstrained variable, the unit of its start jitter (see `_EM_JITTER`).
+
+    Means live on the data's scale, so they are jittered in units of each feature's standard
+    deviation; log standard deviations, log gaps of ordered means and the simplex coordinates
+    are scale free already (unit 1).
+    """
+    std = info.X.std(axis=0)
+    std = np.where(std > 0, std, 1.0)
+    scales: dict[str, np.ndarray | float] = dict.fromkeys(base, 1.0)
+    if "means" in base:
+        scales["means"] = std  # (..., n_features): the feature axis is last
+    f = info.ordered_feature
+    if f is not None:
+        if "means_rest" in base:
+            scales["means_rest"] = np.delete(std, f)
+        name = "means_ordered_ordered__"
+        if name in base:
+            unit = np.ones(base[name].shape)
+            unit[..., 0] = std[f]  # the first mean; the others are log gaps
+            scales[name] = unit
+    return scales
+
+
 def _start_fn(
     model: pm.Model, initvals: dict[str, np.ndarray] | None, jitter: float
 ) -> Callable[[Any], dict[str, np.ndarray]]:
-    """Seeded function -> one chain's unconstrained start: the EM (or default) point + U(-j, j).
+    """Seeded function -> one chain's unconstrained start: the EM (or default) point + jitter.
 
-    The unjittered point is computed once, so the function is cheap and thread safe (nutpie
-    asks for its chains' starts from several threads).
+    The jitter is U(-j, j) times each coordinate's unit (`_jitter_scales`). The unjittered
+    point is computed once, so the function is cheap and thread safe (nutpie asks for its
+    chains' starts from several threads).
     """
     from pymc.initial_point import make_initial_point_fn
 
@@ -143,10 +174,13 @@ def _start_fn(
         model=model, overrides=initvals, jitter_rvs=set(), return_transformed=True
     )
     base = {name: np.asarray(v, np.float64) for name, v in fn(0).items()}
+    scales = _jitter_scales(model_info(model), base)
 
     def start(seed: Any = None) -> dict[str, np.ndarray]:
         rng = np.random.default_rng(seed)
-        return {n: v + rng.uniform(-jitter, jitter, size=v.shape) for n, v in base.items()}
+        return {
+            n: v + scales[n] * rng.uniform(-jitter, jitter, size=v.shape) for n, v in base.items()
+        }
 
     return start
 
@@ -316,10 +350,10 @@ def sample_posterior(
         BLAS on a pip install).
     init : {"em", "default"}
         "em": the best of ``chains`` EM restarts of the NumPy core, jittered per chain by
-        U(-0.1, 0.1) in every unconstrained coordinate (advised: PyMC's U(-1, 1) can start
-        a chain in a label-switched mode that the mean ordering then traps, and jittered
-        defaults put left-right chains in wrong modes). "default": PyMC's default point
-        jittered by U(-1, 1).
+        U(-0.1, 0.1) in every unconstrained coordinate, means in units of their feature's
+        standard deviation (advised: PyMC's U(-1, 1) can start a chain in a label-switched
+        mode that the mean ordering then traps, and jittered defaults put left-right chains
+        in wrong modes). "default": PyMC's default point jittered by U(-1, 1).
     progressbar : bool, optional
         The sampler's own progress display; default on in a terminal or notebook, off
         otherwise (scripts, tests, logs).
@@ -352,7 +386,12 @@ def sample_posterior(
         cores = min(chains, os.cpu_count() or 1)
     cores = check_positive_int(cores, "cores")
     which = resolve_sampler(sampler)
-    root = np.random.SeedSequence(random_seed)
+    # a SeedSequence is used as given (a parent's child), anything else seeds a new one
+    root = (
+        random_seed
+        if isinstance(random_seed, np.random.SeedSequence)
+        else np.random.SeedSequence(random_seed)
+    )
     seeds = [int(s.generate_state(1)[0]) for s in root.spawn(chains + 1)]
     # one best-of-restarts EM point; a bounded jitter (`_EM_JITTER`) spreads the chains around it
     t0 = time.perf_counter()

@@ -222,6 +222,24 @@ def test_nutpie_reuses_its_compiled_model_for_new_data(tmp_path, monkeypatch):
     assert convergence_report(back)["divergences"] == convergence_report(idata)["divergences"]
 
 
+def test_chains_on_a_feature_of_tiny_scale_all_reach_the_mode():
+    # a feature that varies by 1e-5 (a translation magnitude in metres per frame): an absolute
+    # U(-0.1, 0.1) start jitter put a chain ~1e4 standard deviations away, where it stayed
+    # (log density -6e8 against +3e4 for the others, R-hat 1.6); in units of the feature's
+    # standard deviation every chain starts near the EM point and mixes
+    truth = GaussianHMM.from_params([1.0, 0.0, 0.0], TRANS, means=MEANS, covars=[[0.3, 0.3]] * 3)
+    seqs = [truth.sample(40, random_state=i)[0] * [1.0, 1e-5] for i in range(3)]
+    model = build_bayesian_hmm(seqs, 3, topology="left-right", priors="default")
+    idata = sample_posterior(model, draws=150, tune=150, chains=4, random_seed=4)
+    logp = idata["sample_stats"]["logp"].values.mean(axis=1)
+    assert np.ptp(logp) < 20, logp  # no chain stranded in a far, flat region
+    rep = convergence_report(idata, ess_min=50)
+    assert rep["rhat_max"] < 1.05, rep
+    # the tiny feature's state means are recovered on their own scale
+    got = idata.posterior["means"].values[..., 1].mean(axis=(0, 1))
+    np.testing.assert_allclose(got, MEANS[:, 1] * 1e-5, atol=0.4e-5)
+
+
 def _ergodic_model():
     truth = GaussianHMM.from_params(
         [0.6, 0.4], [[0.9, 0.1], [0.2, 0.8]], means=[[-1.0, 0.5], [1.5, -0.5]],
@@ -280,7 +298,14 @@ def test_chains_start_in_the_em_basin(monkeypatch, which):
             for x in flat
         ]
     assert len(starts) == 4 and set(starts[0]) == set(want)
-    dev = np.array([np.concatenate([np.ravel(st[n] - want[n]) for n in want]) for st in starts])
+    # means are jittered in units of their feature's standard deviation, the rest by U(-.1, .1)
+    std = model_info(model).X.std(axis=0)
+    unit = {n: np.ones(np.shape(want[n])) for n in want}
+    unit["means_ordered_ordered__"][0] = std[0]
+    unit["means_rest"] = np.broadcast_to(std[1:], np.shape(want["means_rest"]))
+    dev = np.array(
+        [np.concatenate([np.ravel((st[n] - want[n]) / unit[n]) for n in want]) for st in starts]
+    )
     assert np.abs(dev).max() <= 0.1
     # jittered, differently per chain: R-hat still compares dispersed starts
     assert np.abs(dev).max() > 0.05 and np.all(np.abs(dev[0] - dev[1:]) > 0)
