@@ -110,3 +110,24 @@ def test_command_line_recognize_on_a_scheduler(cluster, tmp_path):
         docs.append(json.loads(out.read_text()))
     assert docs[0] == docs[1]
     assert [r["label"] for r in docs[0]["recordings"]] == ys
+
+
+def test_unit_posteriors_on_dask_equal_the_sequential_ones(cluster):
+    from bayes_intent.bayes import sample_unit_posteriors
+
+    _, executor = cluster
+    rng = np.random.default_rng(3)
+    units = {
+        name: [np.r_[rng.normal(a, 0.5, (12, 1)), rng.normal(b, 0.5, (12, 1))] for _ in range(2)]
+        for name, (a, b) in {"reach": (0.0, 3.0), "insert": (2.0, -1.0)}.items()
+    }
+    kw = {
+        "build": {"topology": "left-right", "priors": "default"},
+        "sample": {"draws": 30, "tune": 30, "chains": 2, "cores": 1},
+        "random_seed": 5,
+    }
+    local = sample_unit_posteriors(units, 2, **kw)
+    remote = sample_unit_posteriors(units, 2, executor=executor, **kw)
+    assert list(remote) == ["reach", "insert"]
+    for u in units:
+        np.testing.assert_array_equal(remote[u].posterior["means"], local[u].posterior["means"])

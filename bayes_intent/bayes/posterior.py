@@ -20,6 +20,7 @@ from bayes_intent._validation import check_positive_int
 from bayes_intent.bayes import _arviz
 from bayes_intent.bayes.hmm_model import HMMModelInfo, model_info
 from bayes_intent.bayes.predictive import ModelData, attach_model_data
+from bayes_intent.exceptions import ConvergenceWarning
 
 __all__ = [
     "em_initvals",
@@ -74,12 +75,16 @@ def em_initvals(info: HMMModelInfo, seeds: list[int], n_iter: int = 50) -> dict[
     lengths = np.diff(info.bounds)
     # k-means restarts, plus a uniform segmentation for left-to-right tasks
     inits = ["kmeans"] * len(seeds) + (["uniform"] if info.topology.is_left_to_right else [])
-    fits = [
-        GaussianHMM(k, cov, topology=info.topology, n_iter=n_iter, init=how, random_state=s).fit(
-            info.X, lengths
-        )
-        for how, s in zip(inits, [*seeds, seeds[0]], strict=False)
-    ]
+    with warnings.catch_warnings():
+        # a start need not be converged EM: the sampler moves from it, and R-hat judges the
+        # chains; "raise n_iter" would name an option the caller of sample_posterior lacks
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        fits = [
+            GaussianHMM(
+                k, cov, topology=info.topology, n_iter=n_iter, init=how, random_state=s
+            ).fit(info.X, lengths)
+            for how, s in zip(inits, [*seeds, seeds[0]], strict=False)
+        ]
     est = max(fits, key=lambda e: e.score(info.X, lengths))
     start, trans, means, covars = est.startprob_, est.transmat_, est.means_, est.covars_
     if info.ordered_feature is not None and info.emission == "gaussian":
