@@ -28,18 +28,19 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import time
 import warnings
 from collections.abc import Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from bayes_intent.reports.page import Stage, label_strip, new_figure, png_base64, render_page
 
 __all__ = ["FULL", "QUICK", "DemoSizes", "run_demo"]
 
@@ -103,7 +104,7 @@ PUBLISHED = {
 }
 
 
-# ---------------------------------------------------------------------- progress and figures
+# ---------------------------------------------------------------------- progress
 class _Progress:
     """One line per stage (rich), timed; silent with ``show=False``."""
 
@@ -127,52 +128,6 @@ class _Progress:
 
     def say(self, text: str) -> None:
         self.console.print(f"    {text}")
-
-
-def _png(fig: Any) -> str:
-    """A matplotlib figure as base64 PNG (and closed)."""
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _figure(*shape: int, size: tuple[float, float] = (8.0, 3.2)) -> tuple[Any, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(*shape, figsize=size, squeeze=False)
-
-
-def _label_strip(ax: Any, labels: Any, rate: float, names: list[str]) -> None:
-    """Frame labels as a coloured strip over time."""
-    codes = np.array([names.index(str(v)) if str(v) in names else -1 for v in labels])
-    ax.imshow(
-        np.ma.masked_less(codes, 0)[None, :],
-        aspect="auto",
-        cmap="tab10",
-        vmin=0,
-        vmax=9,
-        extent=(0, len(codes) / rate, 0, 1),
-        interpolation="nearest",
-    )
-    ax.set_yticks([])
-
-
-@dataclass
-class _Stage:
-    """What one stage hands to the page: figures (JSON), images, tables and notes."""
-
-    title: str
-    figures: dict[str, Any] = field(default_factory=dict)
-    images: dict[str, str] = field(default_factory=dict)
-    tables: list[tuple[str, list[str], list[list[str]]]] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    links: dict[str, str] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------- 1. simulate
@@ -210,7 +165,7 @@ def train_task_language(peg: list[Any], seed: int, executor: Executor | None) ->
     return recognizer.fit([force_translation(r) for r in train], [r.labels for r in train])
 
 
-def evaluate_task_language(peg: list[Any], seed: int, executor: Executor | None) -> _Stage:
+def evaluate_task_language(peg: list[Any], seed: int, executor: Executor | None) -> Stage:
     """Leave one user out: train on the other users, recognize the held-out one's trials."""
     from bayes_intent.evaluation import (
         cross_validate,
@@ -269,7 +224,7 @@ def evaluate_task_language(peg: list[Any], seed: int, executor: Executor | None)
             "",
         ]
     )
-    stage = _Stage("Task language, leave one user out")
+    stage = Stage("Task language, leave one user out")
     stage.figures = {"folds": per_fold, "mean": mean, "pooled_sample_accuracy": pooled}
     stage.tables.append(
         (
@@ -286,18 +241,28 @@ def evaluate_task_language(peg: list[Any], seed: int, executor: Executor | None)
 
 
 # ---------------------------------------------------------------------- 4-5. Bayesian layer
-def _unit_rows(peg: list[Any], unit: str, stride: int) -> list[np.ndarray]:
-    """Every ``stride``-th force/translation row of every run of frames labelled ``unit``."""
+def _unit_rows(
+    peg: list[Any], unit: str, stride: int, columns: slice = slice(None)
+) -> list[np.ndarray]:
+    """Every ``stride``-th force/translation row (``columns`` of it) of every ``unit`` run."""
     from bayes_intent.features import force_translation
 
     out = []
     for rec in peg:
-        x = force_translation(rec)
+        x = force_translation(rec)[:, columns]
         out += [x[a:b:stride] for lab, a, b in rec.segments() if lab == unit and b - a > stride]
     return out
 
 
-def decompose(peg: list[Any], sizes: DemoSizes, seed: int) -> tuple[Any, _Stage]:
+# The posterior models force and torque only. The seventh feature, the translation magnitude,
+# is exactly zero up to rounding (1e-9 m) while the peg rests at the end of INSERT; EM keeps
+# a variance floor, the Bayesian model has none, so that state's standard deviation slides
+# toward the rounding noise, chains drift along it and never agree (R-hat 1.44, E-BFMI 0.11
+# at the full sizes). Without it the same sampler passes every gate.
+_POSTERIOR_COLUMNS = slice(0, 6)
+
+
+def decompose(peg: list[Any], sizes: DemoSizes, seed: int) -> tuple[Any, Stage]:
     """How many states does the POSITION unit need? The Dirichlet process proposes."""
     from bayes_intent.bayes import decompose_task
 
@@ -310,7 +275,7 @@ def decompose(peg: list[Any], sizes: DemoSizes, seed: int) -> tuple[Any, _Stage]
         tune=sizes.dp_draws // 2,
         chains=2,
     )
-    stage = _Stage("Dirichlet-process decomposition of the POSITION unit")
+    stage = Stage("Dirichlet-process decomposition of the POSITION unit")
     pmf = dec.n_states_pmf
     stage.figures = {
         "unit": "POSITION",
@@ -318,14 +283,14 @@ def decompose(peg: list[Any], sizes: DemoSizes, seed: int) -> tuple[Any, _Stage]
         "n_states": int(dec.n_states),
         "n_states_pmf": [float(p) for p in pmf],
     }
-    fig, ax = _figure(1, 1, size=(5.0, 2.6))
+    fig, ax = new_figure(1, 1, size=(5.0, 2.6))
     ax[0, 0].bar(np.arange(len(pmf)), pmf, color="tab:blue")
     ax[0, 0].set(
         xlabel="occupied components",
         ylabel="posterior probability",
         title=f"proposed: {dec.n_states} states",
     )
-    stage.images["number of states"] = _png(fig)
+    stage.images["number of states"] = png_base64(fig)
     stage.notes.append(
         f"{stage.figures['n_rows']} feature rows of the POSITION runs; the proposal is a "
         f"{dec.n_states}-state GaussianHMM (saved as models/position_dp_hmm.json)."
@@ -333,12 +298,13 @@ def decompose(peg: list[Any], sizes: DemoSizes, seed: int) -> tuple[Any, _Stage]
     return dec, stage
 
 
-def posterior(peg: list[Any], sizes: DemoSizes, seed: int, out: Path) -> _Stage:
-    """The posterior of a 2-state INSERT unit, its diagnostics and the report's verdicts."""
+def posterior(peg: list[Any], sizes: DemoSizes, seed: int, out: Path) -> Stage:
+    """The posterior of a 2-state INSERT unit (force and torque), diagnostics and verdicts."""
     from bayes_intent import bayes
+    from bayes_intent.features import FORCE_TRANSLATION_NAMES
     from bayes_intent.reports import posterior_report, save_posterior
 
-    seqs = _unit_rows(peg, "INSERT", sizes.stride)
+    seqs = _unit_rows(peg, "INSERT", sizes.stride, _POSTERIOR_COLUMNS)
     model = bayes.build_bayesian_hmm(seqs, 2, topology="left-right", priors="default")
     idata = bayes.sample_posterior(
         model,
@@ -352,9 +318,10 @@ def posterior(peg: list[Any], sizes: DemoSizes, seed: int, out: Path) -> _Stage:
     folder.mkdir(parents=True, exist_ok=True)
     save_posterior(idata, folder / "insert.nc")
     report = posterior_report(idata, folder / "report.html", title="INSERT unit, 2 states")
-    stage = _Stage("Bayesian posterior of the INSERT unit")
+    stage = Stage("Bayesian posterior of the INSERT unit")
     stage.figures = {
         "n_rows": int(sum(len(s) for s in seqs)),
+        "features": list(FORCE_TRANSLATION_NAMES[_POSTERIOR_COLUMNS]),
         "sampler": str(idata.posterior.attrs.get("sampler", "")),
         "passed": bool(report.passed),
         "reasons": list(report.reasons),
@@ -367,6 +334,12 @@ def posterior(peg: list[Any], sizes: DemoSizes, seed: int, out: Path) -> _Stage:
         + ("" if report.passed else " — " + "; ".join(html.escape(r) for r in report.reasons))
     )
     stage.notes += [html.escape(n) for n in report.notes]
+    stage.notes.append(
+        "Features: force and torque (6). The translation magnitude is left out here: it is "
+        "zero up to rounding while the peg rests, and with no variance floor in the Bayesian "
+        "model that state's standard deviation has no lower bound the data can fix, so chains "
+        "do not agree on it (R-hat 1.44 at these sizes with it)."
+    )
     for name, png in report.figures.items():
         if name in ("trace", "segmentation", "rank"):
             stage.images[f"report: {name}"] = base64.b64encode(Path(png).read_bytes()).decode()
@@ -393,7 +366,7 @@ def _plain(value: Any) -> Any:
 
 
 # ---------------------------------------------------------------------- 6. online replay
-def replay_task(task: Any, peg: list[Any]) -> _Stage:
+def replay_task(task: Any, peg: list[Any]) -> Stage:
     """A held-out trial streamed in 0.1 s chunks: each segment is reported once it is final."""
     from bayes_intent.features import force_translation
     from bayes_intent.online import OnlineDecoder
@@ -409,7 +382,7 @@ def replay_task(task: Any, peg: list[Any]) -> _Stage:
     frames = np.concatenate([[s.label] * (s.end - s.start) for _, s in live])
     accuracy = float(np.mean(frames == np.asarray(rec.labels).astype(str)))
     latency = [(now - s.end) / rec.rate for now, s in live]
-    stage = _Stage("Online replay: live segmentation of a held-out peg-in-hole trial")
+    stage = Stage("Online replay: live segmentation of a held-out peg-in-hole trial")
     stage.figures = {
         "recording": f"user {rec.meta['user']} trial {rec.meta['trial']}",
         "sample_accuracy": 100 * accuracy,
@@ -425,17 +398,17 @@ def replay_task(task: Any, peg: list[Any]) -> _Stage:
         "median_latency_s": float(np.median(latency)),
     }
     names = list(dict.fromkeys(str(v) for v in rec.labels))
-    fig, ax = _figure(3, 1, size=(8.0, 3.6))
+    fig, ax = new_figure(3, 1, size=(8.0, 3.6))
     ax[0, 0].plot(np.arange(len(x)) / rec.rate, x, lw=0.7)
     ax[0, 0].set(ylabel="features", xticks=[])
-    _label_strip(ax[1, 0], rec.labels, rec.rate, names)
+    label_strip(ax[1, 0], rec.labels, rec.rate, names)
     ax[1, 0].set_ylabel("truth", rotation=0, ha="right")
-    _label_strip(ax[2, 0], frames, rec.rate, names)
+    label_strip(ax[2, 0], frames, rec.rate, names)
     ax[2, 0].set_ylabel("live", rotation=0, ha="right")
     ax[2, 0].set_xlabel("time (s)")
     for now, _ in live:
         ax[2, 0].axvline(now / rec.rate, color="k", lw=0.5, alpha=0.4)
-    stage.images["live segmentation (lines: when each segment became final)"] = _png(fig)
+    stage.images["live segmentation (lines: when each segment became final)"] = png_base64(fig)
     stage.tables.append(
         (
             "Segments as they were committed",
@@ -458,7 +431,7 @@ def replay_task(task: Any, peg: list[Any]) -> _Stage:
     return stage
 
 
-def replay_activity(targeting: list[Any], seed: int) -> tuple[Any, _Stage]:
+def replay_activity(targeting: list[Any], seed: int) -> tuple[Any, Stage]:
     """The activity recognizer trained on the other users, its causal decisions on one trial."""
     from bayes_intent.evaluation import confusion_matrix, sample_accuracy
     from bayes_intent.features import position_force
@@ -477,7 +450,7 @@ def replay_activity(targeting: list[Any], seed: int) -> tuple[Any, _Stage]:
         for k, d in enumerate(decisions)
         if k == 0 or d.label != decisions[k - 1].label
     ]
-    stage = _Stage("Online replay: the activity recognizer on a held-out targeting trial")
+    stage = Stage("Online replay: the activity recognizer on a held-out targeting trial")
     stage.figures = {
         "components": int(recognizer.n_components_),
         "sample_accuracy": float(accuracy),
@@ -487,14 +460,14 @@ def replay_activity(targeting: list[Any], seed: int) -> tuple[Any, _Stage]:
             for i, lab, c in changes
         ],
     }
-    fig, ax = _figure(2, 1, size=(8.0, 1.8))
+    fig, ax = new_figure(2, 1, size=(8.0, 1.8))
     order = [str(n) for n in names]
-    _label_strip(ax[0, 0], rec.labels, rec.rate, order)
+    label_strip(ax[0, 0], rec.labels, rec.rate, order)
     ax[0, 0].set_ylabel("truth", rotation=0, ha="right")
-    _label_strip(ax[1, 0], frames, rec.rate, order)
+    label_strip(ax[1, 0], frames, rec.rate, order)
     ax[1, 0].set_ylabel("decided", rotation=0, ha="right")
     ax[1, 0].set_xlabel("time (s)")
-    stage.images["activities (" + ", ".join(order) + " in the colours' order)"] = _png(fig)
+    stage.images["activities (" + ", ".join(order) + " in the colours' order)"] = png_base64(fig)
     rows = [[order[i], *(str(int(c)) for c in counts[i])] for i in range(len(order))]
     stage.tables.append(("Confusion (frames; rows: truth)", ["truth \\ decided", *order], rows))
     stage.notes.append(
@@ -512,7 +485,7 @@ def _reach(rec: Any) -> tuple[np.ndarray, tuple[float, str]]:
     return x - x[0], (float(rec.meta["grasp_time"] - rec.time[0]), str(rec.meta["target"]))
 
 
-def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
+def replay_alarm(teleop: list[Any], seed: int) -> Stage:
     """Early prediction of the rail a tele-operator reaches for, and its alarms."""
     from bayes_intent.hmm import GaussianHMM
     from bayes_intent.online import EarlyPredictor
@@ -531,7 +504,7 @@ def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
     x, (grasp, target) = test[0]
     predictor.reset()
     step = predictor.update(x)
-    stage = _Stage("Online replay: the tele-operation alarm")
+    stage = Stage("Online replay: the tele-operation alarm")
     stage.figures = {
         "n_train": len(train),
         "n_test": len(test),
@@ -542,7 +515,7 @@ def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
             "alarms": [{"time_s": a.time, "target": str(a.target)} for a in step.alarms],
         },
     }
-    fig, ax = _figure(1, 1, size=(6.5, 2.6))
+    fig, ax = new_figure(1, 1, size=(6.5, 2.6))
     t = np.arange(len(x)) / rate
     for j, name in enumerate(predictor.targets):
         ax[0, 0].plot(t, step.confidence[:, j], label=f"{name} rail")
@@ -555,7 +528,7 @@ def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
         title=f"reach for the {target} rail (black: grasp, red: alarm)",
     )
     ax[0, 0].legend(loc="lower right")
-    stage.images["alarm on a held-out reach"] = _png(fig)
+    stage.images["alarm on a held-out reach"] = png_base64(fig)
     s = stats
     lead = "–" if s.mean_lead is None else f"{s.mean_lead:.2f} s"
     stage.tables.append(
@@ -572,7 +545,7 @@ def replay_alarm(teleop: list[Any], seed: int) -> _Stage:
 
 
 # ---------------------------------------------------------------------- 7. affordances
-def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
+def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, Stage]:
     """Learn the network from the scenes of all but the last person; anticipate on theirs."""
     from bayes_intent.affordance import (
         DEFAULT_STATES,
@@ -615,7 +588,7 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
         curves.append((i, out))
     i, out = curves[0]
     row, rec = table.iloc[i], recs[i]
-    stage = _Stage("Affordances: anticipating a gesture's effect")
+    stage = Stage("Affordances: anticipating a gesture's effect")
     stage.figures = {
         "n_train": len(train),
         "n_test": len(test),
@@ -627,7 +600,7 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
             **{f: str(row[f]) for f in features},
         },
     }
-    fig, ax = _figure(2, 1, size=(8.0, 4.2))
+    fig, ax = new_figure(2, 1, size=(8.0, 4.2))
     t = np.arange(out.effect.shape[0]) / rec.rate
     for name in out.action.coords[out.action.dims[1]].values:
         ax[0, 0].plot(t, out.action.sel({out.action.dims[1]: name}), label=str(name))
@@ -646,70 +619,13 @@ def anticipate(affordances: Any, seed: int) -> tuple[Any, Any, _Stage]:
         f"effect {row['Effect']} (grey: the gesture)"
     )
     ax[0, 0].set_title(title)
-    stage.images["anticipation while the gesture unfolds"] = _png(fig)
+    stage.images["anticipation while the gesture unfolds"] = png_base64(fig)
     stage.notes.append(
         f"Network learned from {len(train)} scenes; on the held-out person's {len(test)} "
         f"trials the effect most probable at the last frame is right in "
         f"{100 * np.mean(hits):.0f} %."
     )
     return network, gestures, stage
-
-
-# ---------------------------------------------------------------------- the page
-_CSS = """body{font-family:system-ui,sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem;
-color:#222}h1{font-size:1.6rem}h2{font-size:1.2rem;border-bottom:1px solid #ccc;margin-top:2rem}
-table{border-collapse:collapse;margin:.5rem 0;font-size:.9rem}td,th{border:1px solid #ccc;
-padding:.2rem .5rem;text-align:right}td:first-child,th:first-child{text-align:left}
-figure{margin:.5rem 0}img{max-width:100%}figcaption{font-size:.85rem;color:#555}"""
-
-
-def _page(stages: list[_Stage], summary: dict[str, Any]) -> str:
-    """The self-contained index page."""
-    e = html.escape
-    parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en">',
-        "<head>",
-        '<meta charset="utf-8">',
-        "<title>bayes_intent demo</title>",
-        f"<style>{_CSS}</style>",
-        "</head>",
-        "<body>",
-        "<h1>bayes_intent demo: the whole package on simulated data</h1>",
-        f"<p>{e(summary['description'])}</p>",
-        "<ul>"
-        + "".join(f"<li>{e(k)}: {v:.1f} s</li>" for k, v in summary["seconds"].items())
-        + "</ul>",
-        '<p>Files: <a href="results.json">results.json</a> (every figure), '
-        + ", ".join(f'<a href="{e(p)}">{e(p)}</a>' for p in summary["models"])
-        + " (the saved models).</p>",
-    ]
-    for st in stages:
-        parts.append(f"<h2>{e(st.title)}</h2>")
-        parts += [f"<p>{n}</p>" for n in st.notes]  # notes are escaped where they are made
-        for caption, head, rows in st.tables:
-            parts.append(
-                f"<table><caption>{e(caption)}</caption><thead><tr>"
-                + "".join(f"<th>{e(h)}</th>" for h in head)
-                + "</tr></thead><tbody>"
-            )
-            parts += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in rows]
-            parts.append("</tbody></table>")
-        for caption, png in st.images.items():
-            parts.append(
-                f'<figure><img alt="{e(caption)}" src="data:image/png;base64,{png}">'
-                f"<figcaption>{e(caption)}</figcaption></figure>"
-            )
-        if st.links:
-            parts.append(
-                "<p>"
-                + " · ".join(
-                    f'<a href="{e(href)}">{e(text)}</a>' for text, href in st.links.items()
-                )
-                + "</p>"
-            )
-    parts += ["</body>", "</html>", ""]
-    return "\n".join(parts)
 
 
 def _save_models(out: Path, models: dict[str, Any]) -> list[str]:
@@ -842,7 +758,7 @@ def run_demo(
     }
     results = _plain(results)  # plain JSON values: what the file holds is what is returned
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    (out / "index.html").write_text(_page(stages, summary), encoding="utf-8")
+    (out / "index.html").write_text(render_page(stages, summary), encoding="utf-8")
     p.console.rule("[bold]done")
     p.console.print(f"total {sum(p.seconds.values()):.0f} s; wrote")
     for name in ["index.html", "results.json", "posterior/report.html", *models]:
