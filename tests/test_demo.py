@@ -11,6 +11,7 @@ import pytest
 
 import bayes_intent
 from bayes_intent.demo import DemoSizes, run_demo
+from tests._browser import BROWSERS, check_page, find_browser
 
 # Small enough for the test suite, large enough for every stage to have data: two users (one
 # held out) everywhere, a few reaches per rail, a handful of draws.
@@ -135,3 +136,58 @@ def test_saved_models_load_back(demo):
 
     idata = load_posterior(out / "posterior" / "insert.nc")
     assert idata.posterior.sizes["chain"] == TINY.chains
+
+
+# ---------------------------------------------------------------------- in a real browser
+_BROWSER = find_browser()
+needs_browser = pytest.mark.skipif(
+    _BROWSER is None,
+    reason="no Chromium on the PATH (tried " + ", ".join(BROWSERS) + "): install it with the "
+    "system's package manager (e.g. apt-get install chromium) to run the browser test",
+)
+
+
+def _assert_renders(found: dict, page: str) -> None:
+    assert found["n_images"] > 0, page
+    assert not found["broken_images"], (page, found["broken_images"])
+    assert all(w > 0 for w in found["image_widths"]), (page, found["image_widths"])
+    bad = [href for href, ok in found["links"].items() if ok is False]
+    assert not bad, (page, bad)
+    assert not found["errors"], (page, found["errors"])
+    assert not found["bad_words"], (page, found["bad_words"])
+
+
+@needs_browser
+@pytest.mark.parametrize("page", ["index.html", "posterior/report.html"])
+def test_pages_render_in_a_browser(demo, page, tmp_path):
+    out, _ = demo
+    found = check_page(out / page, tmp_path / "profile", _BROWSER)
+    _assert_renders(found, page)
+    if page == "index.html":  # the per-part reports the page links to are reachable
+        assert found["links"]["posterior/report.html"] is True
+        assert sum(ok is True for ok in found["links"].values()) >= 2
+
+
+@needs_browser
+def test_browser_check_sees_what_is_broken(tmp_path):
+    """The checks can fail: a page with each fault is reported with each fault."""
+    good = base64.b64encode((Path(bayes_intent.__file__).parent / "_io.py").read_bytes())
+    (tmp_path / "there.txt").write_text("here\n")
+    (tmp_path / "page.html").write_text(
+        "<!DOCTYPE html><html><head><title>t</title></head><body>"
+        f'<img alt="not a png" src="data:image/png;base64,{good[:40].decode()}">'
+        '<img alt="missing file" src="missing.png">'
+        '<a href="there.txt">ok</a> <a href="gone.html">gone</a> <a href="#nowhere">x</a>'
+        "<p>accuracy NaN %, value undefined</p>"
+        "<script>console.error('boom'); undefinedFunction();</script>"
+        "</body></html>"
+    )
+    found = check_page(tmp_path / "page.html", tmp_path / "profile", _BROWSER)
+    assert sorted(found["broken_images"]) == ["missing file", "not a png"]
+    assert found["links"] == {"there.txt": True, "gone.html": False, "#nowhere": False}
+    assert any("boom" in e for e in found["errors"])
+    assert any("undefinedFunction" in e for e in found["errors"])
+    assert any("missing.png" in e for e in found["errors"])
+    assert found["bad_words"] == ["NaN", "undefined"]
+    with pytest.raises(AssertionError):
+        _assert_renders(found, "page.html")
