@@ -655,7 +655,14 @@ def check_scale(
     ValueError: `X` has magnitude 2e+200 (largest |value|), beyond the 1e+150 ...
     """
     low, high = limits
-    magnitude = float(np.max(np.abs(X))) if X.size else 0.0
+    if X.size == 0:
+        return
+    # per-feature extremes and means over a transposed copy: NumPy reduces the long
+    # contiguous rows of X.T several times faster than the narrow columns of X, and the
+    # largest |x - mean| of a feature is max(max - mean, mean - min)
+    columns = np.ascontiguousarray(np.atleast_2d(X.T))
+    lo, hi = columns.min(axis=1), columns.max(axis=1)
+    magnitude = max(float(-lo.min()), float(hi.max()))
     if magnitude > high:
         raise ValueError(
             f"`{name}` has magnitude {magnitude:.3g} (largest |value|), beyond the {high:.0e} "
@@ -663,7 +670,8 @@ def check_scale(
             f"by 1e{int(np.floor(np.log10(magnitude)))} or standardize each feature with "
             "(X - X.mean(0)) / X.std(0)"
         )
-    spread = np.max(np.abs(X - X.mean(axis=0)), axis=0) if X.size else np.zeros(0)
+    mean = columns.mean(axis=1)
+    spread = np.maximum(hi - mean, mean - lo)
     tiny = np.flatnonzero((spread > 0) & (spread < low))
     if tiny.size:
         j = int(tiny[np.argmin(spread[tiny])])

@@ -111,6 +111,21 @@ def test_scale_names_an_underflowing_feature():
         check_scale(X)
 
 
+def test_scale_reports_the_spread_of_the_direct_definition():
+    # the check reads per-feature extremes; the spread it names must be the largest
+    # |x - mean| computed elementwise, for C, Fortran and strided inputs alike
+    rng = np.random.default_rng(3)
+    base = rng.normal(size=(40, 4)) * np.array([1.0, 1e-3, 5.0, 2.0]) + np.array([7, -2, 0, 1e3])
+    X = base.copy()
+    X[:, 2] *= 1e-155  # a spread below the limit
+    direct = np.max(np.abs(X - X.mean(axis=0)), axis=0)
+    for arr in (X, np.asfortranarray(X), np.repeat(X, 2, axis=1)[:, ::2]):
+        with pytest.raises(ValueError, match=rf"feature 2 varies by only {direct[2]:.3g} "):
+            check_scale(arr)
+    check_scale(base)  # every spread in range
+    check_scale(base[:, 0])  # one feature given as a 1-D array
+
+
 # --- check_sequences: list input, lengths ---------------------------------------------------
 
 
