@@ -352,11 +352,15 @@ class EMTraining:
         self, start_counts: np.ndarray, trans_counts: np.ndarray, topo: Topology
     ) -> None:
         start = np.where(topo.start_mask, start_counts, 0.0)
-        if start.sum() > 0:
-            self.startprob_ = start / start.sum()
+        total = start.sum()
+        if total > 0:
+            self.startprob_ = start / total
         counts = np.where(topo.trans_mask, trans_counts, 0.0)
         row_sums = counts.sum(axis=1, keepdims=True)
         visited = row_sums[:, 0] > 0
+        if visited.all():  # the usual case: every state was left, no row to keep
+            self.transmat_ = counts / row_sums
+            return
         # A state never left keeps its previous row rather than becoming 0/0.
         self.transmat_ = np.where(
             visited[:, None], counts / np.where(row_sums > 0, row_sums, 1.0), self.transmat_

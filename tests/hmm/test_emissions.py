@@ -402,6 +402,29 @@ def test_gaussian_empty_state_keeps_parameters_and_is_noted():
     assert not np.array_equal(em.means[0], before.means[0])
 
 
+@pytest.mark.parametrize("ct", ["diag", "full"])
+def test_gaussian_m_step_paths_agree_on_the_states_they_update(ct):
+    # m_step updates all states at once when every state is weighted and finite, and
+    # state by state otherwise: the states both update get the same values, bit for bit
+    rng = np.random.default_rng(SEED)
+    em = make_gaussian(rng, k=3, d=2, ct=ct, var_floor=0.05)
+    X = rng.normal(size=(200, 2)) * np.array([1.0, 0.05])  # feature 1 meets the floor
+    gamma = rng.dirichlet(np.ones(3), size=200)
+    stats = em.new_stats()
+    em.accumulate(stats, X, gamma)
+    whole, masked = em.copy(), em.copy()
+    notes_whole = whole.m_step({name: v.copy() for name, v in stats.items()})
+    stats["w"][2] = 0.0  # state 2 now empty: the state-by-state path
+    notes_masked = masked.m_step(stats)
+    np.testing.assert_array_equal(whole.means[:2], masked.means[:2])
+    np.testing.assert_array_equal(whole.covars[:2], masked.covars[:2])
+    np.testing.assert_array_equal(masked.means[2], em.means[2])
+    assert any("variance floor" in n for n in notes_whole)
+    assert [n for n in notes_masked if "variance floor" in n] == [
+        n.replace(", 2]", "]") for n in notes_whole
+    ]
+
+
 def test_gaussian_non_finite_statistics_keep_parameters():
     rng = np.random.default_rng(SEED)
     em = make_gaussian(rng, k=2, d=2)

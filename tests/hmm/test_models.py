@@ -320,3 +320,21 @@ def test_em_with_reused_buffers_matches_the_reference_implementation():
     parts = fast.set_params(block_rows=250).predict_proba(X, lengths)
     np.testing.assert_allclose(whole, parts, rtol=1e-12, atol=1e-14)
     _assert_rel(whole, ref.predict_proba(X, lengths), rtol=1e-9)
+
+
+def test_transition_m_step_keeps_rows_of_states_never_left():
+    # the M-step divides every row at once when every state was left, and keeps the
+    # previous row of a state that was not: both give the normalized counts elsewhere
+    rng = np.random.default_rng(SEED)
+    start, trans = _random_chain(rng, 3)
+    model = GaussianHMM.from_params(start, trans, np.zeros((3, 1)), np.ones((3, 1)))
+    counts = rng.uniform(1.0, 5.0, size=(3, 3))
+    start_counts = np.array([2.0, 1.0, 0.0])
+    model._m_step_chain(start_counts, counts, model.topology_)
+    np.testing.assert_array_equal(model.transmat_, counts / counts.sum(axis=1, keepdims=True))
+    np.testing.assert_array_equal(model.startprob_, start_counts / 3.0)
+    before = model.transmat_.copy()
+    counts[1] = 0.0
+    model._m_step_chain(start_counts, counts, model.topology_)
+    np.testing.assert_array_equal(model.transmat_[1], before[1])
+    np.testing.assert_array_equal(model.transmat_[[0, 2]], before[[0, 2]])

@@ -151,6 +151,20 @@ class GaussianEmission(DeclaredFiles, Emission):
         w = stats["w"]
         means, covars = g.estimate(w, stats["s1"], stats["s2"], self._shift(), self.covariance_type)
         empty = w < empty_threshold(w.sum())
+        # the usual case, every state weighted and finite (a finite sum proves its terms
+        # finite), without the per-state masks below; the same values either way
+        if not empty.any() and np.isfinite(means.sum() + covars.sum()):
+            floored_cov, floored = g.floor_covariances(
+                covars, self.variance_floor_, self.covariance_type
+            )
+            self.means[...] = means
+            self.covars[...] = floored_cov
+            if not floored.any():
+                return []
+            return [
+                f"covariances of state(s) {format_indices(np.flatnonzero(floored))} were "
+                "raised to the variance floor"
+            ]
         finite = np.isfinite(means).all(axis=1) & np.isfinite(covars).reshape(len(w), -1).all(1)
         broken = ~empty & ~finite
         ok = ~empty & finite
