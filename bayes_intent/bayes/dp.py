@@ -255,36 +255,59 @@ def _draw_alpha(alpha: float, k: int, n: int, prior: GammaPrior, rng: np.random.
     return float(rng.gamma(shape, 1.0 / rate))
 
 
-def _component_draw(
-    prior: DPPrior, n: float, sx: np.ndarray, sxx: np.ndarray, rng: np.random.Generator
+def _component_draws(
+    prior: DPPrior, n: np.ndarray, sx: np.ndarray, sxx: np.ndarray, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Draw (mean, covariance) of one component from its conditional posterior (centred)."""
-    d = sx.shape[0]
+    """Draw (mean, covariance) of every slot from its conditional posterior (centred).
+
+    Parameters
+    ----------
+    prior : DPPrior
+    n : ndarray of shape (n_slots,)
+        Rows per slot (0 draws from the base measure).
+    sx, sxx : ndarray of shape (n_slots, n_features), (n_slots, n_features, n_features)
+        Sums of the centred rows and of their outer products.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    means : ndarray of shape (n_slots, n_features)
+    covs : ndarray of shape (n_slots, n_features, n_features)
+    """
+    # one batched call per step: drawing slot by slot cost three times the Gibbs sweeps
+    k, d = sx.shape
     if prior.obs_cov is not None:
         lam0, lam = np.linalg.inv(prior.base_cov), np.linalg.inv(prior.obs_cov)
-        cov = np.linalg.inv(lam0 + n * lam)
-        mean = cov @ (lam @ sx)
-        mu = mean + np.linalg.cholesky(cov) @ rng.standard_normal(d)
-        return mu, prior.obs_cov
+        cov = np.linalg.inv(lam0[None] + n[:, None, None] * lam[None])
+        mean = np.einsum("kij,kj->ki", cov, sx @ lam.T)
+        z = rng.standard_normal((k, d))
+        mu = mean + np.einsum("kij,kj->ki", np.linalg.cholesky(cov), z)
+        return mu, np.broadcast_to(prior.obs_cov, (k, d, d))
     kn = prior.kappa0 + n
-    mn = sx / kn
+    mn = sx / kn[:, None]
     if prior.family == NIW:
-        psin = prior.psi0 + sxx - np.outer(sx, sx) / kn
+        psin = prior.psi0[None] + sxx - sx[:, :, None] * sx[:, None, :] / kn[:, None, None]
         nun = prior.nu0 + n
         # Bartlett: Sigma^-1 = L A A^T L^T with L L^T = psin^-1
         lchol = np.linalg.cholesky(np.linalg.inv(psin))
-        a = np.tril(rng.standard_normal((d, d)), -1)
-        a[np.diag_indices(d)] = np.sqrt(rng.chisquare(nun - np.arange(d)))
+        a = np.tril(rng.standard_normal((k, d, d)), -1)
+        a[:, np.arange(d), np.arange(d)] = np.sqrt(
+            rng.chisquare(nun[:, None] - np.arange(d)[None, :])
+        )
         la = lchol @ a
-        sigma = np.linalg.inv(la @ la.T)
-        sigma = 0.5 * (sigma + sigma.T)
-        mu = mn + np.linalg.cholesky(sigma / kn) @ rng.standard_normal(d)
-        return mu, sigma
+        sigma = np.linalg.inv(la @ np.swapaxes(la, 1, 2))
+        sigma = 0.5 * (sigma + np.swapaxes(sigma, 1, 2))
+        z = rng.standard_normal((k, d))
+        chol = np.linalg.cholesky(sigma / kn[:, None, None])
+        return mn + np.einsum("kij,kj->ki", chol, z), sigma
     an = prior.a0 + 0.5 * n
-    bn = prior.b0 + 0.5 * (np.diag(sxx) - sx * sx / kn)
-    var = bn / rng.gamma(an, size=d)
-    mu = mn + np.sqrt(var / kn) * rng.standard_normal(d)
-    return mu, np.diag(var)
+    diag = np.diagonal(sxx, axis1=1, axis2=2)
+    bn = prior.b0[None] + 0.5 * (diag - sx * sx / kn[:, None])
+    var = bn / rng.gamma(an[:, None], size=(k, d))
+    mu = mn + np.sqrt(var / kn[:, None]) * rng.standard_normal((k, d))
+    covs = np.zeros((k, d, d))
+    covs[:, np.arange(d), np.arange(d)] = var
+    return mu, covs
 
 
 def _run_chain(
@@ -364,10 +387,9 @@ def _run_chain(
             weights = np.concatenate((shares[:-1], rest * sticks))
         else:
             weights = rng.dirichlet(occ.astype(float))
-        for j, slot in enumerate(order):
-            mu, cov = _component_draw(prior, float(sizes[slot]), sx[slot], sxx[slot], rng)
-            out["means"][s, j] = mu + prior.base_mean
-            out["covs"][s, j] = cov
+        mu, cov = _component_draws(prior, sizes[order].astype(float), sx[order], sxx[order], rng)
+        out["means"][s] = mu + prior.base_mean
+        out["covs"][s] = cov
         out["weights"][s] = weights
         out["counts"][s] = sizes[order]
         out["n_occupied"][s] = k_occ
