@@ -303,3 +303,36 @@ def test_affordance_network_defaults_learn_the_effect():
     net = AffordanceNetwork().fit(data)
     p = net.query("Effect", {"Action": "grasp", "Shape": "box", "Size": "small", "Colour": "red"})
     assert float(p.sel(Effect="lifted")) > 0.6
+
+
+def _dp_blobs(seed: int, n_features: int, anisotropic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Three Gaussian clusters of 60 rows, five standard deviations apart."""
+    rng = np.random.default_rng(seed)
+    centres = np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [0.0, 5.0, 0.0]])[:, :n_features]
+    rows = []
+    for c in centres:
+        if anisotropic:
+            a = rng.normal(size=(n_features, n_features))
+            cov = a @ a.T / n_features + 0.1 * np.eye(n_features)
+        else:
+            cov = np.eye(n_features)
+        rows.append(rng.multivariate_normal(c, cov, 60))
+    return np.concatenate(rows), np.repeat(np.arange(3), 60)
+
+
+@pytest.mark.parametrize(
+    ("seed", "n_features", "anisotropic"), [(0, 2, False), (1, 2, True), (2, 3, True)]
+)
+def test_dp_mixture_defaults_count_the_clusters(seed, n_features, anisotropic):
+    # priors and cluster summary at their defaults; only the chain length is shortened.
+    # With the former 1 % minimum cluster size both counts were 4 or 5 on seeds 0 and 1
+    # (tail rows of a true cluster held in clusters of a few rows).
+    from sklearn.metrics import adjusted_rand_score
+
+    from bayes_intent.bayes import cluster_count_pmf, dp_mixture, n_clusters, point_partition
+
+    X, truth = _dp_blobs(seed, n_features, anisotropic)
+    idata = dp_mixture(X, draws=200, tune=100, chains=2, random_state=seed)
+    assert n_clusters(idata) == 3
+    assert np.argmax(cluster_count_pmf(idata, "n_occupied_min")) == 3
+    assert adjusted_rand_score(truth, point_partition(idata)) > 0.9

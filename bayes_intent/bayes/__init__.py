@@ -15,6 +15,7 @@ from bayes_intent.bayes.decompose import (
     cluster_count_pmf,
     coassignment,
     decompose_task,
+    n_clusters,
     peaks_baseline,
     point_partition,
 )
@@ -52,6 +53,7 @@ __all__ = [
     "model_info",
     "peaks_baseline",
     "phase_bands",
+    "n_clusters",
     "point_partition",
     "posterior_predictive",
     "predictive_classify",

@@ -3,6 +3,7 @@
 - `cluster_count_pmf`: posterior over the number of (large enough) clusters.
 - `coassignment` / `point_partition`: how often two rows share a cluster, and the sampled
   partition closest to that matrix (Dahl 2006, least-squares clustering).
+- `n_clusters`: the number of clusters, counted in that partition (large clusters only).
 - `peaks_baseline`: the per-dimension procedure of the original study (a 1-D DP mixture per
   feature, states read off the peaks of the posterior density of the component means).
 - `decompose_task`: recordings of a task -> a proposal for an HMM (number of states, their
@@ -32,6 +33,7 @@ __all__ = [
     "cluster_count_pmf",
     "coassignment",
     "point_partition",
+    "n_clusters",
     "PeaksResult",
     "peaks_baseline",
     "TaskDecomposition",
@@ -127,6 +129,50 @@ def point_partition(idata: xr.DataTree, max_draws: int | None = 1000) -> np.ndar
     rank = np.empty(sizes.size, dtype=np.int64)
     rank[np.argsort(-sizes, kind="stable")] = np.arange(sizes.size)
     return rank[inverse]
+
+
+def n_clusters(
+    idata: xr.DataTree, min_size: float | None = None, max_draws: int | None = 1000
+) -> int:
+    """The number of clusters: large clusters of the least-squares partition.
+
+    A DP posterior keeps, in most draws, a few clusters of a handful of rows taken from the
+    tails of true clusters (its number of occupied clusters is not consistent: Miller &
+    Harrison 2013), so counting occupied clusters per draw, or the mode of that count,
+    over-counts. One partition that summarises all draws (`point_partition`) with its
+    clusters of fewer than ``min_size`` rows left out gives the count to report.
+
+    Parameters
+    ----------
+    idata : xarray.DataTree
+        Result of `dp_mixture` with stored assignments.
+    min_size : float, optional
+        Smallest counted cluster: a fraction of the rows if < 1, else a count; default the
+        ``min_size`` given to `dp_mixture` (5 % unless set).
+    max_draws : int, optional
+        See `coassignment`.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from bayes_intent.bayes import dp_mixture, n_clusters
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.concatenate([rng.normal(m, 1.0, (60, 2)) for m in (0, 5, 10)])
+    >>> n_clusters(dp_mixture(X, draws=200, tune=100, chains=2, random_state=1))
+    3
+    """
+    labels = point_partition(idata, max_draws)
+    if min_size is None:
+        min_count = int(idata.attrs["min_count"])
+    else:
+        from bayes_intent.bayes.dp import _min_count
+
+        min_count = _min_count(min_size, labels.size)
+    return int(np.count_nonzero(np.bincount(labels) >= min_count))
 
 
 @dataclass
@@ -269,7 +315,7 @@ def decompose_task(
     lengths: Any = None,
     *,
     covariance_type: str = "full",
-    min_size: float = 0.01,
+    min_size: float = 0.05,
     var_floor: float = 1e-3,
     random_state: Any = None,
     random_seed: Any = UNSET,
@@ -286,7 +332,8 @@ def decompose_task(
     covariance_type : {"full", "diag"}
         Of the DP mixture and of the proposed states.
     min_size : float
-        Clusters smaller than this (fraction of rows, or a count) are not states.
+        Clusters smaller than this (fraction of rows, or a count) are not states; see
+        `n_clusters` for why the small clusters of a DP posterior are not counted.
     var_floor : float
         Lower bound on proposed variances.
     random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator

@@ -417,7 +417,7 @@ def dp_mixture(
     tune: int = 500,
     chains: int = 4,
     random_state: Any = None,
-    min_size: float = 0.01,
+    min_size: float = 0.05,
     store_assignments: bool = True,
     executor: Executor | None = None,
     split_merge_moves: int = 3,
@@ -458,6 +458,11 @@ def dp_mixture(
         drawn from it).
     min_size : float
         Clusters counted in ``n_occupied_min``: a fraction of the points if < 1, else a count.
+        The default, 5 %, leaves out the small clusters every DP posterior keeps: the number
+        of occupied clusters of a DP mixture does not settle on the true count as the data
+        grow (Miller & Harrison 2013); draws hold a true cluster's tail rows in clusters of
+        a few points. `bayes_intent.bayes.n_clusters` counts the large clusters of the
+        least-squares partition, the sensible single answer.
     store_assignments : bool
         Keep the (chain, draw, obs) assignments (needed by `coassignment`).
     executor : concurrent.futures.Executor, optional

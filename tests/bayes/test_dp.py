@@ -16,6 +16,7 @@ from bayes_intent.bayes.decompose import (
     cluster_count_pmf,
     coassignment,
     decompose_task,
+    n_clusters,
     peaks_baseline,
     point_partition,
 )
@@ -331,6 +332,21 @@ def test_truncation_warning():
         dp_mixture(
             X, truncation=2, obs_cov=0.01, base_cov=1e4, draws=5, tune=0, chains=1, random_state=0
         )
+
+
+def test_n_clusters_counts_the_large_clusters_of_the_partition():
+    X, truth = _three_blobs(np.random.default_rng(3), n_per=60)
+    idata = dp_mixture(X, draws=100, tune=50, chains=2, random_state=4)
+    labels = point_partition(idata)
+    assert n_clusters(idata) == 3 == np.unique(truth).size
+    # min_size=1 counts every cluster of the partition, one above all rows counts none
+    assert n_clusters(idata, min_size=1) == np.unique(labels).size
+    assert n_clusters(idata, min_size=X.shape[0] + 1) == 0
+    with pytest.raises(ValueError, match="`min_size` must be a fraction"):
+        n_clusters(idata, min_size=-1.0)
+    bare = dp_mixture(X, draws=5, tune=0, chains=1, store_assignments=False)
+    with pytest.raises(ValueError, match="run dp_mixture with store_assignments=True"):
+        n_clusters(bare)
 
 
 def test_peaks_baseline_fails_where_multivariate_dp_succeeds():
