@@ -125,19 +125,27 @@ def event(rec: Any) -> tuple[float, str]:
     return float(rec.meta["grasp_time"] - rec.time[onset(rec)]), str(rec.meta["target"])
 
 
-def fit_models(recs: list[Any], cols: tuple[str, ...], seed: int) -> dict[str, HMM]:
+def fit_models(
+    recs: list[Any], cols: tuple[str, ...], seed: int, sizes: dict[str, int] | None = None
+) -> dict[str, HMM]:
     """Per rail the phase model, on the training trials' reach segments."""
-    return fit_streams([segment(r, cols) for r in recs], [event(r) for r in recs], seed)
+    return fit_streams([segment(r, cols) for r in recs], [event(r) for r in recs], seed, sizes)
 
 
-def fit_streams(streams: list[np.ndarray], events: list[Any], seed: int) -> dict[str, HMM]:
-    """Per rail a left-right HMM over a tied codebook, on the reaches towards that rail."""
+def fit_streams(
+    streams: list[np.ndarray], events: list[Any], seed: int, sizes: dict[str, int] | None = None
+) -> dict[str, HMM]:
+    """Per rail a left-right HMM over a tied codebook, on the reaches towards that rail.
+
+    ``sizes`` maps a rail to its number of states (default `N_STATES` for every rail).
+    """
     models = {}
     for k, target in enumerate(TARGETS):
         seqs = [x for x, e in zip(streams, events, strict=True) if e[1] == target]
         d = seqs[0].shape[1]
+        n = N_STATES if sizes is None else sizes[target]
         em = TiedMixtureEmission(
-            np.full((N_STATES, N_MIX), 1.0 / N_MIX), np.zeros((N_MIX, d)), np.ones((N_MIX, d))
+            np.full((n, N_MIX), 1.0 / N_MIX), np.zeros((N_MIX, d)), np.ones((N_MIX, d))
         )
         model = HMM(em, topology="left-right", n_iter=50, random_state=seed + k)
         models[target] = model.fit(np.concatenate(seqs), [len(s) for s in seqs])
@@ -145,10 +153,17 @@ def fit_streams(streams: list[np.ndarray], events: list[Any], seed: int) -> dict
 
 
 def held_out(
-    probe: EarlyPredictor, streams: list[np.ndarray], events: list[Any], groups: list, seed: int
+    probe: EarlyPredictor,
+    streams: list[np.ndarray],
+    events: list[Any],
+    groups: list,
+    seed: int,
+    sizes: dict[str, int] | None = None,
 ) -> list[Any]:
     """Every training trial's evidence from models fitted without its group (day/operator)."""
-    return probe.cross_evidence(streams, events, groups, lambda xs, evs: fit_streams(xs, evs, seed))
+    return probe.cross_evidence(
+        streams, events, groups, lambda xs, evs: fit_streams(xs, evs, seed, sizes)
+    )
 
 
 def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
@@ -160,7 +175,12 @@ def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
 
 
 def run_split(
-    train: list[Any], test: list[Any], feature_sets: dict, seed: int, group_key: str
+    train: list[Any],
+    test: list[Any],
+    feature_sets: dict,
+    seed: int,
+    group_key: str,
+    sizes: dict[str, dict[str, int]] | None = None,
 ) -> dict:
     """Every policy on every feature set: tuned on `train` (held out by `group_key`),
     scored on `test`."""
@@ -169,13 +189,14 @@ def run_split(
     groups = [r.meta[group_key] for r in train]
     for fname, cols in feature_sets.items():
         t0 = time.process_time()
-        models = fit_models(train, cols, seed)
+        size = None if sizes is None else sizes[fname]
+        models = fit_models(train, cols, seed, size)
         probe = EarlyPredictor(models, rate=RATE, confidence=0.5)
         ev_train = [probe.evidence(segment(r, cols)) for r in train]
         ev_test = [probe.evidence(segment(r, cols)) for r in test]
         # the levels are tuned on held-out evidence: each training trial scored by models
         # fitted without its day (single operator) or its operator (leave one out)
-        ev_cv = held_out(probe, [segment(r, cols) for r in train], e_train, groups, seed)
+        ev_cv = held_out(probe, [segment(r, cols) for r in train], e_train, groups, seed, size)
         rows = {}
         for method in METHODS:
             pred = EarlyPredictor(models, method, votes=VOTES, rate=RATE).tune(ev_cv, e_train)
@@ -385,7 +406,11 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
 
 
 def run_decompose(by_op: dict[int, list[Any]], ops: list[int], seed: int) -> dict:
-    """`decompose_task` (multivariate DP) beside `peaks_baseline` on each rail's reaches."""
+    """`decompose_task` (multivariate DP) beside `peaks_baseline` on each rail's reaches.
+
+    Then the operator's single-operator split (Viterbi and posterior recall) with phase models
+    of the DP's sizes beside `N_STATES`: false alarms, misses and mean lead on its test trials.
+    """
     from bayes_intent.bayes import decompose_task, peaks_baseline
 
     out: dict[str, Any] = {}
@@ -410,6 +435,21 @@ def run_decompose(by_op: dict[int, list[Any]], ops: list[int], seed: int) -> dic
                     "cpu_s": time.process_time() - t0,
                 }
                 print(k, fname, target, out[f"{k}/{fname}/{target}"], flush=True)
+        # the alarms with the DP's sizes beside the fixed ones, on the operator's split
+        test = by_op[k][N_TRAIN : N_TRAIN + N_TEST]
+        dp_sizes = {
+            f: {t: out[f"{k}/{f}/{t}"]["multivariate_dp"] for t in TARGETS} for f in FEATURES
+        }
+        fixed = {f: dict.fromkeys(TARGETS, N_STATES) for f in FEATURES}
+        for name, sizes in (("fixed", fixed), ("dp", dp_sizes)):
+            split = run_split(train, test, FEATURES, seed + k, "day", sizes)
+            for fname in FEATURES:
+                row: dict[str, Any] = {"sizes": sizes[fname]}
+                for method in ("viterbi", "posterior"):
+                    st = split[fname][method]["test"]
+                    row[method] = [st["false_alarms"], st["missed"], st["mean_lead_s"]]
+                out[f"{k}/{fname}/alarms_{name}"] = row
+                print(k, fname, name, row, flush=True)
     return out
 
 
