@@ -60,7 +60,8 @@ Examples
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable, Iterator
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -197,6 +198,24 @@ def _groups(bounds: np.ndarray, k: int) -> list[batching.Group] | None:
     return groups if len(groups) > 1 else None
 
 
+def _in_groups(
+    whole: Callable[..., Any],
+    params: tuple[np.ndarray, np.ndarray, np.ndarray],
+    log_lik: np.ndarray,
+    groups: list[batching.Group],
+) -> Iterator[tuple[batching.Group, Any]]:
+    """``whole(*params, rows of the group, group bounds)`` per group, on the threads.
+
+    Yields each group with its result, in group order (the order results are combined in).
+    """
+
+    def one(g: int) -> Any:
+        grp = groups[g]
+        return whole(*params, batching.gather(log_lik, grp), grp.bounds)
+
+    return zip(groups, batching.run(one, len(groups)), strict=True)
+
+
 # ---------------------------------------------------------------------------------------
 # public API
 
@@ -232,14 +251,10 @@ def score(
     if groups is None:
         return _score_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 
-    def group(g: int) -> np.ndarray:
-        grp = groups[g]
-        return _score_whole(
-            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
-        )
-
     out = np.empty(bounds.shape[0] - 1)
-    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+    for grp, part in _in_groups(
+        _score_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
+    ):
         out[grp.seqs] = part
     return out
 
@@ -311,15 +326,11 @@ def forward(
     if groups is None:
         return _forward_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 
-    def group(g: int) -> Filtered:
-        grp = groups[g]
-        return _forward_whole(
-            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
-        )
-
     log_prob = np.empty(bounds.shape[0] - 1)
     filtered = np.empty(log_lik.shape)
-    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+    for grp, part in _in_groups(
+        _forward_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
+    ):
         log_prob[grp.seqs] = part.log_prob
         batching.scatter(filtered, grp, part.filtered)
     return Filtered(log_prob, filtered)
@@ -558,15 +569,11 @@ def viterbi(
     if groups is None:
         return _viterbi_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 
-    def group(g: int) -> ViterbiPath:
-        grp = groups[g]
-        return _viterbi_whole(
-            log_startprob, log_transmat, log_endprob, batching.gather(log_lik, grp), grp.bounds
-        )
-
     log_prob = np.empty(bounds.shape[0] - 1)
     path = np.empty(log_lik.shape[0], dtype=np.int64)
-    for grp, part in zip(groups, batching.run(group, len(groups)), strict=True):
+    for grp, part in _in_groups(
+        _viterbi_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
+    ):
         log_prob[grp.seqs] = part.log_prob
         batching.scatter(path, grp, part.path)
     return ViterbiPath(log_prob, path)
