@@ -19,8 +19,9 @@ pressures and the marker position, only the relevant (holding) segments of each 
 `GMMHMM` of 4 left-right states × 8 mixtures with k-means starts per workflow, and
 ``HMMClassifier(rejection="threshold", margin="auto")``: the margin is calibrated inside
 `fit` on the training workers' positives only (leave one sequence out, 95 % of them
-accepted), leave one worker out as above. Development seed 1 (where the protocol was tried),
-test seed 2027 (chosen before it was run, run once).
+accepted), leave one worker out as above. Development seeds 1, 5 and 6 (where the protocol
+was tried and diagnosed); test seeds, each chosen before its run and run once: 2027, then
+`TEST_SEED` (6271) for both protocols.
 
 Run ``python -m benchmarks.assembly`` (well under a minute; the published protocol about
 8 minutes on 2 loaded cores).
@@ -47,6 +48,8 @@ from bayes_intent.recognize import HMMClassifier
 WORKFLOWS = ("stack", "side_by_side")
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
 PUBLISHED = {"stack": 0.75, "side_by_side": 0.70}
+# Test seeds are used once each (2027 is burnt); this one was written here before its run.
+TEST_SEED = 6271
 
 
 def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
