@@ -145,9 +145,13 @@ class HMMClassifier(Estimator):
         When more than half of the genuine training sequences (held out for "auto") score
         below the threshold model: the class models explain their own class worse than the
         threshold model does, so rejection can only be bought by accepting that. With "auto"
-        the message says whether the in-sample gaps lose too (the models lack states; a
-        left-right model needs about one state per phase of its sequences, repeated motions
-        included) or only the held-out ones (too few training sequences per class).
+        the message says whether the in-sample gaps lose too or only the held-out ones (too
+        few training sequences per class). When the in-sample ones lose, it compares them
+        with a threshold model of each class's own states alone: losing to that too, the
+        models lack states (a left-right model needs about one state per phase of its
+        sequences, repeated motions included); beating it, the threshold model wins with
+        other classes' states, so the classes share most of their frames and need features
+        in which they differ (or more states or mixtures).
 
     Notes
     -----
@@ -329,14 +333,7 @@ class HMMClassifier(Estimator):
             inside = self._insample_gaps(seqs, own)
             n_in = int(np.sum(~(inside > 0)))
             if n_in * 2 > inside.size:
-                why = (
-                    f" Even in-sample {n_in} of {inside.size} score below it (median gap "
-                    f"{np.median(inside):.3g}), so more training sequences would not help: the "
-                    "models lack states (a left-right model needs about one state per phase of "
-                    "its sequences, repeated motions included, since it cannot return to a "
-                    "state while the threshold model can). Give the models more states or "
-                    "mixtures, or accept weaker rejection through `margin`."
-                )
+                why = self._why_insample_loses(seqs, own, inside)
             else:
                 why = (
                     f" In-sample only {n_in} of {inside.size} do, so the held-out models see "
@@ -351,6 +348,56 @@ class HMMClassifier(Estimator):
             f"(now {self.margin_:.6g}) accepts much else too.{why}",
             CalibrationWarning,
             stacklevel=3,
+        )
+
+    def _own_states_gaps(self, seqs: list[np.ndarray], own: np.ndarray) -> np.ndarray:
+        """In-sample gaps against a threshold model of each sequence's own class's states only.
+
+        ``nan`` for a class whose model has a single state (no threshold model to build).
+        """
+        from bayes_intent.network.threshold import ThresholdModel
+
+        out = np.full(len(seqs), np.nan)
+        for c, model in enumerate(self.models_):
+            idx = np.flatnonzero(own == c)
+            if idx.size == 0 or model.n_states < 2:
+                continue
+            part = [seqs[i] for i in idx]
+            out[idx] = model.score_sequences(part) - ThresholdModel([model]).score_sequences(part)
+        return out
+
+    def _why_insample_loses(
+        self, seqs: list[np.ndarray], own: np.ndarray, inside: np.ndarray
+    ) -> str:
+        """The remedy when even in-sample gaps lose, from one more comparison.
+
+        A class model can lose to the threshold model in two ways: the threshold model returns
+        to states the left-right model passes once (its own class's states suffice to win), or
+        it takes other classes' states where they fit better (the classes share most of their
+        frames). Scoring the losing sequences against a threshold model of their own class's
+        states alone tells the two apart.
+        """
+        n_in = int(np.sum(~(inside > 0)))
+        head = (
+            f" Even in-sample {n_in} of {inside.size} score below it (median gap "
+            f"{np.median(inside):.3g}), so more training sequences would not help:"
+        )
+        losing = ~(inside > 0)
+        alone = self._own_states_gaps(seqs, own)[losing]
+        known = alone[np.isfinite(alone)]
+        if known.size and int(np.sum(known > 0)) * 2 > known.size:
+            return (
+                f"{head} {int(np.sum(known > 0))} of those beat a threshold model of their own "
+                "class's states alone, so the threshold model wins by taking other classes' "
+                "states where they fit better: the classes share most of their frames and "
+                "differ in few. Give the models features in which the classes differ, or more "
+                "states or mixtures, or accept weaker rejection through `margin`."
+            )
+        return (
+            f"{head} the models lack states (a left-right model needs about one state per "
+            "phase of its sequences, repeated motions included, since it cannot return to a "
+            "state while the threshold model can). Give the models more states or mixtures, "
+            "or accept weaker rejection through `margin`."
         )
 
     def _build_threshold(self) -> None:

@@ -315,6 +315,32 @@ def test_weak_class_models_warn_and_say_what_to_change():
     assert np.all(weak.calibration_gaps_[:8] < -100)
 
 
+def test_classes_sharing_their_frames_warn_to_change_the_features():
+    rng = np.random.default_rng(0)
+
+    def levels(values, n):
+        return np.concatenate([v + rng.normal(0, 0.1, (n, 1)) for v in values])
+
+    # "a" passes four levels in order, so its 2-state left-right model is broad but never
+    # needs to return to a state; "b" and "c" hold tight states at every other level, which
+    # the threshold model takes for "a"'s frames: "a" loses to it, not to its own states
+    a = [levels([0, 1, 2, 3], 20) for _ in range(8)]
+    b = [levels([0, 2], 40) for _ in range(3)]
+    c = [levels([1, 3], 40) for _ in range(3)]
+    own = np.array([0] * 8 + [1] * 3 + [2] * 3)
+    clf = HMMClassifier(
+        GaussianHMM(2, topology="left-right", n_iter=20, random_state=0), rejection="threshold"
+    )
+    with pytest.warns(
+        bayes_intent.exceptions.CalibrationWarning, match="features in which the classes differ"
+    ):
+        clf.fit(a + b + c, ["a"] * 8 + ["b"] * 3 + ["c"] * 3)
+    # what the message reads: "a" below the threshold model in-sample, above its own states'
+    # (seed 0: -64 to -51 against the full one, +0.69 = log 2, its start, against its own)
+    assert np.all(clf._insample_gaps(a, own[:8]) < -10)
+    assert np.all(clf._own_states_gaps(a + b + c, own)[:8] > 0)
+
+
 def test_too_few_sequences_per_class_warn_to_add_sequences():
     rng = np.random.default_rng(0)
     # each class holds two levels, one sequence each: a class model fitted on both explains
