@@ -18,8 +18,9 @@ pressures and the marker position, only the relevant (holding) segments of each 
 (`bayes_intent.features.pressure_segments`, joined into one sequence per recording), one
 `GMMHMM` of 4 left-right states × 8 mixtures with k-means starts per workflow, and
 ``HMMClassifier(rejection="threshold", margin="auto")``: the margin is calibrated inside
-`fit` on the training workers' positives only (leave one sequence out, 95 % of them
-accepted), leave one worker out as above. Development seeds 1, 5 and 6 (where the protocol
+`fit` on the training workers' positives only, one training worker held out at a time
+(``groups=`` the workers, so 95 % of a *new* worker's positives should pass), leave one
+worker out as above. Development seeds 1, 5 and 6 (where the protocol
 was tried and diagnosed); test seeds, each chosen before its run and run once: 2027, then
 `TEST_SEED` (6271) for both protocols.
 
@@ -173,7 +174,7 @@ def run_published(recs: list[Recording]) -> list[dict[str, Any]]:
         )
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
-            clf.fit([(X[i] - mu) / sd for i in tr], wf[tr])
+            clf.fit([(X[i] - mu) / sd for i in tr], wf[tr], groups=user[tr])
         weak = (
             int(np.sum(~(clf.calibration_gaps_ > 0)))
             if any(issubclass(w.category, CalibrationWarning) for w in caught)

@@ -161,6 +161,11 @@ class HMMClassifier(Estimator):
     threshold model from the fold's models, and takes the gap of each held-out sequence: its
     class model's log-likelihood minus the threshold model's. The margin accepts
     ``accept_rate`` of those gaps (`margin_from_gaps`). The fold fits run on ``executor``.
+    With ``groups`` (``fit(..., groups=users)``) each fold holds out all of one group's
+    sequences of the class instead: sequences of one user resemble each other, so gaps held
+    out one sequence at a time overstate how well a new user's sequences score (on the
+    simulated assembly workflows, 95 % of held-out training sequences but only 70 % of a new
+    worker's were accepted at that margin).
 
     Examples
     --------
@@ -201,7 +206,9 @@ class HMMClassifier(Estimator):
             raise ValueError(f"`{name}` must hold at least one sequence; got an empty list")
         return split_sequences(sequences, lengths, name=name)[0]
 
-    def fit(self, sequences: Any, labels: Sequence[Any], lengths: Any = None) -> Self:
+    def fit(
+        self, sequences: Any, labels: Sequence[Any], lengths: Any = None, groups: Any = None
+    ) -> Self:
         """Fit one model per class.
 
         Parameters
@@ -212,6 +219,12 @@ class HMMClassifier(Estimator):
             Class of each sequence (strings or integers).
         lengths : array-like of int, optional
             Length of each sequence when `sequences` is one concatenated array.
+        groups : array-like of shape (n_sequences,), optional
+            Who or what produced each sequence (a user, a session). With ``margin="auto"``
+            the calibration then holds out one group at a time within each class instead of
+            one sequence (see Notes), so ``accept_rate`` is the share of a *new* group's
+            genuine sequences that are accepted; each class needs sequences of at least 2
+            groups. Ignored otherwise.
 
         Returns
         -------
@@ -251,6 +264,7 @@ class HMMClassifier(Estimator):
                 f"`margin='auto'` holds training sequences out and needs at least 2 per class; "
                 f"class {_json_label(lone)!r} has 1: add sequences or pass a float `margin`"
             )
+        folds = self._folds(groups, labels_arr, classes) if auto else []
         groups = [[s for s, lab in zip(seqs, labels_arr, strict=True) if lab == c] for c in classes]
         templates = [_clone(self.estimator) for _ in classes]
         if self.executor is None:
@@ -269,7 +283,9 @@ class HMMClassifier(Estimator):
         self._build_threshold()
         if self.rejection == "threshold":
             own = np.searchsorted(classes, labels_arr)
-            gaps = self._heldout_gaps(groups, own) if auto else self._insample_gaps(seqs, own)
+            gaps = (
+                self._heldout_gaps(groups, own, folds) if auto else self._insample_gaps(seqs, own)
+            )
             self.calibration_gaps_ = gaps
             self.margin_ = (
                 margin_from_gaps(gaps, float(self.accept_rate)) if auto else float(self.margin)
@@ -283,14 +299,41 @@ class HMMClassifier(Estimator):
         ll = self.log_likelihoods(seqs)[np.arange(len(seqs)), own]
         return ll - self.threshold_.score_sequences(seqs)
 
-    def _heldout_gaps(self, groups: list[list[np.ndarray]], own: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _folds(groups: Any, labels: np.ndarray, classes: np.ndarray) -> list[list[np.ndarray]]:
+        """Per class, the held-out index sets (into that class's sequences) of the calibration."""
+        if groups is None:
+            return [calibration_folds(int(np.sum(labels == c))) for c in classes]
+        g = np.asarray(groups)
+        if g.ndim != 1 or g.shape[0] != labels.shape[0]:
+            raise ValueError(
+                f"`groups` must give one group per sequence ({labels.shape[0]}); got shape "
+                f"{g.shape}"
+            )
+        out = []
+        for c in classes:
+            mine = g[labels == c]
+            names = np.unique(mine)
+            if names.size < 2:
+                raise ValueError(
+                    f"`groups` must give each class sequences of at least 2 groups for "
+                    f"`margin='auto'` (it holds one group out at a time); class "
+                    f"{_json_label(c)!r} has only group {_json_label(names[0])!r}: pass no "
+                    "`groups` (one sequence held out at a time) or a float `margin`"
+                )
+            out.append([np.flatnonzero(mine == n) for n in names])
+        return out
+
+    def _heldout_gaps(
+        self, groups: list[list[np.ndarray]], own: np.ndarray, folds: list[list[np.ndarray]]
+    ) -> np.ndarray:
         """Held-out gaps of every training sequence, in training order (see Notes)."""
         from bayes_intent.network.threshold import ThresholdModel
 
         jobs = [
             (c, held, [s for i, s in enumerate(g) if i not in held])
             for c, g in enumerate(groups)
-            for held in calibration_folds(len(g))
+            for held in folds[c]
         ]
         templates = [_clone(self.estimator) for _ in jobs]
         if self.executor is None:

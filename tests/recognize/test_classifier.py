@@ -246,6 +246,47 @@ def test_auto_margin_gaps_come_from_refits_without_the_held_out_sequence(monkeyp
     assert seen == [3, 3, 3] + [2] * 9
 
 
+def test_groups_hold_one_group_out_at_a_time(monkeypatch):
+    from bayes_intent.recognize import classifier
+
+    rng = np.random.default_rng(8)
+    seqs, labels = _data(rng, 4)
+    users = ["ann", "bob", "ann", "cat"] * 3  # per class: ann twice, bob once, cat once
+    seen: list[list[int]] = []
+    real = classifier._fit_one
+
+    def spy(estimator, sequences):
+        seen.append([len(s) for s in sequences])
+        return real(estimator, sequences)
+
+    monkeypatch.setattr(classifier, "_fit_one", spy)
+    clf = _rejecting().fit(seqs, labels, groups=users)
+    # 3 class fits on 4 sequences, then per class one refit without each user's sequences
+    assert [len(s) for s in seen] == [4, 4, 4] + [2, 3, 3] * 3
+    # the refit without "ann" saw exactly the class's bob and cat sequences
+    first = [i for i, lab in enumerate(labels) if lab == sorted(set(labels))[0]]
+    assert seen[3] == [len(seqs[first[1]]), len(seqs[first[3]])]
+    # the held-out gaps are those refits' scores minus the fold's threshold model's
+    from bayes_intent.network.threshold import ThresholdModel
+
+    monkeypatch.setattr(classifier, "_fit_one", real)
+    rest = [seqs[first[1]], seqs[first[3]]]
+    refit = classifier._clone(clf.estimator).fit(rest)
+    held = [seqs[first[0]], seqs[first[2]]]
+    expect = refit.score_sequences(held) - ThresholdModel(
+        [refit, *clf.models_[1:]]
+    ).score_sequences(held)
+    np.testing.assert_allclose(clf.calibration_gaps_[[first[0], first[2]]], expect)
+
+
+def test_groups_errors():
+    seqs, labels = _data(np.random.default_rng(7), 2)
+    with pytest.raises(ValueError, match="`groups` must give one group per sequence"):
+        _rejecting().fit(seqs, labels, groups=["a"] * 5)
+    with pytest.raises(ValueError, match="`groups` must give each class sequences of at least 2"):
+        _rejecting().fit(seqs, labels, groups=["a", "b"] * 2 + ["c"] * 2)
+
+
 def test_calibration_folds_leave_one_out_then_five_folds():
     assert [f.tolist() for f in classifier_folds(3)] == [[0], [1], [2]]
     folds = classifier_folds(52)
