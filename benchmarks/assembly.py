@@ -84,6 +84,7 @@ def run(
     n_folds: int = 5,
     protocol: str = "worker",
     cache_dir: Path | None = CACHE,
+    calibration: str = "worker",
 ) -> list[dict[str, Any]]:
     """Cross-validated scores of every test recording.
 
@@ -100,7 +101,7 @@ def run(
 
     recs = assembly(random_state=seed, progress=False, cache_dir=cache_dir)
     if protocol == "published":
-        return run_published(recs)
+        return run_published(recs, calibration)
     X = [assembly_features(r) for r in recs]
     wf = np.array([r.meta["workflow"] for r in recs])
     kind = np.array([r.meta["kind"] for r in recs])
@@ -146,14 +147,19 @@ def run(
     return rows
 
 
-def run_published(recs: list[Recording]) -> list[dict[str, Any]]:
+def run_published(recs: list[Recording], calibration: str = "worker") -> list[dict[str, Any]]:
     """Leave one worker out under the published protocol (see the module notes).
+
+    ``calibration="worker"`` calibrates the margin holding one training worker out at a
+    time (``HMMClassifier.fit(..., groups=workers)``), ``"sequence"`` one training
+    sequence at a time (no ``groups``).
 
     Returns
     -------
     list of dict
         As `run`, with the calibrated ``margin`` of the fold and the number of training
-        positives the fit warned about (``weak``, 0 without a warning).
+        positives the fit warned about (``weak``, 0 without a warning) and the warning's
+        diagnosis (``why``: "shared frames", "lack states", "few sequences" or "").
     """
     from bayes_intent.exceptions import CalibrationWarning
 
@@ -174,11 +180,27 @@ def run_published(recs: list[Recording]) -> list[dict[str, Any]]:
         )
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationWarning)
-            clf.fit([(X[i] - mu) / sd for i in tr], wf[tr], groups=user[tr])
+            clf.fit(
+                [(X[i] - mu) / sd for i in tr],
+                wf[tr],
+                groups=user[tr] if calibration == "worker" else None,
+            )
         weak = (
             int(np.sum(~(clf.calibration_gaps_ > 0)))
             if any(issubclass(w.category, CalibrationWarning) for w in caught)
             else 0
+        )
+        # the warning's diagnosis (`HMMClassifier`): the threshold model wins with the other
+        # workflow's states ("shared"), or returns to states a workflow model passes once
+        said = " ".join(str(w.message) for w in caught)
+        why = (
+            "shared frames"
+            if "classes differ" in said
+            else "lack states"
+            if "lack states" in said
+            else "few sequences"
+            if "add training sequences" in said
+            else ""
         )
         test = np.flatnonzero(user == u)
         Z = [(X[i] - mu) / sd for i in test]
@@ -198,6 +220,7 @@ def run_published(recs: list[Recording]) -> list[dict[str, Any]]:
                     "threshold": float(t_ll[j]),
                     "margin": float(clf.margin_),
                     "weak": weak,
+                    "why": why,
                     "accepted": not bool(rejected[j]),
                     "frames": int(X[i].shape[0]),
                 }
@@ -261,16 +284,23 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--states", type=int, default=48)
     ap.add_argument("--folds", type=int, default=5)
     ap.add_argument("--protocol", choices=("worker", "kfold", "published"), default="worker")
+    ap.add_argument(
+        "--calibration",
+        choices=("worker", "sequence"),
+        default="worker",
+        help="published protocol: hold one training worker or one sequence out for the margin",
+    )
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
-    print(f"protocol: {args.protocol}\n")
-    rows = run(args.seed, args.states, args.folds, args.protocol)
+    print(f"protocol: {args.protocol}, calibration: {args.calibration}\n")
+    rows = run(args.seed, args.states, args.folds, args.protocol, calibration=args.calibration)
     print(table(rows))
     if args.protocol == "published":
         for k in sorted({r["fold"] for r in rows}):
             r = next(r for r in rows if r["fold"] == k)
-            print(f"fold {k}: margin_ {r['margin']:.1f}, warned about {r['weak']} positives")
+            why = f" ({r['why']})" if r["why"] else ""
+            print(f"fold {k}: margin_ {r['margin']:.1f}, warned about {r['weak']} positives{why}")
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 
