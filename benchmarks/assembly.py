@@ -21,8 +21,8 @@ pressures and the marker position, only the relevant (holding) segments of each 
 `fit` on the training workers' positives only, one training worker held out at a time
 (``groups=`` the workers, so 95 % of a *new* worker's positives should pass), leave one
 worker out as above. Development seeds 1, 5 and 6 (where the protocol
-was tried and diagnosed); test seeds, each chosen before its run and run once: 2027, then
-`TEST_SEED` (6271) for both protocols.
+was tried and diagnosed); test seeds, each chosen before its run and run once: 2027, 6271,
+then `TEST_SEED` (7919) for both protocols and both calibrations.
 
 Run ``python -m benchmarks.assembly`` (well under a minute; the published protocol about
 8 minutes on 2 loaded cores).
@@ -49,8 +49,9 @@ from bayes_intent.recognize import HMMClassifier
 WORKFLOWS = ("stack", "side_by_side")
 CACHE = Path(__file__).resolve().parent / "results" / "cache"
 PUBLISHED = {"stack": 0.75, "side_by_side": 0.70}
-# Test seeds are used once each (2027 is burnt); this one was written here before its run.
-TEST_SEED = 6271
+# Test seeds are used once each (2027 and 6271 are burnt: 6271 ran the published protocol
+# before `groups=` calibration); this one was written here before its run.
+TEST_SEED = 7919
 
 
 def _smooth(x: np.ndarray, width: int = 5) -> np.ndarray:
