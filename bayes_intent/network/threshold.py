@@ -44,6 +44,19 @@ class ThresholdModel:
     self_loops : ndarray of shape (n_states,)
     startprob_ : ndarray of shape (n_states,)
     transmat_ : ndarray of shape (n_states, n_states)
+
+    Notes
+    -----
+    Every state keeps its model's emission (all mixture components) and self-loop, so its
+    durations are the model's; what the threshold model loses is the order. Following one
+    class model's path state by state costs it ``log N`` at the start and ``log(N - 1)``
+    per jump more than that class model (with two 4-state models, 2.1 and 1.9 nats), so a
+    class model beats it only when its inputs need that order. Two ways to lose even on
+    the class's own sequences: a left-right model too short to follow them (repeated motions
+    it passes once while the threshold model returns to a state at every repetition), and
+    classes that share most of their frames (the threshold model takes another class's
+    state wherever it fits better). `bayes_intent.recognize.HMMClassifier` warns and tells
+    the two apart.
     """
 
     def __init__(self, models: Sequence[Any]) -> None:
