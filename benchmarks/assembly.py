@@ -24,8 +24,8 @@ worker out as above. Development seeds 1, 5 and 6 (where the protocol
 was tried and diagnosed); test seeds, each chosen before its run and run once: 2027, 6271,
 then `TEST_SEED` (7919) for both protocols and both calibrations.
 
-Run ``python -m benchmarks.assembly`` (well under a minute; the published protocol about
-8 minutes on 2 loaded cores).
+Run ``python -m benchmarks.assembly`` (under a minute; the published protocol about as long
+by worker, 3 minutes with ``--calibration sequence``, on 2 loaded cores).
 """
 
 from __future__ import annotations
