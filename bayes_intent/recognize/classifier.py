@@ -145,9 +145,13 @@ class HMMClassifier(Estimator):
         When more than half of the genuine training sequences (held out for "auto") score
         below the threshold model: the class models explain their own class worse than the
         threshold model does, so rejection can only be bought by accepting that. With "auto"
-        the message says whether the in-sample gaps lose too (the models lack states; a
-        left-right model needs about one state per phase of its sequences, repeated motions
-        included) or only the held-out ones (too few training sequences per class).
+        the message says whether the in-sample gaps lose too or only the held-out ones (too
+        few training sequences per class). When the in-sample ones lose, it compares them
+        with a threshold model of each class's own states alone: losing to that too, the
+        models lack states (a left-right model needs about one state per phase of its
+        sequences, repeated motions included); beating it, the threshold model wins with
+        other classes' states, so the classes share most of their frames and need features
+        in which they differ (or more states or mixtures).
 
     Notes
     -----
@@ -157,6 +161,11 @@ class HMMClassifier(Estimator):
     threshold model from the fold's models, and takes the gap of each held-out sequence: its
     class model's log-likelihood minus the threshold model's. The margin accepts
     ``accept_rate`` of those gaps (`margin_from_gaps`). The fold fits run on ``executor``.
+    With ``groups`` (``fit(..., groups=users)``) each fold holds out all of one group's
+    sequences of the class instead: sequences of one user resemble each other, so gaps held
+    out one sequence at a time overstate how well a new user's sequences score (on the
+    simulated assembly workflows, 95 % of held-out training sequences but only 70 % of a new
+    worker's were accepted at that margin).
 
     Examples
     --------
@@ -197,7 +206,9 @@ class HMMClassifier(Estimator):
             raise ValueError(f"`{name}` must hold at least one sequence; got an empty list")
         return split_sequences(sequences, lengths, name=name)[0]
 
-    def fit(self, sequences: Any, labels: Sequence[Any], lengths: Any = None) -> Self:
+    def fit(
+        self, sequences: Any, labels: Sequence[Any], lengths: Any = None, groups: Any = None
+    ) -> Self:
         """Fit one model per class.
 
         Parameters
@@ -208,6 +219,12 @@ class HMMClassifier(Estimator):
             Class of each sequence (strings or integers).
         lengths : array-like of int, optional
             Length of each sequence when `sequences` is one concatenated array.
+        groups : array-like of shape (n_sequences,), optional
+            Who or what produced each sequence (a user, a session). With ``margin="auto"``
+            the calibration then holds out one group at a time within each class instead of
+            one sequence (see Notes), so ``accept_rate`` is the share of a *new* group's
+            genuine sequences that are accepted; each class needs sequences of at least 2
+            groups. Ignored otherwise.
 
         Returns
         -------
@@ -247,6 +264,7 @@ class HMMClassifier(Estimator):
                 f"`margin='auto'` holds training sequences out and needs at least 2 per class; "
                 f"class {_json_label(lone)!r} has 1: add sequences or pass a float `margin`"
             )
+        folds = self._folds(groups, labels_arr, classes) if auto else []
         groups = [[s for s, lab in zip(seqs, labels_arr, strict=True) if lab == c] for c in classes]
         templates = [_clone(self.estimator) for _ in classes]
         if self.executor is None:
@@ -265,7 +283,9 @@ class HMMClassifier(Estimator):
         self._build_threshold()
         if self.rejection == "threshold":
             own = np.searchsorted(classes, labels_arr)
-            gaps = self._heldout_gaps(groups, own) if auto else self._insample_gaps(seqs, own)
+            gaps = (
+                self._heldout_gaps(groups, own, folds) if auto else self._insample_gaps(seqs, own)
+            )
             self.calibration_gaps_ = gaps
             self.margin_ = (
                 margin_from_gaps(gaps, float(self.accept_rate)) if auto else float(self.margin)
@@ -279,14 +299,41 @@ class HMMClassifier(Estimator):
         ll = self.log_likelihoods(seqs)[np.arange(len(seqs)), own]
         return ll - self.threshold_.score_sequences(seqs)
 
-    def _heldout_gaps(self, groups: list[list[np.ndarray]], own: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _folds(groups: Any, labels: np.ndarray, classes: np.ndarray) -> list[list[np.ndarray]]:
+        """Per class, the held-out index sets (into that class's sequences) of the calibration."""
+        if groups is None:
+            return [calibration_folds(int(np.sum(labels == c))) for c in classes]
+        g = np.asarray(groups)
+        if g.ndim != 1 or g.shape[0] != labels.shape[0]:
+            raise ValueError(
+                f"`groups` must give one group per sequence ({labels.shape[0]}); got shape "
+                f"{g.shape}"
+            )
+        out = []
+        for c in classes:
+            mine = g[labels == c]
+            names = np.unique(mine)
+            if names.size < 2:
+                raise ValueError(
+                    f"`groups` must give each class sequences of at least 2 groups for "
+                    f"`margin='auto'` (it holds one group out at a time); class "
+                    f"{_json_label(c)!r} has only group {_json_label(names[0])!r}: pass no "
+                    "`groups` (one sequence held out at a time) or a float `margin`"
+                )
+            out.append([np.flatnonzero(mine == n) for n in names])
+        return out
+
+    def _heldout_gaps(
+        self, groups: list[list[np.ndarray]], own: np.ndarray, folds: list[list[np.ndarray]]
+    ) -> np.ndarray:
         """Held-out gaps of every training sequence, in training order (see Notes)."""
         from bayes_intent.network.threshold import ThresholdModel
 
         jobs = [
             (c, held, [s for i, s in enumerate(g) if i not in held])
             for c, g in enumerate(groups)
-            for held in calibration_folds(len(g))
+            for held in folds[c]
         ]
         templates = [_clone(self.estimator) for _ in jobs]
         if self.executor is None:
@@ -329,14 +376,7 @@ class HMMClassifier(Estimator):
             inside = self._insample_gaps(seqs, own)
             n_in = int(np.sum(~(inside > 0)))
             if n_in * 2 > inside.size:
-                why = (
-                    f" Even in-sample {n_in} of {inside.size} score below it (median gap "
-                    f"{np.median(inside):.3g}), so more training sequences would not help: the "
-                    "models lack states (a left-right model needs about one state per phase of "
-                    "its sequences, repeated motions included, since it cannot return to a "
-                    "state while the threshold model can). Give the models more states or "
-                    "mixtures, or accept weaker rejection through `margin`."
-                )
+                why = self._why_insample_loses(seqs, own, inside)
             else:
                 why = (
                     f" In-sample only {n_in} of {inside.size} do, so the held-out models see "
@@ -351,6 +391,56 @@ class HMMClassifier(Estimator):
             f"(now {self.margin_:.6g}) accepts much else too.{why}",
             CalibrationWarning,
             stacklevel=3,
+        )
+
+    def _own_states_gaps(self, seqs: list[np.ndarray], own: np.ndarray) -> np.ndarray:
+        """In-sample gaps against a threshold model of each sequence's own class's states only.
+
+        ``nan`` for a class whose model has a single state (no threshold model to build).
+        """
+        from bayes_intent.network.threshold import ThresholdModel
+
+        out = np.full(len(seqs), np.nan)
+        for c, model in enumerate(self.models_):
+            idx = np.flatnonzero(own == c)
+            if idx.size == 0 or model.n_states < 2:
+                continue
+            part = [seqs[i] for i in idx]
+            out[idx] = model.score_sequences(part) - ThresholdModel([model]).score_sequences(part)
+        return out
+
+    def _why_insample_loses(
+        self, seqs: list[np.ndarray], own: np.ndarray, inside: np.ndarray
+    ) -> str:
+        """The remedy when even in-sample gaps lose, from one more comparison.
+
+        A class model can lose to the threshold model in two ways: the threshold model returns
+        to states the left-right model passes once (its own class's states suffice to win), or
+        it takes other classes' states where they fit better (the classes share most of their
+        frames). Scoring the losing sequences against a threshold model of their own class's
+        states alone tells the two apart.
+        """
+        n_in = int(np.sum(~(inside > 0)))
+        head = (
+            f" Even in-sample {n_in} of {inside.size} score below it (median gap "
+            f"{np.median(inside):.3g}), so more training sequences would not help:"
+        )
+        losing = ~(inside > 0)
+        alone = self._own_states_gaps(seqs, own)[losing]
+        known = alone[np.isfinite(alone)]
+        if known.size and int(np.sum(known > 0)) * 2 > known.size:
+            return (
+                f"{head} {int(np.sum(known > 0))} of those beat a threshold model of their own "
+                "class's states alone, so the threshold model wins by taking other classes' "
+                "states where they fit better: the classes share most of their frames and "
+                "differ in few. Give the models features in which the classes differ, or more "
+                "states or mixtures, or accept weaker rejection through `margin`."
+            )
+        return (
+            f"{head} the models lack states (a left-right model needs about one state per "
+            "phase of its sequences, repeated motions included, since it cannot return to a "
+            "state while the threshold model can). Give the models more states or mixtures, "
+            "or accept weaker rejection through `margin`."
         )
 
     def _build_threshold(self) -> None:

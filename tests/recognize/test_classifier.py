@@ -246,6 +246,47 @@ def test_auto_margin_gaps_come_from_refits_without_the_held_out_sequence(monkeyp
     assert seen == [3, 3, 3] + [2] * 9
 
 
+def test_groups_hold_one_group_out_at_a_time(monkeypatch):
+    from bayes_intent.recognize import classifier
+
+    rng = np.random.default_rng(8)
+    seqs, labels = _data(rng, 4)
+    users = ["ann", "bob", "ann", "cat"] * 3  # per class: ann twice, bob once, cat once
+    seen: list[list[int]] = []
+    real = classifier._fit_one
+
+    def spy(estimator, sequences):
+        seen.append([len(s) for s in sequences])
+        return real(estimator, sequences)
+
+    monkeypatch.setattr(classifier, "_fit_one", spy)
+    clf = _rejecting().fit(seqs, labels, groups=users)
+    # 3 class fits on 4 sequences, then per class one refit without each user's sequences
+    assert [len(s) for s in seen] == [4, 4, 4] + [2, 3, 3] * 3
+    # the refit without "ann" saw exactly the class's bob and cat sequences
+    first = [i for i, lab in enumerate(labels) if lab == sorted(set(labels))[0]]
+    assert seen[3] == [len(seqs[first[1]]), len(seqs[first[3]])]
+    # the held-out gaps are those refits' scores minus the fold's threshold model's
+    from bayes_intent.network.threshold import ThresholdModel
+
+    monkeypatch.setattr(classifier, "_fit_one", real)
+    rest = [seqs[first[1]], seqs[first[3]]]
+    refit = classifier._clone(clf.estimator).fit(rest)
+    held = [seqs[first[0]], seqs[first[2]]]
+    expect = refit.score_sequences(held) - ThresholdModel(
+        [refit, *clf.models_[1:]]
+    ).score_sequences(held)
+    np.testing.assert_allclose(clf.calibration_gaps_[[first[0], first[2]]], expect)
+
+
+def test_groups_errors():
+    seqs, labels = _data(np.random.default_rng(7), 2)
+    with pytest.raises(ValueError, match="`groups` must give one group per sequence"):
+        _rejecting().fit(seqs, labels, groups=["a"] * 5)
+    with pytest.raises(ValueError, match="`groups` must give each class sequences of at least 2"):
+        _rejecting().fit(seqs, labels, groups=["a", "b"] * 2 + ["c"] * 2)
+
+
 def test_calibration_folds_leave_one_out_then_five_folds():
     assert [f.tolist() for f in classifier_folds(3)] == [[0], [1], [2]]
     folds = classifier_folds(52)
@@ -313,6 +354,32 @@ def test_weak_class_models_warn_and_say_what_to_change():
     assert np.all(weak._insample_gaps(both, np.zeros(8, dtype=int)) < 0)
     # seed 5: the 8 held-out "both" sequences fall 290 to 320 below the threshold model
     assert np.all(weak.calibration_gaps_[:8] < -100)
+
+
+def test_classes_sharing_their_frames_warn_to_change_the_features():
+    rng = np.random.default_rng(0)
+
+    def levels(values, n):
+        return np.concatenate([v + rng.normal(0, 0.1, (n, 1)) for v in values])
+
+    # "a" passes four levels in order, so its 2-state left-right model is broad but never
+    # needs to return to a state; "b" and "c" hold tight states at every other level, which
+    # the threshold model takes for "a"'s frames: "a" loses to it, not to its own states
+    a = [levels([0, 1, 2, 3], 20) for _ in range(8)]
+    b = [levels([0, 2], 40) for _ in range(3)]
+    c = [levels([1, 3], 40) for _ in range(3)]
+    own = np.array([0] * 8 + [1] * 3 + [2] * 3)
+    clf = HMMClassifier(
+        GaussianHMM(2, topology="left-right", n_iter=20, random_state=0), rejection="threshold"
+    )
+    with pytest.warns(
+        bayes_intent.exceptions.CalibrationWarning, match="features in which the classes differ"
+    ):
+        clf.fit(a + b + c, ["a"] * 8 + ["b"] * 3 + ["c"] * 3)
+    # what the message reads: "a" below the threshold model in-sample, above its own states'
+    # (seed 0: -64 to -51 against the full one, +0.69 = log 2, its start, against its own)
+    assert np.all(clf._insample_gaps(a, own[:8]) < -10)
+    assert np.all(clf._own_states_gaps(a + b + c, own)[:8] > 0)
 
 
 def test_too_few_sequences_per_class_warn_to_add_sequences():
