@@ -434,19 +434,18 @@ def replay_task(task: Any, peg: list[Any]) -> Stage:
 def replay_activity(targeting: list[Any], seed: int) -> tuple[Any, Stage]:
     """The activity recognizer trained on the other users, its causal decisions on one trial."""
     from bayes_intent.evaluation import confusion_matrix, sample_accuracy
-    from bayes_intent.features import position_force
     from bayes_intent.recognize import ActivityRecognizer
 
     train, rec = targeting[:-1], targeting[-1]
     # 20 components at most: the demo's few trials do not support the default 50
     recognizer = ActivityRecognizer(max_components=20, random_state=seed).fit(train)
     stream = recognizer.stream()
-    decisions = stream.update(np.diff(position_force(rec), axis=0))
+    decisions = stream.update(recognizer.transform(rec))
     frames = recognizer.predict(rec)
     accuracy = sample_accuracy([rec.labels], [frames])
     counts, names = confusion_matrix([rec.labels], [frames])
     changes = [
-        (d.index + 1, d.label, d.confidence)
+        (d.index + recognizer.lag_, d.label, d.confidence)
         for k, d in enumerate(decisions)
         if k == 0 or d.label != decisions[k - 1].label
     ]

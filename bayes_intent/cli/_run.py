@@ -154,8 +154,8 @@ def stream(
         return {"segments": _segments(frame_labels)}
     if pipe.kind == "activity":
         clf = model.stream()
-        feed = np.diff(x, axis=0) if model.increments else x
-        offset = 1 if model.increments else 0
+        feed = model.transform(x)
+        offset = model.lag_
     else:
         clf = WindowClassifier(model, window=window, hop=hop)
         feed, offset = x, 0

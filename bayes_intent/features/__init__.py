@@ -1,7 +1,8 @@
 """Feature transforms from recordings to model inputs.
 
 `core` holds the channel, increment, quiescence and stacking helpers and the two standard
-feature vectors of the cooperative-manipulation studies; `skeleton` the tracker features
+feature vectors of the cooperative-manipulation studies; `motion` the increments over a lag
+and the speed / force magnitudes of the activity recognizer; `skeleton` the tracker features
 (torso frame, online shoulder-width scale), `anticipation` the hand-only features that see
 the target object at the start only, `pressure` the glove's relevant segments, and
 `selection` the ranking of features by class separation (symmetric KL).
@@ -20,6 +21,7 @@ from bayes_intent.features.core import (
     stack_recordings,
     translation_magnitude,
 )
+from bayes_intent.features.motion import MAGNITUDE_NAMES, lagged_increments, motion_magnitudes
 from bayes_intent.features.pressure import (
     PRESSURE_CHANNELS,
     holding_mask,
@@ -33,6 +35,7 @@ __all__ = [
     "ANTICIPATION_NAMES",
     "FORCE_TRANSLATION_NAMES",
     "KLRanking",
+    "MAGNITUDE_NAMES",
     "POSITION_FORCE_NAMES",
     "PRESSURE_CHANNELS",
     "SKELETON_JOINTS",
@@ -45,6 +48,8 @@ __all__ = [
     "relevant_segments",
     "skeleton_features",
     "increments",
+    "lagged_increments",
+    "motion_magnitudes",
     "position_force",
     "quiescence",
     "select_by_kl",

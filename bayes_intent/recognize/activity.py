@@ -1,8 +1,9 @@
 """Gesteme-free activity recognition from position and force increments.
 
 The recognizer of the cooperative-arm activity study: one Gaussian mixture is fitted (its
-number of components chosen by minimum message length) to the increments of the 6-D
-tool-tip position and force of every activity; each activity then gets an HMM whose states
+number of components chosen by minimum message length) to what the 6-D tool-tip position and
+force of every activity do over a short lag (by default their speed, force change and force
+magnitudes, `bayes_intent.features.motion_magnitudes`; as published, the increments); each activity then gets an HMM whose states
 ARE those mixture components, frozen. What the activity learns over them is
 ``transitions``: by default only how often it uses each component (its own mixture weights;
 every transition row the same), or, as published, start and transition probabilities by
@@ -34,6 +35,7 @@ from bayes_intent._validation import (
 from bayes_intent.data.recording import Recording
 from bayes_intent.exceptions import ConvergenceWarning
 from bayes_intent.features.core import position_force
+from bayes_intent.features.motion import lagged_increments, motion_magnitudes
 from bayes_intent.hmm.base import BaseHMM
 from bayes_intent.hmm.emissions import FrozenEmission, GaussianEmission
 from bayes_intent.hmm.models import HMM
@@ -50,6 +52,13 @@ from bayes_intent.recognize.classifier import HMMClassifier, _json_label
 __all__ = ["ActivityRecognizer"]
 
 SCHEMA_VERSION = 1
+
+AUTO_LAG = 10
+"""Lag of ``increments="auto"`` (samples) on the 6 position and force features: 50 ms at
+200 Hz; 1 on other features."""
+
+FEATURES = ("auto", "increments", "magnitudes")
+"""Values of `ActivityRecognizer`'s ``features``."""
 
 AUTO_OPERATOR_GAINS = (1.0,)
 """Gains of ``operator_gains="auto"`` on the 6 position and force features (no copies)."""
@@ -105,8 +114,25 @@ class ActivityRecognizer(Estimator):
         (`bayes_intent.online.WindowClassifier`).
     hop : int, default=10
         Increments between decisions.
-    increments : bool, default=True
-        Model the increments of the features (``x_t - x_{t-1}``) rather than the features.
+    increments : bool, int or "auto", default="auto"
+        The lag ``L`` of the increments ``x_t - x_{t-L}`` the models see: an int, True for
+        1 (``x_t - x_{t-1}``, as published), False to model the features themselves.
+        "auto" is `AUTO_LAG` = 10 samples (50 ms at 200 Hz) on the 6 position and force
+        features and 1 on any other. At 200 Hz a 1-sample increment of the simulated
+        targeting study is mostly tremor and sensor noise; over 10 the motion shows
+        (development users of seeds 1-3, stationary transitions, 20 components, 6-D
+        increments: mean per-user accuracy 0.66-0.67 at lag 1, 0.67-0.73 at lag 10; with
+        ``features="magnitudes"`` 0.73-0.89 at lag 5, 0.85-0.89 at lag 10, 0.78-0.80 at
+        lag 20 without the force level).
+    features : {"auto", "increments", "magnitudes"}, default="auto"
+        What the models see of each lagged sample pair. "increments": the increments of
+        every feature. "magnitudes" (6 position and force features only): the log speed,
+        log force change and log force of `bayes_intent.features.motion_magnitudes`,
+        which drop the direction of the motion (different for every operator and target)
+        and keep how hard the hand pushes. "auto" is "magnitudes" on 6 features with
+        ``increments`` not False, else "increments". Development users of the simulated
+        targeting study (seeds 1-3, lag 10): 0.67-0.73 with the increments, 0.85-0.89
+        with the magnitudes (worst user 0.84).
     max_components : int, default=50
         Starting count of the MML search.
     covariance_type : {"full", "diag"}, default="full"
@@ -150,6 +176,11 @@ class ActivityRecognizer(Estimator):
     mixture_ : GaussianMixture
         The shared mixture of the increments of all activities.
     n_components_ : int
+    lag_ : int
+        The lag of the increments (0 without increments): frame ``t`` of a recording is
+        row ``t - lag_`` of the model stream (`transform`).
+    features_ : str
+        "increments", "magnitudes", or "raw" without increments.
     classifier_ : HMMClassifier
         One HMM per activity (in the order of ``classes_``) whose states are the mixture's
         components, frozen; usable wherever a fitted `HMMClassifier` is (e.g. to score
@@ -161,11 +192,11 @@ class ActivityRecognizer(Estimator):
 
     Notes
     -----
-    With ``increments=True`` the stream the models see is one sample shorter than the
-    recording: increment ``t`` (``x_t - x_{t-1}``) belongs to frame ``t`` and carries
-    that frame's label in training. `predict` gives frame ``t`` the decision of the last
-    window ending at or before it; frames before the first decision (the first
-    ``window`` frames, plus frame 0 for increments) get the first decision. `predict` runs
+    With increments at lag ``L`` the stream the models see (`transform`) is ``L`` samples
+    shorter than the recording: increment ``t`` (``x_t - x_{t-L}``) belongs to frame
+    ``t`` and carries that frame's label in training. `predict` gives frame ``t`` the
+    decision of the last window ending at or before it; frames before the first decision
+    (the first ``window`` frames, plus the first ``L``) get the first decision. `predict` runs
     the recording through the same `bayes_intent.online.WindowClassifier` that `stream`
     returns, so offline and live labels cannot differ; a recording shorter than the first
     window gets one decision on all of it (`WindowClassifier.decide`).
@@ -182,8 +213,9 @@ class ActivityRecognizer(Estimator):
         n_components: int | str = "auto",
         window: int | str = 50,
         hop: int = 10,
-        increments: bool = True,
+        increments: bool | int | str = "auto",
         *,
+        features: str = "auto",
         max_components: int = 50,
         covariance_type: str = "full",
         n_iter: int = 100,
@@ -199,6 +231,7 @@ class ActivityRecognizer(Estimator):
         self.window = window
         self.hop = hop
         self.increments = increments
+        self.features = features
         self.max_components = max_components
         self.covariance_type = covariance_type
         self.n_iter = n_iter
@@ -241,9 +274,52 @@ class ActivityRecognizer(Estimator):
                 f"`transitions` must be one of {', '.join(map(repr, TRANSITIONS))}; got "
                 f"{self.transitions!r}"
             )
-        if not isinstance(self.increments, bool):
-            raise TypeError(f"`increments` must be True or False; got {self.increments!r}")
+        inc = self.increments
+        if isinstance(inc, str):
+            if inc != "auto":
+                raise ValueError(
+                    f"`increments` must be True, False, a positive integer lag or 'auto'; got "
+                    f"{inc!r}"
+                )
+        elif not isinstance(inc, bool | int | np.integer):
+            raise TypeError(
+                f"`increments` must be True, False, a positive integer lag or 'auto'; got {inc!r}"
+            )
+        elif not isinstance(inc, bool) and inc < 1:
+            raise ValueError(
+                f"`increments` must be True, False, a positive integer lag or 'auto'; got "
+                f"{inc!r}. Use False to model the features themselves"
+            )
+        if self.features not in FEATURES:
+            raise ValueError(
+                f"`features` must be one of {', '.join(map(repr, FEATURES))}; got "
+                f"{self.features!r}"
+            )
         self._gains(6)
+
+    def _resolve(self, n_features: int) -> tuple[int, str]:
+        """The lag and the kind of model stream for features of this width."""
+        inc = self.increments
+        if isinstance(inc, str):
+            lag = AUTO_LAG if n_features == 6 else 1
+        else:
+            lag = int(inc)  # True is 1, False is 0
+        kind = self.features
+        if kind == "auto":
+            kind = "magnitudes" if n_features == 6 and lag > 0 else "increments"
+        if kind == "magnitudes":
+            if n_features != 6:
+                raise ValueError(
+                    f"`features='magnitudes'` needs the 6 position and force features "
+                    f"(bayes_intent.features.position_force); got {n_features} features. "
+                    "Use features='increments'"
+                )
+            if lag == 0:
+                raise ValueError(
+                    "`features='magnitudes'` needs increments; got increments=False. Use "
+                    "features='increments' to model the features themselves"
+                )
+        return lag, "raw" if lag == 0 else kind
 
     def _gains(self, n_features: int) -> tuple[float, ...]:
         """The operator gains the training streams are replicated at."""
@@ -265,19 +341,26 @@ class ActivityRecognizer(Estimator):
             )
         return out
 
-    def _features(self, x: Any, name: str) -> np.ndarray:
-        """The model stream of one sequence: (increments of) its features."""
+    @staticmethod
+    def _raw(x: Any, name: str) -> np.ndarray:
+        """The features of one sequence, checked."""
         if isinstance(x, Recording):
             x = position_force(x)
-        arr, _ = check_sequences(x, name=name)
-        if self.increments:
-            if arr.shape[0] < 2:
-                raise ValueError(
-                    f"`{name}` must have at least 2 frames to form increments; got "
-                    f"{arr.shape[0]}. Use increments=False for single frames"
-                )
-            return np.diff(arr, axis=0)
-        return arr
+        return check_sequences(x, name=name)[0]
+
+    @staticmethod
+    def _model_stream(arr: np.ndarray, lag: int, kind: str, name: str) -> np.ndarray:
+        """What the models see of checked features: increments, magnitudes or themselves."""
+        if lag == 0:
+            return arr
+        if arr.shape[0] <= lag:
+            raise ValueError(
+                f"`{name}` must have more than {lag} frames to form increments at lag {lag}; "
+                f"got {arr.shape[0]}. Use a smaller `increments` lag, or increments=False"
+            )
+        if kind == "magnitudes":
+            return motion_magnitudes(arr, lag)
+        return lagged_increments(arr, lag)
 
     @staticmethod
     def _check_list(sequences: Any) -> list[Any]:
@@ -339,25 +422,26 @@ class ActivityRecognizer(Estimator):
         else:
             seqs = self._check_list(sequences)
         labels = self._frame_labels(seqs, frame_labels)
-        streams, stream_labels = [], []
-        for i, (x, lab) in enumerate(zip(seqs, labels, strict=True)):
-            z = self._features(x, f"sequences[{i}]")
-            n_samples = z.shape[0] + (1 if self.increments else 0)
-            if lab.shape != (n_samples,):
-                raise ValueError(
-                    f"`frame_labels[{i}]` must have shape ({n_samples},) (one label per frame); "
-                    f"got {lab.shape}"
-                )
-            streams.append(z)
-            stream_labels.append(lab[1:] if self.increments else lab)
-        widths = {z.shape[1] for z in streams}
+        raws = [self._raw(x, f"sequences[{i}]") for i, x in enumerate(seqs)]
+        widths = {a.shape[1] for a in raws}
         if len(widths) > 1:
             raise ValueError(
                 f"every sequence must have the same number of features; got {sorted(widths)}"
             )
-        gains = self._gains(next(iter(widths)))
-        streams = [g * z for z in streams for g in gains]
-        stream_labels = [lab for lab in stream_labels for _ in gains]
+        n_features = next(iter(widths))
+        lag, kind = self._resolve(n_features)
+        gains = self._gains(n_features)
+        streams, stream_labels = [], []
+        for i, (arr, lab) in enumerate(zip(raws, labels, strict=True)):
+            if lab.shape != (arr.shape[0],):
+                raise ValueError(
+                    f"`frame_labels[{i}]` must have shape ({arr.shape[0]},) (one label per "
+                    f"frame); got {lab.shape}"
+                )
+            # the copies scale the operator's features (position, force), then form the stream
+            for g in gains:
+                streams.append(self._model_stream(g * arr, lag, kind, f"sequences[{i}]"))
+                stream_labels.append(lab[lag:])
         rng = check_random_state(self.random_state)
         mixture = GaussianMixture(
             self.n_components,
@@ -403,7 +487,9 @@ class ActivityRecognizer(Estimator):
         clf.log_prior_ = np.full(classes.size, -np.log(classes.size))
         self.mixture_ = mixture
         self.classifier_ = clf
-        self.n_features_in_ = widths.pop()
+        self.n_features_in_ = n_features
+        self.lag_ = lag
+        self.features_ = kind
         return self
 
     # ------------------------------------------------------------------ fitted views
@@ -438,15 +524,36 @@ class ActivityRecognizer(Estimator):
         }
 
     # ------------------------------------------------------------------ recognition
-    def _decisions(self, X: Any) -> list[WindowDecision]:
-        """The window decisions on one sequence's model stream, as `stream` takes them."""
+    def transform(self, X: Any) -> np.ndarray:
+        """The model stream of one sequence: what `stream` is fed.
+
+        Parameters
+        ----------
+        X : Recording or array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        ndarray of shape (n_samples - lag_, n_stream_features)
+            Row ``i`` belongs to frame ``i + lag_``: the increments at lag ``lag_``, their
+            magnitudes (``features_ == "magnitudes"``, 3 columns) or the features.
+
+        Examples
+        --------
+        >>> live = rec.stream()  # doctest: +SKIP
+        >>> decisions = live.update(rec.transform(recording))  # doctest: +SKIP
+        """
         self._check_fitted()
-        z = self._features(X, "X")
-        if z.shape[1] != self.n_features_in_:
+        arr = self._raw(X, "X")
+        if arr.shape[1] != self.n_features_in_:
             raise ValueError(
-                f"`X` has {z.shape[1]} features but the recognizer was fitted with "
+                f"`X` has {arr.shape[1]} features but the recognizer was fitted with "
                 f"{self.n_features_in_}"
             )
+        return self._model_stream(arr, self.lag_, self.features_, "X")
+
+    def _decisions(self, X: Any) -> list[WindowDecision]:
+        """The window decisions on one sequence's model stream, as `stream` takes them."""
+        z = self.transform(X)
         stream = self.stream()
         out: list[WindowDecision] = []
         for s in range(0, z.shape[0], _PREDICT_CHUNK):
@@ -480,7 +587,7 @@ class ActivityRecognizer(Estimator):
         ll = np.array([d.log_likelihoods for d in decisions]).reshape(
             len(decisions), len(self.classes_)
         )
-        return frames + (1 if self.increments else 0), ll
+        return frames + self.lag_, ll
 
     def predict(self, X: Any, lengths: Any = None) -> np.ndarray | list[np.ndarray]:
         """Activity of every frame, decided causally window by window.
@@ -515,7 +622,7 @@ class ActivityRecognizer(Estimator):
     def _predict_one(self, X: Any) -> np.ndarray:
         decisions = self._decisions(X)
         frames = np.array([d.index for d in decisions], dtype=np.int64)
-        frames += 1 if self.increments else 0  # increment i (x_{i+1} - x_i) is frame i + 1
+        frames += self.lag_  # increment i (x_{i+lag} - x_i) is frame i + lag
         labels = np.array([d.label for d in decisions], dtype=self.classes_.dtype)
         n_samples = X.n_samples if isinstance(X, Recording) else int(np.asarray(X).shape[0])
         which = np.searchsorted(frames, np.arange(n_samples), side="right") - 1
@@ -529,13 +636,14 @@ class ActivityRecognizer(Estimator):
         bayes_intent.online.WindowClassifier
             Over ``classifier_`` with this recognizer's `window`, `hop` (and, adaptive,
             `min_window`, `max_window`, `margin_threshold`); feed it the model stream
-            (the increments of the features when ``increments=True``). `predict` is this
+            (`transform`; live, form each row from the frame and the one ``lag_`` frames
+            before it). Decision ``d`` is about frame ``d.index + lag_``. `predict` is this
             stream fed a whole recording.
 
         Examples
         --------
         >>> live = rec.stream()  # doctest: +SKIP
-        >>> decisions = live.update(np.diff(position_force(chunk), axis=0))  # doctest: +SKIP
+        >>> decisions = live.update(rec.transform(recording))  # doctest: +SKIP
         """
         self._check_fitted()
         return WindowClassifier(
@@ -561,6 +669,8 @@ class ActivityRecognizer(Estimator):
             "params": params,
             "classes": [_json_label(c) for c in self.classes_],
             "n_features": self.n_features_in_,
+            "lag": self.lag_,
+            "stream_features": self.features_,
             "mixture": mix_meta,
             "models": models_meta,
         }
@@ -570,8 +680,9 @@ class ActivityRecognizer(Estimator):
     def _from_bundle(cls, header: dict[str, Any], arrays: dict[str, np.ndarray]) -> Self:
         meta = header["meta"]
         try:
-            # bundles written before `transitions` existed hold learned transitions
-            rec = cls(**{"transitions": "learned", **meta["params"]})
+            # bundles written before `transitions` existed hold learned transitions; before
+            # `features`, the increments themselves
+            rec = cls(**{"transitions": "learned", "features": "increments", **meta["params"]})
             mixture = GaussianMixture._from_bundle(
                 {"meta": meta["mixture"]}, arrays_under(arrays, "mixture.")
             )
@@ -582,6 +693,11 @@ class ActivityRecognizer(Estimator):
             classes = np.asarray(meta["classes"])
             if classes.shape != (len(models),):
                 raise ValueError("the saved ActivityRecognizer lists more classes than models")
+            # bundles written before lags existed: increments were at lag 1 (or none)
+            lag = int(meta.get("lag", 1 if rec.increments else 0))
+            kind = str(meta.get("stream_features", "increments" if lag else "raw"))
+            if lag < 0 or kind not in ("increments", "magnitudes", "raw"):
+                raise ValueError(f"the saved lag {lag} or stream features {kind!r} are invalid")
         except (KeyError, TypeError, ValueError) as exc:
             raise BundleError(f"the saved ActivityRecognizer is damaged: {exc}") from exc
         clf = HMMClassifier(models[0])
@@ -591,6 +707,8 @@ class ActivityRecognizer(Estimator):
         rec.mixture_ = mixture
         rec.classifier_ = clf
         rec.n_features_in_ = int(meta["n_features"])
+        rec.lag_ = lag
+        rec.features_ = kind
         return rec
 
 

@@ -9,6 +9,7 @@ import pytest
 
 import bayes_intent
 from bayes_intent.exceptions import NotFittedError
+from bayes_intent.features import motion_magnitudes
 from bayes_intent.online import WindowClassifier
 from bayes_intent.recognize import ActivityRecognizer, HMMClassifier
 
@@ -258,10 +259,23 @@ def test_errors_name_the_argument():
         ActivityRecognizer(3, window="adaptive", min_window=30, max_window=20).fit(seqs, labs)
     with pytest.raises(ValueError, match="`margin_threshold` must be a finite number >= 0"):
         ActivityRecognizer(3, window="adaptive", margin_threshold=-1.0).fit(seqs, labs)
-    with pytest.raises(TypeError, match="`increments` must be True or False"):
+    with pytest.raises(ValueError, match="`increments` must be True, False, a positive integer"):
         ActivityRecognizer(3, increments="yes").fit(seqs, labs)
-    with pytest.raises(ValueError, match=r"`sequences\[1\]` must have at least 2 frames"):
+    with pytest.raises(TypeError, match="`increments` must be True, False, a positive integer"):
+        ActivityRecognizer(3, increments=2.5).fit(seqs, labs)
+    with pytest.raises(ValueError, match="got 0. Use False to model the features themselves"):
+        ActivityRecognizer(3, increments=0).fit(seqs, labs)
+    with pytest.raises(ValueError, match="`features` must be one of 'auto', 'increments'"):
+        ActivityRecognizer(3, features="speeds").fit(seqs, labs)
+    with pytest.raises(ValueError, match=r"needs the 6 position and force features \(.*got 2 features"):
+        ActivityRecognizer(3, features="magnitudes").fit(seqs, labs)
+    six = [np.hstack([x, x, x]) for x in seqs]
+    with pytest.raises(ValueError, match="needs increments; got increments=False"):
+        ActivityRecognizer(3, features="magnitudes", increments=False).fit(six, labs)
+    with pytest.raises(ValueError, match=r"`sequences\[1\]` must have more than 1 frames"):
         ActivityRecognizer(3).fit([seqs[0], seqs[1][:1]], [labs[0], labs[1][:1]])
+    with pytest.raises(ValueError, match=r"more than 10 frames to form increments at lag 10"):
+        ActivityRecognizer(3).fit([six[0], six[1][:10]], [labs[0], labs[1][:10]])
     rec = ActivityRecognizer(3, transitions="learned", random_state=0).fit(seqs, labs)
     with pytest.raises(ValueError, match="`X` has 3 features but the recognizer was fitted"):
         rec.predict(np.zeros((60, 3)))
@@ -454,3 +468,122 @@ def test_bundles_without_a_transitions_setting_load_as_learned(fitted, tmp_path)
     assert loaded.transitions == "learned"
     x, _ = _sequence(["shake", "hold"], np.random.default_rng(9))
     np.testing.assert_array_equal(loaded.predict(x), fitted.predict(x))
+
+
+# ---------------------------------------------------------------------- lags and magnitudes
+SPEED = {"rest": 0.0, "move": 2e-3, "push": 2e-4}  # metres per sample
+PUSH = {"rest": 0.5, "move": 0.5, "push": 3.0}  # newtons
+
+
+def _tool_sequence(rng, random_directions, order=("rest", "move", "push", "rest", "push")):
+    """6-D tip position + force; the activities differ in speed and push, not direction."""
+    steps, forces, labels = [], [], []
+    for act in order:
+        n = int(rng.integers(150, 250))
+        d = rng.normal(size=3) if random_directions else np.array([1.0, 0.0, 0.0])
+        d /= np.linalg.norm(d)
+        steps.append(SPEED[act] * d + 1e-4 * rng.standard_normal((n, 3)))
+        f = np.array([0.0, 0.0, PUSH[act]]) + 0.05 * rng.standard_normal((n, 3))
+        forces.append(f)
+        labels += [act] * n
+    x = np.hstack([np.cumsum(np.vstack(steps), axis=0), np.vstack(forces)])
+    return x, np.array(labels)
+
+
+@pytest.fixture(scope="module")
+def tool_data():
+    rng = np.random.default_rng(30)
+    train = [_tool_sequence(rng, False) for _ in range(3)]
+    test = [_tool_sequence(rng, True, ("push", "move", "rest", "move")) for _ in range(3)]
+    return train, test
+
+
+@pytest.fixture(scope="module")
+def tool_fitted(tool_data):
+    train, _ = tool_data
+    seqs, labs = [x for x, _ in train], [y for _, y in train]
+    return ActivityRecognizer(4, random_state=0).fit(seqs, labs)
+
+
+def test_auto_lag_and_features_follow_the_width(fitted, tool_fitted):
+    assert (tool_fitted.lag_, tool_fitted.features_) == (10, "magnitudes")  # position + force
+    assert (fitted.lag_, fitted.features_) == (1, "increments")  # any other width
+    x, _ = _tool_sequence(np.random.default_rng(31), True)
+    np.testing.assert_array_equal(tool_fitted.transform(x), motion_magnitudes(x, 10))
+    np.testing.assert_array_equal(fitted.transform(x[:, :2]), np.diff(x[:, :2], axis=0))
+
+
+def test_magnitudes_recognize_motion_in_directions_never_trained(tool_data, tool_fitted):
+    # trained on moves along x only, tested on moves in random directions: the increments
+    # know the direction they were trained on, the magnitudes only the speed and the push
+    train, test = tool_data
+    seqs, labs = [x for x, _ in train], [y for _, y in train]
+    directed = ActivityRecognizer(4, features="increments", random_state=0).fit(seqs, labs)
+    acc_mag = np.mean([np.mean(tool_fitted.predict(x) == y) for x, y in test])
+    acc_inc = np.mean([np.mean(directed.predict(x) == y) for x, y in test])
+    # every change costs the window and the lag (60 frames of about 800 per sequence)
+    assert acc_mag > 0.8
+    assert acc_mag > acc_inc + 0.3
+
+
+@pytest.mark.parametrize("sizes", [[1] * 97, [3, 50, 0, 7, 200]])
+def test_lagged_stream_equals_offline_predict(tool_fitted, sizes):
+    x, _ = _tool_sequence(np.random.default_rng(32), True)
+    z = tool_fitted.transform(x)
+    live, decisions, s = tool_fitted.stream(), [], 0
+    for n in [*sizes, z.shape[0]]:
+        decisions += live.update(z[s : s + n])
+        s += n
+    frames = np.array([d.index + tool_fitted.lag_ for d in decisions])
+    labels = np.array([d.label for d in decisions])
+    which = np.maximum(np.searchsorted(frames, np.arange(x.shape[0]), "right") - 1, 0)
+    np.testing.assert_array_equal(labels[which], tool_fitted.predict(x))
+    got, ll = tool_fitted.window_log_likelihoods(x)
+    np.testing.assert_array_equal(got, frames)
+    # each decision is the class models' score of its window of magnitudes
+    last = decisions[-1]
+    window = z[last.index - tool_fitted.window + 1 : last.index + 1]
+    ref = [m.score(window) for m in tool_fitted.classifier_.models_]
+    np.testing.assert_allclose(ll[-1], ref, rtol=1e-9)
+
+
+def test_integer_lag_trains_on_increments_that_far_apart():
+    seqs, labs = _training(5, n_seq=3)
+    rec = ActivityRecognizer(3, increments=3, window=40, random_state=0).fit(seqs, labs)
+    assert (rec.lag_, rec.features_) == (3, "increments")
+    x, _ = _sequence(["slide", "hold"], np.random.default_rng(33))
+    np.testing.assert_array_equal(rec.transform(x), x[3:] - x[:-3])
+    pred = rec.predict(x)
+    frames, ll = rec.window_log_likelihoods(x)
+    assert frames[0] == 3 + 40 - 1  # the first window's last increment is frame 42
+    np.testing.assert_array_equal(pred[frames], rec.classes_[np.argmax(ll, axis=1)])
+
+
+def test_save_and_load_keep_the_lag_and_features(tool_fitted, tmp_path):
+    tool_fitted.save(tmp_path / "tool")
+    back = bayes_intent.load(tmp_path / "tool.json")
+    assert (back.lag_, back.features_) == (10, "magnitudes")
+    x, _ = _tool_sequence(np.random.default_rng(34), True)
+    np.testing.assert_array_equal(back.predict(x), tool_fitted.predict(x))
+
+
+def test_bundles_without_lags_load_as_one_sample_increments(tmp_path):
+    import json
+
+    from bayes_intent._json import json_digest
+
+    rng = np.random.default_rng(35)
+    train = [_tool_sequence(rng, False) for _ in range(2)]
+    rec = ActivityRecognizer(3, increments=True, features="increments", random_state=0)
+    rec.fit([x for x, _ in train], [y for _, y in train])
+    path = rec.save(tmp_path / "old")
+    header = json.loads(path.read_text())
+    # as written before lags and magnitudes existed
+    del header["meta"]["params"]["features"], header["meta"]["lag"]
+    del header["meta"]["stream_features"]
+    header["header_sha256"] = json_digest(header, "header_sha256")
+    path.write_text(json.dumps(header))
+    loaded = bayes_intent.load(tmp_path / "old")
+    assert (loaded.features, loaded.lag_, loaded.features_) == ("increments", 1, "increments")
+    x, _ = _tool_sequence(rng, True)
+    np.testing.assert_array_equal(loaded.predict(x), rec.predict(x))
