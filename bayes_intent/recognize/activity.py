@@ -1,17 +1,17 @@
 """Gesteme-free activity recognition from position and force increments.
 
 The recognizer of the cooperative-arm activity study: one Gaussian mixture is fitted (its
-number of components chosen by minimum message length) to what the 6-D tool-tip position and
-force of every activity do over a short lag (by default their speed, force change and force
-magnitudes, `bayes_intent.features.motion_magnitudes`; as published, the increments); each activity then gets an HMM whose states
-ARE those mixture components, frozen. What the activity learns over them is
-``transitions``: by default only how often it uses each component (its own mixture weights;
-every transition row the same), or, as published, start and transition probabilities by
-Baum-Welch with fixed emissions. The training streams can be replicated at a few operator
-gains (``operator_gains``) for operators with an unsteadier hand than the training
-operator's. Recognition is causal: every ``hop`` increments the last ``window`` increments
-are scored under every activity model and the best one labels the frames until the next
-decision.
+number of components chosen by minimum message length) to what the 6-D tool-tip position
+and force of every activity do over a short lag (by default their speed, force change and
+force magnitudes, `bayes_intent.features.motion_magnitudes`; as published, the
+increments); each activity then gets an HMM whose states ARE those mixture components,
+frozen. What the activity learns over them is ``transitions``: by default only how often it
+uses each component (its own mixture weights; every transition row the same), or, as
+published, start and transition probabilities by Baum-Welch with fixed emissions. The
+training streams can be replicated at a few operator gains (``operator_gains``) for
+operators with an unsteadier hand than the training operator's. Recognition is causal:
+every ``hop`` samples of the stream the last ``window`` are scored under every activity
+model and the best one labels the frames until the next decision.
 """
 
 from __future__ import annotations
@@ -56,6 +56,9 @@ SCHEMA_VERSION = 1
 AUTO_LAG = 10
 """Lag of ``increments="auto"`` (samples) on the 6 position and force features: 50 ms at
 200 Hz; 1 on other features."""
+
+AUTO_REG_COVAR = {"magnitudes": 1e-2, "increments": 1e-3, "raw": 1e-3}
+"""Covariance floor of ``reg_covar="auto"`` by model stream (`ActivityRecognizer.features_`)."""
 
 FEATURES = ("auto", "increments", "magnitudes")
 """Values of `ActivityRecognizer`'s ``features``."""
@@ -148,9 +151,14 @@ class ActivityRecognizer(Estimator):
         ``EXPERT_STYLE``) they lower the mean per-user accuracy on the development users
         of the simulated targeting study (seeds 1-3, stationary transitions, 20
         components) from 0.66-0.69 to 0.64, taking their pointing for rest.
-    reg_covar : float, default=1e-3
+    reg_covar : float or "auto", default="auto"
         Relative covariance floor of the shared mixture
-        (`bayes_intent.mixture.GaussianMixture`).
+        (`bayes_intent.mixture.GaussianMixture`). "auto" is 1e-2 on the magnitudes and 1e-3
+        on increments or features (`AUTO_REG_COVAR`): on the magnitudes of the simulated
+        targeting study (development users of seeds 1-3, MML from 30 components) 1e-3 lets
+        MML keep 28 components, some of them tight on the expert's own force levels, and
+        one user falls to 0.52 (mean per-user accuracy 0.90 / 0.75 / 0.90); 1e-2 keeps 24
+        (0.89 / 0.85 / 0.89, worst user 0.83).
     transitions : {"learned", "stationary"}, default="stationary"
         What each activity model learns over the frozen components. "learned": start and
         transition probabilities by Baum-Welch (the published modified Baum-Welch), so a
@@ -220,7 +228,7 @@ class ActivityRecognizer(Estimator):
         covariance_type: str = "full",
         n_iter: int = 100,
         operator_gains: Sequence[float] | str = "auto",
-        reg_covar: float = 1e-3,
+        reg_covar: float | str = "auto",
         transitions: str = "stationary",
         min_window: int = DEFAULT_MIN_WINDOW,
         max_window: int = DEFAULT_MAX_WINDOW,
@@ -292,8 +300,7 @@ class ActivityRecognizer(Estimator):
             )
         if self.features not in FEATURES:
             raise ValueError(
-                f"`features` must be one of {', '.join(map(repr, FEATURES))}; got "
-                f"{self.features!r}"
+                f"`features` must be one of {', '.join(map(repr, FEATURES))}; got {self.features!r}"
             )
         self._gains(6)
 
@@ -443,11 +450,16 @@ class ActivityRecognizer(Estimator):
                 streams.append(self._model_stream(g * arr, lag, kind, f"sequences[{i}]"))
                 stream_labels.append(lab[lag:])
         rng = check_random_state(self.random_state)
+        reg_covar = self.reg_covar
+        if isinstance(reg_covar, str):
+            if reg_covar != "auto":
+                raise ValueError(f"`reg_covar` must be a number >= 0 or 'auto'; got {reg_covar!r}")
+            reg_covar = AUTO_REG_COVAR[kind]
         mixture = GaussianMixture(
             self.n_components,
             max_components=self.max_components,
             covariance_type=self.covariance_type,
-            reg_covar=self.reg_covar,
+            reg_covar=reg_covar,
             random_state=rng,
         ).fit(np.vstack(streams))
         groups: dict[Any, list[np.ndarray]] = {}

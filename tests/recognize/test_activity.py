@@ -265,9 +265,13 @@ def test_errors_name_the_argument():
         ActivityRecognizer(3, increments=2.5).fit(seqs, labs)
     with pytest.raises(ValueError, match="got 0. Use False to model the features themselves"):
         ActivityRecognizer(3, increments=0).fit(seqs, labs)
+    with pytest.raises(ValueError, match="`reg_covar` must be a number >= 0 or 'auto'; got 'x'"):
+        ActivityRecognizer(3, reg_covar="x").fit(seqs, labs)
     with pytest.raises(ValueError, match="`features` must be one of 'auto', 'increments'"):
         ActivityRecognizer(3, features="speeds").fit(seqs, labs)
-    with pytest.raises(ValueError, match=r"needs the 6 position and force features \(.*got 2 features"):
+    with pytest.raises(
+        ValueError, match=r"needs the 6 position and force features \(.*got 2 features"
+    ):
         ActivityRecognizer(3, features="magnitudes").fit(seqs, labs)
     six = [np.hstack([x, x, x]) for x in seqs]
     with pytest.raises(ValueError, match="needs increments; got increments=False"):
@@ -508,6 +512,7 @@ def tool_fitted(tool_data):
 def test_auto_lag_and_features_follow_the_width(fitted, tool_fitted):
     assert (tool_fitted.lag_, tool_fitted.features_) == (10, "magnitudes")  # position + force
     assert (fitted.lag_, fitted.features_) == (1, "increments")  # any other width
+    assert (tool_fitted.mixture_.reg_covar, fitted.mixture_.reg_covar) == (1e-2, 1e-3)
     x, _ = _tool_sequence(np.random.default_rng(31), True)
     np.testing.assert_array_equal(tool_fitted.transform(x), motion_magnitudes(x, 10))
     np.testing.assert_array_equal(fitted.transform(x[:, :2]), np.diff(x[:, :2], axis=0))
