@@ -1,9 +1,10 @@
 """Gesteme-free activity recognition on simulated brain-phantom targeting (issue: online).
 
-The second published system: the increments of the 6-D tool-tip position and force, one
-Gaussian mixture over all activities with its size chosen by minimum message length, and
-one HMM per activity whose states are the frozen mixture components (only transitions
-learned). Trained on the expert's single-activity trials (`sim.arm.targeting_expert`),
+The second published system: what the 6-D tool-tip position and force do over a short lag
+(by default the recognizer's log speed, log force change and log force over 10 frames; as
+published, the increments), one Gaussian mixture over all activities with its size chosen
+by minimum message length, and one HMM per activity whose states are the frozen mixture
+components. Trained on the expert's single-activity trials (`sim.arm.targeting_expert`),
 tested on the protocol trials of simulated users (`sim.arm.targeting`: IDLE, WANDERING,
 POINTING, IDLE, POINTING, WANDERING, IDLE), every frame labelled causally from windows of
 50 increments every 10 (0.25 s / 50 ms at 200 Hz).
@@ -15,8 +16,8 @@ its default stability of 20 frames). Targets: mean per-user accuracy >= 0.89, no
 below 0.85, median reaction time <= 300 ms.
 
 Settings are the recognizer's defaults; nothing is tuned on the tested users (``--seed``
-8191 is the test seed, written here before any result on it was seen; seeds 0, 2026 and
-4711, the earlier test seeds, have been looked at and are no longer tests; the users of
+6007 is the test seed, written here before any result on it was seen; seeds 0, 2026, 4711
+and 8191, the earlier test seeds, have been looked at and are no longer tests; the users of
 seeds 1, 2 and 3 are development data). ``--quick``
 trains on 3 expert trials per activity with ``--max-components 30`` and tests 2 users x 1
 trial; the full run uses the 30 expert trials per activity and 5 users x 3 trials
@@ -191,7 +192,7 @@ def report(res: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small training and test sets")
-    ap.add_argument("--seed", type=int, default=8191, help="seed of the tested users")
+    ap.add_argument("--seed", type=int, default=6007, help="seed of the tested users")
     ap.add_argument("--max-components", type=int, default=None)
     ap.add_argument(
         "--expert-trials", type=int, default=None, help="expert trials per activity (training)"
