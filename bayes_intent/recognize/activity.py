@@ -123,10 +123,10 @@ class ActivityRecognizer(Estimator):
         "auto" is `AUTO_LAG` = 10 samples (50 ms at 200 Hz) on the 6 position and force
         features and 1 on any other. At 200 Hz a 1-sample increment of the simulated
         targeting study is mostly tremor and sensor noise; over 10 the motion shows
-        (development users of seeds 1-3, stationary transitions, 20 components, 6-D
-        increments: mean per-user accuracy 0.66-0.67 at lag 1, 0.67-0.73 at lag 10; with
-        ``features="magnitudes"`` 0.73-0.89 at lag 5, 0.85-0.89 at lag 10, 0.78-0.80 at
-        lag 20 without the force level).
+        (development users of seeds 1-3, stationary transitions, 20 components; mean
+        per-user accuracy with the 6-D increments 0.63-0.67 at lag 1, 0.67-0.73 at lag 10;
+        with ``features="magnitudes"`` 0.73-0.89 at lag 5 (one user at 0.50), 0.85-0.89 at
+        lags 10 and 20, the median reaction time 335-375 ms at 10 and 362-378 ms at 20).
     features : {"auto", "increments", "magnitudes"}, default="auto"
         What the models see of each lagged sample pair. "increments": the increments of
         every feature. "magnitudes" (6 position and force features only): the log speed,
@@ -134,8 +134,9 @@ class ActivityRecognizer(Estimator):
         which drop the direction of the motion (different for every operator and target)
         and keep how hard the hand pushes. "auto" is "magnitudes" on 6 features with
         ``increments`` not False, else "increments". Development users of the simulated
-        targeting study (seeds 1-3, lag 10): 0.67-0.73 with the increments, 0.85-0.89
-        with the magnitudes (worst user 0.84).
+        targeting study (seeds 1-3, lag 10, 20 components): 0.67-0.73 with the
+        increments, 0.79-0.83 with the log speed and log force change alone, 0.85-0.89
+        with the force level added (worst user 0.84).
     max_components : int, default=50
         Starting count of the MML search.
     covariance_type : {"full", "diag"}, default="full"
