@@ -1,6 +1,7 @@
 """Speed-up of batches of sequences on two threads against one.
 
     python -m benchmarks.threads [--repeats 5] [--sizes 8,20,100] [--states 5,20,60]
+                                 [--only score,fit,...]
 
 For each batch (8, 20 and 100 sequences of 300-700 samples, three features, sampled
 from a Gaussian HMM with K states) and each operation (`score_sequences`,
@@ -11,9 +12,18 @@ compiled task network over recordings.  Results are checked bit-identical betwee
 thread counts before a time is reported.  The last column, "groups", is how many groups
 the batch is split into (1: it stays whole on one thread, by design).
 
-CPU time per thread is not used: on a loaded machine wall times of two threads mean
-little, so the table also gives "cpu 1/2", the process CPU time of the one-thread run
-over that of the two-thread run (about 1 when splitting costs nothing extra).
+On a loaded machine wall times of two threads mean little, so the table also gives
+figures from CPU time, which the load does not change: "cpu 1/2", the process CPU time of
+the one-thread run over that of the two-thread run (about 1 when splitting costs nothing
+extra); "serial", the share of the one-thread CPU time spent outside the groups
+(validation, the M step, combining results: Amdahl's bound on any speed-up is
+``1 / (serial + (1 - serial) / 2)``); and "cpu bound", the speed-up two idle cores would
+give if every group took the CPU time it takes on one thread: the one-thread CPU time
+over the serial part plus the groups scheduled on two threads as ``kernels.threads.run``
+schedules them (each thread takes the next group when it is free), from a trace of the
+groups (``kernels.threads.trace``).  It leaves out what the second thread costs the
+first (memory traffic, the GIL in Python parts of a group, waking a pool thread), which
+the wall-time speed-up on a quiet machine includes.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import os
 import time
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import Any, NamedTuple
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -33,7 +43,7 @@ import numpy as np  # noqa: E402
 
 import bayes_intent  # noqa: E402
 from bayes_intent.hmm import GaussianHMM  # noqa: E402
-from bayes_intent.hmm.kernels import batching  # noqa: E402
+from bayes_intent.hmm.kernels import batching, threads  # noqa: E402
 from bayes_intent.recognize import HMMClassifier, recognize_batch  # noqa: E402
 
 DEV_SEED = 16
@@ -54,7 +64,43 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def _measure(fn: Callable[[], Any], repeats: int) -> tuple[float, float, float, float, bool]:
+class Figures(NamedTuple):
+    """One row of the table (times in seconds)."""
+
+    wall_1: float
+    wall_2: float
+    cpu_1: float
+    cpu_2: float
+    serial: float
+    cpu_bound: float
+    same: bool
+
+
+def _makespan(cpus: list[float], n_threads: int) -> float:
+    """Finish time of groups taken in order by the next free of `n_threads` threads."""
+    free = [0.0] * n_threads
+    for c in cpus:
+        at = free.index(min(free))
+        free[at] += c
+    return max(free)
+
+
+def _cpu_bound(fn: Callable[[], Any]) -> tuple[float, float]:
+    """Serial share of one thread's CPU time, and the two-thread speed-up it allows."""
+    with bayes_intent.num_threads(1), threads.trace() as records:
+        c0 = time.process_time()
+        fn()
+        cpu = time.process_time() - c0
+    top = [r for r in records if r.depth == 0]
+    calls: dict[int, list[tuple[int, float]]] = {}
+    for r in top:
+        calls.setdefault(r.call, []).append((r.group, r.cpu))
+    serial = max(cpu - sum(r.cpu for r in top), 0.0)
+    two = serial + sum(_makespan([c for _, c in sorted(g)], 2) for g in calls.values())
+    return serial / cpu, cpu / two
+
+
+def _measure(fn: Callable[[], Any], repeats: int) -> Figures:
     """Median wall and total CPU time on 1 and 2 threads, interleaved; results equal?"""
     wall: dict[int, list[float]] = {1: [], 2: []}
     cpu = {1: 0.0, 2: 0.0}
@@ -62,6 +108,7 @@ def _measure(fn: Callable[[], Any], repeats: int) -> tuple[float, float, float, 
     for n in (1, 2):  # warm-up (compilation, buffers)
         with bayes_intent.num_threads(n):
             out[n] = fn()
+    bound = []
     for _ in range(repeats):
         for n in (1, 2):
             with bayes_intent.num_threads(n):
@@ -69,11 +116,15 @@ def _measure(fn: Callable[[], Any], repeats: int) -> tuple[float, float, float, 
                 fn()
                 wall[n].append(time.perf_counter() - t0)
                 cpu[n] += time.process_time() - c0
-    return (
+        bound.append(_cpu_bound(fn))
+    serial, cpu_bound = (float(np.median(b)) for b in zip(*bound, strict=True))
+    return Figures(
         float(np.median(wall[1])),
         float(np.median(wall[2])),
         cpu[1],
         cpu[2],
+        serial,
+        cpu_bound,
         _same(out[1], out[2]),
     )
 
@@ -125,7 +176,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--sizes", default="8,20,100")
     parser.add_argument("--states", default="5,20,60")
+    parser.add_argument(
+        "--only", default="", help="comma-separated words; run the cases whose name has one"
+    )
     args = parser.parse_args(argv)
+    only = [w for w in args.only.split(",") if w]
     sizes = [int(s) for s in args.sizes.split(",")]
     states = [int(s) for s in args.states.split(",")]
     rng = np.random.default_rng(DEV_SEED)
@@ -133,17 +188,23 @@ def main(argv: list[str] | None = None) -> None:
         f"cores available: {batching.available_cores()}; load average "
         f"{os.getloadavg()[0]:.1f}; repeats {args.repeats}"
     )
-    header = "| case | n_seq | K | 1 thread (ms) | 2 threads (ms) | speed-up | cpu 1/2 | groups |"
+    header = (
+        "| case | n_seq | K | 1 thread (ms) | 2 threads (ms) | speed-up | cpu 1/2 | serial | "
+        "cpu bound | groups |"
+    )
     print(header)
-    print("|" + "---|" * 8)
+    print("|" + "---|" * 10)
 
     def row(case: str, n_seq: int, k: Any, fn: Callable[[], Any], groups: int) -> None:
-        w1, w2, c1, c2, same = _measure(fn, args.repeats)
-        if not same:
+        if only and not any(w in case for w in only):
+            return
+        f = _measure(fn, args.repeats)
+        if not f.same:
             raise SystemExit(f"{case} n_seq={n_seq} K={k}: 1 and 2 threads differ")
         print(
-            f"| {case} | {n_seq} | {k} | {w1 * 1e3:.1f} | {w2 * 1e3:.1f} | {w1 / w2:.2f} | "
-            f"{c1 / c2:.2f} | {groups} |",
+            f"| {case} | {n_seq} | {k} | {f.wall_1 * 1e3:.1f} | {f.wall_2 * 1e3:.1f} | "
+            f"{f.wall_1 / f.wall_2:.2f} | {f.cpu_1 / f.cpu_2:.2f} | {f.serial:.0%} | "
+            f"{f.cpu_bound:.2f} | {groups} |",
             flush=True,
         )
 

@@ -301,7 +301,8 @@ class BaseHMM(EMTraining, HMMFiles):
                 X_g = batching.gather(X_block, grp)
                 log_lik = self._log_lik(kern, X_g, for_stats=reuse)
                 adjacent = isinstance(grp.rows, slice)
-                out = gamma[grp.rows] if adjacent else np.empty((X_g.shape[0], k))
+                # others' rows go through the thread's buffer, scattered below
+                out = gamma[grp.rows] if adjacent else kern.buffer("batch_out", X_g.shape[0], k)
                 post = kern.posteriors_into(log_start, log_trans, log_end, log_lik, grp.bounds, out)
                 stats = None
                 if reuse:
@@ -331,7 +332,11 @@ class BaseHMM(EMTraining, HMMFiles):
     def _per_sequence(
         self, op: Literal["score", "viterbi"], X: np.ndarray, bounds: np.ndarray
     ) -> list[Any]:
-        """Scores or Viterbi paths per block, each block run as groups on several threads."""
+        """Scores or Viterbi paths per block, each block run as groups on several threads.
+
+        A split block's groups write their scores and paths into the block's arrays on
+        their own threads (disjoint sequences and rows), not after the groups on one.
+        """
         kern = self._kernels()
         fn = kern.score if op == "score" else kern.viterbi
         log_start, log_trans, log_end = self._log_params()
@@ -340,27 +345,31 @@ class BaseHMM(EMTraining, HMMFiles):
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             X_block = X[r0:r1]
             groups = batching.plan(bounds[s0 : s1 + 1] - r0, self.n_states)
-
-            def group(g: int, X_block: np.ndarray = X_block, groups: Any = groups) -> Any:
-                grp = groups[g]
-                log_lik = self._log_lik(kern, batching.gather(X_block, grp))
-                return fn(log_start, log_trans, log_end, log_lik, grp.bounds)
-
-            parts = batching.run(group, len(groups))
-            if len(parts) == 1:
-                results.append(parts[0])
+            if len(groups) == 1:
+                log_lik = self._log_lik(kern, X_block)
+                results.append(fn(log_start, log_trans, log_end, log_lik, groups[0].bounds))
                 continue
             log_prob = np.empty(s1 - s0)
-            if op == "score":
-                for grp, part in zip(groups, parts, strict=True):
+            path = np.empty(r1 - r0 if op == "viterbi" else 0, dtype=np.int64)
+
+            def group(
+                g: int,
+                X_block: np.ndarray = X_block,
+                groups: Any = groups,
+                log_prob: np.ndarray = log_prob,
+                path: np.ndarray = path,
+            ) -> None:
+                grp = groups[g]
+                log_lik = self._log_lik(kern, batching.gather(X_block, grp))
+                part: Any = fn(log_start, log_trans, log_end, log_lik, grp.bounds)
+                if op == "score":
                     log_prob[grp.seqs] = part
-                results.append(log_prob)
-                continue
-            path = np.empty(r1 - r0, dtype=np.int64)
-            for grp, part in zip(groups, parts, strict=True):
+                    return
                 log_prob[grp.seqs] = part.log_prob
                 batching.scatter(path, grp, part.path)
-            results.append(ViterbiPath(log_prob, path))
+
+            batching.run(group, len(groups))
+            results.append(log_prob if op == "score" else ViterbiPath(log_prob, path))
         return results
 
     # ------------------------------------------------------------------ public inference

@@ -60,7 +60,7 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -203,17 +203,20 @@ def _in_groups(
     params: tuple[np.ndarray, np.ndarray, np.ndarray],
     log_lik: np.ndarray,
     groups: list[batching.Group],
-) -> Iterator[tuple[batching.Group, Any]]:
-    """``whole(*params, rows of the group, group bounds)`` per group, on the threads.
+    put: Callable[[batching.Group, Any], None],
+) -> None:
+    """``put(group, whole(*params, rows of the group, group bounds))`` per group, on the threads.
 
-    Yields each group with its result, in group order (the order results are combined in).
+    `put` writes the group's part of the result in place, on the thread that computed it:
+    the groups own disjoint rows and sequences, and copying them back on the calling
+    thread after the groups would be work that only one thread can do.
     """
 
-    def one(g: int) -> Any:
+    def one(g: int) -> None:
         grp = groups[g]
-        return whole(*params, batching.gather(log_lik, grp), grp.bounds)
+        put(grp, whole(*params, batching.gather(log_lik, grp), grp.bounds))
 
-    return zip(groups, batching.run(one, len(groups)), strict=True)
+    batching.run(one, len(groups))
 
 
 # ---------------------------------------------------------------------------------------
@@ -252,10 +255,11 @@ def score(
         return _score_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 
     out = np.empty(bounds.shape[0] - 1)
-    for grp, part in _in_groups(
-        _score_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
-    ):
+
+    def put(grp: batching.Group, part: np.ndarray) -> None:
         out[grp.seqs] = part
+
+    _in_groups(_score_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups, put)
     return out
 
 
@@ -328,11 +332,12 @@ def forward(
 
     log_prob = np.empty(bounds.shape[0] - 1)
     filtered = np.empty(log_lik.shape)
-    for grp, part in _in_groups(
-        _forward_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
-    ):
+
+    def put(grp: batching.Group, part: Filtered) -> None:
         log_prob[grp.seqs] = part.log_prob
         batching.scatter(filtered, grp, part.filtered)
+
+    _in_groups(_forward_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups, put)
     return Filtered(log_prob, filtered)
 
 
@@ -571,11 +576,12 @@ def viterbi(
 
     log_prob = np.empty(bounds.shape[0] - 1)
     path = np.empty(log_lik.shape[0], dtype=np.int64)
-    for grp, part in _in_groups(
-        _viterbi_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups
-    ):
+
+    def put(grp: batching.Group, part: ViterbiPath) -> None:
         log_prob[grp.seqs] = part.log_prob
         batching.scatter(path, grp, part.path)
+
+    _in_groups(_viterbi_whole, (log_startprob, log_transmat, log_endprob), log_lik, groups, put)
     return ViterbiPath(log_prob, path)
 
 

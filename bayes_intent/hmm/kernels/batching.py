@@ -68,8 +68,8 @@ ROW_COST = 64
 """Work per row besides the ``K * padded K`` of the recursions (emissions, bookkeeping)."""
 
 MAX_GROUPS = 16
-"""Most groups per batch: enough to balance uneven lengths on a few cores, few enough that
-the per-call costs stay small when one thread runs them all."""
+"""Most groups per batch (a power of two): enough to balance uneven lengths on a few
+cores, few enough that the per-call costs stay small when one thread runs them all."""
 
 
 class Group(NamedTuple):
@@ -142,16 +142,24 @@ _PLANS_LOCK = threading.Lock()
 
 
 def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
-    """Split a batch into groups of whole sequences of about equal work.
+    """Split a batch into groups of whole sequences of about equal work, largest first.
 
     The groups depend only on the sequence lengths and `n_states`, not on the thread
     count, so results are the same with any number of threads.  The kernels run eight
     sequences of similar length per vector pass (longest first), so the sequences are
-    dealt out in that order: each group takes whole runs of eight consecutive sequences of
-    the length order and keeps the passes full and even (a group of adjacent sequences
-    would mix lengths and pad every pass to its longest).  Models too large for those
-    passes are cut into single sequences.  A batch with less than ``2 * GROUP_WORK`` work
-    stays whole (one group).
+    dealt out in runs of eight consecutive sequences of that order (a group of adjacent
+    sequences would mix lengths and pad every pass to its longest); models too large for
+    those passes deal single sequences.  A run's work is its longest sequence times its
+    sequences (a pass is as long as its longest lane) times ``K * padded K + ROW_COST``.
+
+    The number of groups is a power of two, at most ``MAX_GROUPS`` and at most one per
+    ``GROUP_WORK`` of work: equal groups then load 2 or 4 threads evenly to the end (with
+    three groups on two threads one thread would idle a third of the time).  Runs are
+    given, heaviest first, to the group with the least work so far (a static
+    longest-processing-time schedule), and the groups are returned heaviest first: the
+    threads take groups in that order, so the last ones to start are the smallest and
+    the threads finish together.  A batch with less than ``2 * GROUP_WORK`` work stays
+    whole (one group).
 
     Parameters
     ----------
@@ -191,31 +199,39 @@ def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
 def _plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     n_seq = int(bounds.shape[0]) - 1
     n_rows = int(bounds[-1] - bounds[0]) if n_seq > 0 else 0
+    whole = [Group(np.arange(max(n_seq, 0)), slice(0, n_rows), bounds - bounds[0])]
+    if n_seq < 2:
+        return whole
     kp = padded_width(n_states)
     unit = VW if kp <= LANES_KP_MAX else 1
-    n_groups = min(MAX_GROUPS, n_rows * (n_states * kp + ROW_COST) // GROUP_WORK, n_seq // unit)
-    if n_seq < 2 or n_groups < 2:
-        return [Group(np.arange(max(n_seq, 0)), slice(0, n_rows), bounds - bounds[0])]
     # the kernels' own order (longest first, stable), cut into runs of `unit` sequences
-    # dealt to the groups so that each gets about the same number of rows
     lens = np.diff(bounds)
     order = np.argsort(-lens, kind="mergesort")
-    run_rows = np.add.reduceat(lens[order], np.arange(0, n_seq, unit))
-    cum = np.cumsum(run_rows)
-    share = np.minimum((2 * cum - run_rows) * n_groups // (2 * cum[-1]), n_groups - 1)
-    share_of_seq = np.repeat(share, unit)[:n_seq]
+    firsts = np.arange(0, n_seq, unit)
+    run_size = np.diff(np.append(firsts, n_seq))
+    run_work = lens[order][firsts] * run_size * (n_states * kp + ROW_COST)
+    most = min(MAX_GROUPS, int(run_work.sum()) // GROUP_WORK, firsts.shape[0])
+    if most < 2:
+        return whole
+    n_groups = 1 << (most.bit_length() - 1)
+    # longest processing time first: the runs are already in decreasing work
+    load = np.zeros(n_groups, dtype=np.int64)
+    group_of_run = np.empty(firsts.shape[0], dtype=np.int64)
+    for r in range(firsts.shape[0]):
+        g = int(np.argmin(load))
+        group_of_run[r] = g
+        load[g] += run_work[r]
+    group_of_seq = np.repeat(group_of_run, run_size)
     groups = []
-    for g in range(n_groups):
-        seqs = np.sort(order[share_of_seq == g])
-        if seqs.shape[0] == 0:
-            continue
+    for g in np.argsort(-load, kind="mergesort").tolist():
+        seqs = np.sort(order[group_of_seq == g])
         local = np.zeros(seqs.shape[0] + 1, dtype=np.int64)
         np.cumsum(lens[seqs], out=local[1:])
         # runs of adjacent sequences are adjacent rows
         breaks = np.flatnonzero(np.diff(seqs) != 1)
-        firsts = np.concatenate(([seqs[0]], seqs[breaks + 1]))
-        lasts = np.concatenate((seqs[breaks], [seqs[-1]]))
-        ranges = np.stack((bounds[firsts], bounds[lasts + 1]), axis=1)
+        first = np.concatenate(([seqs[0]], seqs[breaks + 1]))
+        last = np.concatenate((seqs[breaks], [seqs[-1]]))
+        ranges = np.stack((bounds[first], bounds[last + 1]), axis=1)
         rows: slice | np.ndarray = ranges
         if ranges.shape[0] == 1:
             rows = slice(int(ranges[0, 0]), int(ranges[0, 1]))

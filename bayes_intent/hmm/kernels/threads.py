@@ -16,7 +16,8 @@ main process, and 1 in other threads and in child processes (the workers of an
 again (the class models of a classifier, then their E steps), and idle pool threads pick
 those groups up, so no more than ``n`` threads compute at once for one call and no call
 waits for a group that has not started.  How a batch of sequences is cut into groups is
-``hmm.kernels.batching``.
+``hmm.kernels.batching``.  :func:`trace` records when and where every group ran, and its
+CPU time (``benchmarks/threads.py`` uses it to see where a second thread's time goes).
 
 Examples
 --------
@@ -34,17 +35,21 @@ import contextlib
 import multiprocessing
 import os
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
 
 __all__ = [
     "ENV_VAR",
+    "GroupTime",
     "available_cores",
     "get_num_threads",
     "in_batch",
     "num_threads",
     "run",
     "set_num_threads",
+    "trace",
 ]
 
 ENV_VAR = "BAYES_INTENT_NUM_THREADS"
@@ -56,6 +61,68 @@ _setting: int | None = None
 _env_cache: tuple[str | None, int | None] = (None, None)
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
+_trace: list[GroupTime] | None = None
+_calls = 0
+
+
+class GroupTime(NamedTuple):
+    """When, where and at what CPU cost one group of a :func:`run` call was computed.
+
+    Attributes
+    ----------
+    call : int
+        Number of the :func:`run` call in the trace, in the order the calls started.
+    depth : int
+        0 for a call made outside any group, 1 for a call made by a group, ...
+    group : int
+        Index of the group in its call.
+    thread : str
+        Name of the thread that computed it (the caller's, or a pool thread's).
+    start, stop : float
+        ``time.perf_counter()`` at its start and end, in seconds.
+    cpu : float
+        CPU time of its thread while it ran (``time.thread_time``), in seconds; it
+        includes nested groups the same thread computed.
+    """
+
+    call: int
+    depth: int
+    group: int
+    thread: str
+    start: float
+    stop: float
+    cpu: float
+
+
+@contextlib.contextmanager
+def trace() -> Iterator[list[GroupTime]]:
+    """Record every group computed by :func:`run` until the block ends.
+
+    A diagnostic: the records show how evenly a batch's groups load the threads, how long
+    a pool thread takes to join, and how much of a call runs outside its groups (compare
+    the summed ``cpu`` with ``time.process_time``).  Not meant to be nested or used from
+    several threads at once.
+
+    Yields
+    ------
+    list of GroupTime
+        Filled as groups finish (read it after the block).
+
+    Examples
+    --------
+    >>> with trace() as records:
+    ...     _ = run(lambda i: i, 3)
+    >>> sorted(r.group for r in records)
+    [0, 1, 2]
+    """
+    global _trace, _calls
+    records: list[GroupTime] = []
+    before = _trace
+    _trace, _calls = records, 0
+    try:
+        yield records
+    finally:
+        _trace = before
 
 
 def available_cores() -> int:
@@ -200,7 +267,14 @@ class _Job:
     """Groups of one call, taken in index order by the caller and its helpers."""
 
     def __init__(self, fn: Callable[[int], object], n: int, threads: int, batch: bool) -> None:
+        global _calls
         self.fn, self.n, self.threads, self.batch = fn, n, threads, batch
+        self.call = -1
+        # nesting of groups of any kind (batches and independent jobs), for the trace
+        self.nest = getattr(_TLS, "nest", 0)
+        if _trace is not None:
+            with _LOCK:
+                self.call, _calls = _calls, _calls + 1
         self.results: list[object] = [None] * n
         self.errors: dict[int, BaseException] = {}
         self.next = 0
@@ -221,7 +295,10 @@ class _Job:
                     self.running += 1
                 try:
                     _TLS.depth = before[1] + (1 if self.batch else 0)
-                    self.results[i] = self.fn(i)
+                    if _trace is None:
+                        self.results[i] = self.fn(i)
+                    else:
+                        self.results[i] = self._timed(i)
                 except BaseException as exc:  # re-raised by the caller, in group order
                     with self.cond:
                         self.errors[i] = exc
@@ -232,6 +309,21 @@ class _Job:
                         self.cond.notify_all()
         finally:
             _TLS.threads = before[0]
+
+    def _timed(self, i: int) -> object:
+        outer = getattr(_TLS, "nest", 0)
+        _TLS.nest = self.nest + 1
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            out = self.fn(i)
+        finally:
+            _TLS.nest = outer
+        t1, c1 = time.perf_counter(), time.thread_time()
+        records = _trace
+        if records is not None:
+            name = threading.current_thread().name
+            records.append(GroupTime(self.call, self.nest, i, name, t0, t1, c1 - c0))
+        return out
 
     def wait(self) -> None:
         with self.cond:
