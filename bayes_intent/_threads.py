@@ -8,7 +8,8 @@ precedence: a :func:`num_threads` block (the calling thread only), :func:`set_nu
 default: the cores the process may run on (``os.sched_getaffinity``) in the main thread
 of a main process, 1 in other threads and in child processes (``executor=`` workers), so
 that parallel jobs do not multiply threads.  Batches too small to gain from a thread run
-whole on the calling thread whatever the setting.
+whole on the calling thread whatever the setting, and work that one thread does faster
+uses one unless a count is set (the rule: :func:`set_num_threads`).
 
 Examples
 --------
@@ -55,6 +56,22 @@ def get_num_threads() -> int:
 
 def set_num_threads(n: int | None) -> None:
     """Set the threads every batch of sequences may use, for the whole process.
+
+    Where no count is set (here, by :func:`num_threads` or by ``BAYES_INTENT_NUM_THREADS``)
+    the default is one thread wherever one thread is faster, the available cores elsewhere:
+
+    - scoring, posteriors, Viterbi and EM over a batch, and a classifier's class models,
+      use the available cores (in the main thread of a main process; one thread in other
+      threads and in ``executor=`` workers);
+    - a batch with too little work for two groups (less than twice
+      ``hmm.kernels.batching.GROUP_WORK``, about 5 ms of posteriors on one core: e.g.
+      fewer than 16 sequences of 500 samples at 20 states) runs whole on the calling
+      thread whatever the count;
+    - ``recognize.recognize_batch`` without an executor (the network decoders, which hold
+      the GIL for most of a recording) uses one thread.
+
+    A count set here, by :func:`num_threads` or by the environment variable applies to all
+    of them.  The results are the same, bit for bit, with any count.
 
     Parameters
     ----------

@@ -42,9 +42,12 @@ def recognize_batch(
     method : str, default "predict"
         Name of the method to call.
     executor : concurrent.futures.Executor, optional
-        Runs the chunks; if None, on up to ``bayes_intent.get_num_threads()`` threads of
-        this process (one in executor workers and other threads, unless set), results in
-        order.
+        Runs the chunks; if None, on this process's threads, results in order: one thread
+        unless a count was chosen (``bayes_intent.num_threads`` / ``set_num_threads`` /
+        ``BAYES_INTENT_NUM_THREADS``), then up to that many.  One by default because a
+        decoder spends most of a recording in Python (building its segments) with the GIL
+        held: a network decoder over 8-100 recordings ran 0.93-1.16 times as fast on two
+        threads as on one.  A ``ProcessPoolExecutor`` is the way to use several cores.
     chunk_size : int, default 1
         Sequences per submitted job (larger chunks send the model fewer times).
 
@@ -80,8 +83,10 @@ def recognize_batch(
     items = list(sequences)
     chunks = [items[i : i + chunk_size] for i in range(0, len(items), chunk_size)]
     if executor is None:
-        # on this process's threads (`bayes_intent.num_threads`): the decoders release the GIL
-        parts = batching.run(lambda i: _apply(model, method, chunks[i]), len(chunks), batch=False)
+        # one thread unless chosen: the decoders hold the GIL for most of each recording
+        parts = batching.run(
+            lambda i: _apply(model, method, chunks[i]), len(chunks), batch=False, default=1
+        )
     else:
         futures = [executor.submit(_apply, model, method, c) for c in chunks]
         parts = [f.result() for f in futures]

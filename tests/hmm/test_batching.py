@@ -273,3 +273,116 @@ def test_network_decoder_over_recordings_on_two_threads_equals_the_loop() -> Non
     with bayes_intent.num_threads(2):
         got = recognize_batch(net, xs, method="viterbi")
     assert [g.segments for g in got] == loop
+
+
+def _run_work(bounds: np.ndarray, k: int, groups: list[batching.Group]) -> np.ndarray:
+    """Each group's work, recomputed from the kernels' length order (and whole runs checked)."""
+    lens = np.diff(bounds)
+    order = np.argsort(-lens, kind="stable")
+    kp = -(-k // 8) * 8
+    unit = 8 if kp <= batching.LANES_KP_MAX else 1
+    owner = np.empty(lens.shape[0], dtype=np.int64)
+    for g, grp in enumerate(groups):
+        owner[grp.seqs] = g
+    work = np.zeros(len(groups), dtype=np.int64)
+    for r0 in range(0, lens.shape[0], unit):
+        run = order[r0 : r0 + unit]
+        assert np.unique(owner[run]).size == 1  # a run of the length order is never cut
+        work[owner[run[0]]] += lens[run[0]] * run.size * (k * kp + batching.ROW_COST)
+    return work
+
+
+@pytest.mark.parametrize("k", [5, 20, 40, 60])
+def test_plan_gives_a_power_of_two_of_balanced_groups_heaviest_first(k: int) -> None:
+    rng = np.random.default_rng(k)
+    counts = []
+    for n_seq, low, high in ((100, 300, 700), (37, 20, 2000), (9, 500, 501), (300, 50, 60)):
+        lengths = rng.integers(low, high, size=n_seq)
+        bounds = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
+        groups = batching.plan(bounds, k)
+        n = len(groups)
+        counts.append(n)
+        assert n & (n - 1) == 0 and n <= batching.MAX_GROUPS
+        seqs = np.sort(np.concatenate([g.seqs for g in groups]))
+        assert np.array_equal(seqs, np.arange(n_seq))
+        work = _run_work(bounds, k, groups)
+        if n == 1:
+            assert work.sum() < 2 * batching.GROUP_WORK or n_seq < 2 * (8 if k <= 24 else 1)
+            continue
+        assert work.sum() >= n * batching.GROUP_WORK
+        assert np.all(np.diff(work) <= 0)  # heaviest first: the last groups to start are small
+        # the longest-processing-time bound: no group exceeds the mean by more than one run
+        lens = np.sort(lengths)[::-1]
+        kp = -(-k // 8) * 8
+        biggest_run = lens[0] * (8 if kp <= batching.LANES_KP_MAX else 1)
+        assert work.max() <= work.mean() + biggest_run * (k * kp + batching.ROW_COST)
+    assert max(counts) >= 4
+
+
+def test_trace_records_every_group_with_its_thread_and_nesting() -> None:
+    meet = threading.Barrier(2, timeout=30)
+
+    def inner(i: int) -> int:
+        return i
+
+    def outer(i: int) -> list[int]:
+        if i < 2:
+            meet.wait()  # the first two groups run at the same time, on two threads
+        return batching.run(inner, 2)
+
+    with bayes_intent.num_threads(2), threads.trace() as records:
+        out = batching.run(outer, 3)
+    assert out == [[0, 1]] * 3
+    top = [r for r in records if r.depth == 0]
+    assert sorted(r.group for r in top) == [0, 1, 2]
+    assert len({r.thread for r in top if r.group < 2}) == 2
+    assert sorted(r.group for r in records if r.depth == 1) == [0, 0, 0, 1, 1, 1]
+    assert len({r.call for r in records}) == 4
+    assert all(r.stop >= r.start and r.cpu >= 0 for r in records)
+    batching.run(inner, 2)
+    assert len(records) == 9  # nothing recorded after the block
+
+
+class _ThreadRecorder:
+    """A 'model' whose method notes the thread of each call, and waits for a partner."""
+
+    def __init__(self, partner: threading.Barrier | None) -> None:
+        self.partner = partner
+        self.seen: list[int] = []
+
+    def decode(self, x: int) -> int:
+        self.seen.append(threading.get_ident())
+        if self.partner is not None and x < 2:
+            self.partner.wait()
+        return 2 * x
+
+
+def test_batch_recognition_uses_one_thread_unless_a_count_is_chosen(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    monkeypatch.setattr(threads, "_setting", None)
+    assert threads.chosen_threads() is None
+    model = _ThreadRecorder(None)
+    assert recognize_batch(model, [0, 1, 2, 3], method="decode") == [0, 2, 4, 6]
+    assert set(model.seen) == {threading.get_ident()}
+    # a chosen count applies: two threads must meet inside the calls
+    for choose in ("block", "setting", "environment"):
+        model = _ThreadRecorder(threading.Barrier(2, timeout=30))
+        if choose == "block":
+            with bayes_intent.num_threads(2):
+                got = recognize_batch(model, [0, 1, 2, 3], method="decode")
+        elif choose == "setting":
+            bayes_intent.set_num_threads(2)
+            try:
+                got = recognize_batch(model, [0, 1, 2, 3], method="decode")
+            finally:
+                bayes_intent.set_num_threads(None)
+        else:
+            monkeypatch.setenv(threads.ENV_VAR, "2")
+            got = recognize_batch(model, [0, 1, 2, 3], method="decode")
+            monkeypatch.delenv(threads.ENV_VAR)
+        assert got == [0, 2, 4, 6]
+        assert len(set(model.seen)) == 2, choose
+    # the kernels' batches keep the available cores as their default
+    assert threads.get_num_threads() == threads.available_cores()

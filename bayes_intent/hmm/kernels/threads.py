@@ -9,7 +9,9 @@ precedence: a :func:`num_threads` block (this thread only), :func:`set_num_threa
 (process-wide), the environment variable ``BAYES_INTENT_NUM_THREADS``, and the default:
 the cores this process may run on (``os.sched_getaffinity``) in the main thread of a
 main process, and 1 in other threads and in child processes (the workers of an
-``executor=``), so that parallel jobs do not multiply threads.
+``executor=``), so that parallel jobs do not multiply threads.  Work that does not gain
+from a second thread asks :func:`run` for its own default (``default=1``), which only a
+chosen count (:func:`chosen_threads`) overrides.
 
 :func:`run` computes the groups of one call: the calling thread works on them itself and
 ``n - 1`` pool threads help it; a group running on a pool thread may split its own work
@@ -44,6 +46,7 @@ __all__ = [
     "ENV_VAR",
     "GroupTime",
     "available_cores",
+    "chosen_threads",
     "get_num_threads",
     "in_batch",
     "num_threads",
@@ -181,13 +184,35 @@ def get_num_threads() -> int:
     ...     get_num_threads()
     2
     """
+    chosen = chosen_threads()
+    return chosen if chosen is not None else _default_threads()
+
+
+def chosen_threads() -> int | None:
+    """The thread count chosen for this thread, or None where only the default applies.
+
+    Chosen means a :func:`num_threads` block (or the group of a split batch, which carries
+    its caller's count), :func:`set_num_threads`, or ``BAYES_INTENT_NUM_THREADS``.  Work
+    that one thread does faster by default (``run(..., default=1)``) uses more threads only
+    when they were chosen.
+
+    Returns
+    -------
+    int or None
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm.kernels.threads import chosen_threads, num_threads
+    >>> with num_threads(2):
+    ...     chosen_threads()
+    2
+    """
     local = getattr(_TLS, "threads", None)
     if local is not None:
         return int(local)
     if _setting is not None:
         return _setting
-    env = _env_threads()
-    return env if env is not None else _default_threads()
+    return _env_threads()
 
 
 def set_num_threads(n: int | None) -> None:
@@ -331,7 +356,9 @@ class _Job:
                 self.cond.wait()
 
 
-def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
+def run[T](
+    fn: Callable[[int], T], n: int, *, batch: bool = True, default: int | None = None
+) -> list[T]:
     """``[fn(0), ..., fn(n - 1)]``, on up to :func:`get_num_threads` threads.
 
     The calling thread computes groups too; exceptions propagate to it (the one of the
@@ -347,6 +374,10 @@ def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
     batch : bool, default True
         The groups are parts of one batch of sequences (kernels inside them do not split
         again); False for independent jobs (class models), whose own batches may split.
+    default : int, optional
+        Threads to use when no count was chosen (:func:`chosen_threads`), instead of the
+        default of :func:`get_num_threads`: 1 for work that does not gain from a second
+        thread (most of it holds the GIL).
 
     Returns
     -------
@@ -358,8 +389,10 @@ def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
     >>> run(lambda i: 2 * i, 3)
     [0, 2, 4]
     """
-    threads = min(get_num_threads(), n)
-    job = _Job(fn, n, threads, batch)
+    count = get_num_threads()
+    threads = min(count if default is None else chosen_threads() or default, n)
+    # the groups' own batches see the count of the calling thread, not the one of this call
+    job = _Job(fn, n, count, batch)
     if threads > 1:
         pool = _helpers(threads - 1)
         for _ in range(threads - 1):
