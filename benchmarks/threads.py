@@ -23,7 +23,10 @@ over the serial part plus the groups scheduled on two threads as ``kernels.threa
 schedules them (each thread takes the next group when it is free), from a trace of the
 groups (``kernels.threads.trace``).  It leaves out what the second thread costs the
 first (memory traffic, the GIL in Python parts of a group, waking a pool thread), which
-the wall-time speed-up on a quiet machine includes.
+the wall-time speed-up on a quiet machine includes; for the network decoder, whose
+recordings spend most of their time in Python, it is far too high.  The network decoder
+runs with an explicit thread count here (``recognize_batch`` uses one thread unless a
+count is chosen).
 """
 
 from __future__ import annotations
@@ -201,9 +204,11 @@ def main(argv: list[str] | None = None) -> None:
         f = _measure(fn, args.repeats)
         if not f.same:
             raise SystemExit(f"{case} n_seq={n_seq} K={k}: 1 and 2 threads differ")
+        # a batch that stays whole has no serial share to speak of: it is all one thread's
+        serial = f"{f.serial:.0%}" if groups > 1 else "-"
         print(
             f"| {case} | {n_seq} | {k} | {f.wall_1 * 1e3:.1f} | {f.wall_2 * 1e3:.1f} | "
-            f"{f.wall_1 / f.wall_2:.2f} | {f.cpu_1 / f.cpu_2:.2f} | {f.serial:.0%} | "
+            f"{f.wall_1 / f.wall_2:.2f} | {f.cpu_1 / f.cpu_2:.2f} | {serial} | "
             f"{f.cpu_bound:.2f} | {groups} |",
             flush=True,
         )
