@@ -220,12 +220,14 @@ def main(argv: list[str] | None = None) -> None:
             X = np.concatenate(seqs)
             lengths = [len(s) for s in seqs]
             bounds = np.concatenate(([0], np.cumsum(lengths)))
-            groups = len(batching.plan(bounds, k))
-            row("score", n_seq, k, partial(model.score_sequences, X, lengths), groups)
-            row("posteriors", n_seq, k, partial(model.predict_proba, X, lengths), groups)
-            row("Viterbi", n_seq, k, partial(model.decode, X, lengths), groups)
+            groups = {op: len(batching.plan(bounds, k, op)) for op in batching.OPS}
+            row("score", n_seq, k, partial(model.score_sequences, X, lengths), groups["score"])
+            posteriors = partial(model.predict_proba, X, lengths)
+            row("posteriors", n_seq, k, posteriors, groups["posteriors"])
+            row("Viterbi", n_seq, k, partial(model.decode, X, lengths), groups["viterbi"])
             if k <= 20:
-                row("fit (3 EM iterations)", n_seq, k, partial(_refit, model, X, lengths), groups)
+                fit = partial(_refit, model, X, lengths)
+                row("fit (3 EM iterations)", n_seq, k, fit, groups["posteriors"])
     for n_seq in sizes:
         # five classes of n_seq sequences each
         classes = [_hmm(5, rng) for _ in range(5)]

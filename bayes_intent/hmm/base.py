@@ -344,7 +344,7 @@ class BaseHMM(EMTraining, HMMFiles):
         for s0, s1 in _sequence_blocks(bounds, self.block_rows):
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             X_block = X[r0:r1]
-            groups = batching.plan(bounds[s0 : s1 + 1] - r0, self.n_states)
+            groups = batching.plan(bounds[s0 : s1 + 1] - r0, self.n_states, op)
             if len(groups) == 1:
                 log_lik = self._log_lik(kern, X_block)
                 results.append(fn(log_start, log_trans, log_end, log_lik, groups[0].bounds))

@@ -70,7 +70,8 @@ def test_kernels_on_two_threads_equal_one_thread_and_the_reference(case: str, op
         two = _flat(getattr(kernels, op)(*args))
     assert all(np.array_equal(a, b) for a, b in zip(one, two, strict=True))
     if case.startswith("uneven"):
-        assert len(batching.plan(bounds, k)) >= 2  # the case does split
+        plan_op = op if op in batching.OPS else "posteriors"
+        assert len(batching.plan(bounds, k, plan_op)) >= 2  # the case does split
     ref = _flat(getattr(reference, op)(*args))
     for got, want in zip(one, ref, strict=True):
         if got.dtype.kind == "i":
@@ -275,12 +276,11 @@ def test_network_decoder_over_recordings_on_two_threads_equals_the_loop() -> Non
     assert [g.segments for g in got] == loop
 
 
-def _run_work(bounds: np.ndarray, k: int, groups: list[batching.Group]) -> np.ndarray:
+def _run_work(bounds: np.ndarray, k: int, unit: int, groups: list[batching.Group]) -> np.ndarray:
     """Each group's work, recomputed from the kernels' length order (and whole runs checked)."""
     lens = np.diff(bounds)
     order = np.argsort(-lens, kind="stable")
     kp = -(-k // 8) * 8
-    unit = 8 if kp <= batching.LANES_KP_MAX else 1
     owner = np.empty(lens.shape[0], dtype=np.int64)
     for g, grp in enumerate(groups):
         owner[grp.seqs] = g
@@ -288,35 +288,50 @@ def _run_work(bounds: np.ndarray, k: int, groups: list[batching.Group]) -> np.nd
     for r0 in range(0, lens.shape[0], unit):
         run = order[r0 : r0 + unit]
         assert np.unique(owner[run]).size == 1  # a run of the length order is never cut
-        work[owner[run[0]]] += lens[run[0]] * run.size * (k * kp + batching.ROW_COST)
+        # a vector pass costs its longest lane times eight, however many lanes are used
+        work[owner[run[0]]] += lens[run[0]] * unit * (k * kp + batching.ROW_COST)
     return work
 
 
+# the kernels' vector passes, from their own thresholds: eight sequences per pass or one
+UNITS = {
+    ("posteriors", 5): 8, ("posteriors", 20): 8, ("posteriors", 40): 1, ("posteriors", 60): 1,
+    ("score", 5): 8, ("score", 20): 8, ("score", 40): 8, ("score", 60): 8,
+    ("viterbi", 5): 8, ("viterbi", 20): 1, ("viterbi", 40): 1, ("viterbi", 60): 1,
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("op", batching.OPS)
 @pytest.mark.parametrize("k", [5, 20, 40, 60])
-def test_plan_gives_a_power_of_two_of_balanced_groups_heaviest_first(k: int) -> None:
+def test_plan_gives_a_power_of_two_of_balanced_groups_heaviest_first(op: str, k: int) -> None:
+    unit = UNITS[op, k]
+    assert batching.lane_unit(op, k) == unit  # type: ignore[arg-type]
     rng = np.random.default_rng(k)
     counts = []
     for n_seq, low, high in ((100, 300, 700), (37, 20, 2000), (9, 500, 501), (300, 50, 60)):
         lengths = rng.integers(low, high, size=n_seq)
         bounds = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
-        groups = batching.plan(bounds, k)
+        groups = batching.plan(bounds, k, op)  # type: ignore[arg-type]
         n = len(groups)
         counts.append(n)
         assert n & (n - 1) == 0 and n <= batching.MAX_GROUPS
         seqs = np.sort(np.concatenate([g.seqs for g in groups]))
         assert np.array_equal(seqs, np.arange(n_seq))
-        work = _run_work(bounds, k, groups)
+        work = _run_work(bounds, k, unit, groups)
         if n == 1:
-            assert work.sum() < 2 * batching.GROUP_WORK or n_seq < 2 * (8 if k <= 24 else 1)
+            assert work.sum() < 2 * batching.GROUP_WORK or n_seq < 2 * unit
             continue
         assert work.sum() >= n * batching.GROUP_WORK
         assert np.all(np.diff(work) <= 0)  # heaviest first: the last groups to start are small
         # the longest-processing-time bound: no group exceeds the mean by more than one run
-        lens = np.sort(lengths)[::-1]
-        kp = -(-k // 8) * 8
-        biggest_run = lens[0] * (8 if kp <= batching.LANES_KP_MAX else 1)
-        assert work.max() <= work.mean() + biggest_run * (k * kp + batching.ROW_COST)
+        biggest_run = int(lengths.max()) * unit * (k * (-(-k // 8) * 8) + batching.ROW_COST)
+        assert work.max() <= work.mean() + biggest_run
     assert max(counts) >= 4
+
+
+def test_plan_rejects_an_unknown_kernel() -> None:
+    with pytest.raises(ValueError, match=r"`op` must be one of \('posteriors', 'score', 'vit"):
+        batching.plan(np.array([0, 10, 20]), 3, "forward")  # type: ignore[arg-type]
 
 
 def test_trace_records_every_group_with_its_thread_and_nesting() -> None:

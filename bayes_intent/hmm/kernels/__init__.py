@@ -187,14 +187,16 @@ def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:
     return min(_max_len(bounds), LANE_MAX_T)
 
 
-def _groups(bounds: np.ndarray, k: int) -> list[batching.Group] | None:
-    """The groups a batch splits into (:func:`batching.plan`); None when it stays whole.
+def _groups(
+    bounds: np.ndarray, k: int, op: batching.Op = "posteriors"
+) -> list[batching.Group] | None:
+    """The groups a batch splits into for kernel `op` (:func:`batching.plan`); None: whole.
 
     A kernel called from inside a group (an estimator's own split) never splits again.
     """
     if batching.in_batch():
         return None
-    groups = batching.plan(bounds, k)
+    groups = batching.plan(bounds, k, op)
     return groups if len(groups) > 1 else None
 
 
@@ -250,7 +252,7 @@ def score(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
-    groups = _groups(bounds, log_lik.shape[1])
+    groups = _groups(bounds, log_lik.shape[1], "score")
     if groups is None:
         return _score_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 
@@ -570,7 +572,7 @@ def viterbi(
     log_startprob, log_transmat, log_endprob, log_lik, bounds = check_inputs(
         log_startprob, log_transmat, log_endprob, log_lik, bounds
     )
-    groups = _groups(bounds, log_lik.shape[1])
+    groups = _groups(bounds, log_lik.shape[1], "viterbi")
     if groups is None:
         return _viterbi_whole(log_startprob, log_transmat, log_endprob, log_lik, bounds)
 

@@ -22,7 +22,7 @@ Examples
 from __future__ import annotations
 
 import threading
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -44,6 +44,7 @@ __all__ = [
     "GROUP_WORK",
     "Group",
     "MAX_GROUPS",
+    "OPS",
     "ROW_COST",
     "available_cores",
     "gather",
@@ -67,9 +68,33 @@ which a smaller group does not win back.
 ROW_COST = 64
 """Work per row besides the ``K * padded K`` of the recursions (emissions, bookkeeping)."""
 
-MAX_GROUPS = 16
+MAX_GROUPS = 8
 """Most groups per batch (a power of two): enough to balance uneven lengths on a few
-cores, few enough that the per-call costs stay small when one thread runs them all."""
+cores, few enough that the per-call costs stay small when one thread runs them all (at
+60 states a kernel call costs about 0.15 ms besides its recursions: 6 % of Viterbi over
+100 sequences of 500 samples cut into 16 groups)."""
+
+
+OPS = ("posteriors", "score", "viterbi")
+"""Kernels whose way through a batch `plan` follows (forward and backward: posteriors')."""
+
+Op = Literal["posteriors", "score", "viterbi"]
+
+
+def lane_unit(op: Op, n_states: int) -> int:
+    """Sequences per vector pass of kernel `op` at `n_states` states (8, or 1: one at a time).
+
+    Posteriors run eight sequences per pass up to ``LANES_KP_MAX`` padded states, Viterbi
+    up to 8 states, and the forward pass of :func:`score` at any size (dense models; sparse
+    ones take the posteriors' way or one at a time, for which runs of eight are only
+    coarser).
+    """
+    kp = padded_width(n_states)
+    if op == "score":
+        return VW
+    if op == "viterbi":
+        return VW if kp == VW else 1
+    return VW if kp <= LANES_KP_MAX else 1
 
 
 class Group(NamedTuple):
@@ -136,36 +161,40 @@ def scatter(out: np.ndarray, group: Group, part: np.ndarray) -> None:
         at += r1 - r0
 
 
-_PLANS: dict[tuple[bytes, int, int, int], list[Group]] = {}
+_PLANS: dict[tuple[bytes, int, int, int, int], list[Group]] = {}
 _PLANS_KEEP = 32
 _PLANS_LOCK = threading.Lock()
 
 
-def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
+def plan(bounds: np.ndarray, n_states: int, op: Op = "posteriors") -> list[Group]:
     """Split a batch into groups of whole sequences of about equal work, largest first.
 
-    The groups depend only on the sequence lengths and `n_states`, not on the thread
-    count, so results are the same with any number of threads.  The kernels run eight
-    sequences of similar length per vector pass (longest first), so the sequences are
-    dealt out in runs of eight consecutive sequences of that order (a group of adjacent
-    sequences would mix lengths and pad every pass to its longest); models too large for
-    those passes deal single sequences.  A run's work is its longest sequence times its
-    sequences (a pass is as long as its longest lane) times ``K * padded K + ROW_COST``.
+    The groups depend only on the sequence lengths, `n_states` and `op`, not on the thread
+    count, so results are the same with any number of threads.  Where kernel `op` runs
+    eight sequences of similar length per vector pass (longest first, :func:`lane_unit`),
+    the sequences are dealt out in runs of eight consecutive sequences of that order: a
+    pass is as long as its longest lane and costs the same with fewer lanes, so a run's
+    work is its longest sequence times eight (a group of adjacent sequences would mix
+    lengths and pad every pass to its longest; split into fewer than eight, a batch would
+    lose the passes).  Where the kernel takes one sequence at a time the runs are single
+    sequences.  Runs are given, heaviest first, to the group with the least work so far
+    (a static longest-processing-time schedule).  A row's work is
+    ``K * padded K + ROW_COST``.
 
     The number of groups is a power of two, at most ``MAX_GROUPS`` and at most one per
     ``GROUP_WORK`` of work: equal groups then load 2 or 4 threads evenly to the end (with
-    three groups on two threads one thread would idle a third of the time).  Runs are
-    given, heaviest first, to the group with the least work so far (a static
-    longest-processing-time schedule), and the groups are returned heaviest first: the
-    threads take groups in that order, so the last ones to start are the smallest and
-    the threads finish together.  A batch with less than ``2 * GROUP_WORK`` work stays
-    whole (one group).
+    three groups on two threads one thread would idle a third of the time).  The groups
+    are returned heaviest first: the threads take groups in that order, so the last ones
+    to start are the smallest and the threads finish together.  A batch with less than
+    ``2 * GROUP_WORK`` work stays whole (one group).
 
     Parameters
     ----------
     bounds : ndarray of shape (n_seq + 1,), int64
         Row offsets of the sequences (checked by the caller).
     n_states : int
+    op : {"posteriors", "score", "viterbi"}, default "posteriors"
+        The kernel the groups will run (forward and backward: "posteriors").
 
     Returns
     -------
@@ -178,17 +207,21 @@ def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     >>> [g.seqs.tolist() for g in plan(np.array([0, 10, 20]), 3)]
     [[0, 1]]
     """
+    if op not in OPS:
+        raise ValueError(f"`op` must be one of {OPS}; got {op!r}")
+    unit = lane_unit(op, n_states)
     # EM plans the same batch every iteration: keep the last few plans (they are small)
     key = (
         np.ascontiguousarray(bounds, dtype=np.int64).tobytes(),
         int(n_states),
+        unit,
         GROUP_WORK,
         MAX_GROUPS,
     )
     with _PLANS_LOCK:
         known = _PLANS.get(key)
     if known is None:
-        known = _plan(bounds, n_states)
+        known = _plan(bounds, n_states, unit)
         with _PLANS_LOCK:
             if len(_PLANS) >= _PLANS_KEEP:
                 del _PLANS[next(iter(_PLANS))]
@@ -196,24 +229,20 @@ def plan(bounds: np.ndarray, n_states: int) -> list[Group]:
     return known
 
 
-def _plan(bounds: np.ndarray, n_states: int) -> list[Group]:
+def _plan(bounds: np.ndarray, n_states: int, unit: int) -> list[Group]:
     n_seq = int(bounds.shape[0]) - 1
     n_rows = int(bounds[-1] - bounds[0]) if n_seq > 0 else 0
     whole = [Group(np.arange(max(n_seq, 0)), slice(0, n_rows), bounds - bounds[0])]
     if n_seq < 2:
         return whole
-    kp = padded_width(n_states)
-    unit = VW if kp <= LANES_KP_MAX else 1
-    # the kernels' own order (longest first, stable), cut into runs of `unit` sequences
     lens = np.diff(bounds)
+    # the kernels' own order (longest first, stable), cut into runs of `unit` sequences
     order = np.argsort(-lens, kind="mergesort")
     firsts = np.arange(0, n_seq, unit)
-    run_size = np.diff(np.append(firsts, n_seq))
-    run_work = lens[order][firsts] * run_size * (n_states * kp + ROW_COST)
-    most = min(MAX_GROUPS, int(run_work.sum()) // GROUP_WORK, firsts.shape[0])
-    if most < 2:
+    run_work = lens[order][firsts] * unit * (n_states * padded_width(n_states) + ROW_COST)
+    n_groups = _n_groups(int(run_work.sum()), firsts.shape[0])
+    if n_groups < 2:
         return whole
-    n_groups = 1 << (most.bit_length() - 1)
     # longest processing time first: the runs are already in decreasing work
     load = np.zeros(n_groups, dtype=np.int64)
     group_of_run = np.empty(firsts.shape[0], dtype=np.int64)
@@ -221,19 +250,28 @@ def _plan(bounds: np.ndarray, n_states: int) -> list[Group]:
         g = int(np.argmin(load))
         group_of_run[r] = g
         load[g] += run_work[r]
-    group_of_seq = np.repeat(group_of_run, run_size)
-    groups = []
-    for g in np.argsort(-load, kind="mergesort").tolist():
-        seqs = np.sort(order[group_of_seq == g])
-        local = np.zeros(seqs.shape[0] + 1, dtype=np.int64)
-        np.cumsum(lens[seqs], out=local[1:])
-        # runs of adjacent sequences are adjacent rows
-        breaks = np.flatnonzero(np.diff(seqs) != 1)
-        first = np.concatenate(([seqs[0]], seqs[breaks + 1]))
-        last = np.concatenate((seqs[breaks], [seqs[-1]]))
-        ranges = np.stack((bounds[first], bounds[last + 1]), axis=1)
-        rows: slice | np.ndarray = ranges
-        if ranges.shape[0] == 1:
-            rows = slice(int(ranges[0, 0]), int(ranges[0, 1]))
-        groups.append(Group(seqs, rows, local))
-    return groups
+    group_of_seq = np.repeat(group_of_run, unit)[:n_seq]
+    return [
+        _group(bounds, lens, np.sort(order[group_of_seq == g]))
+        for g in np.argsort(-load, kind="mergesort").tolist()
+    ]
+
+
+def _n_groups(work: int, n_units: int) -> int:
+    """A power of two of groups, at most ``MAX_GROUPS``, one per ``GROUP_WORK``, one per unit."""
+    most = min(MAX_GROUPS, work // GROUP_WORK, n_units)
+    return 1 << (most.bit_length() - 1) if most >= 2 else 1
+
+
+def _group(bounds: np.ndarray, lens: np.ndarray, seqs: np.ndarray) -> Group:
+    local = np.zeros(seqs.shape[0] + 1, dtype=np.int64)
+    np.cumsum(lens[seqs], out=local[1:])
+    # runs of adjacent sequences are adjacent rows
+    breaks = np.flatnonzero(np.diff(seqs) != 1)
+    first = np.concatenate(([seqs[0]], seqs[breaks + 1]))
+    last = np.concatenate((seqs[breaks], [seqs[-1]]))
+    ranges = np.stack((bounds[first], bounds[last + 1]), axis=1)
+    rows: slice | np.ndarray = ranges
+    if ranges.shape[0] == 1:
+        rows = slice(int(ranges[0, 0]), int(ranges[0, 1]))
+    return Group(seqs, rows, local)
