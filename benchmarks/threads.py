@@ -17,11 +17,14 @@ figures from CPU time, which the load does not change: "cpu 1/2", the process CP
 the one-thread run over that of the two-thread run (about 1 when splitting costs nothing
 extra); "serial", the share of the one-thread CPU time spent outside the groups
 (validation, the M step, combining results: Amdahl's bound on any speed-up is
-``1 / (serial + (1 - serial) / 2)``); and "cpu bound", the speed-up two idle cores would
+``1 / (serial + (1 - serial) / 2)``); "cpu bound", the speed-up two idle cores would
 give if every group took the CPU time it takes on one thread: the one-thread CPU time
 over the serial part plus the groups scheduled on two threads as ``kernels.threads.run``
 schedules them (each thread takes the next group when it is free), from a trace of the
-groups (``kernels.threads.trace``).  It leaves out what the second thread costs the
+groups (``kernels.threads.trace``); and "split cost", one thread's CPU time with the
+batch split into its groups (as it always is, so that results do not depend on the
+thread count) over that with the batch kept whole (the speed-up over an unsplit call is
+"cpu bound" divided by it).  "cpu bound" leaves out what the second thread costs the
 first (memory traffic, the GIL in Python parts of a group, waking a pool thread), which
 the wall-time speed-up on a quiet machine includes; for the network decoder, whose
 recordings spend most of their time in Python, it is far too high.  The network decoder
@@ -76,6 +79,7 @@ class Figures(NamedTuple):
     cpu_2: float
     serial: float
     cpu_bound: float
+    split_cost: float
     same: bool
 
 
@@ -103,6 +107,19 @@ def _cpu_bound(fn: Callable[[], Any]) -> tuple[float, float]:
     return serial / cpu, cpu / two
 
 
+def _whole_cpu(fn: Callable[[], Any]) -> float:
+    """One thread's CPU time of `fn` with every batch kept whole (never split)."""
+    keep = batching.GROUP_WORK
+    batching.GROUP_WORK = 1 << 62
+    try:
+        with bayes_intent.num_threads(1):
+            c0 = time.process_time()
+            fn()
+            return time.process_time() - c0
+    finally:
+        batching.GROUP_WORK = keep
+
+
 def _measure(fn: Callable[[], Any], repeats: int) -> Figures:
     """Median wall and total CPU time on 1 and 2 threads, interleaved; results equal?"""
     wall: dict[int, list[float]] = {1: [], 2: []}
@@ -112,6 +129,8 @@ def _measure(fn: Callable[[], Any], repeats: int) -> Figures:
         with bayes_intent.num_threads(n):
             out[n] = fn()
     bound = []
+    whole = []
+    _whole_cpu(fn)  # warm-up of the whole batch's buffers
     for _ in range(repeats):
         for n in (1, 2):
             with bayes_intent.num_threads(n):
@@ -120,6 +139,7 @@ def _measure(fn: Callable[[], Any], repeats: int) -> Figures:
                 wall[n].append(time.perf_counter() - t0)
                 cpu[n] += time.process_time() - c0
         bound.append(_cpu_bound(fn))
+        whole.append(_whole_cpu(fn))
     serial, cpu_bound = (float(np.median(b)) for b in zip(*bound, strict=True))
     return Figures(
         float(np.median(wall[1])),
@@ -128,6 +148,7 @@ def _measure(fn: Callable[[], Any], repeats: int) -> Figures:
         cpu[2],
         serial,
         cpu_bound,
+        cpu[1] / repeats / float(np.median(whole)),
         _same(out[1], out[2]),
     )
 
@@ -193,10 +214,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     header = (
         "| case | n_seq | K | 1 thread (ms) | 2 threads (ms) | speed-up | cpu 1/2 | serial | "
-        "cpu bound | groups |"
+        "cpu bound | split cost | groups |"
     )
     print(header)
-    print("|" + "---|" * 10)
+    print("|" + "---|" * 11)
 
     def row(case: str, n_seq: int, k: Any, fn: Callable[[], Any], groups: int) -> None:
         if only and not any(w in case for w in only):
@@ -209,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"| {case} | {n_seq} | {k} | {f.wall_1 * 1e3:.1f} | {f.wall_2 * 1e3:.1f} | "
             f"{f.wall_1 / f.wall_2:.2f} | {f.cpu_1 / f.cpu_2:.2f} | {serial} | "
-            f"{f.cpu_bound:.2f} | {groups} |",
+            f"{f.cpu_bound:.2f} | {f.split_cost:.2f} | {groups} |",
             flush=True,
         )
 

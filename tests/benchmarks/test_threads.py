@@ -31,5 +31,6 @@ def test_a_small_table_runs_and_checks_both_thread_counts(capsys: pytest.Capture
     cells = [c.strip() for c in rows[0].strip("|").split("|")]
     assert cells[1] == "100" and cells[2] == "5" and cells[-1] == "2"
     # two threads at best halve the time, at worst add nothing
-    assert 1.0 <= float(cells[-2]) <= 2.0
-    assert 0.0 < float(cells[-3].rstrip("%")) < 100.0
+    assert 1.0 <= float(cells[-3]) <= 2.0
+    assert 0.0 < float(cells[-4].rstrip("%")) < 100.0
+    assert float(cells[-2]) > 0.0  # split over whole CPU time
