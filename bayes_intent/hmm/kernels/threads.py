@@ -9,14 +9,17 @@ precedence: a :func:`num_threads` block (this thread only), :func:`set_num_threa
 (process-wide), the environment variable ``BAYES_INTENT_NUM_THREADS``, and the default:
 the cores this process may run on (``os.sched_getaffinity``) in the main thread of a
 main process, and 1 in other threads and in child processes (the workers of an
-``executor=``), so that parallel jobs do not multiply threads.
+``executor=``), so that parallel jobs do not multiply threads.  Work that does not gain
+from a second thread asks :func:`run` for its own default (``default=1``), which only a
+chosen count (:func:`chosen_threads`) overrides.
 
 :func:`run` computes the groups of one call: the calling thread works on them itself and
 ``n - 1`` pool threads help it; a group running on a pool thread may split its own work
 again (the class models of a classifier, then their E steps), and idle pool threads pick
 those groups up, so no more than ``n`` threads compute at once for one call and no call
 waits for a group that has not started.  How a batch of sequences is cut into groups is
-``hmm.kernels.batching``.
+``hmm.kernels.batching``.  :func:`trace` records when and where every group ran, and its
+CPU time (``benchmarks/threads.py`` uses it to see where a second thread's time goes).
 
 Examples
 --------
@@ -34,17 +37,22 @@ import contextlib
 import multiprocessing
 import os
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
 
 __all__ = [
     "ENV_VAR",
+    "GroupTime",
     "available_cores",
+    "chosen_threads",
     "get_num_threads",
     "in_batch",
     "num_threads",
     "run",
     "set_num_threads",
+    "trace",
 ]
 
 ENV_VAR = "BAYES_INTENT_NUM_THREADS"
@@ -56,6 +64,68 @@ _setting: int | None = None
 _env_cache: tuple[str | None, int | None] = (None, None)
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
+_trace: list[GroupTime] | None = None
+_calls = 0
+
+
+class GroupTime(NamedTuple):
+    """When, where and at what CPU cost one group of a :func:`run` call was computed.
+
+    Attributes
+    ----------
+    call : int
+        Number of the :func:`run` call in the trace, in the order the calls started.
+    depth : int
+        0 for a call made outside any group, 1 for a call made by a group, ...
+    group : int
+        Index of the group in its call.
+    thread : str
+        Name of the thread that computed it (the caller's, or a pool thread's).
+    start, stop : float
+        ``time.perf_counter()`` at its start and end, in seconds.
+    cpu : float
+        CPU time of its thread while it ran (``time.thread_time``), in seconds; it
+        includes nested groups the same thread computed.
+    """
+
+    call: int
+    depth: int
+    group: int
+    thread: str
+    start: float
+    stop: float
+    cpu: float
+
+
+@contextlib.contextmanager
+def trace() -> Iterator[list[GroupTime]]:
+    """Record every group computed by :func:`run` until the block ends.
+
+    A diagnostic: the records show how evenly a batch's groups load the threads, how long
+    a pool thread takes to join, and how much of a call runs outside its groups (compare
+    the summed ``cpu`` with ``time.process_time``).  Not meant to be nested or used from
+    several threads at once.
+
+    Yields
+    ------
+    list of GroupTime
+        Filled as groups finish (read it after the block).
+
+    Examples
+    --------
+    >>> with trace() as records:
+    ...     _ = run(lambda i: i, 3)
+    >>> sorted(r.group for r in records)
+    [0, 1, 2]
+    """
+    global _trace, _calls
+    records: list[GroupTime] = []
+    before = _trace
+    _trace, _calls = records, 0
+    try:
+        yield records
+    finally:
+        _trace = before
 
 
 def available_cores() -> int:
@@ -114,13 +184,35 @@ def get_num_threads() -> int:
     ...     get_num_threads()
     2
     """
+    chosen = chosen_threads()
+    return chosen if chosen is not None else _default_threads()
+
+
+def chosen_threads() -> int | None:
+    """The thread count chosen for this thread, or None where only the default applies.
+
+    Chosen means a :func:`num_threads` block (or the group of a split batch, which carries
+    its caller's count), :func:`set_num_threads`, or ``BAYES_INTENT_NUM_THREADS``.  Work
+    that one thread does faster by default (``run(..., default=1)``) uses more threads only
+    when they were chosen.
+
+    Returns
+    -------
+    int or None
+
+    Examples
+    --------
+    >>> from bayes_intent.hmm.kernels.threads import chosen_threads, num_threads
+    >>> with num_threads(2):
+    ...     chosen_threads()
+    2
+    """
     local = getattr(_TLS, "threads", None)
     if local is not None:
         return int(local)
     if _setting is not None:
         return _setting
-    env = _env_threads()
-    return env if env is not None else _default_threads()
+    return _env_threads()
 
 
 def set_num_threads(n: int | None) -> None:
@@ -200,7 +292,14 @@ class _Job:
     """Groups of one call, taken in index order by the caller and its helpers."""
 
     def __init__(self, fn: Callable[[int], object], n: int, threads: int, batch: bool) -> None:
+        global _calls
         self.fn, self.n, self.threads, self.batch = fn, n, threads, batch
+        self.call = -1
+        # nesting of groups of any kind (batches and independent jobs), for the trace
+        self.nest = getattr(_TLS, "nest", 0)
+        if _trace is not None:
+            with _LOCK:
+                self.call, _calls = _calls, _calls + 1
         self.results: list[object] = [None] * n
         self.errors: dict[int, BaseException] = {}
         self.next = 0
@@ -221,7 +320,10 @@ class _Job:
                     self.running += 1
                 try:
                     _TLS.depth = before[1] + (1 if self.batch else 0)
-                    self.results[i] = self.fn(i)
+                    if _trace is None:
+                        self.results[i] = self.fn(i)
+                    else:
+                        self.results[i] = self._timed(i)
                 except BaseException as exc:  # re-raised by the caller, in group order
                     with self.cond:
                         self.errors[i] = exc
@@ -233,13 +335,30 @@ class _Job:
         finally:
             _TLS.threads = before[0]
 
+    def _timed(self, i: int) -> object:
+        outer = getattr(_TLS, "nest", 0)
+        _TLS.nest = self.nest + 1
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            out = self.fn(i)
+        finally:
+            _TLS.nest = outer
+        t1, c1 = time.perf_counter(), time.thread_time()
+        records = _trace
+        if records is not None:
+            name = threading.current_thread().name
+            records.append(GroupTime(self.call, self.nest, i, name, t0, t1, c1 - c0))
+        return out
+
     def wait(self) -> None:
         with self.cond:
             while self.running:
                 self.cond.wait()
 
 
-def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
+def run[T](
+    fn: Callable[[int], T], n: int, *, batch: bool = True, default: int | None = None
+) -> list[T]:
     """``[fn(0), ..., fn(n - 1)]``, on up to :func:`get_num_threads` threads.
 
     The calling thread computes groups too; exceptions propagate to it (the one of the
@@ -255,6 +374,10 @@ def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
     batch : bool, default True
         The groups are parts of one batch of sequences (kernels inside them do not split
         again); False for independent jobs (class models), whose own batches may split.
+    default : int, optional
+        Threads to use when no count was chosen (:func:`chosen_threads`), instead of the
+        default of :func:`get_num_threads`: 1 for work that does not gain from a second
+        thread (most of it holds the GIL).
 
     Returns
     -------
@@ -266,8 +389,10 @@ def run[T](fn: Callable[[int], T], n: int, *, batch: bool = True) -> list[T]:
     >>> run(lambda i: 2 * i, 3)
     [0, 2, 4]
     """
-    threads = min(get_num_threads(), n)
-    job = _Job(fn, n, threads, batch)
+    count = get_num_threads()
+    threads = min(count if default is None else chosen_threads() or default, n)
+    # the groups' own batches see the count of the calling thread, not the one of this call
+    job = _Job(fn, n, count, batch)
     if threads > 1:
         pool = _helpers(threads - 1)
         for _ in range(threads - 1):
