@@ -46,12 +46,10 @@ from numba import njit, types
 from numba.core import cgutils
 
 from bayes_intent.hmm.kernels.simd.primitives import (
-    _I32,
     _I64,
     _VD,
-    _VI,
     _splat,
-    _splat_i64,
+    _store_lanes,
     _vptr,
     fexp,
     intrinsic,
@@ -307,18 +305,10 @@ def _emit_row_group(
                 z = builder.fsub(x, m)
                 q = builder.fmul(builder.fmul(h, z), z)
                 builder.store(builder.fsub(builder.load(acc[i]), q), acc[i])
-    store = cgutils.get_or_insert_function(
-        builder.module,
-        ir.FunctionType(
-            ir.VoidType(), [_VD, _VD.as_pointer(), _I32, ir.VectorType(ir.IntType(1), _W)]
-        ),
-        "llvm.masked.store.v8f64.p0",
-    )
-    lanes = ir.Constant(_VI, list(range(_W)))
     for i, off in enumerate(offs):
-        mask = builder.icmp_signed("<", lanes, _splat_i64(builder, builder.sub(k, off)))
+        nvalid = builder.sub(k, off)
         for (_, orow), acc in zip(rows, accs, strict=True):
-            builder.call(store, [builder.load(acc[i]), _vptr(builder, orow, off), _I32(8), mask])
+            _store_lanes(builder, builder.load(acc[i]), orow, off, nvalid)
 
 
 def _emit_rows(

@@ -28,10 +28,9 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _arr,
     _cvec,
     _fn,
-    _lane_mask,
     _ptr,
     _shape_strides,
-    _vptr,
+    _store_lanes,
     _vstore,
 )
 
@@ -47,9 +46,8 @@ def _bcast_lane(builder: ir.IRBuilder, v: ir.Value, lane: int) -> ir.Value:
 
 def _masked_store(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value,
                   nvalid: ir.Value) -> None:  # fmt: skip
-    fn = _fn(builder, "llvm.masked.store.v8f64.p0", ir.VoidType(),
-             [_VD, _VD.as_pointer(), _I32, _VB])  # fmt: skip
-    builder.call(fn, [value, _vptr(builder, base, offset), _I32(8), _lane_mask(builder, nvalid)])
+    """Store lanes ``[0, nvalid)`` of `value` (see ``primitives._store_lanes``)."""
+    _store_lanes(builder, value, base, offset, nvalid)
 
 
 _VP = ir.VectorType(_F64.as_pointer(), VW)

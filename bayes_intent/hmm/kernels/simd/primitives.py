@@ -200,7 +200,13 @@ def _splat(builder: ir.IRBuilder, s: ir.Value) -> ir.Value:
 def _masked_load(
     builder: ir.IRBuilder, base: ir.Value, offset: ir.Value, nvalid: ir.Value, fill: float
 ) -> ir.Value:
-    """Load lanes ``[0, nvalid)`` from ``base + offset``; other lanes are `fill`, unread."""
+    """Load lanes ``[0, nvalid)`` from ``base + offset``; other lanes are `fill`, unread.
+
+    A whole vector (``nvalid >= 8``) is an ordinary load: on AMD's Zen cores the masked
+    load and the blend that fills the other lanes cost far more (on a Zen 1 EPYC the
+    shifted exponentials of a 20-state row took 150 ns with masked loads, 115 ns
+    without).
+    """
     fn = _fn(
         builder,
         "llvm.masked.load.v8f64.p0",
@@ -208,7 +214,38 @@ def _masked_load(
         [_VD.as_pointer(), _I32, _VB, _VD],
     )
     ptr = _vptr(builder, base, offset)
-    return builder.call(fn, [ptr, _I32(8), _lane_mask(builder, nvalid), _cvec(fill)])
+    with builder.if_else(builder.icmp_signed(">=", nvalid, _I64(VW))) as (whole, part):
+        with whole:
+            v_whole = builder.load(ptr, align=8)
+            b_whole = builder.block
+        with part:
+            v_part = builder.call(fn, [ptr, _I32(8), _lane_mask(builder, nvalid), _cvec(fill)])
+            b_part = builder.block
+    v = builder.phi(_VD)
+    v.add_incoming(v_whole, b_whole)
+    v.add_incoming(v_part, b_part)
+    return v
+
+
+def _store_lanes(
+    builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value, nvalid: ir.Value
+) -> None:
+    """Store lanes ``[0, nvalid)`` of `value` at ``base + offset``; nothing else is written.
+
+    A whole vector when ``nvalid >= 8``, else one scalar store per valid lane.  Not
+    ``llvm.masked.store``: AVX2 has it only as ``vmaskmovpd``, a microcoded sequence on
+    AMD's Zen cores (on a Zen 1 EPYC the diagonal densities of 5000 rows and 20 states
+    took 0.38 ms with it, 0.32 ms without).  `nvalid` is the same on every row of a call,
+    so the branches are always predicted.
+    """
+    with builder.if_else(builder.icmp_signed(">=", nvalid, _I64(VW))) as (whole, part):
+        with whole:
+            _vstore(builder, value, base, offset)
+        with part:
+            for i in range(VW - 1):
+                with builder.if_then(builder.icmp_signed(">", nvalid, _I64(i))):
+                    ptr = builder.gep(base, [builder.add(offset, _I64(i))], inbounds=True)
+                    builder.store(builder.extract_element(value, _I32(i)), ptr)
 
 
 def _fma(builder: ir.IRBuilder, a: ir.Value, b: ir.Value, c: ir.Value) -> ir.Value:
@@ -463,7 +500,9 @@ def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
     """Shifted emission row: ``m = max(ll[t, :k])``, ``e[eo + j] = exp(ll[t, j] - m)``.
 
     Writes ``kp`` entries (0 for ``k <= j < kp``) and returns m; when m = -inf (no state
-    can emit the row) every entry is 0.
+    can emit the row) every entry is 0.  The first pass parks the loaded row in `e`, so the
+    second reads it back with ordinary loads instead of masking the row's last, partial
+    vector a second time (see :func:`_masked_load`).
     """
     i64 = types.int64
     sig = types.float64(ll, i64, i64, e, i64, i64)
@@ -478,13 +517,14 @@ def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
         with cgutils.for_range(builder, nv) as loop:
             j = builder.mul(loop.index, _I64(VW))
             v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            _vstore(builder, v, ep, j)
             builder.store(_vmax(builder, v, builder.load(mx)), mx)
         m = _hreduce(builder, builder.load(mx), "max")
         isinf = builder.fcmp_ordered("==", m, ir.Constant(_F64, -np.inf))
         shift = _splat(builder, builder.select(isinf, ir.Constant(_F64, 0.0), m))
         with cgutils.for_range(builder, nv) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _vload(builder, ep, j)
             _vstore(builder, _vexp(builder, builder.fsub(v, shift)), ep, j)
         return m
 
