@@ -227,6 +227,47 @@ def _masked_load(
     return v
 
 
+def _row_load(
+    builder: ir.IRBuilder,
+    base: ir.Value,
+    offset: ir.Value,
+    nvalid: ir.Value,
+    fill: float,
+    readable: ir.Value,
+) -> ir.Value:
+    """:func:`_masked_load` of a row of a larger array, `readable` elements readable from it.
+
+    Where eight elements can be read (every row of an emission matrix but its last, whose
+    partial last vector would run past the array), the lanes are loaded whole and the
+    ones at or past `nvalid` replaced by `fill` in a register: no masked load, whose cost
+    on AMD's Zen cores is described at :func:`_masked_load`.
+    """
+    ptr = _vptr(builder, base, offset)
+    with builder.if_else(builder.icmp_signed(">=", readable, _I64(VW))) as (whole, part):
+        with whole:
+            v_plain = builder.load(ptr, align=8)
+            v_whole = builder.select(_lane_mask(builder, nvalid), v_plain, _cvec(fill))
+            b_whole = builder.block
+        with part:
+            v_part = _masked_load(builder, base, offset, nvalid, fill)
+            b_part = builder.block
+    v = builder.phi(_VD)
+    v.add_incoming(v_whole, b_whole)
+    v.add_incoming(v_part, b_part)
+    return v
+
+
+def _readable(builder: ir.IRBuilder, ary, row_start: ir.Value) -> ir.Value:  # noqa: ANN001
+    """Elements of the 2-d array `ary` (rows contiguous) readable from ``row_start``.
+
+    The array's memory runs to the end of its last row, ``(rows - 1) * ld + cols``
+    elements from its first one (`ld` the row stride in elements).
+    """
+    (rows, cols), strides = _shape_strides(builder, ary)
+    ld = builder.sdiv(strides[0], _I64(8))
+    return builder.sub(builder.add(builder.mul(builder.sub(rows, _I64(1)), ld), cols), row_start)
+
+
 def _store_lanes(
     builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value, nvalid: ir.Value
 ) -> None:
@@ -495,6 +536,14 @@ def _ll_row(context, builder, ty, ary, t):  # noqa: ANN001, ANN202
     return builder.gep(la.data, [builder.mul(t, builder.sdiv(lstr[0], _I64(8)))], inbounds=True)
 
 
+def _ll_row_readable(context, builder, ty, ary, t):  # noqa: ANN001, ANN202
+    """Pointer to row `t` of the emission matrix and the elements readable from it."""
+    la = _arr(context, builder, ty, ary)
+    _, lstr = _shape_strides(builder, la)
+    start = builder.mul(t, builder.sdiv(lstr[0], _I64(8)))
+    return builder.gep(la.data, [start], inbounds=True), _readable(builder, la, start)
+
+
 @intrinsic
 def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
     """Shifted emission row: ``m = max(ll[t, :k])``, ``e[eo + j] = exp(ll[t, j] - m)``.
@@ -508,7 +557,7 @@ def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
     sig = types.float64(ll, i64, i64, e, i64, i64)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        row = _ll_row(context, builder, signature.args[0], args[0], args[1])
+        row, readable = _ll_row_readable(context, builder, signature.args[0], args[0], args[1])
         k, kp = args[2], args[5]
         ep = _ptr(context, builder, signature.args[3], args[3], args[4])
         nv = builder.sdiv(kp, _I64(VW))
@@ -516,7 +565,7 @@ def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
         builder.store(_cvec(-np.inf), mx)
         with cgutils.for_range(builder, nv) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _row_load(builder, row, j, builder.sub(k, j), -np.inf, builder.sub(readable, j))
             _vstore(builder, v, ep, j)
             builder.store(_vmax(builder, v, builder.load(mx)), mx)
         m = _hreduce(builder, builder.load(mx), "max")
@@ -605,7 +654,7 @@ def add_row_shift(typingctx, a, ao, ll, t, k, shift, out, oo, kp):  # noqa: ANN0
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
         ap = _ptr(context, builder, signature.args[0], args[0], args[1])
-        row = _ll_row(context, builder, signature.args[2], args[2], args[3])
+        row, readable = _ll_row_readable(context, builder, signature.args[2], args[2], args[3])
         k = args[4]
         sh = _splat(builder, args[5])
         op = _ptr(context, builder, signature.args[6], args[6], args[7])
@@ -613,7 +662,7 @@ def add_row_shift(typingctx, a, ao, ll, t, k, shift, out, oo, kp):  # noqa: ANN0
         builder.store(_cvec(-np.inf), mx)
         with _loop_vectors(builder, args[8]) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _row_load(builder, row, j, builder.sub(k, j), -np.inf, builder.sub(readable, j))
             v = builder.fadd(_vload(builder, ap, j), builder.fsub(v, sh))
             _vstore(builder, v, op, j)
             builder.store(_vmax(builder, v, builder.load(mx)), mx)

@@ -33,6 +33,8 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _hreduce,
     _masked_load,
     _ptr,
+    _readable,
+    _row_load,
     _shape_strides,
     _splat,
     _vexp,
@@ -109,7 +111,8 @@ def forward8(
 
         builder.position_at_end(bb_body)
         r = builder.sub(t, s)
-        v = _masked_load(builder, larr.data, builder.mul(t, ldl), builder.sub(k, _I64(0)), -np.inf)
+        lrow = builder.mul(t, ldl)
+        v = _row_load(builder, larr.data, lrow, k, -np.inf, _readable(builder, larr, lrow))
         m = _hreduce(builder, _vmax(builder, v, v), "max")
         isinf = builder.fcmp_ordered("==", m, ir.Constant(_F64, -np.inf))
         e = _vexp(builder, builder.fsub(v, _splat(builder, builder.select(isinf, zero, m))))
@@ -249,7 +252,8 @@ def viterbi8(typingctx, lpi_p, la_p, ll, s, f, back, d_last):  # noqa: ANN001, A
         bptr = builder.bitcast(builder.gep(bk, [builder.mul(r, _I64(VW))], inbounds=True),
                                v8i8.as_pointer())  # fmt: skip
         builder.store(builder.trunc(idx[0], v8i8), bptr, align=1)
-        row = _masked_load(builder, larr.data, builder.mul(t, ldl), k, -np.inf)
+        lrow = builder.mul(t, ldl)
+        row = _row_load(builder, larr.data, lrow, k, -np.inf, _readable(builder, larr, lrow))
         v = builder.fadd(cands[0], builder.fsub(row, _splat(builder, mx)))
         builder.store(v, var["d"])
         builder.store(builder.fadd(builder.load(var["off"]), mx), var["off"])
