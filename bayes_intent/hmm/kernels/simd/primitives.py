@@ -15,8 +15,9 @@ Conventions
   hot loops pass whole buffers and never build array views (a view costs reference
   counting calls per use).  Matrix operands also take a row stride ``ld``.  For full
   speed rows should start on 64-byte boundaries (see :func:`aligned_empty`).
-* Emission rows ``ll[t, :k]`` (not padded) are read with masked loads, so nothing
-  outside ``ll`` is touched.
+* Emission rows ``ll[t, :k]`` (not padded) are read whole where ``ll`` extends a whole
+  vector further (lanes past ``k`` replaced in a register) and with masked loads where
+  it does not (its last row), so nothing outside ``ll`` is touched.
 * Nothing here uses "no infinities" fast-math: -inf and exact zeros pass through.
 
 This module holds the building blocks and the per-sequence primitives; the scaffolding
