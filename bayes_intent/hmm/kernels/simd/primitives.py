@@ -15,8 +15,9 @@ Conventions
   hot loops pass whole buffers and never build array views (a view costs reference
   counting calls per use).  Matrix operands also take a row stride ``ld``.  For full
   speed rows should start on 64-byte boundaries (see :func:`aligned_empty`).
-* Emission rows ``ll[t, :k]`` (not padded) are read with masked loads, so nothing
-  outside ``ll`` is touched.
+* Emission rows ``ll[t, :k]`` (not padded) are read whole where ``ll`` extends a whole
+  vector further (lanes past ``k`` replaced in a register) and with masked loads where
+  it does not (its last row), so nothing outside ``ll`` is touched.
 * Nothing here uses "no infinities" fast-math: -inf and exact zeros pass through.
 
 This module holds the building blocks and the per-sequence primitives; the scaffolding
@@ -200,7 +201,13 @@ def _splat(builder: ir.IRBuilder, s: ir.Value) -> ir.Value:
 def _masked_load(
     builder: ir.IRBuilder, base: ir.Value, offset: ir.Value, nvalid: ir.Value, fill: float
 ) -> ir.Value:
-    """Load lanes ``[0, nvalid)`` from ``base + offset``; other lanes are `fill`, unread."""
+    """Load lanes ``[0, nvalid)`` from ``base + offset``; other lanes are `fill`, unread.
+
+    A whole vector (``nvalid >= 8``) is an ordinary load: on AMD's Zen cores the masked
+    load and the blend that fills the other lanes cost far more (on a Zen 1 EPYC the
+    shifted exponentials of a 20-state row took 150 ns with masked loads, 115 ns
+    without).
+    """
     fn = _fn(
         builder,
         "llvm.masked.load.v8f64.p0",
@@ -208,7 +215,79 @@ def _masked_load(
         [_VD.as_pointer(), _I32, _VB, _VD],
     )
     ptr = _vptr(builder, base, offset)
-    return builder.call(fn, [ptr, _I32(8), _lane_mask(builder, nvalid), _cvec(fill)])
+    with builder.if_else(builder.icmp_signed(">=", nvalid, _I64(VW))) as (whole, part):
+        with whole:
+            v_whole = builder.load(ptr, align=8)
+            b_whole = builder.block
+        with part:
+            v_part = builder.call(fn, [ptr, _I32(8), _lane_mask(builder, nvalid), _cvec(fill)])
+            b_part = builder.block
+    v = builder.phi(_VD)
+    v.add_incoming(v_whole, b_whole)
+    v.add_incoming(v_part, b_part)
+    return v
+
+
+def _row_load(
+    builder: ir.IRBuilder,
+    base: ir.Value,
+    offset: ir.Value,
+    nvalid: ir.Value,
+    fill: float,
+    readable: ir.Value,
+) -> ir.Value:
+    """:func:`_masked_load` of a row of a larger array, `readable` elements readable from it.
+
+    Where eight elements can be read (every row of an emission matrix but its last, whose
+    partial last vector would run past the array), the lanes are loaded whole and the
+    ones at or past `nvalid` replaced by `fill` in a register: no masked load, whose cost
+    on AMD's Zen cores is described at :func:`_masked_load`.
+    """
+    ptr = _vptr(builder, base, offset)
+    with builder.if_else(builder.icmp_signed(">=", readable, _I64(VW))) as (whole, part):
+        with whole:
+            v_plain = builder.load(ptr, align=8)
+            v_whole = builder.select(_lane_mask(builder, nvalid), v_plain, _cvec(fill))
+            b_whole = builder.block
+        with part:
+            v_part = _masked_load(builder, base, offset, nvalid, fill)
+            b_part = builder.block
+    v = builder.phi(_VD)
+    v.add_incoming(v_whole, b_whole)
+    v.add_incoming(v_part, b_part)
+    return v
+
+
+def _readable(builder: ir.IRBuilder, ary, row_start: ir.Value) -> ir.Value:  # noqa: ANN001
+    """Elements of the 2-d array `ary` (rows contiguous) readable from ``row_start``.
+
+    The array's memory runs to the end of its last row, ``(rows - 1) * ld + cols``
+    elements from its first one (`ld` the row stride in elements).
+    """
+    (rows, cols), strides = _shape_strides(builder, ary)
+    ld = builder.sdiv(strides[0], _I64(8))
+    return builder.sub(builder.add(builder.mul(builder.sub(rows, _I64(1)), ld), cols), row_start)
+
+
+def _store_lanes(
+    builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value, nvalid: ir.Value
+) -> None:
+    """Store lanes ``[0, nvalid)`` of `value` at ``base + offset``; nothing else is written.
+
+    A whole vector when ``nvalid >= 8``, else one scalar store per valid lane.  Not
+    ``llvm.masked.store``: AVX2 has it only as ``vmaskmovpd``, a microcoded sequence on
+    AMD's Zen cores (on a Zen 1 EPYC the diagonal densities of 5000 rows and 20 states
+    took 0.38 ms with it, 0.32 ms without).  `nvalid` is the same on every row of a call,
+    so the branches are always predicted.
+    """
+    with builder.if_else(builder.icmp_signed(">=", nvalid, _I64(VW))) as (whole, part):
+        with whole:
+            _vstore(builder, value, base, offset)
+        with part:
+            for i in range(VW - 1):
+                with builder.if_then(builder.icmp_signed(">", nvalid, _I64(i))):
+                    ptr = builder.gep(base, [builder.add(offset, _I64(i))], inbounds=True)
+                    builder.store(builder.extract_element(value, _I32(i)), ptr)
 
 
 def _fma(builder: ir.IRBuilder, a: ir.Value, b: ir.Value, c: ir.Value) -> ir.Value:
@@ -458,18 +537,28 @@ def _ll_row(context, builder, ty, ary, t):  # noqa: ANN001, ANN202
     return builder.gep(la.data, [builder.mul(t, builder.sdiv(lstr[0], _I64(8)))], inbounds=True)
 
 
+def _ll_row_readable(context, builder, ty, ary, t):  # noqa: ANN001, ANN202
+    """Pointer to row `t` of the emission matrix and the elements readable from it."""
+    la = _arr(context, builder, ty, ary)
+    _, lstr = _shape_strides(builder, la)
+    start = builder.mul(t, builder.sdiv(lstr[0], _I64(8)))
+    return builder.gep(la.data, [start], inbounds=True), _readable(builder, la, start)
+
+
 @intrinsic
 def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
     """Shifted emission row: ``m = max(ll[t, :k])``, ``e[eo + j] = exp(ll[t, j] - m)``.
 
     Writes ``kp`` entries (0 for ``k <= j < kp``) and returns m; when m = -inf (no state
-    can emit the row) every entry is 0.
+    can emit the row) every entry is 0.  The first pass parks the loaded row in `e`, so the
+    second reads it back with ordinary loads instead of masking the row's last, partial
+    vector a second time (see :func:`_masked_load`).
     """
     i64 = types.int64
     sig = types.float64(ll, i64, i64, e, i64, i64)
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        row = _ll_row(context, builder, signature.args[0], args[0], args[1])
+        row, readable = _ll_row_readable(context, builder, signature.args[0], args[0], args[1])
         k, kp = args[2], args[5]
         ep = _ptr(context, builder, signature.args[3], args[3], args[4])
         nv = builder.sdiv(kp, _I64(VW))
@@ -477,14 +566,15 @@ def row_exp(typingctx, ll, t, k, e, eo, kp):  # noqa: ANN001, ANN201
         builder.store(_cvec(-np.inf), mx)
         with cgutils.for_range(builder, nv) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _row_load(builder, row, j, builder.sub(k, j), -np.inf, builder.sub(readable, j))
+            _vstore(builder, v, ep, j)
             builder.store(_vmax(builder, v, builder.load(mx)), mx)
         m = _hreduce(builder, builder.load(mx), "max")
         isinf = builder.fcmp_ordered("==", m, ir.Constant(_F64, -np.inf))
         shift = _splat(builder, builder.select(isinf, ir.Constant(_F64, 0.0), m))
         with cgutils.for_range(builder, nv) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _vload(builder, ep, j)
             _vstore(builder, _vexp(builder, builder.fsub(v, shift)), ep, j)
         return m
 
@@ -565,7 +655,7 @@ def add_row_shift(typingctx, a, ao, ll, t, k, shift, out, oo, kp):  # noqa: ANN0
 
     def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
         ap = _ptr(context, builder, signature.args[0], args[0], args[1])
-        row = _ll_row(context, builder, signature.args[2], args[2], args[3])
+        row, readable = _ll_row_readable(context, builder, signature.args[2], args[2], args[3])
         k = args[4]
         sh = _splat(builder, args[5])
         op = _ptr(context, builder, signature.args[6], args[6], args[7])
@@ -573,7 +663,7 @@ def add_row_shift(typingctx, a, ao, ll, t, k, shift, out, oo, kp):  # noqa: ANN0
         builder.store(_cvec(-np.inf), mx)
         with _loop_vectors(builder, args[8]) as loop:
             j = builder.mul(loop.index, _I64(VW))
-            v = _masked_load(builder, row, j, builder.sub(k, j), -np.inf)
+            v = _row_load(builder, row, j, builder.sub(k, j), -np.inf, builder.sub(readable, j))
             v = builder.fadd(_vload(builder, ap, j), builder.fsub(v, sh))
             _vstore(builder, v, op, j)
             builder.store(_vmax(builder, v, builder.load(mx)), mx)
