@@ -670,8 +670,13 @@ def check_scale(
             f"by 1e{int(np.floor(np.log10(magnitude)))} or standardize each feature with "
             "(X - X.mean(0)) / X.std(0)"
         )
-    mean = columns.mean(axis=1)
-    spread = np.maximum(hi - mean, mean - lo)
+    width = hi - lo
+    # the spread is at least half the width: features at least 4 `low` wide (or constant)
+    # pass without their means, which is every feature of data on a usual scale
+    if np.all((width >= 4.0 * low) | (width == 0.0)):
+        return
+    mean = np.add.reduce(columns, axis=1) / columns.shape[1]
+    spread = np.where(width > 0, np.maximum(hi - mean, mean - lo), 0.0)
     tiny = np.flatnonzero((spread > 0) & (spread < low))
     if tiny.size:
         j = int(tiny[np.argmin(spread[tiny])])

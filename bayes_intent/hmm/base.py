@@ -8,7 +8,7 @@ in `BaseHMM` and its two mixins: the EM loop and its starts (`hmm.training`) and
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -45,6 +45,16 @@ def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]
         blocks.append((start, stop))
         start = stop
     return blocks
+
+
+class _Block(NamedTuple):
+    """Sequences ``s0 .. s1 - 1`` (rows ``r0 .. r1 - 1``) and the groups they run as."""
+
+    s0: int
+    s1: int
+    r0: int
+    r1: int
+    groups: list[batching.Group]
 
 
 class BaseHMM(EMTraining, HMMFiles):
@@ -184,8 +194,13 @@ class BaseHMM(EMTraining, HMMFiles):
 
     # ------------------------------------------------------------------ parameters as logs
     def _log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        log_end = np.ascontiguousarray(self._topology.log_endprob(), dtype=np.float64)
-        return safe_log(self.startprob_), safe_log(self.transmat_), log_end
+        topo = self._topology
+        cached = getattr(self, "_log_end", None)
+        # the end mask is fixed with the topology: its logs are taken once per topology
+        if cached is None or cached[0] is not topo:
+            log_end = np.ascontiguousarray(topo.log_endprob(), dtype=np.float64)
+            cached = self._log_end = (topo, log_end)
+        return safe_log(self.startprob_), safe_log(self.transmat_), cached[1]
 
     def _set_chain(self, startprob: np.ndarray, transmat: np.ndarray, topology: Topology) -> None:
         self._topology = topology
@@ -258,8 +273,25 @@ class BaseHMM(EMTraining, HMMFiles):
             return emission.log_likelihood_for_stats(X, out)
         return emission.log_likelihood(X) if out is None else emission.log_likelihood_into(X, out)
 
+    def _block_plan(self, bounds: np.ndarray) -> list[_Block]:
+        """The blocks of sequences of `bounds` and the groups each block runs as.
+
+        Depends only on the sequence lengths, the state count and `block_rows`, so EM
+        builds it once per fit and reuses it in every iteration.
+        """
+        plan = []
+        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
+            r0, r1 = int(bounds[s0]), int(bounds[s1])
+            local = bounds[s0 : s1 + 1] - r0
+            plan.append(_Block(s0, s1, r0, r1, batching.plan(local, self.n_states)))
+        return plan
+
     def _posteriors_blocks(
-        self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
+        self,
+        X: np.ndarray,
+        bounds: np.ndarray,
+        reuse: bool = False,
+        plan: list[_Block] | None = None,
     ) -> Iterator[tuple[tuple[int, int], int, Posteriors, dict[str, np.ndarray] | None]]:
         """Yield ``((first_row, end_row), first_sequence, posteriors, stats)`` per block.
 
@@ -270,11 +302,13 @@ class BaseHMM(EMTraining, HMMFiles):
         the groups' summed in group order, so they do not depend on the thread count.
         With `reuse`, every block's `gamma` is a view of one array kept through the fit,
         valid only until the next block is produced (EM consumes it at once), and `stats`
-        holds the block's emission statistics; else `stats` is None.
+        holds the block's emission statistics; else `stats` is None. `plan` is
+        `_block_plan(bounds)` when the caller keeps it (EM); else it is built here.
         """
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
-        blocks = _sequence_blocks(bounds, self.block_rows)
+        if plan is None:
+            plan = self._block_plan(bounds)
         emission = self.emission_
         k = self.n_states
         buf = None
@@ -282,14 +316,11 @@ class BaseHMM(EMTraining, HMMFiles):
             # The thread's pooled buffer (EM consumes each block's posteriors at once): a fresh
             # (rows, n_states) array per iteration costs page faults comparable to a small
             # E-step. Buffers too large for the pool allocate.
-            rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
+            rows = max(b.r1 - b.r0 for b in plan)
             buf = self._work(kern, "posteriors", rows)
-        for s0, s1 in blocks:
-            r0, r1 = int(bounds[s0]), int(bounds[s1])
-            local = bounds[s0 : s1 + 1] - r0
+        for s0, s1, r0, r1, groups in plan:
             X_block = X[r0:r1]
             gamma = buf[: r1 - r0] if buf is not None else np.empty((r1 - r0, k))
-            groups = batching.plan(local, k)
 
             def group(
                 g: int,

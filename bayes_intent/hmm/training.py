@@ -119,8 +119,13 @@ class EMTraining:
         def _per_sequence(
             self, op: Literal["score", "viterbi"], X: np.ndarray, bounds: np.ndarray
         ) -> list[Any]: ...
+        def _block_plan(self, bounds: np.ndarray) -> list[Any]: ...
         def _posteriors_blocks(
-            self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
+            self,
+            X: np.ndarray,
+            bounds: np.ndarray,
+            reuse: bool = False,
+            plan: list[Any] | None = None,
         ) -> Iterator[tuple[tuple[int, int], int, Posteriors, dict[str, np.ndarray] | None]]: ...
         def _zero_probability_message(
             self, X: np.ndarray, bounds: np.ndarray, bad: np.ndarray
@@ -144,10 +149,10 @@ class EMTraining:
             raise TypeError(message)
         if n_init != "auto" and int(n_init) < 1:
             raise ValueError(message)
-        forward = topo.is_left_to_right
-        first = self.init if self.init != "auto" else "changepoint" if forward else "kmeans"
         if self.init == "keep":
             return ["keep"]
+        forward = topo.is_left_to_right
+        first = self.init if self.init != "auto" else "changepoint" if forward else "kmeans"
         if n_init == "auto":
             if self.init == "auto" and forward:
                 return ["changepoint", "uniform", "ordered-kmeans"]
@@ -305,25 +310,37 @@ class EMTraining:
         topo = self._topology
         notes: list[str] = []
         done = self.monitor_.iter
+        # the blocks and groups depend only on the sequence lengths: planned once per fit
+        plan = self._block_plan(bounds)
         for iteration in range(done, done + int(self.n_iter if n_iter is None else n_iter)):
-            stats = self.emission_.new_stats()
-            trans_counts = np.zeros((self.n_states, self.n_states))
-            start_counts = np.zeros(self.n_states)
+            stats: dict[str, np.ndarray] | None = None
+            trans_counts = start_counts = np.empty(0)
             total = 0.0
-            for _, s0, post, block_stats in self._posteriors_blocks(X, bounds, reuse=True):
+            blocks = self._posteriors_blocks(X, bounds, reuse=True, plan=plan)
+            for _, s0, post, block_stats in blocks:
                 log_prob = post.log_prob
-                if not np.all(np.isfinite(log_prob)):
+                block_total = float(log_prob.sum())
+                # a finite sum proves every term finite (NaN and -inf propagate)
+                bad = np.empty(0, dtype=np.intp)
+                if not np.isfinite(block_total):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
+                if bad.size:
                     raise ValueError(
                         f"at EM iteration {iteration}: "
                         + self._zero_probability_message(X, bounds, bad)
                     )
-                total += float(log_prob.sum())
-                trans_counts += post.trans_counts
-                start_counts += post.start_counts
+                total += block_total
                 assert block_stats is not None
+                if stats is None:
+                    # the first block's arrays are fresh: they become the totals (the same
+                    # values as adding them to zeros)
+                    stats = block_stats
+                    trans_counts, start_counts = post.trans_counts, post.start_counts
+                    continue
+                trans_counts = trans_counts + post.trans_counts
+                start_counts = start_counts + post.start_counts
                 for name, value in block_stats.items():
-                    stats[name] += value
+                    stats[name] = stats[name] + value
             history = self.monitor_.history
             if history and total < history[-1] - 1e-8 * abs(history[-1]) - 1e-8:
                 notes.append(
@@ -333,6 +350,7 @@ class EMTraining:
             if self.verbose:
                 print(f"{type(self).__name__} iteration {iteration}: log-likelihood {total:.6f}")
             converged = self.monitor_.report(total)
+            assert stats is not None  # every fit has at least one block
             self._m_step_chain(start_counts, trans_counts, topo)
             notes.extend(self.emission_.m_step(stats))
             if converged:

@@ -35,6 +35,7 @@ from bayes_intent.hmm.emissions.base import (
     format_indices,
     group_rows,
 )
+from bayes_intent.hmm.kernels import density as dk
 
 __all__ = ["GaussianEmission"]
 
@@ -108,7 +109,9 @@ class GaussianEmission(DeclaredFiles, Emission):
         return cls(np.zeros((n_states, n_features)), cov, ct, var_floor)
 
     def _shift(self) -> np.ndarray:
-        return self.means.mean(axis=0)
+        # `means.mean(axis=0)` computed as NumPy does (a sum, then one division), without
+        # its per-call bookkeeping: this runs twice per EM iteration
+        return np.add.reduce(self.means, axis=0) / self.n_states
 
     # ------------------------------------------------------------------ inference
     def log_likelihood(self, X: np.ndarray) -> np.ndarray:
@@ -141,6 +144,17 @@ class GaussianEmission(DeclaredFiles, Emission):
         """Add one block's weighted moments; see `Emission.accumulate`."""
         X = self._check_X(X)
         gamma = self._check_gamma(gamma, X.shape[0])
+        if self.covariance_type == "diag":
+            # one compiled pass straight into the statistics: rows of squares, linear terms
+            # and weights (`dk.diag_moments`), no packed copy to unpack
+            d = self.n_features
+            acc = np.zeros((2 * d + 1, self.n_states))
+            X, gamma = np.ascontiguousarray(X), np.ascontiguousarray(gamma)
+            dk.diag_moments(X, gamma, self._shift(), acc)
+            stats["s2"] += acc[:d].T
+            stats["s1"] += acc[d : 2 * d].T
+            stats["w"] += acc[2 * d]
+            return
         w, s1, s2 = g.weighted_stats(X, gamma, self._shift(), self.covariance_type)
         stats["w"] += w
         stats["s1"] += s1
@@ -154,13 +168,22 @@ class GaussianEmission(DeclaredFiles, Emission):
         # the usual case, every state weighted and finite (a finite sum proves its terms
         # finite), without the per-state masks below; the same values either way
         if not empty.any() and np.isfinite(means.sum() + covars.sum()):
-            floored_cov, floored = g.floor_covariances(
-                covars, self.variance_floor_, self.covariance_type
-            )
             self.means[...] = means
-            self.covars[...] = floored_cov
-            if not floored.any():
-                return []
+            if self.covariance_type == "diag":
+                # the usual diagonal case: `floor_covariances`' maximum, written in place;
+                # the states it raised are looked up only when some variance was low
+                floor = self.variance_floor_
+                np.maximum(covars, floor, out=self.covars)
+                if not (covars < floor).any():
+                    return []
+                floored = np.any(covars < floor, axis=1)
+            else:
+                floored_cov, floored = g.floor_covariances(
+                    covars, self.variance_floor_, self.covariance_type
+                )
+                self.covars[...] = floored_cov
+                if not floored.any():
+                    return []
             return [
                 f"covariances of state(s) {format_indices(np.flatnonzero(floored))} were "
                 "raised to the variance floor"

@@ -68,7 +68,12 @@ import numpy as np
 import bayes_intent.hmm.kernels.batching as batching
 import bayes_intent.hmm.kernels.threads as threads
 from bayes_intent.hmm.kernels.buffers import buffer, release_buffers, retain_buffers
-from bayes_intent.hmm.kernels.checks import bounds_fault, check_inputs, float_array
+from bayes_intent.hmm.kernels.checks import (
+    bounds_fault,
+    check_inputs,
+    float_array,
+    longest_sequence,
+)
 from bayes_intent.hmm.kernels.constants import (
     DENSE_MIN,
     DROP_MIN_K,
@@ -173,7 +178,7 @@ RATIO_SCORE_ROWS = 1 << 16
 
 
 def _max_len(bounds: np.ndarray) -> int:
-    return max(int(np.max(np.diff(bounds))), 1) if bounds.shape[0] > 1 else 1
+    return int(longest_sequence(bounds))
 
 
 def _lane_rows(bounds: np.ndarray, k: int, kp_max: int = VW) -> int:

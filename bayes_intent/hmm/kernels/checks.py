@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import float64, int64, njit
 
-__all__ = ["bounds_fault", "check_inputs", "float_array"]
+__all__ = ["bounds_fault", "check_inputs", "float_array", "longest_sequence"]
 
 
 @njit(cache=True, nogil=True)
@@ -42,6 +42,29 @@ def bounds_fault(bounds, n_rows):  # noqa: ANN001, ANN201
     if bounds[n - 1] != n_rows:
         return n - 1
     return -1
+
+
+@njit(cache=True, nogil=True)
+def longest_sequence(bounds):  # noqa: ANN001, ANN201
+    """Length of the longest sequence of valid offsets `bounds`; 1 for fewer than two entries.
+
+    The kernels size their work buffers with it on every call: one compiled pass costs a
+    fraction of NumPy's ``diff`` and ``max`` (two arrays and two calls).
+
+    Parameters
+    ----------
+    bounds : ndarray of shape (n_seq + 1,), int64
+        Offsets already checked by :func:`check_inputs`.
+
+    Returns
+    -------
+    int
+        ``max(bounds[i + 1] - bounds[i])``, at least 1.
+    """
+    best = 1
+    for i in range(1, bounds.shape[0]):
+        best = max(best, bounds[i] - bounds[i - 1])
+    return best
 
 
 @njit(int64(float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], int64[::1]), cache=True)
