@@ -173,11 +173,19 @@ class BaseHMM(EMTraining, HMMFiles):
         self._kernels()
 
     def _resolve_topology(self) -> Topology:
+        # a named topology is built (masks, reachability checks) once per name and size:
+        # each fit resolves it several times and the build costs about a millisecond
+        key = (self.topology, self.n_states) if isinstance(self.topology, str) else None
+        cached = getattr(self, "_named_topology", None)
+        if key is not None and cached is not None and cached[0] == key:
+            return cached[1]
         topo = resolve(self.topology, self.n_states)
         if topo.n_states != self.n_states:
             raise ValueError(
                 f"`topology` has {topo.n_states} states but `n_states` is {self.n_states}"
             )
+        if key is not None:
+            self._named_topology = (key, topo)
         return topo
 
     @property

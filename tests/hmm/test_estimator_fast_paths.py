@@ -153,3 +153,26 @@ def test_em_over_blocks_keeps_its_plan_and_matches_the_reference(monkeypatch):
         np.testing.assert_allclose(
             getattr(blocked, attr), getattr(reference, attr), rtol=1e-7, atol=1e-10
         )
+
+
+def test_named_topology_is_built_once_per_name_and_size(monkeypatch):
+    import bayes_intent.hmm.base as base
+
+    built = []
+    resolve = base.resolve
+
+    def counted(topology, n_states):  # noqa: ANN001, ANN202
+        built.append((topology, n_states))
+        return resolve(topology, n_states)
+
+    monkeypatch.setattr(base, "resolve", counted)
+    X = np.random.default_rng(SEED + 5).normal(size=(120, 2))
+    model = GaussianHMM(3, n_iter=2, tol=0.0, random_state=0)
+    model.fit(X)
+    model.fit(X)
+    assert built == [("ergodic", 3)]
+    # a new name or size is built anew and used
+    model.set_params(topology="left-right").fit(X)
+    assert model.topology_.is_left_to_right and built[-1] == ("left-right", 3)
+    model.set_params(n_states=2).fit(X)
+    assert model.topology_.n_states == 2 and built[-1] == ("left-right", 2)
