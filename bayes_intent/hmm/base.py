@@ -35,8 +35,10 @@ _INIT_METHODS = ("auto", "kmeans", "changepoint", "uniform", "keep")
 
 def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]:
     """Split sequences into consecutive groups of at most ``max_rows`` rows (long ones alone)."""
-    blocks: list[tuple[int, int]] = []
     n_seq = len(bounds) - 1
+    if bounds[-1] <= max_rows:  # the usual case: everything fits in one block
+        return [(0, n_seq)]
+    blocks: list[tuple[int, int]] = []
     start = 0
     while start < n_seq:
         stop = start + 1
@@ -450,7 +452,10 @@ class BaseHMM(EMTraining, HMMFiles):
             for (r0, r1), s0, post, _ in blocks:
                 gamma[r0:r1] = post.gamma
                 log_probs[s0 : s0 + post.log_prob.size] = post.log_prob
-        bad = np.flatnonzero(~np.isfinite(log_probs))
+        # a finite sum proves every sequence possible, without a mask over the sequences
+        bad = (
+            np.empty(0) if np.isfinite(log_probs.sum()) else np.flatnonzero(~np.isfinite(log_probs))
+        )
         if bad.size:
             raise ValueError(self._zero_probability_message(X, bounds, bad))
         return log_probs, gamma
