@@ -8,7 +8,7 @@ in `BaseHMM` and its two mixins: the EM loop and its starts (`hmm.training`) and
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -35,8 +35,10 @@ _INIT_METHODS = ("auto", "kmeans", "changepoint", "uniform", "keep")
 
 def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]:
     """Split sequences into consecutive groups of at most ``max_rows`` rows (long ones alone)."""
-    blocks: list[tuple[int, int]] = []
     n_seq = len(bounds) - 1
+    if bounds[-1] <= max_rows:  # the usual case: everything fits in one block
+        return [(0, n_seq)]
+    blocks: list[tuple[int, int]] = []
     start = 0
     while start < n_seq:
         stop = start + 1
@@ -45,6 +47,16 @@ def _sequence_blocks(bounds: np.ndarray, max_rows: int) -> list[tuple[int, int]]
         blocks.append((start, stop))
         start = stop
     return blocks
+
+
+class _Block(NamedTuple):
+    """Sequences ``s0 .. s1 - 1`` (rows ``r0 .. r1 - 1``) and the groups they run as."""
+
+    s0: int
+    s1: int
+    r0: int
+    r1: int
+    groups: list[batching.Group]
 
 
 class BaseHMM(EMTraining, HMMFiles):
@@ -163,11 +175,19 @@ class BaseHMM(EMTraining, HMMFiles):
         self._kernels()
 
     def _resolve_topology(self) -> Topology:
+        # a named topology is built (masks, reachability checks) once per name and size:
+        # each fit resolves it several times and the build costs about a millisecond
+        key = (self.topology, self.n_states) if isinstance(self.topology, str) else None
+        cached = getattr(self, "_named_topology", None)
+        if key is not None and cached is not None and cached[0] == key:
+            return cached[1]
         topo = resolve(self.topology, self.n_states)
         if topo.n_states != self.n_states:
             raise ValueError(
                 f"`topology` has {topo.n_states} states but `n_states` is {self.n_states}"
             )
+        if key is not None:
+            self._named_topology = (key, topo)
         return topo
 
     @property
@@ -184,8 +204,13 @@ class BaseHMM(EMTraining, HMMFiles):
 
     # ------------------------------------------------------------------ parameters as logs
     def _log_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        log_end = np.ascontiguousarray(self._topology.log_endprob(), dtype=np.float64)
-        return safe_log(self.startprob_), safe_log(self.transmat_), log_end
+        topo = self._topology
+        cached = getattr(self, "_log_end", None)
+        # the end mask is fixed with the topology: its logs are taken once per topology
+        if cached is None or cached[0] is not topo:
+            log_end = np.ascontiguousarray(topo.log_endprob(), dtype=np.float64)
+            cached = self._log_end = (topo, log_end)
+        return safe_log(self.startprob_), safe_log(self.transmat_), cached[1]
 
     def _set_chain(self, startprob: np.ndarray, transmat: np.ndarray, topology: Topology) -> None:
         self._topology = topology
@@ -258,8 +283,25 @@ class BaseHMM(EMTraining, HMMFiles):
             return emission.log_likelihood_for_stats(X, out)
         return emission.log_likelihood(X) if out is None else emission.log_likelihood_into(X, out)
 
+    def _block_plan(self, bounds: np.ndarray) -> list[_Block]:
+        """The blocks of sequences of `bounds` and the groups each block runs as.
+
+        Depends only on the sequence lengths, the state count and `block_rows`, so EM
+        builds it once per fit and reuses it in every iteration.
+        """
+        plan = []
+        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
+            r0, r1 = int(bounds[s0]), int(bounds[s1])
+            local = bounds[s0 : s1 + 1] - r0
+            plan.append(_Block(s0, s1, r0, r1, batching.plan(local, self.n_states)))
+        return plan
+
     def _posteriors_blocks(
-        self, X: np.ndarray, bounds: np.ndarray, reuse: bool = False
+        self,
+        X: np.ndarray,
+        bounds: np.ndarray,
+        reuse: bool = False,
+        plan: list[_Block] | None = None,
     ) -> Iterator[tuple[tuple[int, int], int, Posteriors, dict[str, np.ndarray] | None]]:
         """Yield ``((first_row, end_row), first_sequence, posteriors, stats)`` per block.
 
@@ -270,11 +312,13 @@ class BaseHMM(EMTraining, HMMFiles):
         the groups' summed in group order, so they do not depend on the thread count.
         With `reuse`, every block's `gamma` is a view of one array kept through the fit,
         valid only until the next block is produced (EM consumes it at once), and `stats`
-        holds the block's emission statistics; else `stats` is None.
+        holds the block's emission statistics; else `stats` is None. `plan` is
+        `_block_plan(bounds)` when the caller keeps it (EM); else it is built here.
         """
         kern = self._kernels()
         log_start, log_trans, log_end = self._log_params()
-        blocks = _sequence_blocks(bounds, self.block_rows)
+        if plan is None:
+            plan = self._block_plan(bounds)
         emission = self.emission_
         k = self.n_states
         buf = None
@@ -282,14 +326,11 @@ class BaseHMM(EMTraining, HMMFiles):
             # The thread's pooled buffer (EM consumes each block's posteriors at once): a fresh
             # (rows, n_states) array per iteration costs page faults comparable to a small
             # E-step. Buffers too large for the pool allocate.
-            rows = max(int(bounds[s1] - bounds[s0]) for s0, s1 in blocks)
+            rows = max(b.r1 - b.r0 for b in plan)
             buf = self._work(kern, "posteriors", rows)
-        for s0, s1 in blocks:
-            r0, r1 = int(bounds[s0]), int(bounds[s1])
-            local = bounds[s0 : s1 + 1] - r0
+        for s0, s1, r0, r1, groups in plan:
             X_block = X[r0:r1]
             gamma = buf[: r1 - r0] if buf is not None else np.empty((r1 - r0, k))
-            groups = batching.plan(local, k)
 
             def group(
                 g: int,
@@ -420,7 +461,10 @@ class BaseHMM(EMTraining, HMMFiles):
             for (r0, r1), s0, post, _ in blocks:
                 gamma[r0:r1] = post.gamma
                 log_probs[s0 : s0 + post.log_prob.size] = post.log_prob
-        bad = np.flatnonzero(~np.isfinite(log_probs))
+        # a finite sum proves every sequence possible, without a mask over the sequences
+        bad = (
+            np.empty(0) if np.isfinite(log_probs.sum()) else np.flatnonzero(~np.isfinite(log_probs))
+        )
         if bad.size:
             raise ValueError(self._zero_probability_message(X, bounds, bad))
         return log_probs, gamma
