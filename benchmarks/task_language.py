@@ -31,7 +31,10 @@ per-user means and standard deviations) and across users (leave one user out). S
 code path was tried on seed 1 (development, 2 users × 3 trials); the recorded tables use
 test seed 2027, chosen before it was run and run once (5 users × 4 trials, no painting),
 then, after the free network kept silence out of its loop (chosen on seed 2027, by then a
-development seed), fresh test seed 3141, run once the same way.
+development seed), fresh test seed 3141, run once the same way. Painting joins them
+(3 users x 5 trials, the same two protocols) from test seed 7919 (`PROTOCOL_TEST_SEED`, the
+default of ``--protocols``), run once after `TaskRecognizer` gained its minimum unit durations
+(``min_duration="auto"``, chosen on development seed 11).
 """
 
 from __future__ import annotations
@@ -68,6 +71,10 @@ PUBLISHED: dict[str, Any] = {
     "painting_recognition": 90.7,
     "transfer_loss": 1.08,
 }
+
+# fresh test seed of the labelling protocols, fixed before it was simulated or run (the
+# earlier test seeds 2027 and 3141 are spent; development used seeds 1 and 11)
+PROTOCOL_TEST_SEED = 7919
 
 TARGETS = {"recognition": 88.0, "alignment": 92.0, "sequence_accuracy": 98.0, "transfer_loss": 1.5}
 
@@ -671,7 +678,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--users", type=int, default=5)
     ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help=f"root seed (default 0, or {PROTOCOL_TEST_SEED} with --protocols)",
+    )
     ap.add_argument("--cache", default=None, help="folder caching the simulated trials")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--decimate", type=int, default=2, help="keep every n-th frame")
@@ -698,6 +710,8 @@ def main() -> None:
     warnings.simplefilter("ignore")
     from sim.arm import painting, peg_in_hole
 
+    if args.seed is None:
+        args.seed = PROTOCOL_TEST_SEED if args.protocols else 0
     if args.protocols:
         ex = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
         try:

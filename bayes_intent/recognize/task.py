@@ -23,6 +23,7 @@ from bayes_intent._validation import (
 )
 from bayes_intent.evaluation.metrics import sample_accuracy
 from bayes_intent.network.compile import CompiledNetwork, Segment
+from bayes_intent.network.duration import duration_floor, expand_min_duration
 from bayes_intent.network.grammar import Alt, Grammar, Rep, Seq, Unit
 from bayes_intent.network.graph import (
     WordNetwork,
@@ -81,6 +82,14 @@ class TaskRecognizer(Estimator):
         Rule of thumb: 1 uses the learned probabilities as they are; raise it when the
         decoded unit orders are unlikely under the grammar, lower it towards 0 when the
         grammar overrides what the data show.
+    min_duration : "auto", int or None, default "auto"
+        Fewest frames a decoded unit may last (each unit's states are expanded into chains of
+        copies that share their emissions, keeping each state's expected stay:
+        `bayes_intent.network.duration`). "auto" takes, per unit, half of its shortest
+        training segment (`bayes_intent.network.duration.duration_floor`), so a few frames
+        of a long unit cannot be decoded as a brief visit to another; an int applies to
+        every unit; None leaves the ``n_states`` frames the topology forces. It affects
+        decoding and alignment only, not training.
     beam : float, optional
         Beam width (log units) for decoding; no pruning if None.
     skip : bool, default False
@@ -123,6 +132,8 @@ class TaskRecognizer(Estimator):
         The penalty chosen by ``insertion_penalty="auto"``, else ``insertion_penalty``.
     penalty_scores_ : dict of float to (float, float)
         With "auto": inner cross-validated (sequence, sample) accuracy of every penalty.
+    min_duration_ : dict of str to int
+        Minimum decoded duration (frames) of every unit (1 where ``min_duration=None``).
     """
 
     def __init__(
@@ -136,6 +147,7 @@ class TaskRecognizer(Estimator):
         silence_states: int = 3,
         insertion_penalty: float | str = "auto",
         grammar_scale: float = 1.0,
+        min_duration: int | str | None = "auto",
         beam: float | None = None,
         skip: bool = False,
         n_iter: int = 10,
@@ -156,6 +168,7 @@ class TaskRecognizer(Estimator):
         self.silence_states = silence_states
         self.insertion_penalty = insertion_penalty
         self.grammar_scale = grammar_scale
+        self.min_duration = min_duration
         self.beam = beam
         self.skip = skip
         self.n_iter = n_iter
@@ -190,6 +203,14 @@ class TaskRecognizer(Estimator):
         else:
             check_finite_float(self.insertion_penalty, "insertion_penalty")
         check_positive_float(self.grammar_scale, "grammar_scale", allow_zero=True)
+        if isinstance(self.min_duration, str):
+            if self.min_duration != "auto":
+                raise ValueError(
+                    "`min_duration` must be 'auto' (from the training segments), a positive "
+                    f"int or None; got {self.min_duration!r}"
+                )
+        elif self.min_duration is not None:
+            check_positive_int(self.min_duration, "min_duration")
         check_positive_float(self.var_floor, "var_floor")
         if self.beam is not None:
             check_positive_float(self.beam, "beam")
@@ -313,6 +334,7 @@ class TaskRecognizer(Estimator):
         self.units_ = units
         self.classes_ = sorted(units)
         self.transcripts_ = transcripts
+        self.min_duration_ = {name: self._floor(segments[name]) for name in units}
         self._build()
         if auto:
             # the inner recognizers train exactly like this one, on the recordings they get
@@ -329,6 +351,18 @@ class TaskRecognizer(Estimator):
         else:
             self.insertion_penalty_ = float(self.insertion_penalty)
         return self
+
+    def _floor(self, segments: list[np.ndarray]) -> int:
+        if self.min_duration is None:
+            return 1
+        if isinstance(self.min_duration, str):
+            return duration_floor(segments)
+        return int(self.min_duration)
+
+    def _decoding_units(self) -> dict[str, UnitHMM]:
+        """The units as decoded: each expanded to its minimum duration."""
+        floors = getattr(self, "min_duration_", {})
+        return {n: expand_min_duration(u, floors.get(n, 1)) for n, u in self.units_.items()}
 
     def _penalty(self) -> float:
         """The decoding penalty: a float setting (even one set after fit), else the fitted."""
@@ -383,7 +417,7 @@ class TaskRecognizer(Estimator):
             net = bigram_network(self.transcripts_, self.classes_)
         else:
             net = as_network(spec)
-        table = dict(self.units_)
+        table = self._decoding_units()
         pause = getattr(self, "pause_unit_", None)
         if pause is not None:
             net = insert_optional(net, PAUSE, exclude=[self.silence_label])
@@ -539,7 +573,7 @@ class TaskRecognizer(Estimator):
         unknown = [u for u in transcript if u not in self.units_]
         if unknown:
             raise ValueError(f"`transcript` names unknown units {unknown}; known: {self.classes_}")
-        net = CompiledNetwork(linear_network(list(transcript)), self.units_)
+        net = CompiledNetwork(linear_network(list(transcript)), self._decoding_units())
         res = net.viterbi(self._one(X), beam=self.beam)
         if not np.isfinite(res.log_prob):
             raise ValueError(
@@ -551,8 +585,8 @@ class TaskRecognizer(Estimator):
     # ------------------------------------------------------------------ files
     _SETTINGS = (
         "n_states", "n_mix", "silence", "silence_label", "silence_states", "insertion_penalty",
-        "grammar_scale", "beam", "skip", "n_iter", "n_embedded", "var_floor", "short_pause",
-        "quiescence_threshold", "quiescence_channels", "quiescence_min_duration",
+        "grammar_scale", "min_duration", "beam", "skip", "n_iter", "n_embedded", "var_floor",
+        "short_pause", "quiescence_threshold", "quiescence_channels", "quiescence_min_duration",
     )  # fmt: skip
 
     def _bundle_parts(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -578,6 +612,7 @@ class TaskRecognizer(Estimator):
             "transcripts": self.transcripts_,
             "pause": None if self.pause_unit_ is None else self.pause_unit_.config(),
             "insertion_penalty_": self._penalty(),
+            "min_duration_": {n: int(v) for n, v in self.min_duration_.items()},
         }
         return meta, arrays
 
@@ -601,6 +636,8 @@ class TaskRecognizer(Estimator):
             rec.insertion_penalty_ = float(
                 meta.get("insertion_penalty_", 0.0 if isinstance(fixed, str) else fixed)
             )
+            # bundles written before minimum durations decode as they did then
+            rec.min_duration_ = {str(n): int(v) for n, v in meta.get("min_duration_", {}).items()}
             pause = meta.get("pause")
             rec.pause_unit_ = (
                 None if pause is None else UnitHMM.from_arrays(pause, arrays, "pause.")

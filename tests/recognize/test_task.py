@@ -152,7 +152,8 @@ def test_replace_units(task_data):
     """Swapped-in units decode exactly as a recognizer trained with them would."""
     true_units, data = task_data
     train, test = data[:10], data[10:]
-    rec = TaskRecognizer(n_states=3, random_state=0, n_iter=5)
+    # without minimum durations, so that the units decoded are the units swapped in
+    rec = TaskRecognizer(n_states=3, random_state=0, n_iter=5, min_duration=None)
     rec.fit([x for x, _ in train], [lab for _, lab in train])
     with pytest.raises(NotFittedError, match="call fit"):
         TaskRecognizer().replace_units({})
@@ -190,6 +191,8 @@ def test_replace_units(task_data):
         ({"beam": -1.0}, ValueError, r"`beam` must be a finite number > 0; got -1.0"),
         ({"grammar_scale": -1}, ValueError, r"`grammar_scale` must be a finite number >= 0"),
         ({"insertion_penalty": np.nan}, ValueError, r"`insertion_penalty` must be a finite"),
+        ({"min_duration": "long"}, ValueError, r"`min_duration` must be 'auto' .*; got 'long'"),
+        ({"min_duration": 0}, ValueError, r"`min_duration` must be an integer >= 1; got 0"),
         ({"quiescence_threshold": 0}, ValueError, r"`quiescence_threshold` must be a finite"),
         (
             {"quiescence_min_duration": 0},
@@ -366,3 +369,38 @@ def test_auto_penalty_folds_on_an_executor_choose_the_same(task_data):
         b = TaskRecognizer(n_states=3, random_state=0, executor=pool).fit(xs, ys)
     assert a.penalty_scores_ == b.penalty_scores_
     assert a.insertion_penalty_ == b.insertion_penalty_
+
+
+def test_min_duration_floors_every_decoded_unit(task_data, tmp_path):
+    import bayes_intent
+
+    _, data = task_data
+    xs, ys = [x for x, _ in data[:5]], [y for _, y in data[:5]]
+    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0).fit(xs, ys)
+    # "auto": half of each unit's shortest training run, read off the labels directly
+    shortest: dict[str, int] = {}
+    for y in ys:
+        names, bounds = label_runs(y)
+        for n, a, b in zip(names, bounds[:-1], bounds[1:], strict=True):
+            shortest[n] = min(shortest.get(n, 10**9), int(b - a))
+    assert rec.min_duration_ == {n: max(1, v // 2) for n, v in shortest.items()}
+    assert max(rec.min_duration_.values()) > 3  # more than the 3 frames of the topology
+    for x, _ in data[5:]:
+        for seg in rec.decode(x):
+            assert seg.n_samples >= rec.min_duration_[seg.label]
+    # a fixed floor holds for every unit, in decoding and in forced alignment
+    fixed = TaskRecognizer(n_states=3, insertion_penalty=0.0, min_duration=12, random_state=0)
+    fixed.fit(xs, ys)
+    assert set(fixed.min_duration_.values()) == {12}
+    x, y = data[6]
+    assert min(s.n_samples for s in fixed.decode(x)) >= 12
+    _, bounds = label_runs(fixed.align(x, label_runs(y)[0]))
+    assert np.diff(bounds).min() >= 12
+    # None keeps the topology's floor: the units decode as they were trained
+    plain = TaskRecognizer(n_states=3, insertion_penalty=0.0, min_duration=None, random_state=0)
+    plain.fit(xs, ys)
+    assert set(plain.min_duration_.values()) == {1}
+    assert plain.network_.n_emit < rec.network_.n_emit
+    loaded = bayes_intent.load(rec.save(tmp_path / "rec"))
+    assert loaded.min_duration_ == rec.min_duration_
+    np.testing.assert_array_equal(loaded.predict(x), rec.predict(x))
