@@ -33,8 +33,8 @@ test seed 2027, chosen before it was run and run once (5 users × 4 trials, no p
 then, after the free network kept silence out of its loop (chosen on seed 2027, by then a
 development seed), fresh test seed 3141, run once the same way. Painting joins them
 (3 users x 5 trials, the same two protocols) from test seed 7919 (`PROTOCOL_TEST_SEED`, the
-default of ``--protocols``), run once after `TaskRecognizer` gained its minimum unit durations
-(``min_duration="auto"``, chosen on development seed 11).
+default of ``--protocols``), run once with `TaskRecognizer`'s minimum unit durations
+(``--min-duration auto``; chosen on development seed 11, no longer the library default).
 """
 
 from __future__ import annotations
@@ -589,8 +589,12 @@ def run_protocols(args: Any, executor: Executor | None) -> dict[str, Any]:
     from sim.arm import painting, peg_in_hole
 
     k = args.decimate
-    settings = {"n_states": 7, "random_state": 0}
-    out: dict[str, Any] = {"seed": args.seed}
+    settings: dict[str, Any] = {"n_states": 7, "random_state": 0}
+    if args.min_duration is not None:
+        settings["min_duration"] = (
+            args.min_duration if args.min_duration == "auto" else int(args.min_duration)
+        )
+    out: dict[str, Any] = {"seed": args.seed, "settings": settings}
     for protocol in args.protocols.split(","):
         pedal = protocol == "pedal"
         which = "operator_labels" if pedal else "labels"
@@ -627,7 +631,7 @@ def run_protocols(args: Any, executor: Executor | None) -> dict[str, Any]:
 def report_protocols(res: dict[str, Any]) -> None:
     """Table 1 (per-user means and standard deviations) and leave one user out, per protocol."""
     for key, r in res.items():
-        if key == "seed":
+        if key in ("seed", "settings"):
             continue
         protocol, task = key.split("_", 1)
         c = r["per_user"]["penalty_chosen"]
@@ -701,6 +705,12 @@ def main() -> None:
         default=None,
         help="instead of the tables above: 'exact', 'pedal' or 'exact,pedal' labelling, per "
         "user and leave one user out, 7 states, library defaults",
+    )
+    ap.add_argument(
+        "--min-duration",
+        default=None,
+        help="with --protocols: TaskRecognizer's min_duration ('auto' or frames; default: the "
+        "library default)",
     )
     args = ap.parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

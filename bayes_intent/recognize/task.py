@@ -82,14 +82,17 @@ class TaskRecognizer(Estimator):
         Rule of thumb: 1 uses the learned probabilities as they are; raise it when the
         decoded unit orders are unlikely under the grammar, lower it towards 0 when the
         grammar overrides what the data show.
-    min_duration : "auto", int or None, default "auto"
+    min_duration : None, "auto" or int, default None
         Fewest frames a decoded unit may last (each unit's states are expanded into chains of
         copies that share their emissions, keeping each state's expected stay:
-        `bayes_intent.network.duration`). "auto" takes, per unit, half of its shortest
-        training segment (`bayes_intent.network.duration.duration_floor`), so a few frames
-        of a long unit cannot be decoded as a brief visit to another; an int applies to
-        every unit; None leaves the ``n_states`` frames the topology forces. It affects
-        decoding and alignment only, not training.
+        `bayes_intent.network.duration`). None leaves the ``n_states`` frames the topology
+        forces. "auto" takes, per unit, half of its shortest training segment
+        (`bayes_intent.network.duration.duration_floor`), so a few frames of a long unit
+        cannot be decoded as a brief visit to another; it removed such insertions when
+        training and test recordings come from the same operator, but deletes a unit
+        outright for a new operator faster than every training one (a unit shorter than
+        its floor cannot be decoded), which is why it is not the default. An int applies
+        to every unit. It affects decoding and alignment only, not training.
     beam : float, optional
         Beam width (log units) for decoding; no pruning if None.
     skip : bool, default False
@@ -147,7 +150,7 @@ class TaskRecognizer(Estimator):
         silence_states: int = 3,
         insertion_penalty: float | str = "auto",
         grammar_scale: float = 1.0,
-        min_duration: int | str | None = "auto",
+        min_duration: int | str | None = None,
         beam: float | None = None,
         skip: bool = False,
         n_iter: int = 10,

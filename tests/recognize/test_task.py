@@ -376,7 +376,8 @@ def test_min_duration_floors_every_decoded_unit(task_data, tmp_path):
 
     _, data = task_data
     xs, ys = [x for x, _ in data[:5]], [y for _, y in data[:5]]
-    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0).fit(xs, ys)
+    rec = TaskRecognizer(n_states=3, insertion_penalty=0.0, min_duration="auto", random_state=0)
+    rec.fit(xs, ys)
     # "auto": half of each unit's shortest training run, read off the labels directly
     shortest: dict[str, int] = {}
     for y in ys:
@@ -396,9 +397,8 @@ def test_min_duration_floors_every_decoded_unit(task_data, tmp_path):
     assert min(s.n_samples for s in fixed.decode(x)) >= 12
     _, bounds = label_runs(fixed.align(x, label_runs(y)[0]))
     assert np.diff(bounds).min() >= 12
-    # None keeps the topology's floor: the units decode as they were trained
-    plain = TaskRecognizer(n_states=3, insertion_penalty=0.0, min_duration=None, random_state=0)
-    plain.fit(xs, ys)
+    # None (the default) keeps the topology's floor: the units decode as they were trained
+    plain = TaskRecognizer(n_states=3, insertion_penalty=0.0, random_state=0).fit(xs, ys)
     assert set(plain.min_duration_.values()) == {1}
     assert plain.network_.n_emit < rec.network_.n_emit
     loaded = bayes_intent.load(rec.save(tmp_path / "rec"))
