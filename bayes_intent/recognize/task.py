@@ -88,11 +88,12 @@ class TaskRecognizer(Estimator):
         `bayes_intent.network.duration`). None leaves the ``n_states`` frames the topology
         forces. "auto" takes, per unit, half of its shortest training segment
         (`bayes_intent.network.duration.duration_floor`), so a few frames of a long unit
-        cannot be decoded as a brief visit to another; it removed such insertions when
-        training and test recordings come from the same operator, but deletes a unit
-        outright for a new operator faster than every training one (a unit shorter than
-        its floor cannot be decoded), which is why it is not the default. An int applies
-        to every unit. It affects decoding and alignment only, not training.
+        cannot be decoded as a brief visit to another. It removed such insertions when
+        training and test recordings come from the same operator, but deleted whole units
+        of new operators (the floor is shared out over a unit's states, so each state must
+        last its share), which is why it is not the default: use it for per-operator
+        models. An int applies to every unit. It affects decoding and alignment only, not
+        training.
     beam : float, optional
         Beam width (log units) for decoding; no pruning if None.
     skip : bool, default False
