@@ -31,7 +31,10 @@ per-user means and standard deviations) and across users (leave one user out). S
 code path was tried on seed 1 (development, 2 users × 3 trials); the recorded tables use
 test seed 2027, chosen before it was run and run once (5 users × 4 trials, no painting),
 then, after the free network kept silence out of its loop (chosen on seed 2027, by then a
-development seed), fresh test seed 3141, run once the same way.
+development seed), fresh test seed 3141, run once the same way. Painting joins them
+(3 users x 5 trials, the same two protocols) from test seed 7919 (`PROTOCOL_TEST_SEED`, the
+default of ``--protocols``), run once with `TaskRecognizer`'s minimum unit durations
+(``--min-duration auto``; chosen on development seed 11, no longer the library default).
 """
 
 from __future__ import annotations
@@ -68,6 +71,10 @@ PUBLISHED: dict[str, Any] = {
     "painting_recognition": 90.7,
     "transfer_loss": 1.08,
 }
+
+# fresh test seed of the labelling protocols, fixed before it was simulated or run (the
+# earlier test seeds 2027 and 3141 are spent; development used seeds 1 and 11)
+PROTOCOL_TEST_SEED = 7919
 
 TARGETS = {"recognition": 88.0, "alignment": 92.0, "sequence_accuracy": 98.0, "transfer_loss": 1.5}
 
@@ -582,8 +589,12 @@ def run_protocols(args: Any, executor: Executor | None) -> dict[str, Any]:
     from sim.arm import painting, peg_in_hole
 
     k = args.decimate
-    settings = {"n_states": 7, "random_state": 0}
-    out: dict[str, Any] = {"seed": args.seed}
+    settings: dict[str, Any] = {"n_states": 7, "random_state": 0}
+    if args.min_duration is not None:
+        settings["min_duration"] = (
+            args.min_duration if args.min_duration == "auto" else int(args.min_duration)
+        )
+    out: dict[str, Any] = {"seed": args.seed, "settings": settings}
     for protocol in args.protocols.split(","):
         pedal = protocol == "pedal"
         which = "operator_labels" if pedal else "labels"
@@ -620,7 +631,7 @@ def run_protocols(args: Any, executor: Executor | None) -> dict[str, Any]:
 def report_protocols(res: dict[str, Any]) -> None:
     """Table 1 (per-user means and standard deviations) and leave one user out, per protocol."""
     for key, r in res.items():
-        if key == "seed":
+        if key in ("seed", "settings"):
             continue
         protocol, task = key.split("_", 1)
         c = r["per_user"]["penalty_chosen"]
@@ -671,7 +682,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--users", type=int, default=5)
     ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help=f"root seed (default 0, or {PROTOCOL_TEST_SEED} with --protocols)",
+    )
     ap.add_argument("--cache", default=None, help="folder caching the simulated trials")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--decimate", type=int, default=2, help="keep every n-th frame")
@@ -690,6 +706,12 @@ def main() -> None:
         help="instead of the tables above: 'exact', 'pedal' or 'exact,pedal' labelling, per "
         "user and leave one user out, 7 states, library defaults",
     )
+    ap.add_argument(
+        "--min-duration",
+        default=None,
+        help="with --protocols: TaskRecognizer's min_duration ('auto' or frames; default: the "
+        "library default)",
+    )
     args = ap.parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     import warnings
@@ -698,6 +720,8 @@ def main() -> None:
     warnings.simplefilter("ignore")
     from sim.arm import painting, peg_in_hole
 
+    if args.seed is None:
+        args.seed = PROTOCOL_TEST_SEED if args.protocols else 0
     if args.protocols:
         ex = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
         try:
