@@ -15,20 +15,12 @@ from typing import Any
 import numpy as np
 
 from bayes_intent._validation import check_positive_float, check_positive_int
+from bayes_intent.features.core import _as_2d
 
 __all__ = ["MAGNITUDE_NAMES", "lagged_increments", "motion_magnitudes"]
 
 #: Feature names of `motion_magnitudes`, in column order.
 MAGNITUDE_NAMES: tuple[str, ...] = ("log_speed", "log_force_change", "log_force")
-
-
-def _as_2d(x: Any, name: str) -> np.ndarray:
-    arr = np.asarray(x, dtype=np.float64)
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2:
-        raise ValueError(f"`{name}` must be 1-D or 2-D (n_samples, n_features); got {arr.shape}")
-    return arr
 
 
 def lagged_increments(x: Any, lag: int = 1) -> np.ndarray:
