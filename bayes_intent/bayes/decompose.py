@@ -251,8 +251,16 @@ def peaks_baseline(
     X, _ = check_sequences(X, lengths)
     if not 0 < threshold < 1:
         raise ValueError(f"`threshold` must be in (0, 1); got {threshold!r}")
+    result, _ = _peaks(X, threshold, random_state, dp_kwargs)
+    return result
+
+
+def _peaks(
+    X: np.ndarray, threshold: float, random_state: Any, dp_kwargs: dict[str, Any]
+) -> tuple[PeaksResult, list[xr.DataTree]]:
+    """`peaks_baseline` on validated rows, with the per-feature DP posteriors."""
     seeds = _chain_seeds(random_state, X.shape[1])
-    n_peaks, peaks, grids, dens = [], [], [], []
+    n_peaks, peaks, grids, dens, posteriors = [], [], [], [], []
     for d in range(X.shape[1]):
         idata = dp_mixture(X[:, [d]], random_state=seeds[d], store_assignments=False, **dp_kwargs)
         post = idata["posterior"]
@@ -264,8 +272,9 @@ def peaks_baseline(
         peaks.append(loc)
         grids.append(grid)
         dens.append(density)
+        posteriors.append(idata)
     counts = np.array(n_peaks, dtype=np.int64)
-    return PeaksResult(counts, peaks, int(counts.max()), grids, dens)
+    return PeaksResult(counts, peaks, int(counts.max()), grids, dens), posteriors
 
 
 @dataclass
@@ -275,12 +284,16 @@ class TaskDecomposition:
     Attributes
     ----------
     n_states : int
-        Clusters with at least ``min_size`` rows in the least-squares partition (compare
-        with the posterior ``n_states_pmf``).
+        The proposed number of states: clusters with at least ``min_size`` rows in the
+        least-squares partition (``method="multivariate"``), or the peaks of the most
+        multimodal feature (``method="per-feature"``).
     n_states_pmf : ndarray of shape (truncation + 1,)
+        Posterior of the number of large clusters of the DP behind the proposal (the
+        multivariate DP, or the chosen feature's 1-D DP).
     labels : ndarray of shape (n_samples,)
-        State of every row (least-squares partition; rows of tiny clusters go to the
-        nearest state), states numbered by their mean relative time in the sequences.
+        State of every row (least-squares partition, rows of tiny clusters to the nearest
+        state; or the nearest peak of the chosen feature), states numbered by their mean
+        relative time in the sequences.
     means : ndarray of shape (n_states, n_features)
     covars : ndarray of shape (n_states, n_features) or (n_states, n_features, n_features)
     startprob : ndarray of shape (n_states,)
@@ -288,7 +301,13 @@ class TaskDecomposition:
         Counted from consecutive labels with a pseudo-count of 1 per observed move pattern.
     covariance_type : str
     idata : xarray.DataTree
-        The DP-mixture posterior.
+        The DP-mixture posterior behind the proposal.
+    method : str
+        ``"multivariate"`` or ``"per-feature"``.
+    peaks : PeaksResult or None
+        The per-feature peaks (``method="per-feature"`` only).
+    feature : int or None
+        The feature whose peaks are the states (``method="per-feature"`` only).
     """
 
     n_states: int
@@ -300,6 +319,9 @@ class TaskDecomposition:
     transmat: np.ndarray
     covariance_type: str
     idata: xr.DataTree = field(repr=False)
+    method: str = "multivariate"
+    peaks: PeaksResult | None = field(default=None, repr=False)
+    feature: int | None = None
 
     def to_hmm(self, **kwargs: Any) -> Any:
         """A `GaussianHMM` with these parameters (``init="keep"``, so `fit` refines them)."""
@@ -310,18 +332,37 @@ class TaskDecomposition:
         )
 
 
+_METHODS = ("multivariate", "per-feature")
+
+
 def decompose_task(
     X: Any,
     lengths: Any = None,
     *,
+    method: str = "multivariate",
     covariance_type: str = "full",
     min_size: float = 0.05,
     var_floor: float = 1e-3,
+    threshold: float = 0.05,
     random_state: Any = None,
     random_seed: Any = UNSET,
     **dp_kwargs: Any,
 ) -> TaskDecomposition:
     """Propose the states of a task from its recordings with a DP mixture.
+
+    Two questions, two methods:
+
+    - ``"multivariate"``: how many density modes do the rows have? One DP mixture over all
+      features; the states are the large clusters of its least-squares partition. Right
+      when the task dwells in a few separated places (poses, phases with distinct values).
+    - ``"per-feature"``: the procedure of the original study. One 1-D DP mixture per
+      feature (`peaks_baseline`); the feature with the most peaks in the posterior density
+      of its component means sets the number of states, and every row belongs to the state
+      of its nearest peak in that feature. Right for a smooth movement (a reach): the path
+      passes through feature space without separated modes, so a multivariate mixture needs
+      many components to cover its curve (more with more data), while the peaks of one
+      feature are where the movement slows or turns, the stretches a left-right model tells
+      apart.
 
     Parameters
     ----------
@@ -329,13 +370,18 @@ def decompose_task(
         Feature rows of every recording of the task.
     lengths : array-like of int, optional
         Sequence lengths when ``X`` is concatenated.
+    method : {"multivariate", "per-feature"}
+        See above.
     covariance_type : {"full", "diag"}
         Of the DP mixture and of the proposed states.
     min_size : float
-        Clusters smaller than this (fraction of rows, or a count) are not states; see
-        `n_clusters` for why the small clusters of a DP posterior are not counted.
+        Clusters smaller than this (fraction of rows, or a count) are not states (nor, in
+        ``"per-feature"``, peaks); see `n_clusters` for why the small clusters of a DP
+        posterior are not counted.
     var_floor : float
         Lower bound on proposed variances.
+    threshold : float
+        ``"per-feature"`` only: minimum peak height relative to the highest, in (0, 1).
     random_state : None, int, numpy.random.SeedSequence or numpy.random.Generator
     random_seed : None, int or numpy.random.SeedSequence
         Deprecated name of ``random_state`` (warns `FutureWarning`).
@@ -345,24 +391,74 @@ def decompose_task(
     Returns
     -------
     TaskDecomposition
+
+    Examples
+    --------
+    A left-right path that slows down in three places, 2 features:
+
+    >>> import numpy as np
+    >>> from bayes_intent.bayes import decompose_task
+    >>> rng = np.random.default_rng(0)
+    >>> seqs = [
+    ...     np.repeat([[0.0, 0.0], [4.0, 1.0], [8.0, -1.0]], 40, axis=0)
+    ...     + rng.normal(0, 0.5, (120, 2))
+    ...     for _ in range(3)
+    ... ]
+    >>> dec = decompose_task(seqs, method="per-feature", draws=100, tune=50, chains=2,
+    ...                      random_state=1)
+    >>> dec.n_states, dec.feature
+    (3, 0)
     """
     random_state = renamed_argument(
         random_state, random_seed, "random_seed", "random_state", "decompose_task"
     )
     X, bounds = check_sequences(X, lengths)
     check_covariance_type(covariance_type)
+    if method not in _METHODS:
+        raise ValueError(
+            f'`method` must be one of {_METHODS}; got {method!r} ("multivariate" counts '
+            'density modes, "per-feature" the peaks of one feature as the original study)'
+        )
     if not var_floor > 0:
         raise ValueError(f"`var_floor` must be positive; got {var_floor!r}")
-    idata = dp_mixture(
-        X,
-        covariance_type=covariance_type,
-        min_size=min_size,
-        random_state=random_state,
-        **dp_kwargs,
-    )
+    if not 0 < threshold < 1:
+        raise ValueError(f"`threshold` must be in (0, 1); got {threshold!r}")
+    peaks: PeaksResult | None = None
+    feature: int | None = None
+    if method == "per-feature":
+        peaks, posteriors = _peaks(
+            X,
+            threshold,
+            random_state,
+            {"covariance_type": covariance_type, "min_size": min_size, **dp_kwargs},
+        )
+        # the first feature with the most peaks; its nearest peak labels every row
+        feature = int(np.argmax(peaks.n_peaks))
+        idata = posteriors[feature]
+        loc = peaks.peaks[feature]
+        if loc.size == 0:  # a flat density has no interior maximum: one state
+            loc = np.array([float(np.mean(X[:, feature]))])
+        labels = np.argmin(np.abs(X[:, feature, None] - loc[None, :]), axis=1)
+        # a peak that is nearest to no row is not a state
+        labels = np.unique(labels, return_inverse=True)[1].reshape(-1)
+        n_big = int(labels.max()) + 1
+    else:
+        idata = dp_mixture(
+            X,
+            covariance_type=covariance_type,
+            min_size=min_size,
+            random_state=random_state,
+            **dp_kwargs,
+        )
+        labels, n_big = _large_clusters(X, point_partition(idata), int(idata.attrs["min_count"]))
     pmf = cluster_count_pmf(idata, "n_occupied_min")
-    labels = point_partition(idata)
-    min_count = int(idata.attrs["min_count"])
+    return _proposal(
+        X, bounds, labels, n_big, covariance_type, var_floor, pmf, idata, method, peaks, feature
+    )
+
+
+def _large_clusters(X: np.ndarray, labels: np.ndarray, min_count: int) -> tuple[np.ndarray, int]:
+    """Rows of clusters under `min_count` rows go to the nearest large one; labels 0..k-1."""
     sizes = np.bincount(labels)
     big = np.flatnonzero(sizes >= min_count)
     if big.size == 0:
@@ -375,17 +471,32 @@ def decompose_task(
         labels[small] = big[np.argmin(dist, axis=1)]
     remap = np.full(labels.max() + 1, -1)
     remap[big] = np.arange(big.size)
-    labels = remap[labels]
+    return remap[labels], int(big.size)
+
+
+def _proposal(
+    X: np.ndarray,
+    bounds: np.ndarray,
+    labels: np.ndarray,
+    n_states: int,
+    covariance_type: str,
+    var_floor: float,
+    pmf: np.ndarray,
+    idata: xr.DataTree,
+    method: str,
+    peaks: PeaksResult | None,
+    feature: int | None,
+) -> TaskDecomposition:
+    """States numbered by time, their moments, start and transition counts."""
     # number states by when they happen: tasks run forwards, so left-right fits follow
     rel_time = np.concatenate(
         [np.linspace(0, 1, b - a) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     )
-    when = np.array([rel_time[labels == k].mean() for k in range(big.size)])
+    when = np.array([rel_time[labels == k].mean() for k in range(n_states)])
     order = np.argsort(when, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
     labels = rank[labels]
-    n_states = int(big.size)
     d = X.shape[1]
     means = np.stack([X[labels == k].mean(axis=0) for k in range(n_states)])
     covs = []
@@ -411,4 +522,7 @@ def decompose_task(
         transmat=trans / trans.sum(axis=1, keepdims=True),
         covariance_type=covariance_type,
         idata=idata,
+        method=method,
+        peaks=peaks,
+        feature=feature,
     )

@@ -379,6 +379,51 @@ def test_decompose_task_proposes_left_right_states():
     assert np.isfinite(model.score(np.concatenate(seqs), [80] * 4))
 
 
+def _dwell_path(rng, n_seq=4, dwell=40, ramp=15):
+    """Reaches that slow down at three places and move smoothly between them."""
+    stops = np.array([[0.0, 0.0], [4.0, 1.0], [8.0, -1.0]])
+    seqs, truth = [], []
+    for _ in range(n_seq):
+        parts, lab = [], []
+        for k, stop in enumerate(stops):
+            parts.append(np.repeat(stop[None], dwell, axis=0))
+            lab += [k] * dwell
+            if k + 1 < len(stops):
+                w = np.linspace(0, 1, ramp + 2)[1:-1, None]
+                parts.append(stop + w * (stops[k + 1] - stop))
+                lab += [-1] * ramp  # moving: belongs to neither stop
+        x = np.concatenate(parts)
+        seqs.append(x + rng.normal(0.0, 0.3, x.shape))
+        truth.append(np.array(lab))
+    return seqs, truth
+
+
+def test_decompose_task_per_feature_counts_the_stops_of_a_path():
+    seqs, truth = _dwell_path(np.random.default_rng(5))
+    kw = {"draws": 100, "tune": 50, "chains": 2, "covariance_type": "diag"}
+    dec = decompose_task(seqs, method="per-feature", random_state=3, **kw)
+    # the same peaks as the per-dimension procedure run on its own with the same seed
+    base = peaks_baseline(seqs, random_state=3, **kw)
+    assert dec.peaks is not None
+    assert dec.peaks.n_peaks.tolist() == base.n_peaks.tolist()
+    assert dec.n_states == base.n_states == 3 and dec.feature == 0
+    np.testing.assert_allclose(dec.means[:, 0], [0.0, 4.0, 8.0], atol=0.5)
+    # every dwelling row is in its stop's state, states numbered in time order
+    lab, true = dec.labels, np.concatenate(truth)
+    np.testing.assert_array_equal(lab[true >= 0], true[true >= 0])
+    assert dec.startprob[0] == 1.0
+    assert dec.method == "per-feature" and dec.idata is not None
+    model = dec.to_hmm()
+    assert np.isfinite(model.score(np.concatenate(seqs), [len(s) for s in seqs]))
+
+
+def test_decompose_task_method_errors():
+    with pytest.raises(ValueError, match="`method` must be one of"):
+        decompose_task(np.zeros((5, 1)), method="peaks")
+    with pytest.raises(ValueError, match=r"`threshold` must be in \(0, 1\); got 0.0"):
+        decompose_task(np.zeros((5, 1)), method="per-feature", threshold=0.0)
+
+
 def test_make_prior_defaults():
     X = np.random.default_rng(0).normal(size=(50, 2)) * [1.0, 3.0]
     p = make_prior(X)
