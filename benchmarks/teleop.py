@@ -24,9 +24,12 @@ Pipeline (everything chosen on training trials only)
    shifted initial conditions drop out): the published y/yaw and distance-to-rail pairs,
    and the pair that `select_by_kl` ranks best on the training reach samples (groups:
    days for one operator, operators for leave-one-out).
-3. Phase models per rail: left-right HMMs, 3 states, one tied codebook of 6 diagonal
-   Gaussians per rail (`HMM(TiedMixtureEmission)`), trained on the training trials'
-   reach segments (onset to grasp).
+3. Phase models per rail: left-right HMMs over one tied codebook of 6 diagonal Gaussians
+   per rail (`HMM(TiedMixtureEmission)`), trained on the training trials' reach segments
+   (onset to grasp). Their numbers of states come from `bayes.decompose_task(...,
+   method="per-feature")` on the same training segments, per rail, per feature set and per
+   operator (or per left-out operator): the peaks of the most multimodal feature
+   (`decomposed_sizes`). ``--fixed-states`` uses `N_STATES` for every model instead.
 4. `EarlyPredictor` with Viterbi recall (3 votes), posterior recall and the progress
    condition; each policy's evidence scale and confidence/threshold are "auto", chosen by
    `tune` on held-out training evidence (`cross_evidence`: every training trial scored by
@@ -43,6 +46,7 @@ DIR/teleop_results_seedN.json, DIR/teleop_tradeoff_seedN.png and prints Markdown
 first 4 trials, day 1's other trials score. ``--live D`` runs the state machine live
 (`OnlineDecoder`, ``max_delay=D``) over each operator's last 30 trials; ``--decompose`` the DP
 decomposition beside `peaks_baseline`; ``--draws N`` EM against `sample_posterior` draws.
+``--sets`` restricts the feature sets (development runs).
 """
 
 from __future__ import annotations
@@ -72,6 +76,13 @@ DEV_SEEDS = (101, 102)
 SEED = TEST_SEED
 #: Vote counts compared in development runs (``--dev-votes``); empty in the test run.
 DEV_VOTES: tuple[int, ...] = ()
+#: Size the phase models with `decompose_task` (False: `N_STATES` for every model).
+SIZE_BY_DECOMPOSITION = True
+#: The sizing decomposition's DP settings (chosen on development seed 101) and the sample
+#: stride per training reach: every second sample of one operator's reaches, every sixth of
+#: three operators' (leave one out), so both see about the same number of rows.
+DECOMPOSE_DP = {"draws": 150, "tune": 100, "chains": 2, "covariance_type": "diag"}
+DECOMPOSE_STRIDE = {"day": 2, "operator": 6}
 N_OPERATORS, N_DAYS, N_TRIALS = 4, 4, 14
 N_TRAIN, N_TEST = 36, 20
 RATE = 15.0
@@ -166,6 +177,36 @@ def held_out(
     )
 
 
+def decomposed_sizes(
+    recs: list[Any], cols: tuple[str, ...], seed: int, stride: int
+) -> tuple[dict[str, int], dict[str, Any]]:
+    """Per rail the number of states `decompose_task` proposes from the training reaches.
+
+    ``method="per-feature"``: a reach is a smooth path, so the multivariate DP keeps adding
+    clusters along it (5-13 on development seed 101, a mixture covering a curve); the peaks
+    of one feature are where the reach slows or turns (2-4 there), the stretches a
+    left-right model tells apart. Returns the sizes and, per rail, what the call saw.
+    """
+    from bayes_intent.bayes import decompose_task
+
+    sizes, info = {}, {}
+    for target in TARGETS:
+        # strided: neighbouring samples at 15 Hz are nearly equal
+        seqs = [segment(r, cols)[::stride] for r in recs if r.meta["target"] == target]
+        t0 = time.process_time()
+        dec = decompose_task(seqs, method="per-feature", random_state=seed, **DECOMPOSE_DP)
+        assert dec.peaks is not None  # per-feature always reports its peaks
+        sizes[target] = int(dec.n_states)
+        info[target] = {
+            "n_states": int(dec.n_states),
+            "peaks_per_feature": dec.peaks.n_peaks.tolist(),
+            "feature": cols[int(dec.feature or 0)],
+            "rows": int(sum(len(q) for q in seqs)),
+            "cpu_s": time.process_time() - t0,
+        }
+    return sizes, info
+
+
 def kl_pair(recs: list[Any], group_key: str) -> tuple[tuple[str, ...], Any]:
     X = np.concatenate([segment(r, CANDIDATES) for r in recs])
     y = np.concatenate([[r.meta["target"]] * len(segment(r, CANDIDATES)) for r in recs])
@@ -190,6 +231,9 @@ def run_split(
     for fname, cols in feature_sets.items():
         t0 = time.process_time()
         size = None if sizes is None else sizes[fname]
+        sizing: dict[str, Any] = {}
+        if size is None and SIZE_BY_DECOMPOSITION:
+            size, sizing = decomposed_sizes(train, cols, seed, DECOMPOSE_STRIDE[group_key])
         models = fit_models(train, cols, seed, size)
         probe = EarlyPredictor(models, rate=RATE, confidence=0.5)
         ev_train = [probe.evidence(segment(r, cols)) for r in train]
@@ -216,7 +260,13 @@ def run_split(
                     "level": pred.level_,
                     "test": pred.statistics(ev_test, e_test).to_dict(),
                 }
-        out[fname] = {"features": list(cols), "cpu_s": time.process_time() - t0, **rows}
+        out[fname] = {
+            "features": list(cols),
+            "sizes": size or dict.fromkeys(TARGETS, N_STATES),
+            "sizing": sizing,
+            "cpu_s": time.process_time() - t0,
+            **rows,
+        }
     return out
 
 
@@ -506,13 +556,17 @@ def run_draws(by_op: dict[int, list[Any]], ops: list[int], draws: int, tune: int
 def main() -> None:
     import sim.datasets
 
-    global SEED, VOTES, DEV_VOTES
+    global SEED, VOTES, DEV_VOTES, SIZE_BY_DECOMPOSITION
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=TEST_SEED, help="data seed (dev: 101, 102)")
     ap.add_argument("--votes", type=int, default=VOTES)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     ap.add_argument("--cache", type=Path, default=None, help="data-set cache folder")
     ap.add_argument("--no-loo", action="store_true", help="skip leave one operator out")
+    ap.add_argument(
+        "--fixed-states", action="store_true", help=f"{N_STATES} states for every phase model"
+    )
+    ap.add_argument("--sets", nargs="*", default=None, help="development: only these feature sets")
     ap.add_argument(
         "--dev-votes", type=int, nargs="*", default=[], help="development: also these votes"
     )
@@ -523,6 +577,7 @@ def main() -> None:
     mode.add_argument("--draws", type=int, metavar="N", help="only the posterior-draw study")
     args = ap.parse_args()
     SEED, VOTES, DEV_VOTES = args.seed, args.votes, tuple(args.dev_votes)
+    SIZE_BY_DECOMPOSITION = not args.fixed_states
     warnings.simplefilter("ignore")  # EM convergence notes of the 50-iteration fits
     recs = sim.datasets.teleop_reach(
         N_OPERATORS,
@@ -535,7 +590,7 @@ def main() -> None:
     )
     by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
     args.out.mkdir(parents=True, exist_ok=True)
-    tag = f"seed{SEED}"
+    tag = f"seed{SEED}" + ("_fixed" if args.fixed_states else "")
     if args.adapt:
         study = run_adaptation(by_op)
         (args.out / f"teleop_adaptation_{tag}.json").write_text(json.dumps(study, indent=2))
@@ -574,9 +629,7 @@ def main() -> None:
     res: dict[str, Any] = {"seed": SEED, "votes": VOTES, "single": {}, "loo": {}, "kl": {}}
     for k in ops:
         train, test = by_op[k][:N_TRAIN], by_op[k][N_TRAIN : N_TRAIN + N_TEST]
-        pair, ranking = kl_pair(train, "day")
-        res["kl"][f"single_{k}"] = _ranking(ranking)
-        sets = {**FEATURES, "KL-selected": pair}
+        sets = _sets(train, "day", args.sets, res["kl"], f"single_{k}")
         res["single"][k] = {
             "experience": by_op[k][0].meta["experience"],
             "onset_before_grasp_s": float(np.mean([event(r)[0] for r in test])),
@@ -588,14 +641,22 @@ def main() -> None:
         for k in ops:
             train = [r for j in ops if j != k for r in by_op[j][:N_TRAIN]]
             test = by_op[k][N_TRAIN : N_TRAIN + N_TEST]
-            pair, ranking = kl_pair(train, "operator")
-            res["kl"][f"loo_{k}"] = _ranking(ranking)
-            sets = {**FEATURES, "KL-selected": pair}
+            sets = _sets(train, "operator", args.sets, res["kl"], f"loo_{k}")
             res["loo"][k] = run_split(train, test, sets, SEED + k, "operator")
             print(f"leave-out operator {k} done", flush=True)
     (args.out / f"teleop_results_{tag}.json").write_text(json.dumps(res, indent=2, default=str))
     _figure(res, args.out, tag)
     print(markdown(res))
+
+
+def _sets(train: list[Any], group_key: str, only: list[str] | None, kl: dict, key: str) -> dict:
+    """The published feature sets and the KL-selected pair (or only the sets named)."""
+    sets: dict[str, Any] = {f: c for f, c in FEATURES.items() if only is None or f in only}
+    if only is None or "KL-selected" in only:
+        pair, ranking = kl_pair(train, group_key)
+        kl[key] = _ranking(ranking)
+        sets["KL-selected"] = pair
+    return sets
 
 
 def _ranking(r: Any, n: int = 8) -> list[dict[str, Any]]:
@@ -655,20 +716,29 @@ def markdown(res: dict) -> str:
         lines += ["|---|---|---|---|"]
         for method in METHODS:
             for fname in (*FEATURES, "KL-selected"):
+                if fname not in next(iter(split.values())):
+                    continue
                 fa, miss, lead = _total(split, fname, method)
                 pub = PUBLISHED.get((method, fname))
                 p = f"{pub[0]} / {pub[1]} / {pub[2]}" if pub else "-"
                 lines.append(f"| {method} | {fname} | {p} | {fa} / {miss} / {lead:.2f} |")
         lines += ["", "Per operator (FA / miss / lead s), Viterbi recall:", ""]
-        lines += ["| operator | y/yaw | distance | KL-selected (pair) |", "|---|---|---|---|"]
+        run = [f for f in (*FEATURES, "KL-selected") if f in next(iter(split.values()))]
+        lines += ["| operator | " + " | ".join(run) + " | sizes (vertical, horizontal) |"]
+        lines += ["|---" * (len(run) + 2) + "|"]
         for k, row in split.items():
             cells = []
-            for fname in (*FEATURES, "KL-selected"):
+            for fname in run:
                 s = row[fname]["viterbi"]["test"]
                 lead = s["mean_lead_s"]
-                cells.append(f"{s['false_alarms']} / {s['missed']} / {lead or 0:.2f}")
-            pair = "+".join(row["KL-selected"]["features"])
-            lines.append(f"| {k} | {cells[0]} | {cells[1]} | {cells[2]} ({pair}) |")
+                cell = f"{s['false_alarms']} / {s['missed']} / {lead or 0:.2f}"
+                if fname == "KL-selected":
+                    cell += f" ({'+'.join(row[fname]['features'])})"
+                cells.append(cell)
+            sizes = "; ".join(
+                f"{f} {row[f]['sizes']['vertical']}, {row[f]['sizes']['horizontal']}" for f in run
+            )
+            lines.append(f"| {k} | " + " | ".join(cells) + f" | {sizes} |")
         lines.append("")
     return "\n".join(lines)
 

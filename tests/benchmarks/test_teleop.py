@@ -72,3 +72,21 @@ def test_live_segment_starts_at_the_given_onset(trials):
     assert X.shape[0] == int(np.searchsorted(rec.time, rec.meta["grasp_time"])) - 10
     full = live_features(rec)
     np.testing.assert_allclose(X[:, 0], full[10 : 10 + len(X), 0] - full[10, 0], atol=1e-12)
+
+
+def test_decomposed_sizes_are_the_per_feature_decomposition_of_each_rail(trials, monkeypatch):
+    import benchmarks.teleop as tb
+    from bayes_intent.bayes import decompose_task
+
+    dp = {"draws": 15, "tune": 10, "chains": 1, "covariance_type": "diag"}
+    monkeypatch.setattr(tb, "DECOMPOSE_DP", dp)
+    cols = tb.FEATURES["distance"]
+    sizes, info = tb.decomposed_sizes(trials, cols, 7, 6)
+    for target in tb.TARGETS:
+        seqs = [segment(r, cols)[::6] for r in trials if r.meta["target"] == target]
+        dec = decompose_task(seqs, method="per-feature", random_state=7, **dp)
+        assert sizes[target] == info[target]["n_states"] == dec.n_states >= 1
+        assert info[target]["rows"] == sum(len(q) for q in seqs)
+    # the phase models get those sizes
+    models = tb.fit_models(trials, cols, 7, sizes)
+    assert {t: m.n_states for t, m in models.items()} == sizes
