@@ -66,12 +66,13 @@ from bayes_intent.hmm import HMM, TiedMixtureEmission
 from bayes_intent.hmm.adapt import adapt_means
 from bayes_intent.online import EarlyPredictor
 
-#: The test seed, written here before its one run (levels tuned on held-out training
-#: days); 12 (the earlier fast-reach data) and 4127 (the first run on generator "teleop-2",
-#: levels tuned in-sample) are burnt.
-TEST_SEED = 5309
-#: Development seeds: every setting below (votes, the live decoder's delay, the state
-#: counts) was chosen on these.
+#: The test seed, written here before its one run (phase models sized by
+#: `decompose_task`, levels tuned on held-out training days); burnt: 12 (the earlier
+#: fast-reach data), 4127 (the first run on generator "teleop-2", levels tuned in-sample)
+#: and 5309 (3 states for every phase model).
+TEST_SEED = 7919
+#: Development seeds: every setting below (votes, the live decoder's delay, the sizing
+#: decomposition) was chosen on these.
 DEV_SEEDS = (101, 102)
 SEED = TEST_SEED
 #: Vote counts compared in development runs (``--dev-votes``); empty in the test run.
