@@ -7,7 +7,8 @@
 - `peaks_baseline`: the per-dimension procedure of the original study (a 1-D DP mixture per
   feature, states read off the peaks of the posterior density of the component means).
 - `decompose_task`: recordings of a task -> a proposal for an HMM (number of states, their
-  means, covariances, start and transition probabilities) that `GaussianHMM` accepts.
+  means, covariances, start and transition probabilities) that `GaussianHMM` accepts, from
+  the multivariate DP's clusters or (``method="per-feature"``) the per-dimension peaks.
 """
 
 from __future__ import annotations
