@@ -44,9 +44,11 @@ Run ``python -m benchmarks.teleop [--seed N] [--out DIR]``; writes
 DIR/teleop_results_seedN.json, DIR/teleop_tradeoff_seedN.png and prints Markdown tables.
 ``--adapt`` runs only the drift study: day 0 trains, `adapt_means` moves the means to day 1's
 first 4 trials, day 1's other trials score. ``--live D`` runs the state machine live
-(`OnlineDecoder`, ``max_delay=D``) over each operator's last 30 trials; ``--decompose`` the DP
-decomposition beside `peaks_baseline`; ``--draws N`` EM against `sample_posterior` draws.
-``--sets`` restricts the feature sets (development runs).
+(`OnlineDecoder`, ``max_delay=D``) over each operator's last 30 trials, its reach units and
+phase models sized by one `decomposed_sizes` call on that operator's training trials (or
+`N_STATES` with ``--fixed-states``); ``--decompose`` the DP decomposition beside
+`peaks_baseline`; ``--draws N`` EM against `sample_posterior` draws. ``--sets`` restricts the
+feature sets (development runs); ``--only-loo`` runs leave one operator out alone.
 """
 
 from __future__ import annotations
@@ -340,8 +342,12 @@ def phase_machine() -> Any:
     )
 
 
-def train_machine(recs: list[Any], seed: int, n_states: int = N_STATES) -> Any:
-    """Units of every phase from the training trials' labelled segments, in the machine."""
+def train_machine(recs: list[Any], seed: int, sizes: dict[str, int] | None = None) -> Any:
+    """Units of every phase from the training trials' labelled segments, in the machine.
+
+    ``sizes`` maps a rail to the states of its reach unit (default `N_STATES` for every
+    rail); start, look and grasp have 1, 2 and 2.
+    """
     from bayes_intent.network import MachineDecoder
     from bayes_intent.network.training import train_unit
 
@@ -352,10 +358,11 @@ def train_machine(recs: list[Any], seed: int, n_states: int = N_STATES) -> Any:
             name = f"reach_{r.meta['target']}" if label == "reach" else label
             if name in ("start", "look", "grasp", *(f"reach_{t}" for t in TARGETS)):
                 segs.setdefault(name, []).append(X[a:b])
-    sizes = {"start": 1, "look": 2, "grasp": 2, **{f"reach_{t}": n_states for t in TARGETS}}
+    reach = {f"reach_{t}": N_STATES if sizes is None else sizes[t] for t in TARGETS}
+    n_states = {"start": 1, "look": 2, "grasp": 2, **reach}
     units = {
-        name: train_unit(name, segs[name], sizes[name], var_floor=1e-6, random_state=seed + i)
-        for i, name in enumerate(sizes)
+        name: train_unit(name, segs[name], n_states[name], var_floor=1e-6, random_state=seed + i)
+        for i, name in enumerate(n_states)
     }
     return MachineDecoder(phase_machine(), units)
 
@@ -422,7 +429,13 @@ def live_trial(
 def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> dict:
     """Per operator: machine and phase models trained on the first `n_train` trials, live
     on the last 30 (Viterbi recall, distance features, its level tuned on the training
-    trials' reaches from the machine's own onsets)."""
+    trials' reaches from the machine's own onsets).
+
+    With `SIZE_BY_DECOMPOSITION` one `decomposed_sizes` call per operator, on its training
+    trials only (their 6 cm reach segments, every second sample), sizes both the machine's
+    reach unit and the predictor's phase model of each rail (the held-out folds too);
+    otherwise both have `N_STATES`.
+    """
     from bayes_intent.evaluation import alarm_statistics
 
     cols = FEATURES["distance"]
@@ -430,8 +443,11 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
     for k, recs in by_op.items():
         t0 = time.process_time()
         train, live = recs[:n_train], recs[-30:]
-        machine = train_machine(train, SEED + k)
-        models = fit_models(train, cols, SEED + k)
+        sizes, sizing = dict.fromkeys(TARGETS, N_STATES), {}
+        if SIZE_BY_DECOMPOSITION:
+            sizes, sizing = decomposed_sizes(train, cols, SEED + k, DECOMPOSE_STRIDE["day"])
+        machine = train_machine(train, SEED + k, sizes)
+        models = fit_models(train, cols, SEED + k, sizes)
         onsets = [machine_onset(machine, r, max_delay) for r in train]
         streams, events, days = [], [], []
         for r, found in zip(train, onsets, strict=True):
@@ -440,7 +456,7 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
                 events.append((float(r.meta["grasp_time"] - r.time[found[0]]), r.meta["target"]))
                 days.append(r.meta["day"])
         pred = EarlyPredictor(models, votes=VOTES, rate=RATE)
-        pred.tune(held_out(pred, streams, events, days, SEED + k), events)
+        pred.tune(held_out(pred, streams, events, days, SEED + k, sizes), events)
         alarms = [live_trial(machine, pred, r, max_delay, cols) for r in live]
         events = [(float(r.meta["grasp_time"]), str(r.meta["target"])) for r in live]
         stats = alarm_statistics(alarms, events, [float(r.time[-1]) for r in live])
@@ -448,6 +464,8 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
             **stats.to_dict(),
             "level": pred.level_,
             "scale": pred.scale_,
+            "sizes": sizes,
+            "sizing": sizing,
             "train_onsets_found": sum(f is not None for f in onsets),
             "cpu_s": time.process_time() - t0,
             "reach_s": float(np.mean([r.meta["grasp_time"] - r.meta["reach_start"] for r in live])),
@@ -565,6 +583,9 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=None, help="data-set cache folder")
     ap.add_argument("--no-loo", action="store_true", help="skip leave one operator out")
     ap.add_argument(
+        "--only-loo", action="store_true", help="only leave one operator out (no single operator)"
+    )
+    ap.add_argument(
         "--fixed-states", action="store_true", help=f"{N_STATES} states for every phase model"
     )
     ap.add_argument("--sets", nargs="*", default=None, help="development: only these feature sets")
@@ -591,7 +612,9 @@ def main() -> None:
     )
     by_op = {k: [r for r in recs if r.meta["operator"] == k] for k in range(N_OPERATORS)}
     args.out.mkdir(parents=True, exist_ok=True)
-    tag = f"seed{SEED}" + ("_fixed" if args.fixed_states else "")
+    tag = (
+        f"seed{SEED}" + ("_fixed" if args.fixed_states else "") + ("_loo" if args.only_loo else "")
+    )
     if args.adapt:
         study = run_adaptation(by_op)
         (args.out / f"teleop_adaptation_{tag}.json").write_text(json.dumps(study, indent=2))
@@ -608,7 +631,8 @@ def main() -> None:
         for k, s in live.items():
             print(
                 f"| {k} | {s['false_alarms']} / {s['missed']} / {s['mean_lead_s'] or 0:.2f} | "
-                f"{s['reach_s']:.1f} | {s['cpu_s']:.1f} |"
+                f"{s['sizes']['vertical']}, {s['sizes']['horizontal']} | "
+                f"{s['scale']:.1f} | {s['reach_s']:.1f} | {s['cpu_s']:.1f} |"
             )
         return
     if args.decompose:
@@ -628,7 +652,7 @@ def main() -> None:
         return
     ops = list(range(N_OPERATORS))
     res: dict[str, Any] = {"seed": SEED, "votes": VOTES, "single": {}, "loo": {}, "kl": {}}
-    for k in ops:
+    for k in [] if args.only_loo else ops:
         train, test = by_op[k][:N_TRAIN], by_op[k][N_TRAIN : N_TRAIN + N_TEST]
         sets = _sets(train, "day", args.sets, res["kl"], f"single_{k}")
         res["single"][k] = {
@@ -646,7 +670,8 @@ def main() -> None:
             res["loo"][k] = run_split(train, test, sets, SEED + k, "operator")
             print(f"leave-out operator {k} done", flush=True)
     (args.out / f"teleop_results_{tag}.json").write_text(json.dumps(res, indent=2, default=str))
-    _figure(res, args.out, tag)
+    if res["single"]:  # the trade-off figure is of the single-operator test trials
+        _figure(res, args.out, tag)
     print(markdown(res))
 
 

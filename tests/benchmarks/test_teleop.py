@@ -90,3 +90,14 @@ def test_decomposed_sizes_are_the_per_feature_decomposition_of_each_rail(trials,
     # the phase models get those sizes
     models = tb.fit_models(trials, cols, 7, sizes)
     assert {t: m.n_states for t, m in models.items()} == sizes
+
+
+def test_live_machine_reach_units_take_the_given_sizes(trials):
+    from benchmarks.teleop import N_STATES, TARGETS, train_machine
+
+    sizes = {"vertical": 2, "horizontal": 4}
+    units = {u.name: u.n_states for u in train_machine(trials, 5, sizes).network.units}
+    assert {t: units[f"reach_{t}"] for t in TARGETS} == sizes
+    assert (units["start"], units["look"], units["grasp"]) == (1, 2, 2)
+    fixed = {u.name: u.n_states for u in train_machine(trials, 5).network.units}
+    assert {t: fixed[f"reach_{t}"] for t in TARGETS} == dict.fromkeys(TARGETS, N_STATES)
