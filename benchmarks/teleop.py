@@ -84,7 +84,7 @@ SIZE_BY_DECOMPOSITION = True
 #: The sizing decomposition's DP settings (chosen on development seed 101) and the sample
 #: stride per training reach: every second sample of one operator's reaches, every sixth of
 #: three operators' (leave one out), so both see about the same number of rows.
-DECOMPOSE_DP = {"draws": 150, "tune": 100, "chains": 2, "covariance_type": "diag"}
+DECOMPOSE_DP: dict[str, Any] = {"draws": 150, "tune": 100, "chains": 2, "covariance_type": "diag"}
 DECOMPOSE_STRIDE = {"day": 2, "operator": 6}
 N_OPERATORS, N_DAYS, N_TRIALS = 4, 4, 14
 N_TRAIN, N_TEST = 36, 20
@@ -443,7 +443,8 @@ def run_live(by_op: dict[int, list[Any]], max_delay: int, n_train: int = 26) -> 
     for k, recs in by_op.items():
         t0 = time.process_time()
         train, live = recs[:n_train], recs[-30:]
-        sizes, sizing = dict.fromkeys(TARGETS, N_STATES), {}
+        sizes: dict[str, int] = dict.fromkeys(TARGETS, N_STATES)
+        sizing: dict[str, Any] = {}
         if SIZE_BY_DECOMPOSITION:
             sizes, sizing = decomposed_sizes(train, cols, SEED + k, DECOMPOSE_STRIDE["day"])
         machine = train_machine(train, SEED + k, sizes)
@@ -483,7 +484,7 @@ def run_decompose(by_op: dict[int, list[Any]], ops: list[int], seed: int) -> dic
     from bayes_intent.bayes import decompose_task, peaks_baseline
 
     out: dict[str, Any] = {}
-    dp = {"draws": 150, "tune": 100, "chains": 2}
+    dp: dict[str, Any] = {"draws": 150, "tune": 100, "chains": 2}
     for k in ops:
         train = by_op[k][:N_TRAIN]
         for fname, cols in FEATURES.items():
