@@ -267,11 +267,27 @@ def test_decompose_writes_a_proposal_its_posterior_and_an_hmm(tmp_path, capsys, 
     doc = json.loads((out / "decomposition.json").read_text())
     # four force levels: the DP finds four states
     assert doc["n_states"] == 4 and len(doc["transmat"]) == 4
+    assert doc["method"] == "multivariate" and doc["peaks_per_feature"] is None
     assert np.isclose(sum(doc["n_states_pmf"]), 1.0)
     hmm = bayes_intent.load(out / "hmm.json")
     assert hmm.n_states == 4
     assert "n_occupied" in load_posterior(out / "posterior.nc")["posterior"]
     assert "proposed 4 states" in capsys.readouterr().out
+
+
+def test_decompose_per_feature_reports_the_feature_whose_peaks_are_the_states(tmp_path, data):
+    out = tmp_path / "dp"
+    argv = ["decompose", str(data / "task"), "--stride", "6", "--draws", "40", "--tune", "20",
+            "--chains", "2", "--seed", "1", "--method", "per-feature", "--out", str(out),
+            "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "decomposition.json").read_text())
+    assert doc["method"] == "per-feature"
+    peaks = doc["peaks_per_feature"]
+    # the states are the peaks of the first feature with the most of them
+    assert doc["feature"] == int(np.argmax(peaks))
+    assert doc["n_states"] <= max(max(peaks), 1) and len(doc["transmat"]) == doc["n_states"]
+    assert bayes_intent.load(out / "hmm.json").n_states == doc["n_states"]
 
 
 def test_posterior_samples_one_unit_and_saves_it(tmp_path, capsys, monkeypatch, data):

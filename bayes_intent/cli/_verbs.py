@@ -398,12 +398,24 @@ def add_decompose(sub: Any) -> argparse.ArgumentParser:
         ),
         epilog=_examples(
             "bayes-intent decompose data/peg --label POSITION --stride 5 --out dp/position",
+            "bayes-intent decompose data/teleop --label reach --method per-feature --out dp/reach",
             "bayes-intent report dp/position/posterior.nc --out dp/position/report.html",
         ),
         formatter_class=_RAW,
     )
     _rows_flags(p)
     p.add_argument("--covariance", choices=("diag", "full"), default="diag")
+    p.add_argument(
+        "--method",
+        choices=("multivariate", "per-feature"),
+        default="multivariate",
+        help=(
+            "multivariate: the large clusters of one DP over all features (separated "
+            "poses); per-feature: the peaks of the most multimodal feature, one DP per "
+            "feature, as the original study (smooth movements such as a reach); "
+            "default: %(default)s"
+        ),
+    )
     p.add_argument("--out", required=True, help="folder to write")
     return p
 
@@ -421,6 +433,7 @@ def decompose(args: argparse.Namespace) -> int:
     with status("sampling the Dirichlet-process mixture", not args.no_progress):
         dec = decompose_task(
             seqs,
+            method=args.method,
             covariance_type=args.covariance,
             random_state=args.seed,
             draws=args.draws,
@@ -435,6 +448,10 @@ def decompose(args: argparse.Namespace) -> int:
         out / "decomposition.json",
         {
             "n_states": dec.n_states,
+            "method": dec.method,
+            # per-feature: which feature's peaks are the states, and every feature's count
+            "feature": dec.feature,
+            "peaks_per_feature": None if dec.peaks is None else dec.peaks.n_peaks.tolist(),
             "n_states_pmf": dec.n_states_pmf.tolist(),
             "covariance_type": dec.covariance_type,
             "startprob": dec.startprob.tolist(),
