@@ -283,8 +283,8 @@ class BaseHMM(EMTraining, HMMFiles):
             return emission.log_likelihood_for_stats(X, out)
         return emission.log_likelihood(X) if out is None else emission.log_likelihood_into(X, out)
 
-    def _block_plan(self, bounds: np.ndarray) -> list[_Block]:
-        """The blocks of sequences of `bounds` and the groups each block runs as.
+    def _block_plan(self, bounds: np.ndarray, op: batching.Op = "posteriors") -> list[_Block]:
+        """The blocks of sequences of `bounds` and the groups each block runs as for `op`.
 
         Depends only on the sequence lengths, the state count and `block_rows`, so EM
         builds it once per fit and reuses it in every iteration.
@@ -293,7 +293,7 @@ class BaseHMM(EMTraining, HMMFiles):
         for s0, s1 in _sequence_blocks(bounds, self.block_rows):
             r0, r1 = int(bounds[s0]), int(bounds[s1])
             local = bounds[s0 : s1 + 1] - r0
-            plan.append(_Block(s0, s1, r0, r1, batching.plan(local, self.n_states)))
+            plan.append(_Block(s0, s1, r0, r1, batching.plan(local, self.n_states, op)))
         return plan
 
     def _posteriors_blocks(
@@ -382,10 +382,8 @@ class BaseHMM(EMTraining, HMMFiles):
         fn = kern.score if op == "score" else kern.viterbi
         log_start, log_trans, log_end = self._log_params()
         results: list[Any] = []
-        for s0, s1 in _sequence_blocks(bounds, self.block_rows):
-            r0, r1 = int(bounds[s0]), int(bounds[s1])
+        for s0, s1, r0, r1, groups in self._block_plan(bounds, op):
             X_block = X[r0:r1]
-            groups = batching.plan(bounds[s0 : s1 + 1] - r0, self.n_states, op)
             if len(groups) == 1:
                 log_lik = self._log_lik(kern, X_block)
                 results.append(fn(log_start, log_trans, log_end, log_lik, groups[0].bounds))
@@ -462,11 +460,10 @@ class BaseHMM(EMTraining, HMMFiles):
                 gamma[r0:r1] = post.gamma
                 log_probs[s0 : s0 + post.log_prob.size] = post.log_prob
         # a finite sum proves every sequence possible, without a mask over the sequences
-        bad = (
-            np.empty(0) if np.isfinite(log_probs.sum()) else np.flatnonzero(~np.isfinite(log_probs))
-        )
-        if bad.size:
-            raise ValueError(self._zero_probability_message(X, bounds, bad))
+        if not np.isfinite(log_probs.sum()):
+            bad = np.flatnonzero(~np.isfinite(log_probs))
+            if bad.size:
+                raise ValueError(self._zero_probability_message(X, bounds, bad))
         return log_probs, gamma
 
     def score_samples(self, X: Any, lengths: Any = None) -> tuple[float, np.ndarray]:

@@ -119,7 +119,7 @@ class EMTraining:
         def _per_sequence(
             self, op: Literal["score", "viterbi"], X: np.ndarray, bounds: np.ndarray
         ) -> list[Any]: ...
-        def _block_plan(self, bounds: np.ndarray) -> list[Any]: ...
+        def _block_plan(self, bounds: np.ndarray, op: Any = ...) -> list[Any]: ...
         def _posteriors_blocks(
             self,
             X: np.ndarray,
@@ -321,14 +321,13 @@ class EMTraining:
                 log_prob = post.log_prob
                 block_total = float(log_prob.sum())
                 # a finite sum proves every term finite (NaN and -inf propagate)
-                bad = np.empty(0, dtype=np.intp)
                 if not np.isfinite(block_total):
                     bad = s0 + np.flatnonzero(~np.isfinite(log_prob))
-                if bad.size:
-                    raise ValueError(
-                        f"at EM iteration {iteration}: "
-                        + self._zero_probability_message(X, bounds, bad)
-                    )
+                    if bad.size:
+                        raise ValueError(
+                            f"at EM iteration {iteration}: "
+                            + self._zero_probability_message(X, bounds, bad)
+                        )
                 total += block_total
                 assert block_stats is not None
                 if stats is None:

@@ -284,21 +284,14 @@ class ActivityRecognizer(Estimator):
                 f"{self.transitions!r}"
             )
         inc = self.increments
+        wrong = f"`increments` must be True, False, a positive integer lag or 'auto'; got {inc!r}"
         if isinstance(inc, str):
             if inc != "auto":
-                raise ValueError(
-                    f"`increments` must be True, False, a positive integer lag or 'auto'; got "
-                    f"{inc!r}"
-                )
+                raise ValueError(wrong)
         elif not isinstance(inc, bool | int | np.integer):
-            raise TypeError(
-                f"`increments` must be True, False, a positive integer lag or 'auto'; got {inc!r}"
-            )
+            raise TypeError(wrong)
         elif not isinstance(inc, bool) and inc < 1:
-            raise ValueError(
-                f"`increments` must be True, False, a positive integer lag or 'auto'; got "
-                f"{inc!r}. Use False to model the features themselves"
-            )
+            raise ValueError(f"{wrong}. Use False to model the features themselves")
         if self.features not in FEATURES:
             raise ValueError(
                 f"`features` must be one of {', '.join(map(repr, FEATURES))}; got {self.features!r}"

@@ -30,7 +30,6 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _fn,
     _ptr,
     _shape_strides,
-    _store_lanes,
     _vstore,
 )
 
@@ -42,12 +41,6 @@ def _log(builder: ir.IRBuilder, x: ir.Value) -> ir.Value:
 def _bcast_lane(builder: ir.IRBuilder, v: ir.Value, lane: int) -> ir.Value:
     mask = ir.Constant(ir.VectorType(_I32, VW), [lane] * VW)
     return builder.shuffle_vector(v, ir.Constant(_VD, ir.Undefined), mask)
-
-
-def _masked_store(builder: ir.IRBuilder, value: ir.Value, base: ir.Value, offset: ir.Value,
-                  nvalid: ir.Value) -> None:  # fmt: skip
-    """Store lanes ``[0, nvalid)`` of `value` (see ``primitives._store_lanes``)."""
-    _store_lanes(builder, value, base, offset, nvalid)
 
 
 _VP = ir.VectorType(_F64.as_pointer(), VW)

@@ -15,11 +15,7 @@ from numba import types
 from numba.core import cgutils
 
 from bayes_intent.hmm.kernels.constants import CEND_MIN, SMIN, ZTOL
-from bayes_intent.hmm.kernels.simd.ir import (
-    _bcast_lane,
-    _log,
-    _masked_store,
-)
+from bayes_intent.hmm.kernels.simd.ir import _bcast_lane, _log
 from bayes_intent.hmm.kernels.simd.primitives import (
     _F64,
     _I64,
@@ -37,6 +33,7 @@ from bayes_intent.hmm.kernels.simd.primitives import (
     _row_load,
     _shape_strides,
     _splat,
+    _store_lanes,
     _vexp,
     _vload,
     _vmax,
@@ -307,7 +304,7 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
         inv_end = builder.fdiv(one, c_end)
         al_last = _vload(builder, alp, builder.mul(last, _I64(VW)))
         g_last = builder.fmul(builder.fmul(al_last, endv), _splat(builder, inv_end))
-        _masked_store(builder, g_last, garr.data, builder.mul(builder.add(s, last), ldg), k)
+        _store_lanes(builder, g_last, garr.data, builder.mul(builder.add(s, last), ldg), k)
 
         var = {name: cgutils.alloca_once(builder, ty) for name, ty in (
             ("b", _VD), ("inv", _F64), ("r", _I64), ("ok", _F64))}  # fmt: skip
@@ -360,7 +357,7 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
         builder.store(builder.fmul(builder.load(var["ok"]), ratio), var["ok"])
         inv_st = builder.fdiv(one, st)
         q = builder.fmul(al, _splat(builder, inv_st))
-        _masked_store(builder, builder.fmul(q, bn), garr.data,
+        _store_lanes(builder, builder.fmul(q, bn), garr.data,
                       builder.mul(builder.add(s, r), ldg), k)  # fmt: skip
         for i in range(VW):
             builder.store(_fma(builder, _bcast_lane(builder, q, i), w, builder.load(macc[i])),
@@ -376,7 +373,7 @@ def smooth8(typingctx, at_p, end_p, s, f, c_end, e_buf, al_buf, c_buf, gamma, m_
 
         builder.position_at_end(bb_exit)
         for i in range(VW):
-            _masked_store(builder, builder.load(macc[i]), mp, _I64(VW * i), mrow[i])
+            _store_lanes(builder, builder.load(macc[i]), mp, _I64(VW * i), mrow[i])
         return builder.load(var["ok"])
 
     return sig, codegen
