@@ -420,13 +420,13 @@ class HMMClassifier(Estimator):
         frames). Scoring the losing sequences against a threshold model of their own class's
         states alone tells the two apart.
         """
-        n_in = int(np.sum(~(inside > 0)))
+        losing = np.flatnonzero(~(inside > 0))
         head = (
-            f" Even in-sample {n_in} of {inside.size} score below it (median gap "
+            f" Even in-sample {losing.size} of {inside.size} score below it (median gap "
             f"{np.median(inside):.3g}), so more training sequences would not help:"
         )
-        losing = ~(inside > 0)
-        alone = self._own_states_gaps(seqs, own)[losing]
+        # only the losing sequences are scored again
+        alone = self._own_states_gaps([seqs[i] for i in losing], own[losing])
         known = alone[np.isfinite(alone)]
         if known.size and int(np.sum(known > 0)) * 2 > known.size:
             return (
